@@ -1,0 +1,4 @@
+//! mdle-client: the wire types of the MDLe behavior bank (shared with the
+//! server), a typed HTTP client, and the `mdle` CLI.
+
+pub mod wire;

@@ -1,0 +1,836 @@
+//! The JSON vocabulary of SPEC.md, shared by the server and the client.
+//!
+//! Input documents reject unknown fields (`deny_unknown_fields`) so that a typo
+//! such as `alpah` is a validation error instead of a silently ignored key.
+//! These types only describe shape; the server parses them once more into
+//! validated domain types (compiled expressions, resolved atoms, checked ranges).
+
+use serde::de::{self, Deserializer, MapAccess, Visitor};
+use serde::ser::{SerializeMap, Serializer};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// An expression as written in a document: a string such as `"range > 10"`, or a
+/// JSON number or boolean, accepted wherever a numeric expression is (SPEC §1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ExprSrc {
+    /// A literal number, e.g. `5`.
+    Number(f64),
+    /// A literal boolean, 1/0 in numeric context.
+    Bool(bool),
+    /// An expression string.
+    Text(String),
+}
+
+impl ExprSrc {
+    /// The expression as source text (numbers and booleans printed as literals).
+    pub fn to_source(&self) -> String {
+        match self {
+            ExprSrc::Number(v) => {
+                if v.is_finite() {
+                    format!("{v:?}")
+                } else {
+                    "0".to_string()
+                }
+            }
+            ExprSrc::Bool(b) => b.to_string(),
+            ExprSrc::Text(s) => s.clone(),
+        }
+    }
+}
+
+impl From<&str> for ExprSrc {
+    fn from(s: &str) -> Self {
+        ExprSrc::Text(s.to_string())
+    }
+}
+
+impl From<f64> for ExprSrc {
+    fn from(v: f64) -> Self {
+        ExprSrc::Number(v)
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Worlds and robots (SPEC §3)
+// ---------------------------------------------------------------------------
+
+/// A world: a named set of static obstacles.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldDoc {
+    /// Human-readable name.
+    pub name: String,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// The obstacles; their boundaries are what sensors see and what collides.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleDoc>,
+}
+
+/// One obstacle of a world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ObstacleDoc {
+    /// A wall from `from` to `to`.
+    Segment {
+        /// One end.
+        from: [f64; 2],
+        /// The other end.
+        to: [f64; 2],
+    },
+    /// A solid disk.
+    Circle {
+        /// Centre.
+        center: [f64; 2],
+        /// Radius, > 0.
+        radius: f64,
+    },
+    /// A solid simple polygon, vertices in order (closed implicitly).
+    Polygon {
+        /// At least three vertices.
+        points: Vec<[f64; 2]>,
+    },
+}
+
+/// A kinetic state machine (SPEC §2): a built-in name or a custom
+/// control-affine model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ModelDoc {
+    /// `"unicycle"` or `"point2d"`.
+    Named(String),
+    /// `x' = f(x) + sum_i g_i(x) u_i`.
+    Custom(CustomModelDoc),
+}
+
+/// A custom control-affine model, eq. (1): `x' = f(x) + sum_i g_i(x) u_i`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CustomModelDoc {
+    /// State names; must include `x` and `y` (and may include `theta`).
+    pub state: Vec<String>,
+    /// Input names, one per control-law component.
+    pub inputs: Vec<String>,
+    /// Drift vector field, one expression per state (default all zero).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub f: Option<Vec<ExprSrc>>,
+    /// One vector field per input, each with one expression per state.
+    pub g: Vec<Vec<ExprSrc>>,
+}
+
+/// A robot: a model, a disk radius for collisions, and its sensors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotDoc {
+    /// The kinetic state machine.
+    pub model: ModelDoc,
+    /// Radius of the robot's disk (0 = a point).
+    #[serde(default)]
+    pub radius: f64,
+    /// Limited-range sensors.
+    #[serde(default)]
+    pub sensors: Vec<SensorDoc>,
+}
+
+/// A limited-range sensor (SPEC §3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SensorDoc {
+    /// One ray at `angle` from the heading.
+    Range {
+        /// Identifier in expressions.
+        name: String,
+        /// Ray angle relative to the heading, radians.
+        #[serde(default)]
+        angle: f64,
+        /// Reading when nothing is within reach.
+        max_range: f64,
+        /// Sampling rate in Hz (held between samples); continuous when absent.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rate: Option<f64>,
+    },
+    /// `count` rays evenly spaced from the heading: `name_0 … name_{count-1}`
+    /// and `name`, their minimum.
+    Ring {
+        /// Identifier prefix.
+        name: String,
+        /// Number of rays.
+        count: usize,
+        /// Reading when nothing is within reach.
+        max_range: f64,
+        /// Sampling rate in Hz.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rate: Option<f64>,
+    },
+    /// Distance to the nearest obstacle boundary in any direction.
+    Proximity {
+        /// Identifier in expressions.
+        name: String,
+        /// Cap of the reading.
+        max_range: f64,
+        /// Sampling rate in Hz.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rate: Option<f64>,
+    },
+}
+
+impl SensorDoc {
+    /// The sensor's name.
+    pub fn name(&self) -> &str {
+        match self {
+            SensorDoc::Range { name, .. }
+            | SensorDoc::Ring { name, .. }
+            | SensorDoc::Proximity { name, .. } => name,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The language (SPEC §4)
+// ---------------------------------------------------------------------------
+
+/// An atom σ = (U, ξ^a, T^a) (§6.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AtomDoc {
+    /// Unique within the alphabet.
+    pub name: String,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// The control law U, one entry per model input.
+    pub u: Vec<ExprSrc>,
+    /// The run-while condition ξ^a (default `true`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xi: Option<ExprSrc>,
+    /// The nominal timer T^a > 0.
+    pub t: f64,
+}
+
+/// An alphabet Σ (Def. 6.2.2): independent atoms over one model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlphabetDoc {
+    /// Human-readable name.
+    pub name: String,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// The model the atoms drive.
+    pub model: ModelDoc,
+    /// The atoms.
+    pub atoms: Vec<AtomDoc>,
+    /// Allowed range of every α component, `[lo, hi]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_range: Option<[f64; 2]>,
+}
+
+/// A scaled atom (α, β)σ (Def. 6.2.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScaledAtomDoc {
+    /// Name of an atom of the alphabet.
+    pub atom: String,
+    /// Componentwise input scaling (default all ones).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<Vec<f64>>,
+    /// Timer scaling (default 1): the atom runs at most β T^a.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<f64>,
+}
+
+/// A behavior π (Def. 6.2.5): a word of scaled atoms with its own ξ^b and T^b.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BehaviorDoc {
+    /// Name (also the key of its control interrupt vector entry).
+    pub name: String,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// The word.
+    pub atoms: Vec<ScaledAtomDoc>,
+    /// ξ^b (default `true`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xi: Option<ExprSrc>,
+    /// T^b; required when `repeat`, otherwise defaults to the sum of the atoms' timers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t: Option<f64>,
+    /// `true`: the word repeats, `(σ1 σ2)*`.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub repeat: bool,
+}
+
+/// A reference to a stored bank entry, usable in place of a behavior or a partial plan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BankRef {
+    /// The bank entry id.
+    pub bank: i64,
+}
+
+/// What may stand where a behavior is expected.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BehaviorItem {
+    /// `{"bank": id}`.
+    Bank(BankRef),
+    /// A scaled atom: the atomic behavior with ξ^b = ξ^a and T^b = β T^a.
+    Atomic(ScaledAtomDoc),
+    /// A full behavior.
+    Behavior(BehaviorDoc),
+}
+
+/// A goal disk.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalDoc {
+    /// Centre x.
+    pub x: f64,
+    /// Centre y.
+    pub y: f64,
+    /// Radius, > 0.
+    pub radius: f64,
+}
+
+/// A partial plan Γ^p (§6.2.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartialPlanDoc {
+    /// Name.
+    pub name: String,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Its behaviors, in order.
+    pub behaviors: Vec<BehaviorItem>,
+    /// ξ^p (default `true`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub xi: Option<ExprSrc>,
+    /// T^p; required when `repeat`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t: Option<f64>,
+    /// `true`: the behaviors repeat.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub repeat: bool,
+    /// Ends the partial plan, reason `goal`, when the robot's centre enters it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<GoalDoc>,
+}
+
+/// What may stand where a partial plan is expected.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PartialPlanItem {
+    /// `{"bank": id}`.
+    Bank(BankRef),
+    /// A partial plan.
+    PartialPlan(PartialPlanDoc),
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+/// Dispatches an object on its keys, so that errors name the field of the
+/// variant the user meant instead of "did not match any variant".
+fn expect_object<E: de::Error>(
+    value: serde_json::Value,
+    what: &str,
+) -> Result<serde_json::Map<String, serde_json::Value>, E> {
+    match value {
+        serde_json::Value::Object(map) => Ok(map),
+        other => Err(E::custom(format!(
+            "expected {what} (a JSON object), found {}",
+            json_kind(&other)
+        ))),
+    }
+}
+
+fn json_kind(v: &serde_json::Value) -> &'static str {
+    match v {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "an array",
+        serde_json::Value::Object(_) => "an object",
+    }
+}
+
+fn from_map<T: serde::de::DeserializeOwned, E: de::Error>(
+    map: serde_json::Map<String, serde_json::Value>,
+) -> Result<T, E> {
+    serde_path_to_error::deserialize(serde_json::Value::Object(map)).map_err(|e| {
+        let path = e.path().to_string();
+        if path == "." || path.is_empty() {
+            E::custom(e.into_inner())
+        } else {
+            E::custom(format!("{path}: {}", e.into_inner()))
+        }
+    })
+}
+
+impl<'de> Deserialize<'de> for BehaviorItem {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = serde_json::Value::deserialize(d)?;
+        let map = expect_object::<D::Error>(v, "a behavior, a scaled atom or {\"bank\": id}")?;
+        if map.contains_key("bank") {
+            from_map(map).map(BehaviorItem::Bank)
+        } else if map.contains_key("atom") {
+            from_map(map).map(BehaviorItem::Atomic)
+        } else if map.contains_key("atoms") {
+            from_map(map).map(BehaviorItem::Behavior)
+        } else {
+            Err(de::Error::custom(
+                "expected a behavior (with `atoms`), a scaled atom (with `atom`) or a bank reference (with `bank`)",
+            ))
+        }
+    }
+}
+
+impl Serialize for BehaviorItem {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            BehaviorItem::Bank(b) => b.serialize(s),
+            BehaviorItem::Atomic(a) => a.serialize(s),
+            BehaviorItem::Behavior(b) => b.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for PartialPlanItem {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = serde_json::Value::deserialize(d)?;
+        let map = expect_object::<D::Error>(v, "a partial plan or {\"bank\": id}")?;
+        if map.contains_key("bank") {
+            from_map(map).map(PartialPlanItem::Bank)
+        } else if map.contains_key("behaviors") {
+            from_map(map).map(PartialPlanItem::PartialPlan)
+        } else {
+            Err(de::Error::custom(
+                "expected a partial plan (with `behaviors`) or a bank reference (with `bank`)",
+            ))
+        }
+    }
+}
+
+impl Serialize for PartialPlanItem {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            PartialPlanItem::Bank(b) => b.serialize(s),
+            PartialPlanItem::PartialPlan(p) => p.serialize(s),
+        }
+    }
+}
+
+/// Named signals, evaluated in the order written (each may use the ones before it).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Signals(pub Vec<(String, ExprSrc)>);
+
+impl<'de> Deserialize<'de> for Signals {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Signals;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an object of signal name to expression")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> Result<Signals, A::Error> {
+                let mut out: Vec<(String, ExprSrc)> = Vec::new();
+                while let Some((k, v)) = m.next_entry::<String, ExprSrc>()? {
+                    if out.iter().any(|(n, _)| *n == k) {
+                        return Err(de::Error::custom(format!("signal `{k}` is defined twice")));
+                    }
+                    out.push((k, v));
+                }
+                Ok(Signals(out))
+            }
+        }
+        d.deserialize_map(V)
+    }
+}
+
+impl Serialize for Signals {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            m.serialize_entry(k, v)?;
+        }
+        m.end()
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Missions (SPEC §7)
+// ---------------------------------------------------------------------------
+
+/// A scheduled change of the control interrupt vector (§6.3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CivDoc {
+    /// Mission time of the change, s (absent in a live change: now).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at: Option<f64>,
+    /// Name of the behavior whose CIV entry changes.
+    pub behavior: String,
+    /// New value; `false` inhibits the behavior.
+    pub value: bool,
+}
+
+/// Whether the mission's successful executions enter the behavior bank.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BankMode {
+    /// Promote by the emergent-behavior rule (default).
+    #[default]
+    Append,
+    /// Do not touch the bank.
+    Off,
+}
+
+/// A planner that generates the plan instead of a written one.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PlannerDoc {
+    /// Example 6.2.3: one turn-move-turn partial plan per leg.
+    Waypoints {
+        /// `[x, y, theta]` per waypoint.
+        waypoints: Vec<[f64; 3]>,
+        /// |α| of every atom (default 1).
+        #[serde(default = "one")]
+        speed: f64,
+        /// Name of the alphabet's move atom (default `move`).
+        #[serde(default = "default_move", rename = "move")]
+        move_atom: String,
+        /// Name of the alphabet's turn atom (default `turn`).
+        #[serde(default = "default_turn", rename = "turn")]
+        turn_atom: String,
+    },
+    /// §6.5: the reactive planner for nonholonomic mobile robots.
+    Pnmr(PnmrDoc),
+}
+
+/// Parameters of the PNMR planner (§6.5); every one has a default.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PnmrDoc {
+    /// Name of the ring sensor the planner reads.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<String>,
+    /// Speed bound v_max of g(f_a, f_r).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v_max: Option<f64>,
+    /// Gain k of g(f_a, f_r) = 1 / (k (|f_a| + |f_r|)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k: Option<f64>,
+    /// Critical radius of the obstacle-free disk below which the robot traces boundaries.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critical_radius: Option<f64>,
+    /// Safety margin ε of the collision interrupt ξ_nc (eq. 11).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    /// Permitted trace distance f_s before retracing (§6.5.2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_distance: Option<f64>,
+    /// Growth factor α > 1 of f_s after a failed pair of traces.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_growth: Option<f64>,
+    /// Upper bound on partial plans generated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_partial_plans: Option<usize>,
+    /// Reuse what earlier missions learned in the stored world (§6.5.3), default true.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learn: Option<bool>,
+    /// Draw on bank entries for candidate behaviors, default true.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub use_bank: Option<bool>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn default_move() -> String {
+    "move".into()
+}
+fn default_turn() -> String {
+    "turn".into()
+}
+fn default_tau() -> f64 {
+    1.0
+}
+fn default_dt() -> f64 {
+    0.01
+}
+fn default_max_time() -> f64 {
+    10_000.0
+}
+
+/// A mission document (SPEC §7).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionDoc {
+    /// Name.
+    pub name: String,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// An inline world (or give `world_id`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<WorldDoc>,
+    /// A stored world.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world_id: Option<i64>,
+    /// The robot.
+    pub robot: RobotDoc,
+    /// Initial state, one value per model state (a unicycle may omit theta).
+    pub start: Vec<f64>,
+    /// An inline alphabet (or give `alphabet_id`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alphabet: Option<AlphabetDoc>,
+    /// A stored alphabet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alphabet_id: Option<i64>,
+    /// Named signals.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signals: Option<Signals>,
+    /// The plan Γ: partial plans in order (or give `planner`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<Vec<PartialPlanItem>>,
+    /// Mission goal: the mission ends `goal_reached` when the centre enters it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal: Option<GoalDoc>,
+    /// A planner instead of a written plan.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planner: Option<PlannerDoc>,
+    /// τ of Θ = T + τ|Γ| (eq. 5), default 1.
+    #[serde(default = "default_tau")]
+    pub tau: f64,
+    /// Integration step, s (default 0.01).
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// Cap on mission time, s (default 10 000).
+    #[serde(default = "default_max_time")]
+    pub max_time: f64,
+    /// Scheduled control-interrupt-vector changes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub civ: Vec<CivDoc>,
+    /// Bank mode (default `append`).
+    #[serde(default)]
+    pub bank: BankMode,
+    /// Trajectory sampling interval, s (default: every integration step's
+    /// multiple that keeps at most a few thousand samples; event instants are always kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample_interval: Option<f64>,
+}
+
+// ---------------------------------------------------------------------------
+// Results (SPEC §5, §7)
+// ---------------------------------------------------------------------------
+
+/// Kind of an executed node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NodeKind {
+    /// An atom.
+    Atom,
+    /// A behavior.
+    Behavior,
+    /// A partial plan.
+    PartialPlan,
+}
+
+/// Why a node stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reason {
+    /// Its own timer expired (not an interrupt).
+    Timer,
+    /// Its own ξ (or, for a behavior, ξ^b ∧ CIV) fell.
+    Interrupt,
+    /// ξ^a was false when the atom would start: zero duration.
+    Skipped,
+    /// The control interrupt vector inhibited the behavior.
+    Inhibited,
+    /// An enclosing node ended.
+    Parent,
+    /// A repeating node whose whole pass took zero time.
+    Stalled,
+    /// Its children ran out.
+    Completed,
+    /// The goal disk was entered.
+    Goal,
+    /// The robot touched an obstacle.
+    Collision,
+    /// The mission's time cap was reached.
+    MaxTime,
+}
+
+/// One executed node (SPEC §5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Atom, behavior or partial plan.
+    pub kind: NodeKind,
+    /// The node's name.
+    pub name: String,
+    /// `[p]`, `[p, b]` or `[p, b, a]` followed by the pass of the innermost
+    /// repeating container (the behavior's pass for an atom, the partial plan's
+    /// pass for a behavior, 0 for a partial plan).
+    pub path: Vec<usize>,
+    /// The pass of the enclosing partial plan.
+    #[serde(default)]
+    pub pp_pass: usize,
+    /// Start, mission time.
+    pub start: f64,
+    /// End, mission time.
+    pub end: f64,
+    /// Why it stopped.
+    pub reason: Reason,
+    /// The interrupt level of what stopped it, null when nothing did.
+    pub level: Option<u8>,
+    /// For atoms: the α it ran with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<Vec<f64>>,
+    /// For atoms: the β it was given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<f64>,
+}
+
+/// How a mission ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The plan ran out.
+    Completed,
+    /// The mission goal was reached.
+    GoalReached,
+    /// The robot touched an obstacle.
+    Collision,
+    /// The time (or step) cap was reached.
+    MaxTime,
+    /// Endless chattering: too many atom starts in too short a time.
+    Zeno,
+    /// Cancelled by a user.
+    Cancelled,
+    /// The engine or the planner could not go on.
+    Error,
+}
+
+/// The measures of an execution (§6.2.1).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Performance {
+    /// T(Γ) = Σ T(π), s.
+    pub duration: f64,
+    /// |Γ| = Σ |π|.
+    pub length: usize,
+    /// τ.
+    pub tau: f64,
+    /// Θ(Γ) = T(Γ) + τ|Γ| (eq. 5).
+    pub theta: f64,
+    /// Atoms actually executed.
+    #[serde(default)]
+    pub switches: usize,
+    /// Length of the path travelled by the robot's centre.
+    #[serde(default)]
+    pub distance: f64,
+}
+
+/// The displacement of a bank entry, in the frame of its start pose.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Effect {
+    /// Forward displacement.
+    pub dx: f64,
+    /// Leftward displacement.
+    pub dy: f64,
+    /// Heading change.
+    pub dtheta: f64,
+}
+
+// ---------------------------------------------------------------------------
+// The behavior bank (SPEC §6)
+// ---------------------------------------------------------------------------
+
+/// Kind of a bank entry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EntryKind {
+    /// A promoted behavior.
+    Behavior,
+    /// A promoted partial plan.
+    PartialPlan,
+}
+
+/// The cleaned-up program of a bank entry, self-contained: it carries the
+/// definitions of the atoms it uses, so a plan can inline it with any alphabet.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BankBody {
+    /// The atoms the program uses, as defined in the source alphabet.
+    pub atoms: Vec<AtomDoc>,
+    /// The program: a behavior ...
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub behavior: Option<BehaviorDoc>,
+    /// ... or a partial plan.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub partial_plan: Option<PartialPlanDoc>,
+}
+
+/// Interrupts a promoted execution received, by level.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct InterruptCounts {
+    /// Level-0 interrupts (including skipped atoms).
+    pub level0: usize,
+    /// Level-1 interrupts (partial plans only).
+    pub level1: usize,
+}
+
+/// Why the bank rule promoted or refused one executed behavior or partial plan.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DecisionReason {
+    /// Stored as a new entry.
+    Promoted,
+    /// Equal (by canonical key) to an existing entry: `times_seen` went up.
+    Duplicate,
+    /// A behavior that received a level-1 interrupt (or stalled).
+    Level1Interrupt,
+    /// Ended or cut by a level-2 interrupt.
+    Level2Interrupt,
+    /// Inhibited by the control interrupt vector.
+    Inhibited,
+    /// The mission had a collision: nothing is promoted.
+    Collision,
+    /// Did not run to its end (cut by its parent's timer or by the mission's end).
+    NotFinished,
+    /// A partial plan with a goal that it did not reach.
+    GoalMissed,
+    /// Nothing executed (every atom skipped): nothing to store.
+    Empty,
+    /// The mission's bank mode is `off`.
+    BankOff,
+}
+
+/// What the engine reports of one simulated mission (the part of a mission
+/// result that does not depend on the store).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Execution {
+    /// How the mission ended.
+    pub outcome: Option<Outcome>,
+    /// A human-readable note on the outcome (e.g. which cap was hit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    /// T, |Γ|, τ, Θ, switches.
+    pub performance: Performance,
+    /// The state at the end.
+    pub final_state: Vec<f64>,
+    /// Mission time at the end.
+    pub final_time: f64,
+    /// Every executed node, in the order they ended.
+    pub events: Vec<Event>,
+    /// `[time, x, y, theta]` samples, always including the event instants.
+    pub trajectory: Vec<[f64; 4]>,
+    /// Planner missions: the partial plans generated, their obstacle-free disks, what was reused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planner: Option<serde_json::Value>,
+}
