@@ -54,8 +54,26 @@ pub struct Resolved {
     pub alphabet: Option<AlphabetDoc>,
     /// Bank entries by id.
     pub bank: HashMap<i64, BankBody>,
-    /// What earlier planner missions learned in the stored world (§6.5.3), opaque to the caller.
+    /// What earlier planner missions learned in the stored world (§6.5.3), opaque
+    /// to the caller: the value an earlier execution left in `planner.world_memory`.
     pub world_memory: Option<serde_json::Value>,
+    /// Bank entries a planner may draw on (same model), best Θ first.
+    pub bank_pool: Vec<PoolEntry>,
+}
+
+/// A bank entry offered to a planner as a candidate behavior or partial plan.
+#[derive(Clone, Debug)]
+pub struct PoolEntry {
+    /// Bank entry id.
+    pub id: i64,
+    /// Behavior or partial plan.
+    pub kind: mdle_client::wire::EntryKind,
+    /// The cleaned program.
+    pub body: BankBody,
+    /// Its displacement in its start frame.
+    pub effect: mdle_client::wire::Effect,
+    /// Its measures.
+    pub performance: mdle_client::wire::Performance,
 }
 
 /// The ids a mission document refers to.
