@@ -586,6 +586,10 @@ pub struct MissionDoc {
     pub robot: RobotDoc,
     /// Initial state, one value per model state (a unicycle may omit theta).
     pub start: Vec<f64>,
+    /// Mission time at the start, s (default 0; a bank replay starts at its
+    /// source's start time so that time-dependent signals agree).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_time: Option<f64>,
     /// An inline alphabet (or give `alphabet_id`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alphabet: Option<AlphabetDoc>,
@@ -695,6 +699,12 @@ pub struct Event {
     /// For atoms: the β it was given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub beta: Option<f64>,
+    /// For behaviors and partial plans: the state when it started.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_state: Option<Vec<f64>>,
+    /// For behaviors and partial plans: the state when it ended.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_state: Option<Vec<f64>>,
 }
 
 /// How a mission ended.

@@ -1,11 +1,22 @@
 //! The behavior bank's emergent-behavior rule (§6.3, SPEC §6): which executed
 //! behaviors and partial plans are promoted, and their cleaned-up versions.
+//!
+//! "If a behavior successfully completes its tasks receiving only zero level
+//! interrupts, then this behavior in its cleaned up version (removing
+//! unnecessary atoms, and scaling T_i^a appropriately) is loaded into the
+//! behavior bank. Alternatively a partial plan could successfully execute with
+//! interrupts of level zero or level 1." The rule reads only the events: every
+//! stop of every node records why it stopped.
 
 use super::document::Mission;
+use super::language::{Atom, PartialPlan};
+use super::waypoints::wrap;
 use mdle_client::wire::{
-    BankBody, DecisionReason, Effect, EntryKind, Execution, InterruptCounts, MissionDoc,
-    Performance,
+    AlphabetDoc, AtomDoc, BankBody, BankMode, BehaviorDoc, BehaviorItem, DecisionReason, Effect,
+    EntryKind, Event, Execution, InterruptCounts, MissionDoc, NodeKind, Outcome, PartialPlanDoc,
+    PartialPlanItem, Performance, Reason, ScaledAtomDoc,
 };
+use std::sync::Arc;
 
 /// A cleaned-up execution ready to be stored.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,7 +37,7 @@ pub struct Candidate {
     pub start_time: f64,
     /// State when it ended.
     pub end_state: Vec<f64>,
-    /// The model's canonical name (`unicycle`, `point2d` or `custom:<hash>`).
+    /// The model's canonical name (`unicycle`, `point2d` or `custom:<digest>`).
     pub model: String,
 }
 
@@ -47,20 +58,544 @@ pub struct Decision {
     pub candidate: Option<Candidate>,
 }
 
-/// Applies the emergent-behavior rule to a finished execution.
-pub fn decide(_mission: &Mission, _execution: &Execution) -> Vec<Decision> {
-    Vec::new()
+/// One executed atom of a cleaned word.
+#[derive(Clone)]
+struct Exec {
+    atom: Arc<Atom>,
+    alpha: Vec<f64>,
+    duration: f64,
+}
+
+/// The partial plans that ran: the written plan, or those a planner generated
+/// (reported in `planner.partial_plans` with their atoms in `planner.atoms`).
+fn executed_plan(mission: &Mission, execution: &Execution) -> Vec<PartialPlan> {
+    if mission.planner.is_none() {
+        return mission.plan.clone();
+    }
+    let Some(rep) = &execution.planner else {
+        return vec![];
+    };
+    let atoms: Vec<AtomDoc> = rep
+        .get("atoms")
+        .and_then(|a| serde_json::from_value(a.clone()).ok())
+        .unwrap_or_default();
+    let pps: Vec<PartialPlanDoc> = rep
+        .get("partial_plans")
+        .and_then(|a| serde_json::from_value(a.clone()).ok())
+        .unwrap_or_default();
+    let Ok(atoms) = mission.build_atoms(&atoms) else {
+        return vec![];
+    };
+    pps.iter()
+        .filter_map(|d| mission.build_partial_plan(&atoms, d).ok())
+        .collect()
+}
+
+/// Applies the emergent-behavior rule to a finished execution. Returns one
+/// decision per executed behavior and partial plan (none in bank mode `off`).
+pub fn decide(mission: &Mission, execution: &Execution) -> Vec<Decision> {
+    if mission.bank == BankMode::Off {
+        return Vec::new();
+    }
+    let plan = executed_plan(mission, execution);
+    let collision = execution.outcome == Some(Outcome::Collision);
+    let events = &execution.events;
+    let mut out = Vec::new();
+    for (i, e) in events.iter().enumerate() {
+        let kind = match e.kind {
+            NodeKind::Atom => continue,
+            NodeKind::Behavior => EntryKind::Behavior,
+            NodeKind::PartialPlan => EntryKind::PartialPlan,
+        };
+        let mut d = Decision {
+            kind,
+            name: e.name.clone(),
+            path: e.path.clone(),
+            reason: DecisionReason::Promoted,
+            message: String::new(),
+            candidate: None,
+        };
+        if collision {
+            d.reason = DecisionReason::Collision;
+            d.message = "the mission had a collision: nothing it did is promoted".into();
+            out.push(d);
+            continue;
+        }
+        let verdict = match kind {
+            EntryKind::Behavior => behavior_verdict(e, events, i),
+            EntryKind::PartialPlan => pp_verdict(e, events, i, plan.get(e.path[0])),
+        };
+        if let Err((reason, message)) = verdict {
+            d.reason = reason;
+            d.message = message;
+            out.push(d);
+            continue;
+        }
+        let cleaned = match kind {
+            EntryKind::Behavior => clean_behavior(mission, &plan, e, events, i),
+            EntryKind::PartialPlan => clean_partial_plan(mission, &plan, e, events, i),
+        };
+        match cleaned {
+            Some(c) => {
+                d.message = format!(
+                    "ran to its end with {} level-0 and {} level-1 interrupts",
+                    c.interrupts.level0, c.interrupts.level1
+                );
+                d.candidate = Some(c);
+            }
+            None => {
+                d.reason = DecisionReason::Empty;
+                d.message = "no atom executed: nothing to store".into();
+            }
+        }
+        out.push(d);
+    }
+    out
+}
+
+/// The events of the children of the node whose event is `events[i]`: those
+/// before it, inside its time span, whose path extends its path.
+fn children(events: &[Event], i: usize, kind: NodeKind) -> impl Iterator<Item = &Event> {
+    let e = &events[i];
+    let prefix: &[usize] = match e.kind {
+        NodeKind::PartialPlan => &e.path[..1],
+        _ => &e.path[..2],
+    };
+    let pp_pass = e.pp_pass;
+    let pp_node = e.kind == NodeKind::PartialPlan;
+    events[..i]
+        .iter()
+        .rev()
+        .take_while(move |c| c.end >= e.start)
+        .filter(move |c| {
+            c.kind == kind
+                && c.path.starts_with(prefix)
+                && c.start >= e.start
+                && c.end <= e.end
+                && (pp_node || c.pp_pass == pp_pass)
+        })
+}
+
+fn reason_name(r: Reason) -> &'static str {
+    match r {
+        Reason::Timer => "timer",
+        Reason::Interrupt => "interrupt",
+        Reason::Skipped => "skipped",
+        Reason::Inhibited => "inhibited",
+        Reason::Parent => "parent",
+        Reason::Stalled => "stalled",
+        Reason::Completed => "completed",
+        Reason::Goal => "goal",
+        Reason::Collision => "collision",
+        Reason::MaxTime => "max_time",
+    }
+}
+
+/// Why the node did not run to its end, from its own reason and level.
+fn unfinished(e: &Event, events: &[Event], i: usize) -> (DecisionReason, String) {
+    match (e.reason, e.level) {
+        (Reason::Inhibited, _) => (
+            DecisionReason::Inhibited,
+            "inhibited by the control interrupt vector".into(),
+        ),
+        (Reason::Interrupt, Some(1)) | (Reason::Stalled, Some(1)) => (
+            DecisionReason::Level1Interrupt,
+            format!("received a level-1 interrupt ({})", reason_name(e.reason)),
+        ),
+        (Reason::Interrupt, Some(2)) | (Reason::Stalled, Some(2)) => (
+            DecisionReason::Level2Interrupt,
+            format!("received a level-2 interrupt ({})", reason_name(e.reason)),
+        ),
+        (Reason::Parent, Some(2)) => {
+            // Cut by its partial plan: by a level-2 interrupt or by its timer?
+            let pp = events[i..]
+                .iter()
+                .find(|p| p.kind == NodeKind::PartialPlan && p.path[0] == e.path[0]);
+            match pp {
+                Some(p) if p.reason == Reason::Interrupt || p.reason == Reason::Stalled => (
+                    DecisionReason::Level2Interrupt,
+                    "cut by a level-2 interrupt of its partial plan".into(),
+                ),
+                _ => (
+                    DecisionReason::NotFinished,
+                    "cut by its partial plan's timer".into(),
+                ),
+            }
+        }
+        (r, _) => (
+            DecisionReason::NotFinished,
+            format!("did not run to its end ({})", reason_name(r)),
+        ),
+    }
+}
+
+fn behavior_verdict(e: &Event, events: &[Event], i: usize) -> Result<(), (DecisionReason, String)> {
+    let ran_to_end = matches!(
+        (e.reason, e.level),
+        (Reason::Completed, _) | (Reason::Timer, Some(1)) | (Reason::Goal, _)
+    );
+    if !ran_to_end {
+        return Err(unfinished(e, events, i));
+    }
+    Ok(())
+}
+
+fn pp_verdict(
+    e: &Event,
+    events: &[Event],
+    i: usize,
+    pp: Option<&PartialPlan>,
+) -> Result<(), (DecisionReason, String)> {
+    let ran_to_end = matches!(
+        (e.reason, e.level),
+        (Reason::Completed, _) | (Reason::Timer, Some(2)) | (Reason::Goal, _)
+    );
+    if !ran_to_end {
+        return Err(unfinished(e, events, i));
+    }
+    if pp.and_then(|p| p.goal).is_some() && !(e.reason == Reason::Goal && e.level == Some(2)) {
+        return Err((
+            DecisionReason::GoalMissed,
+            "it has a goal and did not reach it".into(),
+        ));
+    }
+    // A partial plan that ended by its own timer, goal or completion received
+    // no level-2 interrupt (that would have been its own end); behaviors it cut
+    // at its end count for the behaviors' decisions, not for its own.
+    Ok(())
+}
+
+/// The cleaned word of one behavior execution: skipped atoms removed,
+/// consecutive executions of the same atom with the same α merged (when U does
+/// not read `t`), in order.
+fn executed_word(plan: &[PartialPlan], events: &[Event], i: usize) -> (Vec<Exec>, usize) {
+    let mut atoms: Vec<&Event> = children(events, i, NodeKind::Atom).collect();
+    atoms.reverse();
+    let level0 = atoms
+        .iter()
+        .filter(|a| matches!(a.reason, Reason::Interrupt | Reason::Skipped) && a.level == Some(0))
+        .count();
+    let mut word: Vec<Exec> = Vec::new();
+    for a in atoms {
+        let d = a.end - a.start;
+        if a.reason == Reason::Skipped || d <= 0.0 {
+            continue;
+        }
+        let Some(sa) = plan
+            .get(a.path[0])
+            .and_then(|p| p.behaviors.get(a.path[1]))
+            .and_then(|b| b.word.get(a.path[2]))
+        else {
+            continue;
+        };
+        let alpha = a.alpha.clone().unwrap_or_else(|| sa.alpha.clone());
+        if let Some(last) = word.last_mut() {
+            if Arc::ptr_eq(&last.atom, &sa.atom) && last.alpha == alpha && !sa.atom.uses_t {
+                last.duration += d;
+                continue;
+            }
+        }
+        word.push(Exec {
+            atom: sa.atom.clone(),
+            alpha,
+            duration: d,
+        });
+    }
+    (word, level0)
+}
+
+fn scaled_doc(x: &Exec) -> ScaledAtomDoc {
+    ScaledAtomDoc {
+        atom: x.atom.name.clone(),
+        alpha: Some(x.alpha.clone()),
+        beta: Some(x.duration / x.atom.t),
+    }
+}
+
+fn cleaned_behavior_doc(
+    plan: &[PartialPlan],
+    e: &Event,
+    events: &[Event],
+    i: usize,
+) -> Option<(BehaviorDoc, Vec<Exec>, usize)> {
+    let (word, level0) = executed_word(plan, events, i);
+    if word.is_empty() {
+        return None;
+    }
+    let beh = plan
+        .get(e.path[0])
+        .and_then(|p| p.behaviors.get(e.path[1]))?;
+    let xi = if beh.atomic { None } else { beh.to_doc().xi };
+    Some((
+        BehaviorDoc {
+            name: e.name.clone(),
+            description: None,
+            atoms: word.iter().map(scaled_doc).collect(),
+            xi,
+            t: Some(e.end - e.start),
+            repeat: false,
+        },
+        word,
+        level0,
+    ))
+}
+
+fn atom_docs<'a>(words: impl Iterator<Item = &'a Exec>) -> Vec<AtomDoc> {
+    let mut out: Vec<AtomDoc> = Vec::new();
+    for x in words {
+        if !out.iter().any(|a| a.name == x.atom.name) {
+            out.push(x.atom.doc.clone());
+        }
+    }
+    out
+}
+
+/// Number formatting for canonical keys: 10 significant digits (β and α
+/// rounded to better than 1e-9 relative).
+fn num(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else {
+        format!("{v:.9e}")
+    }
+}
+
+fn atom_identity(a: &Atom) -> String {
+    let def = serde_json::json!({"u": a.doc.u, "xi": a.xi.normalized(), "t": a.t});
+    format!("{}#{}", a.name, super::document::fnv_hex(&def.to_string()))
+}
+
+fn word_key(word: &[Exec]) -> String {
+    word.iter()
+        .map(|x| {
+            let alpha: Vec<String> = x.alpha.iter().map(|v| num(*v)).collect();
+            format!(
+                "{}({};{})",
+                atom_identity(&x.atom),
+                alpha.join(","),
+                num(x.duration / x.atom.t)
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn effect(mission: &Mission, start: &[f64], end: &[f64]) -> Effect {
+    let (x0, y0, t0) = mission.model.pose_of(start);
+    let (x1, y1, t1) = mission.model.pose_of(end);
+    let (s, c) = t0.sin_cos();
+    let (dx, dy) = (x1 - x0, y1 - y0);
+    Effect {
+        dx: c * dx + s * dy,
+        dy: -s * dx + c * dy,
+        dtheta: wrap(t1 - t0),
+    }
+}
+
+fn clean_behavior(
+    mission: &Mission,
+    plan: &[PartialPlan],
+    e: &Event,
+    events: &[Event],
+    i: usize,
+) -> Option<Candidate> {
+    let (doc, word, level0) = cleaned_behavior_doc(plan, e, events, i)?;
+    let duration = e.end - e.start;
+    let length = word.len();
+    let xi = doc
+        .xi
+        .as_ref()
+        .map(|x| x.to_source())
+        .unwrap_or_else(|| "true".into());
+    let key = format!(
+        "behavior|{}|xi={}|{}",
+        mission.model.key,
+        normalize_src(mission, &xi),
+        word_key(&word)
+    );
+    let start_state = e.start_state.clone().unwrap_or_default();
+    let end_state = e.end_state.clone().unwrap_or_default();
+    Some(Candidate {
+        key,
+        body: BankBody {
+            atoms: atom_docs(word.iter()),
+            behavior: Some(doc),
+            partial_plan: None,
+        },
+        performance: Performance {
+            duration,
+            length,
+            tau: mission.tau,
+            theta: duration + mission.tau * length as f64,
+            switches: length,
+            distance: 0.0,
+        },
+        effect: effect(mission, &start_state, &end_state),
+        interrupts: InterruptCounts { level0, level1: 0 },
+        start_time: e.start,
+        start_state,
+        end_state,
+        model: mission.model.key.clone(),
+    })
+}
+
+fn normalize_src(mission: &Mission, src: &str) -> String {
+    mission
+        .compile(src)
+        .map(|e| e.normalized())
+        .unwrap_or_else(|_| src.to_string())
+}
+
+fn clean_partial_plan(
+    mission: &Mission,
+    plan: &[PartialPlan],
+    e: &Event,
+    events: &[Event],
+    i: usize,
+) -> Option<Candidate> {
+    let pp = plan.get(e.path[0])?;
+    let mut behaviors: Vec<BehaviorItem> = Vec::new();
+    let mut keys: Vec<String> = Vec::new();
+    let mut all: Vec<Exec> = Vec::new();
+    let (mut level0, mut level1) = (0, 0);
+    let mut kids: Vec<(usize, &Event)> = Vec::new();
+    for (j, c) in events[..i].iter().enumerate().rev() {
+        if c.end < e.start {
+            break;
+        }
+        if c.kind == NodeKind::Behavior
+            && c.path[0] == e.path[0]
+            && c.start >= e.start
+            && c.end <= e.end
+        {
+            kids.push((j, c));
+        }
+    }
+    kids.reverse();
+    for (j, b) in kids {
+        if b.level == Some(1) {
+            level1 += 1;
+        }
+        let Some((doc, word, l0)) = cleaned_behavior_doc(plan, b, events, j) else {
+            continue;
+        };
+        level0 += l0;
+        let xi = doc
+            .xi
+            .as_ref()
+            .map(|x| x.to_source())
+            .unwrap_or_else(|| "true".into());
+        keys.push(format!(
+            "[xi={}|{}]",
+            normalize_src(mission, &xi),
+            word_key(&word)
+        ));
+        all.extend(word);
+        behaviors.push(BehaviorItem::Behavior(doc));
+    }
+    if behaviors.is_empty() {
+        return None;
+    }
+    let duration = e.end - e.start;
+    let length = all.len();
+    let goal = pp.goal.map(|g| g.to_doc());
+    let xi = pp.to_doc().xi;
+    let xi_src = xi
+        .as_ref()
+        .map(|x| x.to_source())
+        .unwrap_or_else(|| "true".into());
+    let goal_key = goal
+        .as_ref()
+        .map(|g| format!("{},{},{}", num(g.x), num(g.y), num(g.radius)))
+        .unwrap_or_default();
+    let key = format!(
+        "partial_plan|{}|xi={}|goal={}|{}",
+        mission.model.key,
+        normalize_src(mission, &xi_src),
+        goal_key,
+        keys.join(" ")
+    );
+    let doc = PartialPlanDoc {
+        name: e.name.clone(),
+        description: None,
+        behaviors,
+        xi,
+        t: Some(duration),
+        repeat: false,
+        goal,
+    };
+    let start_state = e.start_state.clone().unwrap_or_default();
+    let end_state = e.end_state.clone().unwrap_or_default();
+    Some(Candidate {
+        key,
+        body: BankBody {
+            atoms: atom_docs(all.iter()),
+            behavior: None,
+            partial_plan: Some(doc),
+        },
+        performance: Performance {
+            duration,
+            length,
+            tau: mission.tau,
+            theta: duration + mission.tau * length as f64,
+            switches: length,
+            distance: 0.0,
+        },
+        effect: effect(mission, &start_state, &end_state),
+        interrupts: InterruptCounts { level0, level1 },
+        start_time: e.start,
+        start_state,
+        end_state,
+        model: mission.model.key.clone(),
+    })
 }
 
 /// A mission document that replays a bank entry from `start` (at mission time
-/// `start_time`) in the world and with the robot of `source`.
+/// `start_time`) in the world, with the robot, signals and goal of `source`.
+/// The entry's atoms form the alphabet; the bank mode is `off` (a replay does
+/// not promote itself again) and no CIV change is scheduled.
 pub fn replay_document(
     source: &MissionDoc,
-    _body: &BankBody,
+    body: &BankBody,
     start: Vec<f64>,
-    _start_time: f64,
+    start_time: f64,
 ) -> MissionDoc {
     let mut doc = source.clone();
+    doc.name = format!("replay of {}", source.name);
     doc.start = start;
+    doc.start_time = Some(start_time);
+    doc.alphabet_id = None;
+    doc.alphabet = Some(AlphabetDoc {
+        name: "bank entry".into(),
+        description: None,
+        model: source.robot.model.clone(),
+        atoms: body.atoms.clone(),
+        alpha_range: None,
+    });
+    let pp = match (&body.partial_plan, &body.behavior) {
+        (Some(pp), _) => pp.clone(),
+        (None, Some(b)) => PartialPlanDoc {
+            name: b.name.clone(),
+            description: None,
+            behaviors: vec![BehaviorItem::Behavior(b.clone())],
+            xi: None,
+            t: None,
+            repeat: false,
+            goal: None,
+        },
+        (None, None) => PartialPlanDoc {
+            name: "empty".into(),
+            description: None,
+            behaviors: vec![],
+            xi: None,
+            t: None,
+            repeat: false,
+            goal: None,
+        },
+    };
+    doc.plan = Some(vec![PartialPlanItem::PartialPlan(pp)]);
+    doc.planner = None;
+    doc.civ = Vec::new();
+    doc.bank = BankMode::Off;
     doc
 }
