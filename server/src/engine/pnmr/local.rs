@@ -1,0 +1,194 @@
+//! Planning in the obstacle-free disk (§6.4, §6.5.1): the ring readings, the
+//! obstacle-free disk B_ofd, the Coulomb-like potential field whose resultant
+//! picks the control point on the disk's circumference, and the velocity
+//! scaling g(f_a, f_r).
+
+use super::super::executor::Sim;
+use super::super::geometry::Point;
+use super::alphabet::Ring;
+use std::f64::consts::TAU;
+
+/// The ring readings at one pose: what the planner knows of the obstacles.
+#[derive(Clone, Debug)]
+pub struct Scan {
+    /// Pose (x, y, θ) where the rays were read.
+    pub pose: (f64, f64, f64),
+    /// Reading of each ray (max_range when nothing is in reach).
+    pub d: Vec<f64>,
+    /// World angle of each ray.
+    pub angle: Vec<f64>,
+    /// Reach of the rays.
+    pub max_range: f64,
+}
+
+impl Scan {
+    /// Reads the ring through the mission's scope (`sim.value("sonar_3")`).
+    pub fn read(sim: &Sim, ring: &Ring) -> Scan {
+        let pose = sim.pose();
+        let d = ring
+            .rays
+            .iter()
+            .map(|n| sim.value(n).unwrap_or(ring.max_range))
+            .collect();
+        let angle = (0..ring.count).map(|k| pose.2 + ring.angle(k)).collect();
+        Scan {
+            pose,
+            d,
+            angle,
+            max_range: ring.max_range,
+        }
+    }
+
+    /// The robot's position.
+    pub fn at(&self) -> Point {
+        Point::new(self.pose.0, self.pose.1)
+    }
+
+    /// Boundary points the rays detected (the point charges of §6.5.1).
+    pub fn hits(&self) -> impl Iterator<Item = (usize, Point)> + '_ {
+        let o = self.at();
+        self.d
+            .iter()
+            .zip(&self.angle)
+            .enumerate()
+            .filter(|(_, (d, _))| **d < self.max_range)
+            .map(move |(k, (d, a))| (k, o + *d * Point::new(a.cos(), a.sin())))
+    }
+
+    /// The smallest reading.
+    pub fn min(&self) -> f64 {
+        self.d.iter().copied().fold(self.max_range, f64::min)
+    }
+
+    /// The smallest reading of the rays within `half_width` (radians) of the
+    /// world direction `dir`, or of the nearest ray when none is.
+    pub fn clear_along(&self, dir: f64, half_width: f64) -> f64 {
+        let mut best = (f64::INFINITY, self.max_range);
+        let mut m = f64::INFINITY;
+        for (d, a) in self.d.iter().zip(&self.angle) {
+            let off = super::super::waypoints::wrap(a - dir).abs();
+            if off <= half_width {
+                m = m.min(*d);
+            }
+            if off < best.0 {
+                best = (off, *d);
+            }
+        }
+        if m.is_finite() {
+            m
+        } else {
+            best.1
+        }
+    }
+
+    /// Angular spacing of the rays.
+    pub fn spacing(&self) -> f64 {
+        TAU / self.d.len().max(1) as f64
+    }
+}
+
+/// An obstacle-free disk B_ofd: centred at the robot, of the radius within which
+/// the robot's centre may move keeping its whole disk (plus ε) off every
+/// boundary point the rays see.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Disk {
+    /// Centre x.
+    pub x: f64,
+    /// Centre y.
+    pub y: f64,
+    /// Radius (for the robot's centre).
+    pub r: f64,
+}
+
+impl Disk {
+    /// B_ofd from a scan: radius `min_k d_k − radius − ε`, at least 0.
+    pub fn from_scan(scan: &Scan, clearance: f64) -> Disk {
+        Disk {
+            x: scan.pose.0,
+            y: scan.pose.1,
+            r: (scan.min() - clearance).max(0.0),
+        }
+    }
+    /// The centre.
+    pub fn c(&self) -> Point {
+        Point::new(self.x, self.y)
+    }
+    /// Whether the point lies inside (within `tol`).
+    pub fn contains(&self, p: Point, tol: f64) -> bool {
+        (p - self.c()).norm() <= self.r + tol
+    }
+    /// As `[x, y, r]`.
+    pub fn to_array(self) -> [f64; 3] {
+        [self.x, self.y, self.r]
+    }
+}
+
+/// The resultant of the potential field at the robot (§6.5.1).
+#[derive(Clone, Copy, Debug)]
+pub struct Field {
+    /// Net attractive force (the goal's negative charge).
+    pub fa: Point,
+    /// Net repulsive force (the detected boundary points' positive charges).
+    pub fr: Point,
+}
+
+/// Charges of the field.
+#[derive(Clone, Copy, Debug)]
+pub struct Charges {
+    /// Goal charge magnitude (times the robot's).
+    pub goal: f64,
+    /// Total obstacle charge spread over the rays (times the robot's).
+    pub obstacle: f64,
+    /// Robot radius: distances are measured from the robot's boundary.
+    pub radius: f64,
+}
+
+impl Field {
+    /// Coulomb-like field: the goal attracts with `q_g / max(1, D)^0 ·` a unit
+    /// pull that grows as 1/D² inside unit distance; every detected boundary
+    /// point repels with `w_k q_o / n / δ²`, δ its distance to the robot's disk,
+    /// w_k heavier for the forward rays (charges depend on the sensor).
+    pub fn at(scan: &Scan, goal: Point, q: Charges) -> Field {
+        let x = scan.at();
+        let to_goal = goal - x;
+        let dg = to_goal.norm();
+        let fa = if dg > 1e-12 {
+            to_goal / dg * (q.goal / dg.min(1.0).powi(2))
+        } else {
+            Point::zeros()
+        };
+        let n = scan.d.len().max(1) as f64;
+        let mut fr = Point::zeros();
+        for (k, p) in scan.hits() {
+            let away = x - p;
+            let dist = away.norm();
+            if dist <= 1e-12 {
+                continue;
+            }
+            let delta = (dist - q.radius).max(0.05);
+            let rel = super::super::waypoints::wrap(scan.angle[k] - scan.pose.2);
+            let w = 0.75 + 0.25 * rel.cos();
+            fr += away / dist * (w * q.obstacle / n / (delta * delta));
+        }
+        Field { fa, fr }
+    }
+
+    /// Direction of the resultant f_a + f_r (world angle).
+    pub fn direction(&self) -> f64 {
+        let f = self.fa + self.fr;
+        f.y.atan2(f.x)
+    }
+
+    /// The velocity scaling g(f_a, f_r) of §6.5.1:
+    /// `min(v_max, 1 / (k (|f_a| + |f_r|)))`, floored at `v_min`.
+    pub fn speed(&self, v_max: f64, k: f64, v_min: f64) -> f64 {
+        let s = self.fa.norm() + self.fr.norm();
+        let g = if s * k > 0.0 { 1.0 / (k * s) } else { v_max };
+        g.min(v_max).max(v_min.min(v_max))
+    }
+}
+
+/// The control point: where the resultant's direction meets the disk's circumference.
+pub fn control_point(disk: &Disk, dir: f64) -> Point {
+    disk.c() + disk.r * Point::new(dir.cos(), dir.sin())
+}
