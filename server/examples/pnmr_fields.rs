@@ -194,6 +194,7 @@ struct Run {
     wall_ms: f64,
     memory: Option<serde_json::Value>,
     message: Option<String>,
+    report: Option<serde_json::Value>,
 }
 
 fn run(doc: &MissionDoc, memory: Option<serde_json::Value>) -> Run {
@@ -212,6 +213,7 @@ fn run(doc: &MissionDoc, memory: Option<serde_json::Value>) -> Run {
         wall_ms,
         memory: ex.planner.as_ref().and_then(|p| p.get("world_memory").cloned()),
         message: ex.message,
+        report: ex.planner,
     }
 }
 
@@ -231,6 +233,9 @@ fn main() {
                 "{k}: {:?} {:?} theta {:.2} distance {:.2} wall {:.2} ms",
                 r.outcome, r.message, r.theta, r.distance, r.wall_ms
             );
+            if args.iter().any(|a| a == "--verbose") {
+                print_report(r.report.as_ref());
+            }
         }
         return;
     }
@@ -308,5 +313,25 @@ fn main() {
     println!("| Θ second / first (both reached, n={}) | mean {:.2}, median {:.2}, max {:.2} |", thetas.len(), mean(&thetas), median(&thetas), max(&thetas));
     for f in fails {
         println!("  not reached: {f}");
+    }
+}
+
+fn print_report(rep: Option<&serde_json::Value>) {
+    let Some(rep) = rep else { return };
+    println!("  reused: {}", rep["reused"]);
+    println!("  modes: {}  bank_used: {}", rep["modes"], rep["bank_used"]);
+    for i in rep["partial_plans_info"].as_array().into_iter().flatten() {
+        let f = |k: &str| i.get(k).cloned().unwrap_or_default();
+        let arr = |k: &str| {
+            i.get(k)
+                .and_then(|v| v.as_array())
+                .map(|a| a.iter().map(|x| format!("{:.2}", x.as_f64().unwrap_or(f64::NAN))).collect::<Vec<_>>().join(","))
+                .unwrap_or_default()
+        };
+        println!(
+            "  p{} {} [{}] -> [{}] disk [{}] cp [{}] {} {} {}/{} side {}",
+            f("p"), f("mode"), arr("start"), arr("end"), arr("disk"), arr("control_point"), f("chosen"),
+            f("speed"), f("reason"), f("level"), f("side")
+        );
     }
 }

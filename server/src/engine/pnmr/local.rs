@@ -81,6 +81,60 @@ impl Scan {
         }
     }
 
+    /// The boundary as the rays sample it, for clearance checks: the chord
+    /// between consecutive hits whose readings differ by less than `gap`, and
+    /// each run of hits extrapolated past its end points along the sampled
+    /// boundary up to the next ray (where an unseen corner can be). A vertex
+    /// between two rays lies where the extrapolations of its faces meet.
+    pub fn edges(&self, gap: f64) -> Vec<(Point, Point)> {
+        let n = self.d.len();
+        let o = self.at();
+        let hit = |k: usize| self.d[k] < self.max_range;
+        let pt = |k: usize| o + self.d[k] * Point::new(self.angle[k].cos(), self.angle[k].sin());
+        let linked = |a: usize, b: usize| hit(a) && hit(b) && (self.d[a] - self.d[b]).abs() < gap;
+        let mut out = Vec::new();
+        if n < 2 {
+            return out;
+        }
+        for k in 0..n {
+            if !hit(k) {
+                continue;
+            }
+            let (prev, next) = ((k + n - 1) % n, (k + 1) % n);
+            let p = pt(k);
+            if linked(k, next) {
+                out.push((p, pt(next)));
+            }
+            // Extrapolate the boundary through p toward the neighbouring rays.
+            let cap = 1.5 * self.d[k] * self.spacing();
+            for (from, toward) in [(prev, next), (next, prev)] {
+                if !linked(from, k) {
+                    continue;
+                }
+                let u = p - pt(from);
+                let len = u.norm();
+                if len <= 1e-12 {
+                    continue;
+                }
+                let u = u / len;
+                let r = Point::new(self.angle[toward].cos(), self.angle[toward].sin());
+                // p + s u = o + t r  →  s = cross(o − p, r) / cross(u, r)
+                let den = u.x * r.y - u.y * r.x;
+                let w = o - p;
+                let s = if den.abs() > 1e-12 {
+                    (w.x * r.y - w.y * r.x) / den
+                } else {
+                    cap
+                };
+                let s = if s > 0.0 { s.min(cap) } else { 0.0 };
+                if s > 0.0 {
+                    out.push((p, p + s * u));
+                }
+            }
+        }
+        out
+    }
+
     /// Angular spacing of the rays.
     pub fn spacing(&self) -> f64 {
         TAU / self.d.len().max(1) as f64

@@ -15,6 +15,8 @@ use serde::{Deserialize, Serialize};
 
 /// Most disks kept per world (the largest win).
 pub const MAX_DISKS: usize = 240;
+/// Most links kept per world (the latest win).
+pub const MAX_LINKS: usize = 400;
 /// Most successful plans kept per world (the latest win).
 pub const MAX_PLANS: usize = 4;
 
@@ -42,6 +44,10 @@ pub struct WorldMemory {
     pub version: u32,
     /// Obstacle-free disks `[x, y, r]` (radius for the robot's centre).
     pub disks: Vec<[f64; 3]>,
+    /// Straight moves `[x0, y0, x1, y1]` the robot's centre made in full: known
+    /// free segments joining the disks (the executed partial plans' paths).
+    #[serde(default)]
+    pub links: Vec<[f64; 4]>,
     /// Successful plans.
     pub plans: Vec<StoredPlan>,
     /// Missions that contributed.
@@ -68,9 +74,30 @@ impl WorldMemory {
             .collect()
     }
 
-    /// Adds explored disks (rule (i) drops the contained ones) and, when the
-    /// mission succeeded, its plan.
-    pub fn merge(&mut self, disks: &[Disk], plan: Option<StoredPlan>) {
+    /// The links, as point pairs.
+    pub fn link_list(&self) -> Vec<(Point, Point)> {
+        self.links
+            .iter()
+            .filter(|l| l.iter().all(|v| v.is_finite()))
+            .map(|l| (Point::new(l[0], l[1]), Point::new(l[2], l[3])))
+            .collect()
+    }
+
+    /// Adds explored disks (rule (i) drops the contained ones), the executed
+    /// straight moves and, when the mission succeeded, its plan.
+    pub fn merge(&mut self, disks: &[Disk], links: &[[f64; 4]], plan: Option<StoredPlan>) {
+        for l in links {
+            let known = self.links.iter().any(|k| {
+                (k[0] - l[0]).hypot(k[1] - l[1]) < 1e-3 && (k[2] - l[2]).hypot(k[3] - l[3]) < 1e-3
+            });
+            if !known {
+                self.links.push(*l);
+            }
+        }
+        let n = self.links.len();
+        if n > MAX_LINKS {
+            self.links.drain(..n - MAX_LINKS);
+        }
         let mut all = self.disk_list();
         all.extend(disks.iter().copied().filter(|d| d.r > 0.0));
         self.disks = prune(all, MAX_DISKS)
@@ -157,29 +184,62 @@ pub fn segment_in_union(a: Point, b: Point, disks: &[Disk], margin: f64) -> bool
     reach >= 1.0
 }
 
-/// The cheapest chain of straight segments from `start` to `goal` inside the
-/// union of the disks (rules (ii) and (iii)), through kept disk centres; the
-/// cost of a segment of length d is its Θ as a turn-move partial plan,
-/// `d / v + turn / ω + 2τ` (the turn estimated from the incoming direction).
-/// `None` when start or goal lies outside the explored union or no chain exists.
+/// The cheapest chain of straight segments from `start` to the goal disk
+/// (centre, radius) through kept disk centres and link ends: a segment is
+/// allowed when it lies in the union of the disks (rules (ii) and (iii); the
+/// last one only until it enters the goal disk) or is a link, a move made in
+/// full before. The cost of a segment of length d is its Θ as a turn-move
+/// partial plan, `d / v + turn / ω + 2τ` (the turn from the incoming direction).
+/// `None` when start or goal lies outside the explored region or no chain exists.
 pub fn shortcut(
     disks: &[Disk],
+    links: &[(Point, Point)],
     start: (f64, f64, f64),
-    goal: Point,
+    (goal, goal_r): (Point, f64),
     margin: f64,
-    v: f64,
-    omega: f64,
-    tau: f64,
+    (v, omega, tau): (f64, f64, f64),
 ) -> Option<Vec<Point>> {
     let s = Point::new(start.0, start.1);
-    let inside = |p: Point| disks.iter().any(|d| (p - d.c()).norm() <= d.r - margin);
-    if !inside(s) || !inside(goal) {
+    let near = |a: Point, b: Point| (a - b).norm() <= 1e-6;
+    let in_disks = |p: Point| disks.iter().any(|d| (p - d.c()).norm() <= d.r - margin);
+    let on_link = |p: Point| links.iter().any(|l| near(p, l.0) || near(p, l.1));
+    let reaches_goal = |p: Point| disks.iter().any(|d| (p - d.c()).norm() <= d.r - margin + goal_r);
+    let goal_link = links.iter().any(|l| (l.0 - goal).norm() <= goal_r || (l.1 - goal).norm() <= goal_r);
+    if !(in_disks(s) || on_link(s)) || !(reaches_goal(goal) || goal_link) {
         return None;
     }
+    // The part of a segment toward the goal that must lie in the union.
+    let clip = |a: Point, b: Point, to_goal: bool| -> Point {
+        let l = (b - a).norm();
+        if to_goal && l > goal_r {
+            a + (b - a) * ((l - goal_r) / l)
+        } else if to_goal {
+            a
+        } else {
+            b
+        }
+    };
     let mut nodes = vec![s, goal];
     nodes.extend(disks.iter().map(Disk::c));
+    for l in links {
+        for p in [l.0, l.1] {
+            if !nodes.iter().any(|q| near(*q, p)) {
+                nodes.push(p);
+            }
+        }
+    }
     let n = nodes.len();
-    // Dijkstra with the edge test done lazily (each pair at most once).
+    let linked = |a: Point, b: Point| {
+        links
+            .iter()
+            .any(|l| (near(a, l.0) && near(b, l.1)) || (near(a, l.1) && near(b, l.0)))
+    };
+    let goal_linked = |a: Point| {
+        links
+            .iter()
+            .any(|l| (near(a, l.0) && (l.1 - goal).norm() <= goal_r) || (near(a, l.1) && (l.0 - goal).norm() <= goal_r))
+    };
+    // Dijkstra with the edge test done lazily.
     let mut dist = vec![f64::INFINITY; n];
     let mut prev = vec![usize::MAX; n];
     let mut done = vec![false; n];
@@ -219,7 +279,15 @@ pub fn shortcut(
             let dir = (nodes[w].y - nodes[u].y).atan2(nodes[w].x - nodes[u].x);
             let turn = super::super::waypoints::wrap(dir - h).abs();
             let c = dist[u] + d / v + turn / omega + 2.0 * tau;
-            if c < dist[w] && segment_in_union(nodes[u], nodes[w], disks, margin) {
+            if c >= dist[w] {
+                continue;
+            }
+            let ok = if w == 1 {
+                goal_linked(nodes[u]) || segment_in_union(nodes[u], clip(nodes[u], nodes[w], true), disks, margin)
+            } else {
+                linked(nodes[u], nodes[w]) || segment_in_union(nodes[u], nodes[w], disks, margin)
+            };
+            if ok {
                 dist[w] = c;
                 prev[w] = u;
             }
@@ -270,13 +338,13 @@ mod tests {
         // A chain along a bent corridor: the straight line from start to goal
         // leaves the union, so the path bends once through a centre.
         let ds = [d(0.0, 0.0, 3.0), d(4.0, 0.0, 3.0), d(8.0, 0.0, 3.0), d(8.0, 4.0, 3.0), d(8.0, 8.0, 3.0)];
-        let p = shortcut(&ds, (0.0, 0.0, 0.0), Point::new(8.0, 8.0), 0.0, 1.0, 1.0, 1.0).unwrap();
+        let p = shortcut(&ds, &[], (0.0, 0.0, 0.0), (Point::new(8.0, 8.0), 0.5), 0.0, (1.0, 1.0, 1.0)).unwrap();
         assert!(p.len() >= 3, "{p:?}");
         assert_eq!(p[0], Point::new(0.0, 0.0));
         assert_eq!(*p.last().unwrap(), Point::new(8.0, 8.0));
         for w in p.windows(2) {
             assert!(segment_in_union(w[0], w[1], &ds, 0.0));
         }
-        assert!(shortcut(&ds, (0.0, 0.0, 0.0), Point::new(20.0, 0.0), 0.0, 1.0, 1.0, 1.0).is_none());
+        assert!(shortcut(&ds, &[], (0.0, 0.0, 0.0), (Point::new(20.0, 0.0), 0.5), 0.0, (1.0, 1.0, 1.0)).is_none());
     }
 }

@@ -164,6 +164,10 @@ struct Planner<'m> {
     stall: usize,
     retrace_error: f64,
     gave_up: Option<String>,
+    /// Goal distance and step index of the trace's point nearest the goal.
+    loop_best: (f64, usize),
+    /// Straight moves the robot's centre made in full (world memory links).
+    links: Vec<[f64; 4]>,
 }
 
 /// Runs the planner on `sim` until the goal is reached or it gives up; returns
@@ -229,6 +233,8 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
         stall: 0,
         retrace_error: 0.0,
         gave_up: None,
+        loop_best: (f64::INFINITY, 0),
+        links: Vec::new(),
     };
     if pl.prm.learn && !memory.disks.is_empty() {
         pl.follow_memory(sim, &memory);
@@ -247,7 +253,18 @@ impl Planner<'_> {
             steps,
             &format!("PNMR {mode} partial plan"),
         );
-        self.exec_doc(sim, doc, mode, info, None)
+        let from = sim.pose();
+        let end = self.exec_doc(sim, doc, mode, info, None);
+        // A turn-move word moves the centre along one straight segment, known
+        // free once run (even when ξ_nc cut it short): a link of the world memory.
+        let (x, y, _) = sim.pose();
+        let straight = steps.iter().filter(|s| s.atom != alphabet::TURN).count() <= 1;
+        let moved = (x - from.0).hypot(y - from.1) > 1e-6;
+        let collided = matches!(sim.mission_stop(), Some(st) if st.cause == Cause::Collision);
+        if straight && moved && !collided && mode != "retrace" && end.is_some() {
+            self.links.push([from.0, from.1, x, y]);
+        }
+        end
     }
 
     fn exec_doc(
@@ -335,7 +352,16 @@ impl Planner<'_> {
         for p in self.map_near(x, scan.max_range) {
             d.r = d.r.min(((p - x).norm() - self.prm.clearance()).max(0.0));
         }
+        for e in scan.edges(self.gap()) {
+            d.r = d.r.min((trace::segment_distance(e.0, e.1, x) - self.prm.clearance()).max(0.0));
+        }
         d
+    }
+
+    /// Readings differing by more than this are different boundaries (a gap
+    /// the robot's disk might pass).
+    fn gap(&self) -> f64 {
+        2.0 * self.prm.clearance() + 0.5
     }
 
     fn charges(&self) -> Charges {
@@ -356,7 +382,9 @@ impl Planner<'_> {
     fn follow_memory(&mut self, sim: &mut Sim, mem: &WorldMemory) {
         let disks = memory::prune(mem.disk_list(), memory::MAX_DISKS);
         let (v, w) = (self.prm.v_max, self.prm.v_max);
-        let Some(path) = memory::shortcut(&disks, sim.pose(), self.goal, 0.05, v, w, self.prm.tau) else {
+        let goal_r = sim.mission().goal.map_or(0.0, |g| g.radius);
+        let links = mem.link_list();
+        let Some(path) = memory::shortcut(&disks, &links, sim.pose(), (self.goal, goal_r), 0.05, (v, w, self.prm.tau)) else {
             self.reused = json!({"world_memory": true, "disks_known": disks.len(), "used": false,
                 "why": "start or goal outside the explored disks, or no chain of segments inside them"});
             return;
@@ -570,8 +598,7 @@ impl Planner<'_> {
         let x_init = scan.at();
         let d_hit = (self.goal - x_init).norm();
         let reach = self.prm.trace_offset();
-        let free = self.prm.clearance() + self.prm.critical_radius + 1.0;
-        let mut first = trace::first_side(scan, self.goal, free);
+        let mut first = trace::first_side(scan, self.goal, self.gap());
         if let Some(h) = self.hits.iter_mut().find(|h| (h.at - x_init).norm() < reach) {
             h.visits += 1;
             if h.visits > MAX_HIT_VISITS {
@@ -594,11 +621,19 @@ impl Planner<'_> {
             for side in [first, first.other()] {
                 let from = self.plans.len();
                 let start_pose = sim.pose();
-                match self.trace_direction(sim, side, x_init, d_hit, f_s) {
+                match self.trace_direction(sim, side, (x_init, d_hit, f_s), None) {
                     TraceEnd::Leave => return Episode::Left,
                     TraceEnd::Over => return Episode::Over,
                     TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
                     TraceEnd::Loop => {
+                        // Bug1's rule: go round again to the point nearest the goal and leave there.
+                        let best = self.loop_best.1;
+                        match self.trace_direction(sim, side, (x_init, d_hit, f_s), Some(best)) {
+                            TraceEnd::Leave => return Episode::Left,
+                            TraceEnd::Over => return Episode::Over,
+                            TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
+                            _ => {}
+                        }
                         return Episode::GaveUp(format!(
                             "goal unreachable: the boundary traced from ({:.2}, {:.2}) closes on itself without a point from which the goal is clear",
                             x_init.x, x_init.y
@@ -636,11 +671,26 @@ impl Planner<'_> {
 
     /// Traces the boundary on `side` until a leave point, f ≥ f_s, a block, a
     /// closed loop or the end of the mission.
-    fn trace_direction(&mut self, sim: &mut Sim, side: Side, x_init: Point, d_hit: f64, f_s: f64) -> TraceEnd {
+    ///
+    /// With `to_best = Some(n)` (after a closed loop) it retraces the same
+    /// boundary for `n` steps, to the point of the loop nearest the goal, and
+    /// leaves there if the goal direction is clear for `d_w + 1`; otherwise
+    /// the loop stands (the goal is enclosed).
+    fn trace_direction(
+        &mut self,
+        sim: &mut Sim,
+        side: Side,
+        (x_init, d_hit, f_s): (Point, f64, f64),
+        to_best: Option<usize>,
+    ) -> TraceEnd {
         let d_w = self.prm.trace_offset();
         let step = d_w.min(self.ring.max_range / 3.0);
-        let max_steps = (8.0 * f_s / step).ceil() as usize + 16;
+        let max_steps = match to_best {
+            Some(n) => n + 1,
+            None => (8.0 * f_s / step).ceil() as usize + 16,
+        };
         let mut went_far = false;
+        self.loop_best = (f64::INFINITY, 0);
         for i in 0..max_steps {
             if sim.is_over() {
                 return TraceEnd::Over;
@@ -654,19 +704,57 @@ impl Planner<'_> {
             let dg = to_goal.norm();
             let gb = to_goal.y.atan2(to_goal.x);
             let clear = scan.clear_along(gb, 1.01 * scan.spacing());
-            let leave_reach = dg.min(2.0 * d_w + self.prm.critical_radius);
-            if i > 0 && dg < d_hit - 0.25 && clear >= leave_reach {
+            if dg < self.loop_best.0 {
+                self.loop_best = (dg, i);
+            }
+            let (leave_reach, may_leave) = match to_best {
+                None => (dg.min(2.0 * d_w + self.prm.critical_radius), i > 0 && dg < d_hit - 0.25),
+                Some(n) => (dg.min(d_w + 1.0), i == n),
+            };
+            let len = dg.min(clear - self.prm.clearance()).min(leave_reach).max(0.0);
+            let leave_to = x + len * to_goal / dg.max(1e-12);
+            let corridor = || {
+                let pts: Vec<Point> = scan
+                    .hits()
+                    .map(|h| h.1)
+                    .chain(self.map_near(x, len + self.prm.clearance()))
+                    .collect();
+                let edges = scan.edges(self.gap());
+                trace::path_clear(x, leave_to, &pts, &edges, self.prm.clearance() + 0.05)
+            };
+            if may_leave && clear >= leave_reach && corridor() {
+                // The leave step: straight toward the goal, off the boundary.
+                let to = leave_to;
+                let field = Field::at(&scan, self.goal, self.charges());
+                let (v, w) = self.speeds(&field);
+                let steps = turn_move(scan.pose, (to.x, to.y), v, w);
+                let planned = theta(&steps, self.prm.tau);
+                let info = json!({"control_point": [to.x, to.y], "side": side.name(), "f": (x - x_init).norm(),
+                    "f_s": f_s, "speed": v, "turn_rate": w, "planned_theta": planned,
+                    "candidates": [{"kind": "turn_move", "theta": planned}], "chosen": "leave"});
+                if !steps.is_empty() {
+                    match self.exec(sim, &steps, "trace", info) {
+                        None => return TraceEnd::Over,
+                        Some(e) if e.mission_over => return TraceEnd::Over,
+                        Some(_) => {}
+                    }
+                }
                 return TraceEnd::Leave;
+            }
+            if to_best.is_some_and(|n| i >= n) {
+                return TraceEnd::Loop;
             }
             let f = (x - x_init).norm();
             if f > 2.0 * step {
                 went_far = true;
             }
-            if f >= f_s {
-                return TraceEnd::Exceeded;
-            }
-            if went_far && f < 0.75 * step {
-                return TraceEnd::Loop;
+            if to_best.is_none() {
+                if f >= f_s {
+                    return TraceEnd::Exceeded;
+                }
+                if went_far && f < 0.75 * step {
+                    return TraceEnd::Loop;
+                }
             }
             let extra = self.map_near(x, d_w + step + self.prm.clearance());
             let Some(t) = trace::next_point(&scan, side, d_w, step, self.prm.clearance(), &extra) else {
@@ -776,7 +864,7 @@ impl Planner<'_> {
         if let Some(s) = &mut stored {
             s.theta = self.executed_theta(sim);
         }
-        memory.merge(&self.disks, stored);
+        memory.merge(&self.disks, &self.links, stored);
         self.bank_used.sort_unstable();
         self.bank_used.dedup();
         let modes = ["free", "trace", "retrace", "shortcut", "bank"];

@@ -41,30 +41,67 @@ impl Side {
     }
 }
 
-/// The side to trace first: the one whose nearest free ray is closer to the
-/// goal bearing (turning that way deviates least from the goal).
-pub fn first_side(scan: &Scan, goal: Point, free: f64) -> Side {
+/// The side to trace first (the heuristic of a tangent-following bug): walking
+/// the rays outward from the goal bearing on each side, the boundary in sight
+/// ends at its last hit before a free ray or a gap wider than `gap`; the side
+/// whose end point E minimises D(X, E) + D(E, goal) wins.
+pub fn first_side(scan: &Scan, goal: Point, gap: f64) -> Side {
     let x = scan.at();
+    let n = scan.d.len();
     let gb = (goal.y - x.y).atan2(goal.x - x.x);
-    let mut best_left = f64::INFINITY;
-    let mut best_right = f64::INFINITY;
-    for (d, a) in scan.d.iter().zip(&scan.angle) {
-        if *d < free {
-            continue;
+    let k0 = (0..n)
+        .min_by(|&a, &b| {
+            let oa = super::super::waypoints::wrap(scan.angle[a] - gb).abs();
+            let ob = super::super::waypoints::wrap(scan.angle[b] - gb).abs();
+            oa.total_cmp(&ob)
+        })
+        .unwrap_or(0);
+    let hit = |k: usize| scan.d[k] < scan.max_range;
+    let point = |k: usize| x + scan.d[k] * Point::new(scan.angle[k].cos(), scan.angle[k].sin());
+    let cost = |dir: isize| -> f64 {
+        let mut last = k0;
+        for i in 1..=n / 2 {
+            let k = (k0 as isize + dir * i as isize).rem_euclid(n as isize) as usize;
+            if !hit(k) || (scan.d[k] - scan.d[last]).abs() > gap {
+                let e = point(last);
+                return (e - x).norm() + (goal - e).norm();
+            }
+            last = k;
         }
-        let off = super::super::waypoints::wrap(a - gb);
-        if off >= 0.0 {
-            best_left = best_left.min(off);
-        } else {
-            best_right = best_right.min(-off);
-        }
-    }
-    // Free space to the left of the goal direction: go left, boundary on the right.
-    if best_left <= best_right {
+        f64::INFINITY
+    };
+    // Rays counter-clockwise of the goal bearing (left of it): going that way
+    // keeps the boundary on the robot's right.
+    if cost(1) <= cost(-1) {
         Side::Right
     } else {
         Side::Left
     }
+}
+
+/// Whether the straight move a-b keeps `clearance` from every point and
+/// boundary edge (or, for one already nearer, does not get closer to it).
+pub fn path_clear(a: Point, b: Point, pts: &[Point], edges: &[(Point, Point)], clearance: f64) -> bool {
+    pts.iter()
+        .all(|q| segment_distance(a, b, *q) >= clearance.min((a - q).norm() - 1e-9))
+        && edges.iter().all(|e| {
+            let now = segment_distance(e.0, e.1, a);
+            segments_distance(a, b, e.0, e.1) >= clearance.min(now - 1e-9)
+        })
+}
+
+/// Distance between the segments a-b and c-d.
+pub fn segments_distance(a: Point, b: Point, c: Point, d: Point) -> f64 {
+    let cross = |o: Point, p: Point, q: Point| (p - o).x * (q - o).y - (p - o).y * (q - o).x;
+    let (d1, d2) = (cross(a, b, c), cross(a, b, d));
+    let (d3, d4) = (cross(c, d, a), cross(c, d, b));
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        return 0.0;
+    }
+    segment_distance(a, b, c)
+        .min(segment_distance(a, b, d))
+        .min(segment_distance(c, d, a))
+        .min(segment_distance(c, d, b))
 }
 
 /// Distance from point `p` to the segment a-b.
@@ -79,10 +116,13 @@ pub fn segment_distance(a: Point, b: Point, p: Point) -> f64 {
     (a + s * ab - p).norm()
 }
 
-/// The next control point of the trace: the robot rotated about the nearest
-/// detected boundary point P by `step / distance` at the trace distance
-/// `d_w`, the way that keeps the boundary on `side`; the step is halved until
-/// the straight move to it keeps `clearance` from every detected point.
+/// The next control point of the trace, keeping the boundary on `side` at
+/// the trace distance `d_w`. Along a straight stretch (the nearest ray hit and
+/// its two neighbours nearly collinear) the robot moves `step` along the
+/// boundary's tangent, correcting its distance; round a corner (a neighbour
+/// misses) it rotates about the nearest hit P by `step / d_w` (at most 0.6 rad)
+/// at radius d_w. The step is halved until the straight move keeps `clearance`
+/// from every detected point (or does not get closer to one already nearer).
 /// `None` when no boundary is in sight or no step fits.
 pub fn next_point(
     scan: &Scan,
@@ -93,28 +133,57 @@ pub fn next_point(
     extra: &[Point],
 ) -> Option<Point> {
     let x = scan.at();
-    let (_, p) = scan
-        .hits()
+    let hits: Vec<(usize, Point)> = scan.hits().collect();
+    let &(k, p) = hits
+        .iter()
         .min_by(|a, b| (a.1 - x).norm().total_cmp(&(b.1 - x).norm()))?;
     let n = x - p;
     let dist = n.norm();
     if dist <= 1e-9 {
         return None;
     }
-    let a0 = n.y.atan2(n.x);
-    let pts: Vec<Point> = scan.hits().map(|h| h.1).chain(extra.iter().copied()).collect();
-    let ok = |t: Point| {
-        pts.iter()
-            .all(|q| segment_distance(x, t, *q) >= clearance.min((x - q).norm() - 1e-9))
+    let count = scan.d.len();
+    let hit_of = |j: usize| hits.iter().find(|h| h.0 == j).map(|h| h.1);
+    let prev = hit_of((k + count - 1) % count);
+    let next = hit_of((k + 1) % count);
+    let tangent = match (prev, next) {
+        (Some(a), Some(b)) => {
+            let (u, v) = (p - a, b - p);
+            let straight = u.norm() > 1e-9
+                && v.norm() > 1e-9
+                && u.dot(&v) / (u.norm() * v.norm()) > 20f64.to_radians().cos();
+            straight.then(|| (b - a).normalize())
+        }
+        _ => None,
     };
-    let mut delta = step / d_w;
+    let pts: Vec<Point> = hits.iter().map(|h| h.1).chain(extra.iter().copied()).collect();
+    let edges = scan.edges(2.0 * clearance + 0.5);
+    let ok = |t: Point| path_clear(x, t, &pts, &edges, clearance);
+    let mut len = step;
     for _ in 0..6 {
-        let a = a0 + side.sign() * delta;
-        let t = p + d_w * Point::new(a.cos(), a.sin());
+        let t = match tangent {
+            Some(tg) => {
+                // Normal toward the robot, tangent oriented to keep the wall on `side`.
+                let mut nrm = Point::new(-tg.y, tg.x);
+                if nrm.dot(&n) < 0.0 {
+                    nrm = -nrm;
+                }
+                let dir = Point::new(nrm.y, -nrm.x) * -side.sign();
+                let h = n.dot(&nrm);
+                let corr = (d_w - h).clamp(-0.5 * len, 0.5 * len);
+                x + len * dir + corr * nrm
+            }
+            None => {
+                let a0 = n.y.atan2(n.x);
+                let delta = (len / d_w).min(0.6);
+                let a = a0 + side.sign() * delta;
+                p + d_w * Point::new(a.cos(), a.sin())
+            }
+        };
         if ok(t) {
             return Some(t);
         }
-        delta *= 0.5;
+        len *= 0.5;
     }
     // Too close: back off straight away from the boundary to the trace distance.
     if dist < d_w {
