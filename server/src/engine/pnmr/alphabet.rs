@@ -81,20 +81,25 @@ impl Ring {
         TAU * k as f64 / self.count as f64
     }
 
-    /// ξ_nc of eq. (11) for motion along the heading (`front`) or against it:
-    /// every ray looking that way (strictly within ±90°) reads more than
-    /// `clearance` = robot radius + ε. With no such ray, the ring's minimum.
-    pub fn xi_nc(&self, front: bool, clearance: f64) -> String {
+    /// ξ_nc of eq. (11) for motion along the heading (`front`) or against it.
+    /// Ray k at angle φ from the direction of motion (|φ| < 90°) reading d
+    /// sees a boundary point d|sin φ| to the side and d cos φ ahead; ξ_nc
+    /// falls when such a point lies in the swept corridor (side < c, c =
+    /// robot radius + ε) less than c + `brake` ahead, i.e. when
+    /// `d ≤ min(c / |sin φ|, (c + brake) / cos φ)`: a point within c of the
+    /// robot's centre always makes it fall. With no such ray, the ring's minimum.
+    pub fn xi_nc(&self, front: bool, clearance: f64, brake: f64) -> String {
         let terms: Vec<String> = (0..self.count)
-            .filter(|&k| {
-                let c = self.angle(k).cos();
-                if front {
-                    c > 1e-9
-                } else {
-                    c < -1e-9
+            .filter_map(|k| {
+                let a = self.angle(k) + if front { 0.0 } else { std::f64::consts::PI };
+                let (s, c) = a.sin_cos();
+                if c <= 1e-9 {
+                    return None;
                 }
+                let side = if s.abs() > 1e-9 { clearance / s.abs() } else { f64::INFINITY };
+                let thr = side.min((clearance + brake) / c);
+                Some(format!("{} > {thr:?}", self.rays[k]))
             })
-            .map(|k| format!("{} > {clearance:?}", self.rays[k]))
             .collect();
         if terms.is_empty() {
             format!("{} > {clearance:?}", self.name)
@@ -113,8 +118,8 @@ pub struct Alphabet {
 }
 
 impl Alphabet {
-    /// σ_move, σ_move⁻ and σ_turn with ξ_nc at `clearance`.
-    pub fn new(sim: &Sim, ring: &Ring, clearance: f64) -> Result<Alphabet, String> {
+    /// σ_move, σ_move⁻ and σ_turn with ξ_nc at `clearance` (and `brake` ahead).
+    pub fn new(sim: &Sim, ring: &Ring, clearance: f64, brake: f64) -> Result<Alphabet, String> {
         let atom = |name: &str, u: [f64; 2], xi: Option<String>, description: &str| AtomDoc {
             name: name.into(),
             description: Some(description.into()),
@@ -126,13 +131,13 @@ impl Alphabet {
             atom(
                 MOVE,
                 [1.0, 0.0],
-                Some(ring.xi_nc(true, clearance)),
+                Some(ring.xi_nc(true, clearance, brake)),
                 "PNMR move, guarded by the collision interrupt ξ_nc (eq. 11) on the forward rays",
             ),
             atom(
                 MOVE_BACK,
                 [-1.0, 0.0],
-                Some(ring.xi_nc(false, clearance)),
+                Some(ring.xi_nc(false, clearance, brake)),
                 "PNMR reversed move (−α scaling of move, Remark 6.5.2), ξ_nc on the rear rays",
             ),
             atom(TURN, [0.0, 1.0], None, "PNMR turn in place"),

@@ -206,7 +206,7 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
         return json!({"kind": "pnmr", "atoms": [], "partial_plans": [], "disks": []});
     };
     let prm = Params::new(cfg, sim, &ring);
-    let alpha = match Alphabet::new(sim, &ring, prm.clearance()) {
+    let alpha = match Alphabet::new(sim, &ring, prm.clearance(), 2.0 * prm.epsilon) {
         Ok(a) => a,
         Err(e) => {
             sim.abort(e.clone());

@@ -134,9 +134,22 @@ pub fn next_point(
 ) -> Option<Point> {
     let x = scan.at();
     let hits: Vec<(usize, Point)> = scan.hits().collect();
-    let &(k, p) = hits
+    // The nearest boundary point, from the rays or from the world map (a thin
+    // wall's end seen edge-on slips between the rays).
+    let from_map = extra
         .iter()
-        .min_by(|a, b| (a.1 - x).norm().total_cmp(&(b.1 - x).norm()))?;
+        .map(|q| (usize::MAX, *q))
+        .min_by(|a, b| (a.1 - x).norm().total_cmp(&(b.1 - x).norm()));
+    let from_scan = hits
+        .iter()
+        .copied()
+        .min_by(|a, b| (a.1 - x).norm().total_cmp(&(b.1 - x).norm()));
+    let (k, p) = match (from_scan, from_map) {
+        (Some(a), Some(b)) if (b.1 - x).norm() < (a.1 - x).norm() - 1e-9 => b,
+        (Some(a), _) => a,
+        (None, Some(b)) => b,
+        (None, None) => return None,
+    };
     let n = x - p;
     let dist = n.norm();
     if dist <= 1e-9 {
@@ -144,8 +157,11 @@ pub fn next_point(
     }
     let count = scan.d.len();
     let hit_of = |j: usize| hits.iter().find(|h| h.0 == j).map(|h| h.1);
-    let prev = hit_of((k + count - 1) % count);
-    let next = hit_of((k + 1) % count);
+    let (prev, next) = if k == usize::MAX {
+        (None, None)
+    } else {
+        (hit_of((k + count - 1) % count), hit_of((k + 1) % count))
+    };
     let tangent = match (prev, next) {
         (Some(a), Some(b)) => {
             let (u, v) = (p - a, b - p);
