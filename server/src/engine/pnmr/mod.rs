@@ -166,8 +166,12 @@ struct Planner<'m> {
     gave_up: Option<String>,
     /// Goal distance and step index of the trace's point nearest the goal.
     loop_best: (f64, usize),
-    /// Straight moves the robot's centre made in full (world memory links).
+    /// Straight moves the robot's centre made (world memory links).
     links: Vec<[f64; 4]>,
+    /// Heading of the last free-mode scan.
+    last_heading: Option<f64>,
+    /// Side of the last blind-wedge sweep offset.
+    sweep_sign: f64,
 }
 
 /// Runs the planner on `sim` until the goal is reached or it gives up; returns
@@ -235,6 +239,8 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
         gave_up: None,
         loop_best: (f64::INFINITY, 0),
         links: Vec::new(),
+        last_heading: None,
+        sweep_sign: 1.0,
     };
     if pl.prm.learn && !memory.disks.is_empty() {
         pl.follow_memory(sim, &memory);
@@ -477,7 +483,15 @@ impl Planner<'_> {
         let (cp, dir) = if to_goal.norm() <= disk.r {
             (self.goal, to_goal.y.atan2(to_goal.x))
         } else {
-            let dir = field.direction();
+            let mut dir = field.direction();
+            // A heading kept from the last scan would keep the rays' blind
+            // wedges where they were: offset the control point by a quarter of
+            // the ray spacing (alternating sides) so the turn sweeps them.
+            let kept = self.last_heading.is_some_and(|h| wrap(pose.2 - h).abs() < 0.05);
+            if kept && wrap(dir - pose.2).abs() < 0.05 {
+                self.sweep_sign = -self.sweep_sign;
+                dir += self.sweep_sign * 0.25 * scan.spacing();
+            }
             (control_point(&disk, dir), dir)
         };
         // Candidates from the alphabet, and the bank; least Θ plus the distance
@@ -488,10 +502,19 @@ impl Planner<'_> {
             return false;
         }
         cands.push(("turn_move".into(), tm.clone(), theta(&tm, self.prm.tau), None));
-        let straight = vec![Step::forward(disk.r.max(1e-6), v)];
-        let end = predict(pose, &straight);
-        let miss = (Point::new(end.0, end.1) - cp).norm();
-        cands.push(("move".into(), straight.clone(), theta(&straight, self.prm.tau) + miss / v, None));
+        // Move alone keeps the heading, hence the rays' directions: a thin wall
+        // inside the wedge between two rays stays unseen along a straight run,
+        // so it is admissible only when the rays have turned since the last scan.
+        let swept = self
+            .last_heading
+            .is_none_or(|h| wrap(pose.2 - h).abs() > 1e-3);
+        if swept {
+            let straight = vec![Step::forward(disk.r.max(1e-6), v)];
+            let end = predict(pose, &straight);
+            let miss = (Point::new(end.0, end.1) - cp).norm();
+            cands.push(("move".into(), straight.clone(), theta(&straight, self.prm.tau) + miss / v, None));
+        }
+        self.last_heading = Some(pose.2);
         let mut tmt = tm.clone();
         let gb = (self.goal.y - cp.y).atan2(self.goal.x - cp.x);
         let last = wrap(gb - predict(pose, &tm).2);
@@ -529,11 +552,34 @@ impl Planner<'_> {
             "candidates": cand_json, "chosen": kind, "planned_theta": score});
         self.disks.push(disk);
         self.centres.push([x.x, x.y]);
-        let end = match pool_i {
-            Some(i) => self.exec_bank(sim, i, info),
-            None => self.exec(sim, &steps, "free", info),
+        if let Some(i) = pool_i {
+            return self.exec_bank(sim, i, info).is_some();
+        }
+        if steps.len() < 2 || steps[0].atom != alphabet::TURN {
+            return self.exec(sim, &steps, "free", info).is_some();
+        }
+        // Turn first and read the rays again: the new heading sweeps the rays
+        // over the old blind wedges; the move is cut to the disk seen from both.
+        let Some(e) = self.exec(sim, &steps[..1], "free", info) else {
+            return false;
         };
-        end.is_some()
+        if e.mission_over {
+            return true;
+        }
+        let scan2 = self.scan(sim);
+        let disk2 = self.disk(&scan2);
+        self.last_heading = Some(scan2.pose.2);
+        let planned = steps[1].alpha[0] * steps[1].beta;
+        let target = if (self.goal - x).norm() <= disk.r { (self.goal - x).norm() } else { planned };
+        let len = target.min(disk2.r.max(0.0));
+        if len < 0.05 {
+            return true;
+        }
+        let mv = [Step::forward(len, steps[1].alpha[0])];
+        let info2 = json!({"disk": disk2.to_array(), "control_point": [cp.x, cp.y], "direction": dir,
+            "speed": v, "planned_theta": theta(&mv, self.prm.tau), "chosen": "move (after turn)",
+            "candidates": [{"kind": "move", "theta": theta(&mv, self.prm.tau)}]});
+        self.exec(sim, &mv, "free", info2).is_some()
     }
 
     /// Runs pool entry `i` as a partial plan whose ξ^p is ξ_nc on all rays
