@@ -60,7 +60,10 @@ fn field(rng: &mut Rng) -> (Vec<ObstacleDoc>, [f64; 2], [f64; 2]) {
         if kind < 0.3 {
             let r = rng.range(1.5, 5.0);
             if far(c, r) {
-                obs.push(ObstacleDoc::Circle { center: c, radius: r });
+                obs.push(ObstacleDoc::Circle {
+                    center: c,
+                    radius: r,
+                });
             }
         } else if kind < 0.55 {
             let k = 3 + (rng.next() * 3.0) as usize;
@@ -93,9 +96,18 @@ fn field(rng: &mut Rng) -> (Vec<ObstacleDoc>, [f64; 2], [f64; 2]) {
             if far(c, depth.max(w)) {
                 let (x, y) = (c[0], c[1]);
                 let (y0, y1) = (y - 0.5 * w, y + 0.5 * w);
-                obs.push(ObstacleDoc::Segment { from: [x, y0], to: [x, y1] });
-                obs.push(ObstacleDoc::Segment { from: [x - depth, y0], to: [x, y0] });
-                obs.push(ObstacleDoc::Segment { from: [x - depth, y1], to: [x, y1] });
+                obs.push(ObstacleDoc::Segment {
+                    from: [x, y0],
+                    to: [x, y1],
+                });
+                obs.push(ObstacleDoc::Segment {
+                    from: [x - depth, y0],
+                    to: [x, y0],
+                });
+                obs.push(ObstacleDoc::Segment {
+                    from: [x - depth, y1],
+                    to: [x, y1],
+                });
             }
         }
     }
@@ -128,7 +140,8 @@ fn grid_shortest(world: &Obstacles, start: [f64; 2], goal: [f64; 2], goal_r: f64
     let (x0, y0) = (-15.0, -15.0);
     let (nx, ny) = (((W + 30.0) / c) as usize, ((H + 30.0) / c) as usize);
     let idx = |i: usize, j: usize| j * nx + i;
-    let centre = |i: usize, j: usize| Point::new(x0 + (i as f64 + 0.5) * c, y0 + (j as f64 + 0.5) * c);
+    let centre =
+        |i: usize, j: usize| Point::new(x0 + (i as f64 + 0.5) * c, y0 + (j as f64 + 0.5) * c);
     let free: Vec<bool> = (0..nx * ny)
         .map(|k| !world.disk_collides(centre(k % nx, k / nx), RADIUS))
         .collect();
@@ -147,7 +160,16 @@ fn grid_shortest(world: &Obstacles, start: [f64; 2], goal: [f64; 2], goal_r: f64
         if (centre(i, j) - g).norm() <= goal_r {
             return Some(d);
         }
-        for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)] {
+        for (di, dj) in [
+            (-1i64, 0i64),
+            (1, 0),
+            (0, -1),
+            (0, 1),
+            (-1, -1),
+            (-1, 1),
+            (1, -1),
+            (1, 1),
+        ] {
             let (a, b) = (i as i64 + di, j as i64 + dj);
             if a < 0 || b < 0 || a >= nx as i64 || b >= ny as i64 {
                 continue;
@@ -211,14 +233,19 @@ fn run(doc: &MissionDoc, memory: Option<serde_json::Value>) -> Run {
         theta: ex.performance.theta,
         distance: ex.performance.distance,
         wall_ms,
-        memory: ex.planner.as_ref().and_then(|p| p.get("world_memory").cloned()),
+        memory: ex
+            .planner
+            .as_ref()
+            .and_then(|p| p.get("world_memory").cloned()),
         message: ex.message,
         report: ex.planner,
     }
 }
 
 fn arg(args: &[String], name: &str) -> Option<String> {
-    args.iter().position(|a| a == name).and_then(|i| args.get(i + 1).cloned())
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1).cloned())
 }
 
 fn main() {
@@ -239,8 +266,12 @@ fn main() {
         }
         return;
     }
-    let n: usize = arg(&args, "--fields").and_then(|v| v.parse().ok()).unwrap_or(50);
-    let seed: u64 = arg(&args, "--seed").and_then(|v| v.parse().ok()).unwrap_or(1);
+    let n: usize = arg(&args, "--fields")
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(50);
+    let seed: u64 = arg(&args, "--seed")
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
     let dump: Option<usize> = arg(&args, "--dump").and_then(|v| v.parse().ok());
     let verbose = args.iter().any(|a| a == "--verbose");
     let mut rng = Rng::new(seed);
@@ -277,7 +308,11 @@ fn main() {
             _ => {}
         }
         if r1.outcome != Some(Outcome::GoalReached) {
-            fails.push(format!("field {k}: {:?} {}", r1.outcome, r1.message.clone().unwrap_or_default()));
+            fails.push(format!(
+                "field {k}: {:?} {}",
+                r1.outcome,
+                r1.message.clone().unwrap_or_default()
+            ));
         }
         let r2 = run(&doc, r1.memory.clone());
         walls2.push(r2.wall_ms);
@@ -295,7 +330,13 @@ fn main() {
         }
         k += 1;
     }
-    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let mean = |v: &[f64]| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    };
     let median = |v: &[f64]| {
         let mut s = v.to_vec();
         s.sort_by(f64::total_cmp);
@@ -305,12 +346,36 @@ fn main() {
     println!("PNMR benchmark: {k} fields, seed {seed} ({rejected} generated fields without a grid path skipped)");
     println!("| measure | value |");
     println!("|---|---|");
-    println!("| reached (first mission) | {reached}/{k} = {:.1}% |", 100.0 * reached as f64 / k.max(1) as f64);
+    println!(
+        "| reached (first mission) | {reached}/{k} = {:.1}% |",
+        100.0 * reached as f64 / k.max(1) as f64
+    );
     println!("| collisions (both missions) | {collisions} |");
-    println!("| path length / grid shortest (reached) | mean {:.2}, median {:.2}, max {:.2} |", mean(&ratios), median(&ratios), max(&ratios));
-    println!("| wall time, first mission | mean {:.2} ms, median {:.2} ms, max {:.2} ms |", mean(&walls), median(&walls), max(&walls));
-    println!("| wall time, second mission | mean {:.2} ms, median {:.2} ms, max {:.2} ms |", mean(&walls2), median(&walls2), max(&walls2));
-    println!("| Θ second / first (both reached, n={}) | mean {:.2}, median {:.2}, max {:.2} |", thetas.len(), mean(&thetas), median(&thetas), max(&thetas));
+    println!(
+        "| path length / grid shortest (reached) | mean {:.2}, median {:.2}, max {:.2} |",
+        mean(&ratios),
+        median(&ratios),
+        max(&ratios)
+    );
+    println!(
+        "| wall time, first mission | mean {:.2} ms, median {:.2} ms, max {:.2} ms |",
+        mean(&walls),
+        median(&walls),
+        max(&walls)
+    );
+    println!(
+        "| wall time, second mission | mean {:.2} ms, median {:.2} ms, max {:.2} ms |",
+        mean(&walls2),
+        median(&walls2),
+        max(&walls2)
+    );
+    println!(
+        "| Θ second / first (both reached, n={}) | mean {:.2}, median {:.2}, max {:.2} |",
+        thetas.len(),
+        mean(&thetas),
+        median(&thetas),
+        max(&thetas)
+    );
     for f in fails {
         println!("  not reached: {f}");
     }
@@ -325,13 +390,27 @@ fn print_report(rep: Option<&serde_json::Value>) {
         let arr = |k: &str| {
             i.get(k)
                 .and_then(|v| v.as_array())
-                .map(|a| a.iter().map(|x| format!("{:.2}", x.as_f64().unwrap_or(f64::NAN))).collect::<Vec<_>>().join(","))
+                .map(|a| {
+                    a.iter()
+                        .map(|x| format!("{:.2}", x.as_f64().unwrap_or(f64::NAN)))
+                        .collect::<Vec<_>>()
+                        .join(",")
+                })
                 .unwrap_or_default()
         };
         println!(
             "  p{} {} [{}] -> [{}] disk [{}] cp [{}] {} {} {}/{} side {}",
-            f("p"), f("mode"), arr("start"), arr("end"), arr("disk"), arr("control_point"), f("chosen"),
-            f("speed"), f("reason"), f("level"), f("side")
+            f("p"),
+            f("mode"),
+            arr("start"),
+            arr("end"),
+            arr("disk"),
+            arr("control_point"),
+            f("chosen"),
+            f("speed"),
+            f("reason"),
+            f("level"),
+            f("side")
         );
     }
 }

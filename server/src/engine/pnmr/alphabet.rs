@@ -96,7 +96,11 @@ impl Ring {
                 if c <= 1e-9 {
                     return None;
                 }
-                let side = if s.abs() > 1e-9 { clearance / s.abs() } else { f64::INFINITY };
+                let side = if s.abs() > 1e-9 {
+                    clearance / s.abs()
+                } else {
+                    f64::INFINITY
+                };
                 let thr = side.min((clearance + brake) / c);
                 Some(format!("{} > {thr:?}", self.rays[k]))
             })

@@ -8,8 +8,8 @@
 //! pair of kept centres (and the new start and goal); the cheapest chain of
 //! such segments in Θ is the new plan.
 
-use super::local::Disk;
 use super::super::geometry::Point;
+use super::local::Disk;
 use mdle_client::wire::{AtomDoc, PartialPlanDoc};
 use serde::{Deserialize, Serialize};
 
@@ -203,8 +203,14 @@ pub fn shortcut(
     let near = |a: Point, b: Point| (a - b).norm() <= 1e-6;
     let in_disks = |p: Point| disks.iter().any(|d| (p - d.c()).norm() <= d.r - margin);
     let on_link = |p: Point| links.iter().any(|l| near(p, l.0) || near(p, l.1));
-    let reaches_goal = |p: Point| disks.iter().any(|d| (p - d.c()).norm() <= d.r - margin + goal_r);
-    let goal_link = links.iter().any(|l| (l.0 - goal).norm() <= goal_r || (l.1 - goal).norm() <= goal_r);
+    let reaches_goal = |p: Point| {
+        disks
+            .iter()
+            .any(|d| (p - d.c()).norm() <= d.r - margin + goal_r)
+    };
+    let goal_link = links
+        .iter()
+        .any(|l| (l.0 - goal).norm() <= goal_r || (l.1 - goal).norm() <= goal_r);
     if !(in_disks(s) || on_link(s)) || !(reaches_goal(goal) || goal_link) {
         return None;
     }
@@ -235,9 +241,10 @@ pub fn shortcut(
             .any(|l| (near(a, l.0) && near(b, l.1)) || (near(a, l.1) && near(b, l.0)))
     };
     let goal_linked = |a: Point| {
-        links
-            .iter()
-            .any(|l| (near(a, l.0) && (l.1 - goal).norm() <= goal_r) || (near(a, l.1) && (l.0 - goal).norm() <= goal_r))
+        links.iter().any(|l| {
+            (near(a, l.0) && (l.1 - goal).norm() <= goal_r)
+                || (near(a, l.1) && (l.0 - goal).norm() <= goal_r)
+        })
     };
     // Dijkstra with the edge test done lazily.
     let mut dist = vec![f64::INFINITY; n];
@@ -283,7 +290,8 @@ pub fn shortcut(
                 continue;
             }
             let ok = if w == 1 {
-                goal_linked(nodes[u]) || segment_in_union(nodes[u], clip(nodes[u], nodes[w], true), disks, margin)
+                goal_linked(nodes[u])
+                    || segment_in_union(nodes[u], clip(nodes[u], nodes[w], true), disks, margin)
             } else {
                 linked(nodes[u], nodes[w]) || segment_in_union(nodes[u], nodes[w], disks, margin)
             };
@@ -320,15 +328,33 @@ mod tests {
     #[test]
     fn segment_across_two_overlapping_disks_is_inside() {
         let ds = [d(0.0, 0.0, 2.0), d(3.0, 0.0, 2.0)];
-        assert!(segment_in_union(Point::new(-1.0, 0.0), Point::new(4.5, 0.0), &ds, 0.0));
-        assert!(!segment_in_union(Point::new(-1.0, 0.0), Point::new(5.5, 0.0), &ds, 0.0));
+        assert!(segment_in_union(
+            Point::new(-1.0, 0.0),
+            Point::new(4.5, 0.0),
+            &ds,
+            0.0
+        ));
+        assert!(!segment_in_union(
+            Point::new(-1.0, 0.0),
+            Point::new(5.5, 0.0),
+            &ds,
+            0.0
+        ));
         // Through the lens but off to the side it leaves the union.
-        assert!(!segment_in_union(Point::new(0.0, 1.9), Point::new(3.0, 1.9), &ds, 0.0));
+        assert!(!segment_in_union(
+            Point::new(0.0, 1.9),
+            Point::new(3.0, 1.9),
+            &ds,
+            0.0
+        ));
     }
 
     #[test]
     fn contained_disks_are_pruned() {
-        let kept = prune(vec![d(0.0, 0.0, 1.0), d(0.5, 0.0, 3.0), d(10.0, 0.0, 1.0)], 10);
+        let kept = prune(
+            vec![d(0.0, 0.0, 1.0), d(0.5, 0.0, 3.0), d(10.0, 0.0, 1.0)],
+            10,
+        );
         assert_eq!(kept.len(), 2);
         assert!(kept.iter().all(|k| k.r != 1.0 || k.x == 10.0));
     }
@@ -337,14 +363,36 @@ mod tests {
     fn shortcut_cuts_a_chain_of_disks() {
         // A chain along a bent corridor: the straight line from start to goal
         // leaves the union, so the path bends once through a centre.
-        let ds = [d(0.0, 0.0, 3.0), d(4.0, 0.0, 3.0), d(8.0, 0.0, 3.0), d(8.0, 4.0, 3.0), d(8.0, 8.0, 3.0)];
-        let p = shortcut(&ds, &[], (0.0, 0.0, 0.0), (Point::new(8.0, 8.0), 0.5), 0.0, (1.0, 1.0, 1.0)).unwrap();
+        let ds = [
+            d(0.0, 0.0, 3.0),
+            d(4.0, 0.0, 3.0),
+            d(8.0, 0.0, 3.0),
+            d(8.0, 4.0, 3.0),
+            d(8.0, 8.0, 3.0),
+        ];
+        let p = shortcut(
+            &ds,
+            &[],
+            (0.0, 0.0, 0.0),
+            (Point::new(8.0, 8.0), 0.5),
+            0.0,
+            (1.0, 1.0, 1.0),
+        )
+        .unwrap();
         assert!(p.len() >= 3, "{p:?}");
         assert_eq!(p[0], Point::new(0.0, 0.0));
         assert_eq!(*p.last().unwrap(), Point::new(8.0, 8.0));
         for w in p.windows(2) {
             assert!(segment_in_union(w[0], w[1], &ds, 0.0));
         }
-        assert!(shortcut(&ds, &[], (0.0, 0.0, 0.0), (Point::new(20.0, 0.0), 0.5), 0.0, (1.0, 1.0, 1.0)).is_none());
+        assert!(shortcut(
+            &ds,
+            &[],
+            (0.0, 0.0, 0.0),
+            (Point::new(20.0, 0.0), 0.5),
+            0.0,
+            (1.0, 1.0, 1.0)
+        )
+        .is_none());
     }
 }

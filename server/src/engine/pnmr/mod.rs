@@ -36,8 +36,8 @@ use super::sensors::SensorKind;
 use super::waypoints::wrap;
 use alphabet::{partial_plan_doc, predict, reversal, theta, turn_move, Alphabet, Ring, Step};
 use local::{control_point, Charges, Disk, Field, Scan};
-use memory::{StoredPlan, WorldMemory};
 use mdle_client::wire::{BehaviorItem, EntryKind, PartialPlanDoc, PnmrDoc};
+use memory::{StoredPlan, WorldMemory};
 use serde_json::{json, Value};
 use std::collections::HashMap;
 use trace::Side;
@@ -253,7 +253,13 @@ impl Planner<'_> {
     // ----- execution ---------------------------------------------------------
 
     /// Builds partial plan p from `steps` and runs it; records it for the report.
-    fn exec(&mut self, sim: &mut Sim, steps: &[Step], mode: &str, info: Value) -> Option<PartialPlanEnd> {
+    fn exec(
+        &mut self,
+        sim: &mut Sim,
+        steps: &[Step],
+        mode: &str,
+        info: Value,
+    ) -> Option<PartialPlanEnd> {
         let doc = partial_plan_doc(
             format!("pnmr{}_{mode}", self.plans.len()),
             steps,
@@ -359,7 +365,8 @@ impl Planner<'_> {
             d.r = d.r.min(((p - x).norm() - self.prm.clearance()).max(0.0));
         }
         for e in scan.edges(self.gap()) {
-            d.r = d.r.min((trace::segment_distance(e.0, e.1, x) - self.prm.clearance()).max(0.0));
+            d.r =
+                d.r.min((trace::segment_distance(e.0, e.1, x) - self.prm.clearance()).max(0.0));
         }
         d
     }
@@ -390,7 +397,14 @@ impl Planner<'_> {
         let (v, w) = (self.prm.v_max, self.prm.v_max);
         let goal_r = sim.mission().goal.map_or(0.0, |g| g.radius);
         let links = mem.link_list();
-        let Some(path) = memory::shortcut(&disks, &links, sim.pose(), (self.goal, goal_r), 0.05, (v, w, self.prm.tau)) else {
+        let Some(path) = memory::shortcut(
+            &disks,
+            &links,
+            sim.pose(),
+            (self.goal, goal_r),
+            0.05,
+            (v, w, self.prm.tau),
+        ) else {
             self.reused = json!({"world_memory": true, "disks_known": disks.len(), "used": false,
                 "why": "start or goal outside the explored disks, or no chain of segments inside them"});
             return;
@@ -487,7 +501,9 @@ impl Planner<'_> {
             // A heading kept from the last scan would keep the rays' blind
             // wedges where they were: offset the control point by a quarter of
             // the ray spacing (alternating sides) so the turn sweeps them.
-            let kept = self.last_heading.is_some_and(|h| wrap(pose.2 - h).abs() < 0.05);
+            let kept = self
+                .last_heading
+                .is_some_and(|h| wrap(pose.2 - h).abs() < 0.05);
             if kept && wrap(dir - pose.2).abs() < 0.05 {
                 self.sweep_sign = -self.sweep_sign;
                 dir += self.sweep_sign * 0.25 * scan.spacing();
@@ -501,7 +517,12 @@ impl Planner<'_> {
         if tm.is_empty() {
             return false;
         }
-        cands.push(("turn_move".into(), tm.clone(), theta(&tm, self.prm.tau), None));
+        cands.push((
+            "turn_move".into(),
+            tm.clone(),
+            theta(&tm, self.prm.tau),
+            None,
+        ));
         // Move alone keeps the heading, hence the rays' directions: a thin wall
         // inside the wedge between two rays stays unseen along a straight run,
         // so it is admissible only when the rays have turned since the last scan.
@@ -512,7 +533,12 @@ impl Planner<'_> {
             let straight = vec![Step::forward(disk.r.max(1e-6), v)];
             let end = predict(pose, &straight);
             let miss = (Point::new(end.0, end.1) - cp).norm();
-            cands.push(("move".into(), straight.clone(), theta(&straight, self.prm.tau) + miss / v, None));
+            cands.push((
+                "move".into(),
+                straight.clone(),
+                theta(&straight, self.prm.tau) + miss / v,
+                None,
+            ));
         }
         self.last_heading = Some(pose.2);
         let mut tmt = tm.clone();
@@ -520,13 +546,18 @@ impl Planner<'_> {
         let last = wrap(gb - predict(pose, &tm).2);
         if last.abs() > 1e-9 {
             tmt.push(Step::turn(last, w));
-            cands.push(("turn_move_turn".into(), tmt.clone(), theta(&tmt, self.prm.tau), None));
+            cands.push((
+                "turn_move_turn".into(),
+                tmt.clone(),
+                theta(&tmt, self.prm.tau),
+                None,
+            ));
         }
         if self.prm.use_bank {
             for (i, e) in self.pool.iter().enumerate() {
                 let (dx, dy) = (e.effect.dx, e.effect.dy);
                 let reach = dx.hypot(dy);
-                if !(reach > 1e-6 && reach <= disk.r) || !e.performance.theta.is_finite() {
+                if !(reach > 1e-6 && reach <= disk.r && e.performance.theta.is_finite()) {
                     continue;
                 }
                 let (s, c) = pose.2.sin_cos();
@@ -570,7 +601,11 @@ impl Planner<'_> {
         let disk2 = self.disk(&scan2);
         self.last_heading = Some(scan2.pose.2);
         let planned = steps[1].alpha[0] * steps[1].beta;
-        let target = if (self.goal - x).norm() <= disk.r { (self.goal - x).norm() } else { planned };
+        let target = if (self.goal - x).norm() <= disk.r {
+            (self.goal - x).norm()
+        } else {
+            planned
+        };
         let len = target.min(disk2.r.max(0.0));
         if len < 0.05 {
             return true;
@@ -633,7 +668,9 @@ impl Planner<'_> {
             None => guard,
         }));
         doc.name = format!("pnmr{}_bank{id}", self.plans.len());
-        doc.description = Some(format!("PNMR: bank entry {id} as a partial plan, guarded by ξ_nc"));
+        doc.description = Some(format!(
+            "PNMR: bank entry {id} as a partial plan, guarded by ξ_nc"
+        ));
         self.bank_used.push(id);
         self.exec_doc(sim, doc, "bank", info, Some(id))
     }
@@ -645,7 +682,11 @@ impl Planner<'_> {
         let d_hit = (self.goal - x_init).norm();
         let reach = self.prm.trace_offset();
         let mut first = trace::first_side(scan, self.goal, self.gap());
-        if let Some(h) = self.hits.iter_mut().find(|h| (h.at - x_init).norm() < reach) {
+        if let Some(h) = self
+            .hits
+            .iter_mut()
+            .find(|h| (h.at - x_init).norm() < reach)
+        {
             h.visits += 1;
             if h.visits > MAX_HIT_VISITS {
                 return Episode::GaveUp(format!(
@@ -683,16 +724,18 @@ impl Planner<'_> {
                         return Episode::GaveUp(format!(
                             "goal unreachable: the boundary traced from ({:.2}, {:.2}) closes on itself without a point from which the goal is clear",
                             x_init.x, x_init.y
-                        ))
+                        ));
                     }
                     TraceEnd::Exceeded | TraceEnd::Blocked => {
                         if !self.retrace(sim, from, start_pose) {
                             return if sim.is_over() {
                                 Episode::Over
                             } else {
-                                Episode::GaveUp(self.gave_up.clone().unwrap_or_else(|| {
-                                    "retracing failed".to_string()
-                                }))
+                                Episode::GaveUp(
+                                    self.gave_up
+                                        .clone()
+                                        .unwrap_or_else(|| "retracing failed".to_string()),
+                                )
                             };
                         }
                     }
@@ -754,10 +797,16 @@ impl Planner<'_> {
                 self.loop_best = (dg, i);
             }
             let (leave_reach, may_leave) = match to_best {
-                None => (dg.min(2.0 * d_w + self.prm.critical_radius), i > 0 && dg < d_hit - 0.25),
+                None => (
+                    dg.min(2.0 * d_w + self.prm.critical_radius),
+                    i > 0 && dg < d_hit - 0.25,
+                ),
                 Some(n) => (dg.min(d_w + 1.0), i == n),
             };
-            let len = dg.min(clear - self.prm.clearance()).min(leave_reach).max(0.0);
+            let len = dg
+                .min(clear - self.prm.clearance())
+                .min(leave_reach)
+                .max(0.0);
             let leave_to = x + len * to_goal / dg.max(1e-12);
             let corridor = || {
                 let pts: Vec<Point> = scan
@@ -803,7 +852,8 @@ impl Planner<'_> {
                 }
             }
             let extra = self.map_near(x, d_w + step + self.prm.clearance());
-            let Some(t) = trace::next_point(&scan, side, d_w, step, self.prm.clearance(), &extra) else {
+            let Some(t) = trace::next_point(&scan, side, d_w, step, self.prm.clearance(), &extra)
+            else {
                 return TraceEnd::Blocked;
             };
             let field = Field::at(&scan, self.goal, self.charges());
@@ -838,7 +888,9 @@ impl Planner<'_> {
                 return false;
             }
             let Some(steps) = reversal(sim, p) else {
-                self.gave_up = Some(format!("partial plan {p} has no reversal in the PNMR alphabet"));
+                self.gave_up = Some(format!(
+                    "partial plan {p} has no reversal in the PNMR alphabet"
+                ));
                 return false;
             };
             if steps.is_empty() {
@@ -883,8 +935,14 @@ impl Planner<'_> {
         let stop = sim.mission_stop().map(|s| s.cause.clone());
         let (outcome, message) = match &stop {
             Some(Cause::Goal) => ("goal_reached", None),
-            Some(Cause::Collision) => ("collision", Some("the robot touched an obstacle".to_string())),
-            Some(Cause::MaxTime) => ("max_time", Some("the mission's max_time was reached".to_string())),
+            Some(Cause::Collision) => (
+                "collision",
+                Some("the robot touched an obstacle".to_string()),
+            ),
+            Some(Cause::MaxTime) => (
+                "max_time",
+                Some("the mission's max_time was reached".to_string()),
+            ),
             Some(Cause::Error(m)) => ("error", Some(m.clone())),
             Some(Cause::Zeno) => ("zeno", None),
             Some(Cause::Cancelled) => ("cancelled", None),

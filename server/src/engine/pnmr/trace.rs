@@ -81,7 +81,13 @@ pub fn first_side(scan: &Scan, goal: Point, gap: f64) -> Side {
 
 /// Whether the straight move a-b keeps `clearance` from every point and
 /// boundary edge (or, for one already nearer, does not get closer to it).
-pub fn path_clear(a: Point, b: Point, pts: &[Point], edges: &[(Point, Point)], clearance: f64) -> bool {
+pub fn path_clear(
+    a: Point,
+    b: Point,
+    pts: &[Point],
+    edges: &[(Point, Point)],
+    clearance: f64,
+) -> bool {
     pts.iter()
         .all(|q| segment_distance(a, b, *q) >= clearance.min((a - q).norm() - 1e-9))
         && edges.iter().all(|e| {
@@ -172,7 +178,11 @@ pub fn next_point(
         }
         _ => None,
     };
-    let pts: Vec<Point> = hits.iter().map(|h| h.1).chain(extra.iter().copied()).collect();
+    let pts: Vec<Point> = hits
+        .iter()
+        .map(|h| h.1)
+        .chain(extra.iter().copied())
+        .collect();
     let edges = scan.edges(2.0 * clearance + 0.5);
     let ok = |t: Point| path_clear(x, t, &pts, &edges, clearance);
     let mut len = step;

@@ -1,0 +1,314 @@
+//! The PNMR planner (§6.5) end to end through `document::prepare` and
+//! `executor::run`: the shared example, a U-shaped trap, exact retracing
+//! (Remark 6.5.2), world memory (§6.5.3), the bank, and a field with no path.
+
+use mdle_client::wire::{Effect, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Performance};
+use mdle_server::engine::bank;
+use mdle_server::engine::document::{self, Mission, PoolEntry, Resolved};
+use mdle_server::engine::executor::{self, Control, Limits, NoObserver};
+use serde_json::{json, Value};
+
+fn shared_example() -> MissionDoc {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/pnmr-field.json");
+    let text = std::fs::read_to_string(path).expect("examples/pnmr-field.json");
+    serde_json::from_str(&text).expect("a mission document")
+}
+
+fn mission(world: Value, start: [f64; 3], goal: [f64; 2], planner: Value) -> MissionDoc {
+    let mut planner = planner;
+    planner["kind"] = json!("pnmr");
+    serde_json::from_value(json!({
+        "name": "pnmr-test",
+        "world": {"name": "w", "obstacles": world},
+        "robot": {"model": "unicycle", "radius": 0.5,
+                  "sensors": [{"name": "sonar", "type": "ring", "count": 16, "max_range": 8}]},
+        "start": start,
+        "goal": {"x": goal[0], "y": goal[1], "radius": 1},
+        "planner": planner,
+        "dt": 0.01,
+        "max_time": 3000
+    }))
+    .expect("a mission document")
+}
+
+fn run(doc: &MissionDoc, resolved: &Resolved) -> (Mission, Execution) {
+    let m = document::prepare(doc, resolved).expect("a valid mission");
+    let ex = executor::run(&m, &Limits::default(), &Control::new(), &mut NoObserver);
+    (m, ex)
+}
+
+fn report(ex: &Execution) -> &Value {
+    ex.planner.as_ref().expect("a planner report")
+}
+
+fn infos(ex: &Execution) -> &Vec<Value> {
+    report(ex)["partial_plans_info"]
+        .as_array()
+        .expect("partial_plans_info")
+}
+
+fn count_mode(ex: &Execution, mode: &str) -> usize {
+    infos(ex).iter().filter(|i| i["mode"] == mode).count()
+}
+
+fn pose(v: &Value) -> [f64; 3] {
+    let a = v.as_array().expect("a pose");
+    [0, 1, 2].map(|i| a[i].as_f64().expect("a number"))
+}
+
+/// The report's partial plans rebuild with its atoms, one per executed partial
+/// plan, in order (the bank rule relies on it).
+fn assert_report_validates(m: &Mission, ex: &Execution) {
+    let rep = report(ex);
+    let atoms: Vec<mdle_client::wire::AtomDoc> =
+        serde_json::from_value(rep["atoms"].clone()).expect("atoms");
+    let atoms = m.build_atoms(&atoms).expect("the reported atoms compile");
+    let pps: Vec<mdle_client::wire::PartialPlanDoc> =
+        serde_json::from_value(rep["partial_plans"].clone()).expect("partial plans");
+    for (p, d) in pps.iter().enumerate() {
+        m.build_partial_plan(&atoms, d)
+            .unwrap_or_else(|e| panic!("partial plan {p} does not validate: {e}"));
+    }
+    let ran = ex
+        .events
+        .iter()
+        .filter(|e| e.kind == NodeKind::PartialPlan)
+        .count();
+    assert_eq!(pps.len(), ran, "one reported partial plan per executed one");
+    assert_eq!(infos(ex).len(), ran);
+}
+
+#[test]
+fn shared_example_reaches_its_goal_without_collision() {
+    let (m, ex) = run(&shared_example(), &Resolved::default());
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
+    let rep = report(&ex);
+    assert_eq!(rep["kind"], "pnmr");
+    assert_eq!(rep["outcome"], "goal_reached");
+    assert!(
+        !rep["disks"].as_array().unwrap().is_empty(),
+        "the obstacle-free disks are reported"
+    );
+    assert_report_validates(&m, &ex);
+    // Every free partial plan reports its disk, control point and how it ended.
+    for i in infos(&ex).iter().filter(|i| i["mode"] == "free") {
+        assert!(i["disk"].is_array() && i["control_point"].is_array(), "{i}");
+        assert!(i["reason"].is_string(), "{i}");
+    }
+    // The robot's centre never came within its radius of an obstacle: the
+    // trajectory samples all keep the disk clear.
+    let world = &m.world;
+    for r in &ex.trajectory {
+        let c = mdle_server::engine::geometry::Point::new(r[1], r[2]);
+        assert!(!world.disk_collides(c, m.radius), "collision at {r:?}");
+    }
+    // Promotion (the emergent rule) reads the same report.
+    let decisions = bank::decide(&m, &ex);
+    assert!(
+        decisions
+            .iter()
+            .any(|d| d.kind == EntryKind::PartialPlan && d.candidate.is_some()),
+        "some of the planner's partial plans are promoted"
+    );
+}
+
+/// A U-shaped trap opening toward the start, the goal behind its bottom.
+fn u_trap() -> Value {
+    json!([
+        {"type": "segment", "from": [20, -6], "to": [20, 6]},
+        {"type": "segment", "from": [10, 6], "to": [20, 6]},
+        {"type": "segment", "from": [10, -6], "to": [20, -6]}
+    ])
+}
+
+#[test]
+fn a_u_trap_is_escaped_by_tracing() {
+    let doc = mission(u_trap(), [0.0, 0.0, 0.0], [32.0, 0.0], json!({"v_max": 2}));
+    let (m, ex) = run(&doc, &Resolved::default());
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
+    assert!(
+        count_mode(&ex, "trace") > 0,
+        "the planner traced the trap's boundary"
+    );
+    // It went inside the trap (the field pulls it there) and came out.
+    assert!(
+        ex.trajectory
+            .iter()
+            .any(|r| r[1] > 12.0 && r[2].abs() < 5.0),
+        "the robot entered the trap"
+    );
+    assert_report_validates(&m, &ex);
+    let hits = report(&ex)["hit_points"].as_array().unwrap();
+    assert!(hits.iter().all(|h| h["visits"].as_u64().unwrap() <= 4));
+}
+
+#[test]
+fn a_retrace_reverses_its_partial_plans_exactly() {
+    // A small f_s makes the first direction fail at once: the planner retraces
+    // (Remark 6.5.2), tries the other way, then grows f_s.
+    let wall = json!([{"type": "segment", "from": [10, -12], "to": [10, 9]}]);
+    let doc = mission(
+        wall,
+        [0.0, 0.0, 0.0],
+        [22.0, 0.0],
+        json!({"trace_distance": 1.5, "trace_growth": 2}),
+    );
+    let (m, ex) = run(&doc, &Resolved::default());
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
+    let all = infos(&ex);
+    let retraces: Vec<&Value> = all
+        .iter()
+        .filter(|i| i["mode"] == "retrace" && i["retraces"].is_u64())
+        .collect();
+    assert!(!retraces.is_empty(), "some partial plans were retraced");
+    for r in retraces {
+        let q = r["retraces"].as_u64().unwrap() as usize;
+        let start = pose(&all[q]["start"]);
+        let end = pose(&r["end"]);
+        let dpos = (start[0] - end[0]).hypot(start[1] - end[1]);
+        let dth = mdle_server::engine::waypoints::wrap(start[2] - end[2]).abs();
+        assert!(
+            dpos < 1e-6 && dth < 1e-6,
+            "retrace of {q}: start {start:?}, end {end:?}"
+        );
+    }
+    assert!(report(&ex)["retrace_error"].as_f64().unwrap() < 1e-6);
+    assert_report_validates(&m, &ex);
+}
+
+#[test]
+fn a_second_mission_in_the_same_world_is_cheaper_in_theta() {
+    let doc = shared_example();
+    let (_, first) = run(&doc, &Resolved::default());
+    assert_eq!(first.outcome, Some(Outcome::GoalReached));
+    let memory = report(&first)["world_memory"].clone();
+    assert!(!memory["disks"].as_array().unwrap().is_empty());
+    assert_eq!(
+        memory["plans"].as_array().unwrap().len(),
+        1,
+        "the successful plan is kept"
+    );
+    let resolved = Resolved {
+        world_memory: Some(memory),
+        ..Default::default()
+    };
+    let (m, second) = run(&doc, &resolved);
+    assert_eq!(
+        second.outcome,
+        Some(Outcome::GoalReached),
+        "{:?}",
+        second.message
+    );
+    let reused = &report(&second)["reused"];
+    assert_eq!(reused["used"], true, "{reused}");
+    assert!(count_mode(&second, "shortcut") > 0);
+    let (t1, t2) = (first.performance.theta, second.performance.theta);
+    assert!(t2 < 0.75 * t1, "Θ second {t2} vs first {t1}");
+    assert_report_validates(&m, &second);
+    // With learning off the memory is ignored.
+    let mut off = doc.clone();
+    off.planner = Some(
+        serde_json::from_value(
+            json!({"kind": "pnmr", "sensor": "sonar", "v_max": 2, "learn": false}),
+        )
+        .unwrap(),
+    );
+    let (_, third) = run(&off, &resolved);
+    assert_eq!(count_mode(&third, "shortcut"), 0);
+}
+
+#[test]
+fn a_bank_entry_with_a_lower_theta_is_used() {
+    // A promoted partial plan that covers the first disk faster than g allows
+    // here (its α came from elsewhere): the planner picks it by Θ.
+    let doc = mission(json!([]), [0.0, 0.0, 0.0], [40.0, 0.0], json!({"v_max": 1}));
+    let body: mdle_client::wire::BankBody = serde_json::from_value(json!({
+        "atoms": [{"name": "go", "u": [1, 0], "t": 1}],
+        "partial_plan": {"name": "dash", "behaviors": [{"atom": "go", "alpha": [3, 1], "beta": 2}]}
+    }))
+    .unwrap();
+    let pool = vec![PoolEntry {
+        id: 7,
+        kind: EntryKind::PartialPlan,
+        body,
+        effect: Effect {
+            dx: 6.0,
+            dy: 0.0,
+            dtheta: 0.0,
+        },
+        performance: Performance {
+            duration: 2.0,
+            length: 1,
+            tau: 1.0,
+            theta: 3.0,
+            ..Default::default()
+        },
+    }];
+    let resolved = Resolved {
+        bank_pool: pool,
+        ..Default::default()
+    };
+    let (m, ex) = run(&doc, &resolved);
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
+    let rep = report(&ex);
+    assert_eq!(rep["bank_used"], json!([7]));
+    assert!(count_mode(&ex, "bank") > 0);
+    // Its atom entered the alphabet under its own name, guarded at level 2 by ξ_nc.
+    let pps = rep["partial_plans"].as_array().unwrap();
+    let b = infos(&ex).iter().position(|i| i["mode"] == "bank").unwrap();
+    assert!(
+        pps[b]["xi"].as_str().unwrap().contains("sonar >"),
+        "{}",
+        pps[b]
+    );
+    assert_report_validates(&m, &ex);
+    // Without the bank the same mission does not use it.
+    let mut off = doc.clone();
+    off.planner = Some(
+        serde_json::from_value(json!({"kind": "pnmr", "v_max": 1, "use_bank": false})).unwrap(),
+    );
+    let (_, ex2) = run(&off, &resolved);
+    assert_eq!(report(&ex2)["bank_used"], json!([]));
+    assert!(ex2.performance.theta > ex.performance.theta);
+}
+
+#[test]
+fn a_field_with_no_path_ends_bounded_with_a_clear_outcome() {
+    // The goal sits inside a closed box.
+    let walls = json!([
+        {"type": "segment", "from": [20, -6], "to": [32, -6]},
+        {"type": "segment", "from": [32, -6], "to": [32, 6]},
+        {"type": "segment", "from": [32, 6], "to": [20, 6]},
+        {"type": "segment", "from": [20, 6], "to": [20, -6]}
+    ]);
+    let doc = mission(
+        walls,
+        [0.0, 0.0, 0.0],
+        [26.0, 0.0],
+        json!({"v_max": 2, "max_partial_plans": 400}),
+    );
+    let (m, ex) = run(&doc, &Resolved::default());
+    assert_eq!(ex.outcome, Some(Outcome::Error), "{:?}", ex.message);
+    let msg = ex.message.clone().unwrap_or_default();
+    assert!(
+        msg.contains("unreachable") || msg.contains("no path") || msg.contains("cycle"),
+        "a clear message: {msg}"
+    );
+    assert_eq!(report(&ex)["message"], json!(msg));
+    assert!(ex.final_time < 3000.0, "ended before max_time");
+    assert!(report(&ex)["partial_plans"].as_array().unwrap().len() <= 400);
+    assert_report_validates(&m, &ex);
+}
+
+#[test]
+fn a_robot_without_a_ring_sensor_is_an_error_not_a_panic() {
+    let mut doc = mission(json!([]), [0.0, 0.0, 0.0], [10.0, 0.0], json!({}));
+    doc.robot.sensors =
+        vec![
+            serde_json::from_value(json!({"name": "front", "type": "range", "max_range": 5}))
+                .unwrap(),
+        ];
+    let (_, ex) = run(&doc, &Resolved::default());
+    assert_eq!(ex.outcome, Some(Outcome::Error));
+    assert!(ex.message.unwrap().contains("ring sensor"));
+}
