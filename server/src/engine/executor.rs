@@ -22,8 +22,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-/// Interrupt instants are located to this many seconds (SPEC §5).
-pub const LOCATE_TOL: f64 = 1e-9;
+/// Interrupt instants are located to this many seconds (SPEC §5 asks for
+/// 1e-9; a tenth of it keeps a sliding-mode chatter's atoms well under the Zeno
+/// guard's 1e-6 s / 1000 starts, so that chattering is caught as Zeno).
+pub const LOCATE_TOL: f64 = 1e-10;
 /// More than this many atom starts within [`ZENO_WINDOW`] is a Zeno execution.
 pub const ZENO_STARTS: usize = 1000;
 /// See [`ZENO_STARTS`].

@@ -16,9 +16,6 @@
 //! collision queries usually read one cell and a handful of primitives.
 
 use nalgebra::Vector2;
-pub static CELLS_V: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-pub static PRIMS_V: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-pub static RAYS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
 /// A point or a vector of the plane.
 pub type Point = Vector2<f64>;
@@ -26,6 +23,19 @@ pub type Point = Vector2<f64>;
 /// Tolerance on the segment parameter (dimensionless) and on ray distances:
 /// a ray through a polygon vertex must not slip between its two edges.
 const EPS: f64 = 1e-12;
+
+/// Most primitives a ring cast tests every ray against (else it walks the grid per ray).
+const BATCH: usize = 32;
+
+/// Most rays of a ring cast handled by angular culling.
+const FAN_MAX: usize = 64;
+
+/// Safety margin (radians) on the approximate angular spans, far above the
+/// error of [`fast_atan2`].
+const ANGLE_MARGIN: f64 = 1e-3;
+
+/// Most cells a ring cast scans to gather its primitives.
+const BATCH_CELLS: usize = 64;
 
 /// Most candidates a cell keeps for nearest-boundary queries; a cell that
 /// would need more falls back to the general search.
@@ -75,6 +85,47 @@ enum Prim {
         c: Point,
         r: f64,
     },
+}
+
+/// Result of [`Prim::angular_span`].
+enum Span {
+    /// No ray within reach can hit.
+    Empty,
+    /// Any ray may hit.
+    All,
+    /// Rays at angles in [lo, hi] (hi − lo < π + margin) may hit.
+    Arc(f64, f64),
+}
+
+/// atan2 to within about 2e-6 rad (checked by a test), without a libm call.
+#[inline]
+fn fast_atan2(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (mn, mx) = if ax < ay { (ax, ay) } else { (ay, ax) };
+    if mx == 0.0 {
+        return 0.0;
+    }
+    let a = mn / mx;
+    let s = a * a;
+    // Odd minimax-style polynomial for atan on [0, 1], max error ≈ 1.7e-6.
+    let mut r = a
+        * (0.999_977_219_646_521_6
+            + s * (-0.332_622_832_352_355_6
+                + s * (0.193_540_382_392_759_8
+                    + s * (-0.116_426_470_387_833
+                        + s * (0.052_647_322_171_940_79 + s * -0.011_719_120_383_577_064)))));
+    if ay > ax {
+        r = FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    if y < 0.0 {
+        -r
+    } else {
+        r
+    }
 }
 
 /// A solid (interior-bearing) shape.
@@ -186,6 +237,48 @@ impl Prim {
         (t < best).then_some(t)
     }
 
+    /// The directions (angles in (−π, π] ± a little) in which a ray from
+    /// `o` can hit this primitive within `reach`, up to [`fast_atan2`]'s error.
+    #[inline]
+    fn angular_span(&self, o: Point, reach: f64) -> Span {
+        match *self {
+            Prim::Seg { a, e, .. } => {
+                let (va, vb) = (a - o, a + e - o);
+                let alpha = fast_atan2(va.y, va.x);
+                let mut delta = fast_atan2(vb.y, vb.x) - alpha;
+                if delta > std::f64::consts::PI {
+                    delta -= std::f64::consts::TAU;
+                } else if delta < -std::f64::consts::PI {
+                    delta += std::f64::consts::TAU;
+                }
+                if delta.abs() > std::f64::consts::PI - 1e-3 {
+                    // The origin is (nearly) on the segment's line, between its ends.
+                    return Span::All;
+                }
+                if delta >= 0.0 {
+                    Span::Arc(alpha, alpha + delta)
+                } else {
+                    Span::Arc(alpha + delta, alpha)
+                }
+            }
+            Prim::Circle { c, r } => {
+                let v = c - o;
+                let d2 = v.norm_squared();
+                let rr = r * (1.0 + 1e-9) + 1e-12;
+                if d2 <= rr * rr {
+                    return Span::All;
+                }
+                let dd = d2.sqrt();
+                if dd - r > reach {
+                    return Span::Empty;
+                }
+                let gamma = fast_atan2(v.y, v.x);
+                let half = fast_atan2(r, (d2 - r * r).max(0.0).sqrt());
+                Span::Arc(gamma - half, gamma + half)
+            }
+        }
+    }
+
     /// Distance from `p` to this primitive.
     #[inline]
     fn dist(&self, p: Point) -> f64 {
@@ -227,17 +320,17 @@ fn ray_segment(o: Point, d: Point, a: Point, e: Point) -> Option<f64> {
     let denom = cross(d, e);
     let scale = e.x.abs() + e.y.abs();
     if denom.abs() > EPS * scale {
-        let inv = 1.0 / denom;
-        let u = cross(w, d) * inv;
-        if !(-EPS..=1.0 + EPS).contains(&u) {
+        // u = un / den and t = tn / den, signs normalised so den > 0.
+        let (un, tn) = (cross(w, d), cross(w, e));
+        let (un, tn, den) = if denom > 0.0 {
+            (un, tn, denom)
+        } else {
+            (-un, -tn, -denom)
+        };
+        if un < -EPS * den || un > (1.0 + EPS) * den || tn < -EPS * den {
             return None;
         }
-        let t = cross(w, e) * inv;
-        if t >= -EPS {
-            Some(t.max(0.0))
-        } else {
-            None
-        }
+        Some((tn / den).max(0.0))
     } else {
         // Parallel (or a point): a hit only when collinear with the ray.
         if cross(w, d).abs() > EPS * (1.0 + w.x.abs() + w.y.abs()) {
@@ -397,66 +490,195 @@ impl Obstacles {
             return None;
         }
         let (o, d) = (origin, dir);
-        // Quick rejection: nothing within reach of the origin's cell.
-        if let Some(c) = grid.cell_of(o) {
-            if grid.cells[c].lower > max_range {
-                return None;
-            }
-        }
-        RAYS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        // Clip [0, max_range] to the grid box (slab method), then set up the
-        // DDA: per axis the step, the t of the next cell boundary and the t
-        // between boundaries. One division per axis.
-        let (mut t0, mut t1) = (0.0f64, max_range);
-        let (mut ix, mut iy) = (0isize, 0isize);
-        let mut axes = [(0isize, f64::INFINITY, f64::INFINITY); 2];
-        let parts = [
-            (o.x, d.x, grid.lo.x, grid.hi.x),
-            (o.y, d.y, grid.lo.y, grid.hi.y),
-        ];
-        let mut invs = [0.0f64; 2];
-        for (n, &(oa, da, lo, hi)) in parts.iter().enumerate() {
-            if da == 0.0 {
-                if oa < lo || oa > hi {
+        let (t0, t1) = match grid.cell_of(o) {
+            Some(c) => {
+                // Nothing is nearer than the cell's lower bound: start there.
+                let lower = grid.cells[c].lower;
+                if lower > max_range {
                     return None;
                 }
-            } else {
-                let inv = 1.0 / da;
-                invs[n] = inv;
-                let (a, b) = ((lo - oa) * inv, (hi - oa) * inv);
-                let (a, b) = if a <= b { (a, b) } else { (b, a) };
-                t0 = t0.max(a);
-                t1 = t1.min(b);
+                (lower, max_range)
+            }
+            None => {
+                // Clip [0, max_range] to the grid box (slab method).
+                let (mut t0, mut t1) = (0.0f64, max_range);
+                for (oa, da, lo, hi) in [
+                    (o.x, d.x, grid.lo.x, grid.hi.x),
+                    (o.y, d.y, grid.lo.y, grid.hi.y),
+                ] {
+                    if da == 0.0 {
+                        if oa < lo || oa > hi {
+                            return None;
+                        }
+                    } else {
+                        let (a, b) = ((lo - oa) / da, (hi - oa) / da);
+                        t0 = t0.max(a.min(b));
+                        t1 = t1.min(a.max(b));
+                    }
+                }
+                if t0 > t1 {
+                    return None;
+                }
+                (t0, t1)
+            }
+        };
+        let (best, k) = self.walk(grid, o, d, t0, t1);
+        (best <= max_range).then(|| RayHit {
+            distance: best,
+            shape: self.prim_shape[k as usize] as usize,
+        })
+    }
+
+    /// Casts `out.len()` rays from `origin` evenly spaced around it, ray k at
+    /// angle `heading + 2πk/out.len()`, writing each one's distance to the
+    /// first boundary (or `max_range` when nothing is within reach) into
+    /// `out[k]`; returns their minimum (`max_range` for no rays). This is the
+    /// `ring` sensor; it shares the per-origin work between the rays and
+    /// rotates the direction incrementally (one `sin_cos` per call, exact to
+    /// about 1e-15 per ray). Non-finite input reads `max_range` everywhere.
+    pub fn ring_cast(&self, origin: Point, heading: f64, max_range: f64, out: &mut [f64]) -> f64 {
+        let count = out.len();
+        let fill = |out: &mut [f64]| {
+            out.iter_mut().for_each(|v| *v = max_range);
+            max_range
+        };
+        let Some(grid) = self.grid.as_ref() else {
+            return fill(out);
+        };
+        if count == 0
+            || !finite(origin)
+            || !heading.is_finite()
+            || max_range.is_nan()
+            || max_range < 0.0
+        {
+            return fill(out);
+        }
+        let inside = grid.cell_of(origin);
+        if let Some(c) = inside {
+            if grid.cells[c].lower > max_range {
+                return fill(out);
             }
         }
-        if t0 > t1 {
+        let (s0, c0) = heading.sin_cos();
+        let (ss, cs) = (std::f64::consts::TAU / count as f64).sin_cos();
+        let mut d = Point::new(c0, s0);
+        let rotate = |d: Point| Point::new(d.x * cs - d.y * ss, d.x * ss + d.y * cs);
+        let mut min = max_range;
+        // Few primitives within reach: for each, test only the rays inside
+        // the angle it subtends (cheaper than walking the grid once per ray).
+        if inside.is_some() && count <= FAN_MAX {
+            let mut cand = [0u32; BATCH];
+            if let Some(m) = self.gather(grid, origin, max_range, &mut cand) {
+                let mut dirs = [Point::zeros(); FAN_MAX];
+                for slot in dirs.iter_mut().take(count) {
+                    *slot = d;
+                    d = rotate(d);
+                }
+                out.iter_mut().for_each(|v| *v = max_range);
+                let step = std::f64::consts::TAU / count as f64;
+                let base = fast_atan2(s0, c0);
+                // Spans lie within (−2π, 2π) of `base`: shift by 4 turns so
+                // truncation is floor (no libm call).
+                let shift = 4.0 * count as f64;
+                let n = count as i64;
+                for &k in &cand[..m] {
+                    let prim = &self.prims[k as usize];
+                    let (k0, k1) = match prim.angular_span(origin, max_range) {
+                        Span::Empty => continue,
+                        Span::All => (0, n - 1),
+                        Span::Arc(lo, hi) => {
+                            let f0 = (lo - ANGLE_MARGIN - base) / step + shift;
+                            let f1 = (hi + ANGLE_MARGIN - base) / step + shift;
+                            // ceil(f0) − shift and floor(f1) − shift; f0, f1 > 0.
+                            let k0 = f0 as i64;
+                            let k0 = k0 + i64::from(f0 > k0 as f64) - 4 * n;
+                            let k1 = f1 as i64 - 4 * n;
+                            if k1 - k0 + 1 >= n {
+                                (0, n - 1)
+                            } else {
+                                (k0, k1)
+                            }
+                        }
+                    };
+                    for kk in k0..=k1 {
+                        let i = kk.rem_euclid(n) as usize;
+                        if let Some(t) = prim.ray(origin, dirs[i], out[i]) {
+                            out[i] = t;
+                        }
+                    }
+                }
+                return out.iter().fold(max_range, |a, &b| a.min(b));
+            }
+        }
+        for slot in out.iter_mut() {
+            let t = match inside {
+                Some(c) => self.walk(grid, origin, d, grid.cells[c].lower, max_range).0,
+                None => self.ray_cast(origin, d, max_range).unwrap_or(f64::INFINITY),
+            };
+            let v = if t <= max_range { t } else { max_range };
+            *slot = v;
+            min = min.min(v);
+            d = rotate(d);
+        }
+        min
+    }
+
+    /// The distinct primitives registered in the cells that the box
+    /// [p − r, p + r] meets, into `cand`; `None` when there are more than
+    /// [`BATCH`] or the box spans more than [`BATCH_CELLS`] cells.
+    fn gather(&self, grid: &Grid, p: Point, r: f64, cand: &mut [u32; BATCH]) -> Option<usize> {
+        let (i0, j0, i1, j1) = grid.rect(p, r);
+        if (i1 - i0 + 1) * (j1 - j0 + 1) > BATCH_CELLS {
             return None;
         }
-        for (n, &(oa, da, lo, _)) in parts.iter().enumerate() {
-            let size = if n == 0 { grid.nx } else { grid.ny };
-            let i = grid.coord(oa + da * t0, lo, size) as isize;
-            if n == 0 {
-                ix = i;
-            } else {
-                iy = i;
-            }
-            let inv = invs[n];
-            if da > 0.0 {
-                let b = lo + (i + 1) as f64 * grid.cs;
-                axes[n] = (1, (b - oa) * inv, grid.cs * inv);
-            } else if da < 0.0 {
-                let b = lo + i as f64 * grid.cs;
-                axes[n] = (-1, (b - oa) * inv, -grid.cs * inv);
+        let mut m = 0;
+        for j in j0..=j1 {
+            // The disk's x-extent within this row of cells.
+            let ylo = grid.lo.y + j as f64 * grid.cs;
+            let dy = (ylo - p.y).max(p.y - (ylo + grid.cs)).max(0.0);
+            let half = (r * r - dy * dy).max(0.0).sqrt() * (1.0 + 1e-12) + 1e-12 * grid.cs;
+            let a = grid.coord(p.x - half, grid.lo.x, grid.nx).max(i0);
+            let b = grid.coord(p.x + half, grid.lo.x, grid.nx).min(i1);
+            for i in a..=b {
+                for &k in grid.items(j * grid.nx + i) {
+                    if !cand[..m].contains(&k) {
+                        *cand.get_mut(m)? = k;
+                        m += 1;
+                    }
+                }
             }
         }
-        let [(sx, mut tmx, tdx), (sy, mut tmy, tdy)] = axes;
+        Some(m)
+    }
+
+    /// The grid walk (Amanatides–Woo DDA) of the ray o + t d for t from `t0`
+    /// (where the ray is inside the grid box, up to rounding) to `t1`.
+    /// Returns the nearest hit (∞ if none) and its primitive.
+    #[inline]
+    fn walk(&self, grid: &Grid, o: Point, d: Point, t0: f64, t1: f64) -> (f64, u32) {
+        // Per axis: the step, the t of the next cell boundary, the t between
+        // boundaries. One division per axis.
+        let setup = |oa: f64, da: f64, lo: f64, n: usize| -> (isize, isize, f64, f64) {
+            let i = grid.coord(oa + da * t0, lo, n) as isize;
+            if da > 0.0 {
+                let inv = 1.0 / da;
+                let b = lo + (i + 1) as f64 * grid.cs;
+                (i, 1, (b - oa) * inv, grid.cs * inv)
+            } else if da < 0.0 {
+                let inv = 1.0 / da;
+                let b = lo + i as f64 * grid.cs;
+                (i, -1, (b - oa) * inv, -grid.cs * inv)
+            } else {
+                (i, 0, f64::INFINITY, f64::INFINITY)
+            }
+        };
+        let (mut ix, sx, mut tmx, tdx) = setup(o.x, d.x, grid.lo.x, grid.nx);
+        let (mut iy, sy, mut tmy, tdy) = setup(o.y, d.y, grid.lo.y, grid.ny);
         let mut best = f64::INFINITY;
         let mut best_prim = u32::MAX;
         let (nx, ny) = (grid.nx as isize, grid.ny as isize);
         loop {
             let cell = iy as usize * grid.nx + ix as usize;
-            CELLS_V.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            PRIMS_V.fetch_add(grid.items(cell).len(), std::sync::atomic::Ordering::Relaxed);
             for &k in grid.items(cell) {
                 if let Some(t) = self.prims[k as usize].ray(o, d, best) {
                     best = t;
@@ -481,10 +703,7 @@ impl Obstacles {
                 }
             }
         }
-        (best <= max_range).then(|| RayHit {
-            distance: best,
-            shape: self.prim_shape[best_prim as usize] as usize,
-        })
+        (best, best_prim)
     }
 
     /// Distance from `p` to the nearest boundary, if < `max_range`.
@@ -761,14 +980,20 @@ fn build_grid(
     let ext = hi - lo;
     let big = ext.x.max(ext.y);
     let scale = 1.0 + lo.abs().max().max(hi.abs().max());
-    // Default: about two cells per primitive, at most 2048 cells a side.
+    // Default: about two cells per primitive. Whatever the size asked, at
+    // most 2048 cells a side and about 64 cells per primitive (+ 4096).
     let cs = cell_size.unwrap_or_else(|| {
         let w = ext.x.max(big * 1e-3);
         let h = ext.y.max(big * 1e-3);
         (w * h / (2.0 * n)).sqrt()
     });
     let cs = if cs > 0.0 { cs } else { 1.0 };
-    let cs = cs.max(big / 2048.0).max(scale * 1e-9);
+    let max_cells = 64.0 * n + 4096.0;
+    let cs = cs
+        .max(big / 2048.0)
+        .max((ext.x * ext.y / max_cells).sqrt())
+        .max((ext.x + ext.y) / max_cells)
+        .max(scale * 1e-9);
     let pad = scale * 1e-9 + cs * 1e-9;
     let glo = lo - Point::new(pad, pad);
     let nx = (((ext.x + 2.0 * pad) / cs).ceil() as usize).max(1);
@@ -965,6 +1190,16 @@ mod tests {
             .filter_map(|q| q.ray(o, d, f64::INFINITY))
             .fold(None, |m: Option<f64>, t| Some(m.map_or(t, |m| m.min(t))))
             .filter(|&t| t <= max)
+    }
+
+    fn brute_contact(shapes: &[Shape], a: Point, b: Point) -> Option<f64> {
+        let len = (b - a).norm();
+        if len == 0.0 {
+            return brute_dist(shapes, a, f64::INFINITY)
+                .filter(|&d| d <= 1e-12)
+                .map(|_| 0.0);
+        }
+        brute_ray(shapes, a, (b - a) / len, len).map(|t| t / len)
     }
 
     fn brute_dist(shapes: &[Shape], q: Point, max: f64) -> Option<f64> {
@@ -1243,6 +1478,122 @@ mod tests {
         v
     }
 
+    #[test]
+    fn obstacles_is_clone_debug_send_sync() {
+        fn check<T: Clone + std::fmt::Debug + Send + Sync>() {}
+        check::<Obstacles>();
+        // A tiny requested cell size over a large world stays bounded.
+        let w = Obstacles::with_cell_size(vec![seg(p(0.0, 0.0), p(1e6, 1e6))], 1e-3);
+        assert_eq!(w.ray_cast(p(0.0, 1.0), p(1.0, 0.0), 10.0), Some(1.0));
+    }
+
+    #[test]
+    fn fast_atan2_is_accurate() {
+        let mut rng = XorShift(7);
+        let mut worst = 0.0f64;
+        for k in 0..200_000 {
+            let a = -std::f64::consts::PI + std::f64::consts::TAU * k as f64 / 200_000.0;
+            let m = rng.range(1e-6, 1e6);
+            let (y, x) = (a.sin() * m, a.cos() * m);
+            worst = worst.max((fast_atan2(y, x) - y.atan2(x)).abs());
+        }
+        assert!(worst < 3e-6, "worst error {worst}");
+        assert!(ANGLE_MARGIN > 10.0 * worst);
+        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
+    }
+
+    #[test]
+    fn ring_cast_matches_single_rays_on_benchmark_like_world() {
+        let mut rng = XorShift(99);
+        let mut shapes = Vec::new();
+        for _ in 0..100 {
+            shapes.push(circ(
+                rng.range(0.0, 400.0),
+                rng.range(0.0, 400.0),
+                rng.range(1.0, 4.0),
+            ));
+            let a = p(rng.range(0.0, 400.0), rng.range(0.0, 400.0));
+            let t = rng.range(0.0, std::f64::consts::TAU);
+            shapes.push(seg(a, a + dir(t) * rng.range(5.0, 20.0)));
+        }
+        let w = Obstacles::new(shapes.clone());
+        let mut out = [0.0; 16];
+        for _ in 0..500 {
+            let o = p(rng.range(-10.0, 410.0), rng.range(-10.0, 410.0));
+            let th = rng.range(-10.0, 10.0);
+            let min = w.ring_cast(o, th, 30.0, &mut out);
+            let mut m = 30.0f64;
+            for (k, &v) in out.iter().enumerate() {
+                let d = dir(th + std::f64::consts::TAU * k as f64 / 16.0);
+                let e = brute_ray(&shapes, o, d, 30.0).unwrap_or(30.0);
+                assert!((v - e).abs() <= 1e-9, "{o:?} {th} ray {k}: {v} vs {e}");
+                m = m.min(e);
+            }
+            assert!((min - m).abs() <= 1e-9);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn ring_cast_matches_brute_force(
+            seed in any::<u64>(),
+            n in 0usize..40,
+            cell in prop_oneof![Just(0.0), 0.5f64..30.0],
+            count in 0usize..80,
+            poses in proptest::collection::vec(
+                (-20.0f64..120.0, -20.0f64..120.0, -10.0f64..10.0, 0.0f64..150.0),
+                8,
+            ),
+        ) {
+            let shapes = random_world(seed, n, 100.0);
+            let w = Obstacles::with_cell_size(shapes.clone(), cell);
+            let mut out = vec![0.0; count];
+            for (x, y, th, range) in poses {
+                let o = p(x, y);
+                let min = w.ring_cast(o, th, range, &mut out);
+                let mut m = range;
+                for (k, &v) in out.iter().enumerate() {
+                    let d = dir(th + std::f64::consts::TAU * k as f64 / count as f64);
+                    let e = brute_ray(&shapes, o, d, range).unwrap_or(range);
+                    prop_assert!((v - e).abs() <= 1e-9, "{:?} {} ray {}/{}: {} vs {}", o, th, k, count, v, e);
+                    m = m.min(e);
+                }
+                prop_assert!((min - m).abs() <= 1e-9);
+            }
+        }
+
+        #[test]
+        fn grid_aligned_worlds_match_brute_force(
+            segs in proptest::collection::vec((0i32..12, 0i32..12, 0i32..12, 0i32..12), 0..12),
+            circles in proptest::collection::vec((0i32..12, 0i32..12, 0i32..3), 0..4),
+            cell in prop_oneof![Just(1.0), Just(2.0), Just(0.5)],
+            queries in proptest::collection::vec((-2i32..14, -2i32..14, 0usize..8, 0i32..20), 32),
+        ) {
+            let mut shapes: Vec<Shape> = segs
+                .iter()
+                .map(|&(a, b, c, d)| seg(p(a as f64, b as f64), p(c as f64, d as f64)))
+                .collect();
+            shapes.extend(circles.iter().map(|&(x, y, r)| circ(x as f64, y as f64, r as f64)));
+            let w = Obstacles::with_cell_size(shapes.clone(), cell);
+            for (x, y, k, range) in queries {
+                let o = p(x as f64, y as f64);
+                let dirs = [p(1.0, 0.0), p(0.0, 1.0), p(-1.0, 0.0), p(0.0, -1.0),
+                    p(1.0, 1.0).normalize(), p(-1.0, 1.0).normalize(), p(1.0, -1.0).normalize(), p(-1.0, -1.0).normalize()];
+                let d = dirs[k];
+                let range = range as f64;
+                prop_assert!(close(w.ray_cast(o, d, range), brute_ray(&shapes, o, d, range)), "ray {:?} {:?} {}", o, d, range);
+                prop_assert!(close(w.boundary_distance(o, range), brute_dist(&shapes, o, range)));
+                prop_assert_eq!(w.disk_collides(o, range / 4.0), brute_collides(&shapes, o, range / 4.0));
+                prop_assert_eq!(w.disk_collides(o, 0.0), brute_collides(&shapes, o, 0.0));
+                let b = o + d * range;
+                let s = w.segment_first_contact(o, b);
+                prop_assert!(range == 0.0 || close(s, brute_contact(&shapes, o, b)), "contact {:?}", s);
+            }
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -1271,9 +1622,9 @@ mod tests {
                 prop_assert_eq!(w.disk_collides(o, r), brute_collides(&shapes, o, r));
                 prop_assert_eq!(w.inside_solid(o), brute_inside(&shapes, o));
                 let b = o + d * range;
-                let brute_s = brute_ray(&shapes, o, d, range).map(|t| t / range);
+                let brute_s = brute_contact(&shapes, o, b);
                 let s = w.segment_first_contact(o, b);
-                prop_assert!(range == 0.0 || close(s, brute_s), "contact {:?} {:?}", s, brute_s);
+                prop_assert!(close(s, brute_s), "contact {:?} {:?}", s, brute_s);
             }
         }
     }

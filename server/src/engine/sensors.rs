@@ -73,9 +73,8 @@ impl Sensor {
     /// [`Sensor::value_names`]. `out` should have `value_count()` slots;
     /// extra slots are left alone and missing ones skipped. No allocation.
     ///
-    /// Ring directions after the first are obtained by rotating the previous
-    /// one by 2π/count (one `sin_cos` per read, not per ray), exact to
-    /// about 1e-15 per ray.
+    /// Rings use [`Obstacles::ring_cast`] (directions rotated incrementally,
+    /// exact to about 1e-15 per ray).
     pub fn read(&self, world: &Obstacles, x: f64, y: f64, theta: f64, out: &mut [f64]) {
         let max = self.max_range;
         let origin = Point::new(x, y);
@@ -93,26 +92,23 @@ impl Sensor {
                 }
             }
             SensorKind::Ring { count } => {
-                let (s0, c0) = theta.sin_cos();
-                let mut d = Point::new(c0, s0);
-                let (ss, cs) = if count > 0 {
-                    (std::f64::consts::TAU / count as f64).sin_cos()
+                if out.len() > count {
+                    out[0] = world.ring_cast(origin, theta, max, &mut out[1..=count]);
                 } else {
-                    (0.0, 1.0)
-                };
-                let mut min = max;
-                for k in 0..count {
-                    let v = cast(d);
-                    if v < min {
-                        min = v;
+                    // Short output: read the rays that fit one by one.
+                    let mut min = max;
+                    for k in 0..count {
+                        let (s, c) =
+                            (theta + std::f64::consts::TAU * k as f64 / count as f64).sin_cos();
+                        let v = cast(Point::new(c, s));
+                        min = min.min(v);
+                        if let Some(slot) = out.get_mut(k + 1) {
+                            *slot = v;
+                        }
                     }
-                    if let Some(slot) = out.get_mut(k + 1) {
-                        *slot = v;
+                    if let Some(slot) = out.first_mut() {
+                        *slot = min;
                     }
-                    d = Point::new(d.x * cs - d.y * ss, d.x * ss + d.y * cs);
-                }
-                if let Some(slot) = out.first_mut() {
-                    *slot = min;
                 }
             }
         }
