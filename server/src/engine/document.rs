@@ -1345,3 +1345,30 @@ impl Mission {
         finish(errs, atoms)
     }
 }
+
+/// Parses a JSON value into a document type, reporting the path of the
+/// offending field (`plan[0].behaviors[1].atoms[0].alpah: unknown field ...`).
+pub fn parse<T: serde::de::DeserializeOwned>(
+    value: serde_json::Value,
+) -> Result<T, ValidationErrors> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = e.path().to_string();
+        let message = e.into_inner().to_string();
+        // Errors raised inside a dispatching item (a behavior or partial plan
+        // item) carry their inner path first: `behaviors[0]: alpah: unknown ...`.
+        let mut path = if path == "." { String::new() } else { path };
+        let mut message = message;
+        while let Some((inner, rest)) = message.split_once(": ") {
+            if inner.is_empty() || inner.contains(' ') || inner.contains('`') {
+                break;
+            }
+            path = if path.is_empty() {
+                inner.to_string()
+            } else {
+                format!("{path}.{inner}")
+            };
+            message = rest.to_string();
+        }
+        ValidationErrors(vec![ValidationError { path, message }])
+    })
+}
