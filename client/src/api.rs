@@ -1,0 +1,349 @@
+//! HTTP-level wire types of the MDLe behavior bank (SPEC §8): the error body,
+//! the list envelope, mission records and results, bank entries and the bank
+//! log, stored alphabets and worlds. Shared by the server and the client; the
+//! documents themselves are in [`crate::wire`].
+
+use crate::wire::{
+    AlphabetDoc, BankBody, DecisionReason, Effect, EntryKind, Event, InterruptCounts, MissionDoc,
+    Outcome, Performance, WorldDoc,
+};
+use serde::{Deserialize, Serialize};
+
+/// Every failure: `{"error": {"code", "message", "details"}}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ErrorBody {
+    /// The error.
+    pub error: ErrorDetail,
+}
+
+/// The content of an [`ErrorBody`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ErrorDetail {
+    /// Machine-readable code, e.g. `invalid_document`, `not_found`.
+    pub code: String,
+    /// Human-readable message.
+    pub message: String,
+    /// Structured details (e.g. a list of `{path, message}`), `null` when none.
+    #[serde(default)]
+    pub details: serde_json::Value,
+}
+
+/// One problem of a document, as reported in `details` of a 422.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FieldError {
+    /// Path of the offending field, e.g. `plan[0].behaviors[1].atoms[0].alpha`.
+    pub path: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// A page of a list: `{"items": [...], "next": cursor-or-null}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Page<T> {
+    /// The items of this page.
+    pub items: Vec<T>,
+    /// Opaque cursor of the next page, `null` on the last one.
+    pub next: Option<String>,
+}
+
+/// `GET /healthz`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Health {
+    /// `ok`.
+    pub status: String,
+    /// Server version.
+    pub version: String,
+    /// Missions waiting for a worker.
+    pub queued: usize,
+    /// Capacity of the mission queue.
+    pub queue_capacity: usize,
+    /// Number of simulation workers.
+    pub workers: usize,
+}
+
+/// Where a mission is in its life.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissionStatus {
+    /// Accepted and waiting for a worker.
+    Queued,
+    /// A worker is simulating it.
+    Running,
+    /// The simulation ran to an outcome (see `outcome`; a collision is a successful simulation).
+    Succeeded,
+    /// The simulation could not run or the engine reported `error`.
+    Failed,
+    /// Cancelled by a user.
+    Cancelled,
+}
+
+impl MissionStatus {
+    /// The name used on the wire and in the store.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MissionStatus::Queued => "queued",
+            MissionStatus::Running => "running",
+            MissionStatus::Succeeded => "succeeded",
+            MissionStatus::Failed => "failed",
+            MissionStatus::Cancelled => "cancelled",
+        }
+    }
+    /// Parses [`MissionStatus::as_str`].
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "queued" => MissionStatus::Queued,
+            "running" => MissionStatus::Running,
+            "succeeded" => MissionStatus::Succeeded,
+            "failed" => MissionStatus::Failed,
+            "cancelled" => MissionStatus::Cancelled,
+            _ => return None,
+        })
+    }
+    /// Whether the mission will not change any more.
+    pub fn is_final(self) -> bool {
+        matches!(
+            self,
+            MissionStatus::Succeeded | MissionStatus::Failed | MissionStatus::Cancelled
+        )
+    }
+}
+
+/// A mission as listed (without its execution details).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MissionRecord {
+    /// Id.
+    pub id: i64,
+    /// The document's name.
+    pub name: String,
+    /// Where it is in its life.
+    pub status: MissionStatus,
+    /// How it ended, once it has.
+    pub outcome: Option<Outcome>,
+    /// A note on the outcome or the failure.
+    pub message: Option<String>,
+    /// Measures, once it has ended.
+    pub performance: Option<Performance>,
+    /// The stored world it used.
+    pub world_id: Option<i64>,
+    /// The stored alphabet it used.
+    pub alphabet_id: Option<i64>,
+    /// When it was accepted (RFC 3339).
+    pub created_at: String,
+    /// When a worker started it.
+    pub started_at: Option<String>,
+    /// When it ended.
+    pub finished_at: Option<String>,
+}
+
+/// A mission with everything it produced (SPEC §7).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MissionResult {
+    /// Id.
+    pub id: i64,
+    /// The document's name.
+    pub name: String,
+    /// Where it is in its life.
+    pub status: MissionStatus,
+    /// How it ended, once it has.
+    pub outcome: Option<Outcome>,
+    /// A note on the outcome or the failure.
+    pub message: Option<String>,
+    /// T, |Γ|, τ, Θ, switches, once it has ended.
+    pub performance: Option<Performance>,
+    /// The state at the end.
+    pub final_state: Vec<f64>,
+    /// Mission time at the end.
+    pub final_time: f64,
+    /// Every executed node, in the order they ended.
+    pub events: Vec<Event>,
+    /// `[time, x, y, theta]` samples.
+    pub trajectory: Vec<[f64; 4]>,
+    /// Planner missions: generated partial plans, obstacle-free disks, reuse.
+    pub planner: Option<serde_json::Value>,
+    /// Bank entries this mission promoted (new or deduplicated), as stored now.
+    pub promoted: Vec<BankEntry>,
+    /// Every decision of the bank rule on this mission, also the refusals.
+    pub bank_log: Vec<BankLogRow>,
+    /// The stored world it used.
+    pub world_id: Option<i64>,
+    /// The stored alphabet it used.
+    pub alphabet_id: Option<i64>,
+    /// The document as submitted.
+    pub document: MissionDoc,
+    /// When it was accepted (RFC 3339).
+    pub created_at: String,
+    /// When a worker started it.
+    pub started_at: Option<String>,
+    /// When it ended.
+    pub finished_at: Option<String>,
+}
+
+/// A bank entry (SPEC §6).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BankEntry {
+    /// Id, usable as `{"bank": id}` in a plan.
+    pub id: i64,
+    /// Behavior or partial plan.
+    pub kind: EntryKind,
+    /// Name of the promoted node.
+    pub name: String,
+    /// Canonical key (deduplication).
+    pub key: String,
+    /// Canonical model name.
+    pub model: String,
+    /// The stored alphabet of the source mission, if it used one.
+    pub alphabet_id: Option<i64>,
+    /// The stored world of the source mission, if it used one.
+    pub world_id: Option<i64>,
+    /// The cleaned program.
+    pub body: BankBody,
+    /// T, |π|, τ, Θ of the cleaned program.
+    pub performance: Performance,
+    /// Displacement in the frame of the start pose.
+    pub effect: Effect,
+    /// Interrupts received, by level.
+    pub interrupts: InterruptCounts,
+    /// The mission it was first promoted from (or the one that gave its current, lowest Θ).
+    pub source_mission: i64,
+    /// State when it started in the source mission.
+    pub start_state: Vec<f64>,
+    /// Mission time when it started in the source mission.
+    pub start_time: f64,
+    /// State when it ended in the source mission.
+    pub end_state: Vec<f64>,
+    /// How many executions were promoted to this entry (duplicates included).
+    pub times_seen: i64,
+    /// How many planner missions drew on it.
+    pub times_used: i64,
+    /// When it was first stored (RFC 3339).
+    pub created_at: String,
+}
+
+/// One decision of the bank rule, also a refusal.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BankLogRow {
+    /// Id.
+    pub id: i64,
+    /// The mission whose execution was judged.
+    pub mission_id: i64,
+    /// Behavior or partial plan.
+    pub kind: EntryKind,
+    /// The node's name.
+    pub name: String,
+    /// Its event path.
+    pub path: Vec<usize>,
+    /// `promoted`, `duplicate` or why not.
+    pub reason: DecisionReason,
+    /// Details for a human.
+    pub message: String,
+    /// The entry stored or updated, for `promoted` and `duplicate`.
+    pub entry_id: Option<i64>,
+    /// When (RFC 3339).
+    pub created_at: String,
+}
+
+/// A stored alphabet.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StoredAlphabet {
+    /// Id, usable as `alphabet_id`.
+    pub id: i64,
+    /// The document's name.
+    pub name: String,
+    /// The document.
+    pub document: AlphabetDoc,
+    /// When it was stored (RFC 3339).
+    pub created_at: String,
+}
+
+/// A stored world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StoredWorld {
+    /// Id, usable as `world_id`.
+    pub id: i64,
+    /// The document's name.
+    pub name: String,
+    /// The document.
+    pub document: WorldDoc,
+    /// When it was stored (RFC 3339).
+    pub created_at: String,
+}
+
+/// `POST /v1/missions/{id}/civ`: a live change of the control interrupt vector.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CivRequest {
+    /// Name of the behavior whose CIV entry changes.
+    pub behavior: String,
+    /// New value; `false` inhibits the behavior.
+    pub value: bool,
+}
+
+/// `POST /v1/bank/{id}/replay`: where to replay the entry (every field optional).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayRequest {
+    /// Start state (default: the entry's start state in its source mission).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<Vec<f64>>,
+    /// An inline world (default: the source mission's world).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<WorldDoc>,
+    /// A stored world.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world_id: Option<i64>,
+}
+
+/// Sort order of `GET /v1/bank`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BankSort {
+    /// Newest first (default).
+    #[default]
+    CreatedAt,
+    /// Lowest Θ first.
+    Theta,
+}
+
+/// Filters of `GET /v1/bank`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BankQuery {
+    /// Only this kind.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<EntryKind>,
+    /// Only this model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    /// Only entries from this stored alphabet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alphabet_id: Option<i64>,
+    /// Only entries from this stored world.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world_id: Option<i64>,
+    /// Sort order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sort: Option<BankSort>,
+    /// Page size, 1..=500 (default 50).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<u32>,
+    /// Cursor from the previous page's `next`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cursor: Option<String>,
+}
+
+/// Data of the `progress` Server-Sent Event.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// Mission time, s.
+    pub time: f64,
+    /// The state.
+    pub state: Vec<f64>,
+    /// The mission's `max_time`, s (for a progress bar).
+    pub max_time: f64,
+}
+
+/// Data of the `status` Server-Sent Event.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StatusEvent {
+    /// The new status.
+    pub status: MissionStatus,
+}

@@ -1,0 +1,219 @@
+//! The error type of every handler, answered as `{"error": {"code", "message", "details"}}`.
+//!
+//! Each variant documents its status code. Details of 5xx errors are logged and
+//! never sent.
+
+use crate::engine::document::ValidationErrors;
+use crate::store::StoreError;
+use axum::http::{header, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use mdle_client::api::{ErrorBody, ErrorDetail, FieldError};
+
+/// What a handler can answer instead of a success.
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    /// 400: malformed JSON, a bad query string, path or header.
+    #[error("{message}")]
+    BadRequest {
+        /// Machine-readable code.
+        code: &'static str,
+        /// For a human.
+        message: String,
+    },
+    /// 401: a write without the right bearer token.
+    #[error("missing or wrong bearer token")]
+    Unauthorized,
+    /// 404: no such resource (or route).
+    #[error("{0}")]
+    NotFound(String),
+    /// 405: the route exists, not with this method.
+    #[error("method not allowed")]
+    MethodNotAllowed,
+    /// 409: the resource is not in a state that allows the request.
+    #[error("{message}")]
+    Conflict {
+        /// Machine-readable code.
+        code: &'static str,
+        /// For a human.
+        message: String,
+    },
+    /// 413: the request body is larger than the limit.
+    #[error("request body larger than {0} bytes")]
+    PayloadTooLarge(usize),
+    /// 415: the body is not `application/json`.
+    #[error("expected a body with content type application/json")]
+    UnsupportedMediaType,
+    /// 422: a document that parses but is invalid; `details` lists `{path, message}`.
+    #[error("{message}")]
+    Invalid {
+        /// Summary.
+        message: String,
+        /// Every problem, with the field path.
+        details: Vec<FieldError>,
+    },
+    /// 503 with `Retry-After`: the mission queue is full, the server is overloaded
+    /// or shutting down, or the request took too long.
+    #[error("{message}")]
+    Unavailable {
+        /// Machine-readable code (`queue_full`, `overloaded`, `timeout`, `shutting_down`).
+        code: &'static str,
+        /// For a human.
+        message: String,
+        /// Seconds to wait before retrying.
+        retry_after: u32,
+    },
+    /// 500: a bug or a failing database; logged, never detailed to the client.
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl ApiError {
+    /// A 422 about one field.
+    pub fn invalid(path: impl Into<String>, message: impl Into<String>) -> ApiError {
+        let path = path.into();
+        let message = message.into();
+        ApiError::Invalid {
+            message: if path.is_empty() {
+                message.clone()
+            } else {
+                format!("{path}: {message}")
+            },
+            details: vec![FieldError { path, message }],
+        }
+    }
+
+    /// A 422 listing several problems.
+    pub fn invalid_all(details: Vec<FieldError>) -> ApiError {
+        let message = details
+            .iter()
+            .map(|d| {
+                if d.path.is_empty() {
+                    d.message.clone()
+                } else {
+                    format!("{}: {}", d.path, d.message)
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("; ");
+        ApiError::Invalid { message, details }
+    }
+
+    /// A 400.
+    pub fn bad_request(code: &'static str, message: impl Into<String>) -> ApiError {
+        ApiError::BadRequest {
+            code,
+            message: message.into(),
+        }
+    }
+
+    /// The status code of the variant.
+    pub fn status(&self) -> StatusCode {
+        match self {
+            ApiError::BadRequest { .. } => StatusCode::BAD_REQUEST,
+            ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ApiError::NotFound(_) => StatusCode::NOT_FOUND,
+            ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            ApiError::Conflict { .. } => StatusCode::CONFLICT,
+            ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ApiError::Invalid { .. } => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::Unavailable { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+
+    fn code(&self) -> &'static str {
+        match self {
+            ApiError::BadRequest { code, .. }
+            | ApiError::Conflict { code, .. }
+            | ApiError::Unavailable { code, .. } => code,
+            ApiError::Unauthorized => "unauthorized",
+            ApiError::NotFound(_) => "not_found",
+            ApiError::MethodNotAllowed => "method_not_allowed",
+            ApiError::PayloadTooLarge(_) => "payload_too_large",
+            ApiError::UnsupportedMediaType => "unsupported_media_type",
+            ApiError::Invalid { .. } => "invalid_document",
+            ApiError::Internal(_) => "internal",
+        }
+    }
+}
+
+impl From<StoreError> for ApiError {
+    fn from(e: StoreError) -> Self {
+        match e {
+            StoreError::NotFound(what) => ApiError::NotFound(format!("{what} not found")),
+            StoreError::Conflict(m) => ApiError::Conflict {
+                code: "conflict",
+                message: m,
+            },
+            StoreError::InvalidCursor => {
+                ApiError::bad_request("invalid_cursor", "cursor is not one this server handed out")
+            }
+            other => ApiError::Internal(other.to_string()),
+        }
+    }
+}
+
+impl From<ValidationErrors> for ApiError {
+    fn from(e: ValidationErrors) -> Self {
+        ApiError::invalid_all(
+            e.0.into_iter()
+                .map(|v| FieldError {
+                    path: v.path,
+                    message: v.message,
+                })
+                .collect(),
+        )
+    }
+}
+
+/// Builds the JSON error response.
+pub fn error_response(
+    status: StatusCode,
+    code: &str,
+    message: String,
+    details: serde_json::Value,
+) -> Response {
+    let body = ErrorBody {
+        error: ErrorDetail {
+            code: code.to_string(),
+            message,
+            details,
+        },
+    };
+    (status, Json(body)).into_response()
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        let code = self.code();
+        let (message, details) = match &self {
+            ApiError::Internal(m) => {
+                tracing::error!(error = %m, "internal error");
+                ("internal server error".to_string(), serde_json::Value::Null)
+            }
+            ApiError::Invalid { message, details } => (
+                message.clone(),
+                serde_json::to_value(details).unwrap_or_default(),
+            ),
+            other => (other.to_string(), serde_json::Value::Null),
+        };
+        let mut response = error_response(status, code, message, details);
+        match &self {
+            ApiError::Unavailable { retry_after, .. } => {
+                response
+                    .headers_mut()
+                    .insert(header::RETRY_AFTER, HeaderValue::from(*retry_after));
+            }
+            ApiError::Unauthorized => {
+                response
+                    .headers_mut()
+                    .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+            }
+            _ => {}
+        }
+        response
+    }
+}

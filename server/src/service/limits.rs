@@ -1,0 +1,178 @@
+//! Limits of the HTTP contract, written in `openapi.yaml` and enforced here,
+//! before the engine validates the document's meaning. Every violation is a
+//! 422 naming the field.
+
+use mdle_client::api::FieldError;
+use mdle_client::wire::{AlphabetDoc, MissionDoc, WorldDoc};
+use serde_json::Value;
+
+/// Largest magnitude of any number in a document.
+pub const MAX_ABS_NUMBER: f64 = 1e9;
+/// Longest string in a document (names, expressions, descriptions).
+pub const MAX_STRING: usize = 4096;
+/// Longest array in a document (obstacles, atoms, partial plans, ...).
+pub const MAX_ITEMS: usize = 10_000;
+/// Largest integration step, s.
+pub const MAX_DT: f64 = 1.0;
+/// Smallest integration step, s.
+pub const MIN_DT: f64 = 1e-6;
+/// Largest `max_time`, s (the simulation's own cap).
+pub const MAX_TIME: f64 = 100_000.0;
+/// Most state components of a start state.
+pub const MAX_STATE: usize = 32;
+
+fn push(out: &mut Vec<FieldError>, path: &str, message: impl Into<String>) {
+    out.push(FieldError {
+        path: path.to_string(),
+        message: message.into(),
+    });
+}
+
+/// Walks a document: numbers within ±[`MAX_ABS_NUMBER`], strings within
+/// [`MAX_STRING`], arrays within [`MAX_ITEMS`].
+fn walk(v: &Value, path: &mut String, out: &mut Vec<FieldError>) {
+    if out.len() >= 20 {
+        return;
+    }
+    match v {
+        Value::Number(n) => {
+            if n.as_f64().is_none_or(|x| x.abs() > MAX_ABS_NUMBER) {
+                push(
+                    out,
+                    path,
+                    format!("number out of range: |{n}| > {MAX_ABS_NUMBER:e}"),
+                );
+            }
+        }
+        Value::String(s) => {
+            if s.len() > MAX_STRING {
+                push(out, path, format!("string longer than {MAX_STRING} bytes"));
+            }
+        }
+        Value::Array(a) => {
+            if a.len() > MAX_ITEMS {
+                push(out, path, format!("more than {MAX_ITEMS} items"));
+                return;
+            }
+            for (i, x) in a.iter().enumerate() {
+                let len = path.len();
+                path.push_str(&format!("[{i}]"));
+                walk(x, path, out);
+                path.truncate(len);
+            }
+        }
+        Value::Object(m) => {
+            for (k, x) in m {
+                let len = path.len();
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(k);
+                walk(x, path, out);
+                path.truncate(len);
+            }
+        }
+        Value::Bool(_) | Value::Null => {}
+    }
+}
+
+fn generic<T: serde::Serialize>(doc: &T) -> Vec<FieldError> {
+    let mut out = Vec::new();
+    if let Ok(v) = serde_json::to_value(doc) {
+        walk(&v, &mut String::new(), &mut out);
+    }
+    out
+}
+
+/// The contract's limits on a mission document.
+pub fn check_mission(doc: &MissionDoc) -> Vec<FieldError> {
+    let mut out = generic(doc);
+    if !(doc.dt >= MIN_DT && doc.dt <= MAX_DT) {
+        push(
+            &mut out,
+            "dt",
+            format!("must be within [{MIN_DT:e}, {MAX_DT}] s"),
+        );
+    }
+    if !(doc.max_time > 0.0 && doc.max_time <= MAX_TIME) {
+        push(
+            &mut out,
+            "max_time",
+            format!("must be within (0, {MAX_TIME}] s"),
+        );
+    }
+    if !(doc.tau >= 0.0) {
+        push(&mut out, "tau", "must be >= 0");
+    }
+    if doc.start.is_empty() || doc.start.len() > MAX_STATE {
+        push(
+            &mut out,
+            "start",
+            format!("must have 1 to {MAX_STATE} components"),
+        );
+    }
+    if let Some(s) = doc.sample_interval {
+        if !(s > 0.0) {
+            push(&mut out, "sample_interval", "must be > 0");
+        }
+    }
+    if doc.robot.radius < 0.0 {
+        push(&mut out, "robot.radius", "must be >= 0");
+    }
+    for (i, c) in doc.civ.iter().enumerate() {
+        if c.at.is_some_and(|t| t < 0.0) {
+            push(&mut out, &format!("civ[{i}].at"), "must be >= 0");
+        }
+    }
+    if doc.world.is_some() && doc.world_id.is_some() {
+        push(
+            &mut out,
+            "world_id",
+            "give either `world` or `world_id`, not both",
+        );
+    }
+    if doc.alphabet.is_some() && doc.alphabet_id.is_some() {
+        push(
+            &mut out,
+            "alphabet_id",
+            "give either `alphabet` or `alphabet_id`, not both",
+        );
+    }
+    out
+}
+
+/// The contract's limits on a world document.
+pub fn check_world(doc: &WorldDoc) -> Vec<FieldError> {
+    generic(doc)
+}
+
+/// The contract's limits on an alphabet document.
+pub fn check_alphabet(doc: &AlphabetDoc) -> Vec<FieldError> {
+    generic(doc)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mission(extra: &str) -> MissionDoc {
+        serde_json::from_str(&format!(
+            r#"{{"name":"m","world":{{"name":"w"}},"robot":{{"model":"unicycle"}},"start":[0,0,0],
+               "plan":[]{extra}}}"#
+        ))
+        .unwrap()
+    }
+
+    #[test]
+    fn defaults_pass() {
+        assert!(check_mission(&mission("")).is_empty());
+    }
+
+    #[test]
+    fn negative_dt_and_huge_numbers_are_named() {
+        let e = check_mission(&mission(r#","dt":-0.01,"tau":1e300"#));
+        let paths: Vec<&str> = e.iter().map(|e| e.path.as_str()).collect();
+        assert!(paths.contains(&"dt"), "{paths:?}");
+        assert!(paths.contains(&"tau"), "{paths:?}");
+    }
+}

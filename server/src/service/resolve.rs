@@ -1,0 +1,71 @@
+//! Fetches the stored documents a mission refers to (`world_id`, `alphabet_id`,
+//! `{"bank": id}`, and for the PNMR planner the bank pool and the world memory).
+
+use super::error::ApiError;
+use crate::engine::document::{self, Resolved};
+use crate::store::{Store, StoreError};
+use mdle_client::wire::{BehaviorItem, MissionDoc, PartialPlanItem, PlannerDoc};
+
+/// Size of the bank pool offered to a planner.
+pub const BANK_POOL: u32 = 200;
+
+/// Resolves the references of `doc`; an unknown id is a 422 naming the field.
+pub async fn resolve(store: &Store, doc: &MissionDoc) -> Result<Resolved, ApiError> {
+    let refs = document::references(doc);
+    let mut resolved = Resolved::default();
+    let missing = |e: StoreError, path: &str, what: &str, id: i64| match e {
+        StoreError::NotFound(_) => {
+            ApiError::invalid(path, format!("no stored {what} with id {id}"))
+        }
+        other => other.into(),
+    };
+    if let Some(id) = refs.world_id {
+        let w = store
+            .world(id)
+            .await
+            .map_err(|e| missing(e, "world_id", "world", id))?;
+        resolved.world = Some(w.document);
+    }
+    if let Some(id) = refs.alphabet_id {
+        let a = store
+            .alphabet(id)
+            .await
+            .map_err(|e| missing(e, "alphabet_id", "alphabet", id))?;
+        resolved.alphabet = Some(a.document);
+    }
+    for (path, id) in bank_refs(doc) {
+        if resolved.bank.contains_key(&id) {
+            continue;
+        }
+        let entry = store
+            .bank_entry(id)
+            .await
+            .map_err(|e| missing(e, &path, "bank entry", id))?;
+        resolved.bank.insert(id, entry.body);
+    }
+    if let Some(PlannerDoc::Pnmr(_)) = &doc.planner {
+        resolved.bank_pool = store.bank_pool("unicycle", BANK_POOL).await?;
+        if let Some(w) = doc.world_id {
+            resolved.world_memory = store.world_memory(w).await?;
+        }
+    }
+    Ok(resolved)
+}
+
+/// Every `{"bank": id}` of the plan with its field path.
+pub fn bank_refs(doc: &MissionDoc) -> Vec<(String, i64)> {
+    let mut out = Vec::new();
+    for (i, pp) in doc.plan.iter().flatten().enumerate() {
+        match pp {
+            PartialPlanItem::Bank(b) => out.push((format!("plan[{i}].bank"), b.bank)),
+            PartialPlanItem::PartialPlan(p) => {
+                for (j, b) in p.behaviors.iter().enumerate() {
+                    if let BehaviorItem::Bank(b) = b {
+                        out.push((format!("plan[{i}].behaviors[{j}].bank"), b.bank));
+                    }
+                }
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,353 @@
+//! The behavior bank (SPEC §6): entries deduplicated by canonical key, and the
+//! bank log of every decision of the emergent-behavior rule.
+
+use super::missions::enum_name;
+use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, StoreError};
+use crate::engine::bank::Decision;
+use crate::engine::document::PoolEntry;
+use mdle_client::api::{BankEntry, BankLogRow, BankQuery, BankSort, Page};
+use mdle_client::wire::{DecisionReason, EntryKind};
+use sqlx::{QueryBuilder, Row, Sqlite, Transaction};
+
+/// What became of one decision once applied.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AppliedDecision {
+    /// The decision's reason after deduplication (`promoted` may become `duplicate`).
+    pub reason: DecisionReason,
+    /// The entry stored or updated.
+    pub entry_id: Option<i64>,
+}
+
+#[derive(sqlx::FromRow)]
+struct EntryRow {
+    id: i64,
+    kind: String,
+    name: String,
+    key: String,
+    model: String,
+    alphabet_id: Option<i64>,
+    world_id: Option<i64>,
+    body: String,
+    performance: String,
+    effect: String,
+    interrupts: String,
+    source_mission: i64,
+    start_state: String,
+    start_time: f64,
+    end_state: String,
+    times_seen: i64,
+    times_used: i64,
+    created_at: String,
+    theta: f64,
+}
+
+const ENTRY_COLUMNS: &str = "id, kind, name, key, model, alphabet_id, world_id, body, performance, \
+     effect, interrupts, source_mission, start_state, start_time, end_state, times_seen, times_used, \
+     created_at, theta";
+
+fn kind_from(s: &str) -> Result<EntryKind> {
+    from_json("entry kind", &format!("\"{s}\""))
+}
+
+impl EntryRow {
+    fn entry(self) -> Result<BankEntry> {
+        Ok(BankEntry {
+            id: self.id,
+            kind: kind_from(&self.kind)?,
+            name: self.name,
+            key: self.key,
+            model: self.model,
+            alphabet_id: self.alphabet_id,
+            world_id: self.world_id,
+            body: from_json("bank body", &self.body)?,
+            performance: from_json("bank performance", &self.performance)?,
+            effect: from_json("bank effect", &self.effect)?,
+            interrupts: from_json("bank interrupts", &self.interrupts)?,
+            source_mission: self.source_mission,
+            start_state: from_json("bank start state", &self.start_state)?,
+            start_time: self.start_time,
+            end_state: from_json("bank end state", &self.end_state)?,
+            times_seen: self.times_seen,
+            times_used: self.times_used,
+            created_at: self.created_at,
+        })
+    }
+}
+
+/// Applies decisions of the bank rule inside `tx`: a `promoted` candidate whose
+/// key exists becomes `duplicate` (`times_seen + 1`, the lower Θ kept), else it
+/// is inserted; every decision is logged.
+pub(super) async fn apply_decisions_tx(
+    tx: &mut Transaction<'_, Sqlite>,
+    mission_id: i64,
+    alphabet_id: Option<i64>,
+    world_id: Option<i64>,
+    decisions: &[Decision],
+) -> Result<Vec<AppliedDecision>> {
+    let mut applied = Vec::with_capacity(decisions.len());
+    for d in decisions {
+        let mut reason = d.reason;
+        let mut entry_id = None;
+        let mut message = d.message.clone();
+        if let (DecisionReason::Promoted, Some(c)) = (d.reason, &d.candidate) {
+            let existing = sqlx::query("SELECT id, theta FROM bank_entries WHERE key = ?")
+                .bind(&c.key)
+                .fetch_optional(&mut **tx)
+                .await?;
+            match existing {
+                Some(row) => {
+                    let id: i64 = row.get(0);
+                    let theta: f64 = row.get(1);
+                    reason = DecisionReason::Duplicate;
+                    entry_id = Some(id);
+                    let lower = c.performance.theta < theta;
+                    message = format!(
+                        "same canonical key as bank entry {id}; {}",
+                        if lower {
+                            "this execution has a lower Θ and replaces its body"
+                        } else {
+                            "the stored entry keeps its lower or equal Θ"
+                        }
+                    );
+                    sqlx::query("UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = ?")
+                        .bind(id)
+                        .execute(&mut **tx)
+                        .await?;
+                    if lower {
+                        sqlx::query(
+                            "UPDATE bank_entries SET body = ?, performance = ?, theta = ?, effect = ?, \
+                             interrupts = ?, source_mission = ?, start_state = ?, start_time = ?, \
+                             end_state = ? WHERE id = ?",
+                        )
+                        .bind(to_json(&c.body))
+                        .bind(to_json(&c.performance))
+                        .bind(c.performance.theta)
+                        .bind(to_json(&c.effect))
+                        .bind(to_json(&c.interrupts))
+                        .bind(mission_id)
+                        .bind(to_json(&c.start_state))
+                        .bind(c.start_time)
+                        .bind(to_json(&c.end_state))
+                        .bind(id)
+                        .execute(&mut **tx)
+                        .await?;
+                    }
+                }
+                None => {
+                    let id: i64 = sqlx::query_scalar(
+                        "INSERT INTO bank_entries (key, kind, name, model, alphabet_id, world_id, body, \
+                         performance, theta, effect, interrupts, source_mission, start_state, start_time, \
+                         end_state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+                    )
+                    .bind(&c.key)
+                    .bind(enum_name(&d.kind))
+                    .bind(&d.name)
+                    .bind(&c.model)
+                    .bind(alphabet_id)
+                    .bind(world_id)
+                    .bind(to_json(&c.body))
+                    .bind(to_json(&c.performance))
+                    .bind(c.performance.theta)
+                    .bind(to_json(&c.effect))
+                    .bind(to_json(&c.interrupts))
+                    .bind(mission_id)
+                    .bind(to_json(&c.start_state))
+                    .bind(c.start_time)
+                    .bind(to_json(&c.end_state))
+                    .fetch_one(&mut **tx)
+                    .await?;
+                    entry_id = Some(id);
+                }
+            }
+        }
+        sqlx::query(
+            "INSERT INTO bank_log (mission_id, kind, name, path, reason, message, entry_id) \
+             VALUES (?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(mission_id)
+        .bind(enum_name(&d.kind))
+        .bind(&d.name)
+        .bind(to_json(&d.path))
+        .bind(enum_name(&reason))
+        .bind(&message)
+        .bind(entry_id)
+        .execute(&mut **tx)
+        .await?;
+        applied.push(AppliedDecision { reason, entry_id });
+    }
+    Ok(applied)
+}
+
+impl Store {
+    /// Applies decisions of the bank rule for a stored mission in their own
+    /// transaction (the service does it inside [`Store::finish_mission`]).
+    pub async fn apply_decisions(
+        &self,
+        mission_id: i64,
+        decisions: &[Decision],
+    ) -> Result<Vec<AppliedDecision>> {
+        let mut tx = self.writer.begin().await?;
+        let row = sqlx::query("SELECT world_id, alphabet_id FROM missions WHERE id = ?")
+            .bind(mission_id)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or(StoreError::NotFound("mission"))?;
+        let applied =
+            apply_decisions_tx(&mut tx, mission_id, row.get(1), row.get(0), decisions).await?;
+        tx.commit().await?;
+        Ok(applied)
+    }
+
+    /// One bank entry.
+    pub async fn bank_entry(&self, id: i64) -> Result<BankEntry> {
+        let sql = format!("SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id = ?");
+        let row: Option<EntryRow> = sqlx::query_as(&sql)
+            .bind(id)
+            .fetch_optional(&self.reader)
+            .await?;
+        row.ok_or(StoreError::NotFound("bank entry"))?.entry()
+    }
+
+    /// Bank entries by id, in id order (unknown ids are left out).
+    pub async fn bank_entries_by_ids(&self, ids: &[i64]) -> Result<Vec<BankEntry>> {
+        if ids.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut q = QueryBuilder::<Sqlite>::new(format!(
+            "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id IN ("
+        ));
+        let mut sep = q.separated(", ");
+        for id in ids {
+            sep.push_bind(*id);
+        }
+        q.push(") ORDER BY id");
+        let rows: Vec<EntryRow> = q.build_query_as().fetch_all(&self.reader).await?;
+        rows.into_iter().map(EntryRow::entry).collect()
+    }
+
+    /// Browses the bank with filters, a sort and a cursor.
+    pub async fn bank(&self, query: &BankQuery, limit: u32) -> Result<Page<BankEntry>> {
+        let sort = query.sort.unwrap_or_default();
+        let mut q = QueryBuilder::<Sqlite>::new(format!(
+            "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE 1 = 1"
+        ));
+        if let Some(kind) = query.kind {
+            q.push(" AND kind = ").push_bind(enum_name(&kind));
+        }
+        if let Some(model) = &query.model {
+            q.push(" AND model = ").push_bind(model.clone());
+        }
+        if let Some(a) = query.alphabet_id {
+            q.push(" AND alphabet_id = ").push_bind(a);
+        }
+        if let Some(w) = query.world_id {
+            q.push(" AND world_id = ").push_bind(w);
+        }
+        match (sort, query.cursor.as_deref()) {
+            (BankSort::CreatedAt, Some(c)) => {
+                q.push(" AND id < ").push_bind(parse_id_cursor(c)?);
+            }
+            (BankSort::Theta, Some(c)) => {
+                let (theta, id) = parse_theta_cursor(c)?;
+                q.push(" AND (theta > ")
+                    .push_bind(theta)
+                    .push(" OR (theta = ")
+                    .push_bind(theta)
+                    .push(" AND id > ")
+                    .push_bind(id)
+                    .push("))");
+            }
+            (_, None) => {}
+        }
+        q.push(match sort {
+            BankSort::CreatedAt => " ORDER BY id DESC",
+            BankSort::Theta => " ORDER BY theta, id",
+        });
+        q.push(" LIMIT ").push_bind(i64::from(limit) + 1);
+        let mut rows: Vec<EntryRow> = q.build_query_as().fetch_all(&self.reader).await?;
+        let next = if rows.len() > limit as usize {
+            rows.truncate(limit as usize);
+            rows.last().map(|r| match sort {
+                BankSort::CreatedAt => id_cursor(r.id),
+                BankSort::Theta => format!("t{}:{}", r.theta, r.id),
+            })
+        } else {
+            None
+        };
+        Ok(Page {
+            items: rows
+                .into_iter()
+                .map(EntryRow::entry)
+                .collect::<Result<_>>()?,
+            next,
+        })
+    }
+
+    /// Up to `limit` entries of a model, lowest Θ first, for a planner.
+    pub async fn bank_pool(&self, model: &str, limit: u32) -> Result<Vec<PoolEntry>> {
+        let sql = format!(
+            "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE model = ? ORDER BY theta, id LIMIT ?"
+        );
+        let rows: Vec<EntryRow> = sqlx::query_as(&sql)
+            .bind(model)
+            .bind(i64::from(limit))
+            .fetch_all(&self.reader)
+            .await?;
+        rows.into_iter()
+            .map(|r| {
+                let e = r.entry()?;
+                Ok(PoolEntry {
+                    id: e.id,
+                    kind: e.kind,
+                    body: e.body,
+                    effect: e.effect,
+                    performance: e.performance,
+                })
+            })
+            .collect()
+    }
+
+    /// The bank log of a mission, in order.
+    pub async fn bank_log(&self, mission_id: i64) -> Result<Vec<BankLogRow>> {
+        let rows = sqlx::query(
+            "SELECT id, mission_id, kind, name, path, reason, message, entry_id, created_at \
+             FROM bank_log WHERE mission_id = ? ORDER BY id",
+        )
+        .bind(mission_id)
+        .fetch_all(&self.reader)
+        .await?;
+        rows.iter()
+            .map(|r| {
+                Ok(BankLogRow {
+                    id: r.get(0),
+                    mission_id: r.get(1),
+                    kind: kind_from(r.get::<&str, _>(2))?,
+                    name: r.get(3),
+                    path: from_json("bank log path", r.get::<&str, _>(4))?,
+                    reason: from_json("bank log reason", &format!("\"{}\"", r.get::<&str, _>(5)))?,
+                    message: r.get(6),
+                    entry_id: r.get(7),
+                    created_at: r.get(8),
+                })
+            })
+            .collect()
+    }
+
+    /// Number of bank entries.
+    pub async fn count_bank(&self) -> Result<i64> {
+        Ok(sqlx::query_scalar("SELECT COUNT(*) FROM bank_entries")
+            .fetch_one(&self.reader)
+            .await?)
+    }
+}
+
+fn parse_theta_cursor(c: &str) -> Result<(f64, i64)> {
+    let rest = c.strip_prefix('t').ok_or(StoreError::InvalidCursor)?;
+    let (theta, id) = rest.rsplit_once(':').ok_or(StoreError::InvalidCursor)?;
+    let theta: f64 = theta.parse().map_err(|_| StoreError::InvalidCursor)?;
+    let id: i64 = id.parse().map_err(|_| StoreError::InvalidCursor)?;
+    if !theta.is_finite() {
+        return Err(StoreError::InvalidCursor);
+    }
+    Ok((theta, id))
+}

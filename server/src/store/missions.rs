@@ -1,0 +1,397 @@
+//! Missions, their events, their results and their recovery after a restart.
+
+use super::bank::{apply_decisions_tx, AppliedDecision};
+use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, StoreError};
+use crate::engine::bank::Decision;
+use mdle_client::api::{MissionRecord, MissionResult, MissionStatus, Page};
+use mdle_client::wire::{Event, Execution, MissionDoc, Outcome, Performance};
+use sqlx::Row;
+
+/// A mission row as stored.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct MissionRow {
+    /// Id.
+    pub id: i64,
+    /// Name.
+    pub name: String,
+    /// The document (JSON).
+    pub document: String,
+    /// Status name.
+    pub status: String,
+    /// Outcome name.
+    pub outcome: Option<String>,
+    /// Note.
+    pub message: Option<String>,
+    /// The execution without its events (JSON).
+    pub result: Option<String>,
+    /// Stored world.
+    pub world_id: Option<i64>,
+    /// Stored alphabet.
+    pub alphabet_id: Option<i64>,
+    /// Times a worker started it.
+    pub attempts: i64,
+    /// Accepted at.
+    pub created_at: String,
+    /// Started at.
+    pub started_at: Option<String>,
+    /// Ended at.
+    pub finished_at: Option<String>,
+}
+
+const COLUMNS: &str =
+    "id, name, document, status, outcome, message, result, world_id, alphabet_id, \
+                       attempts, created_at, started_at, finished_at";
+
+impl MissionRow {
+    /// The mission's status.
+    pub fn status(&self) -> Result<MissionStatus> {
+        MissionStatus::parse(&self.status)
+            .ok_or_else(|| StoreError::Corrupt(format!("mission status {}", self.status)))
+    }
+
+    /// The stored document.
+    pub fn doc(&self) -> Result<MissionDoc> {
+        from_json("mission document", &self.document)
+    }
+
+    fn outcome(&self) -> Result<Option<Outcome>> {
+        self.outcome
+            .as_deref()
+            .map(|o| from_json("outcome", &format!("\"{o}\"")))
+            .transpose()
+    }
+
+    fn execution(&self) -> Result<Option<Execution>> {
+        self.result
+            .as_deref()
+            .map(|r| from_json("mission result", r))
+            .transpose()
+    }
+
+    /// The list view of the row.
+    pub fn record(&self) -> Result<MissionRecord> {
+        let performance: Option<Performance> = self.execution()?.map(|e| e.performance);
+        Ok(MissionRecord {
+            id: self.id,
+            name: self.name.clone(),
+            status: self.status()?,
+            outcome: self.outcome()?,
+            message: self.message.clone(),
+            performance,
+            world_id: self.world_id,
+            alphabet_id: self.alphabet_id,
+            created_at: self.created_at.clone(),
+            started_at: self.started_at.clone(),
+            finished_at: self.finished_at.clone(),
+        })
+    }
+}
+
+/// Everything written when a mission ends, in one transaction.
+#[derive(Debug)]
+pub struct Finish {
+    /// The mission.
+    pub id: i64,
+    /// Its final status.
+    pub status: MissionStatus,
+    /// Its outcome.
+    pub outcome: Option<Outcome>,
+    /// A note on the outcome or the failure.
+    pub message: Option<String>,
+    /// What the engine reported (events included), when it ran.
+    pub execution: Option<Execution>,
+    /// Decisions of the bank rule to apply (empty with bank mode `off`).
+    pub decisions: Vec<Decision>,
+    /// New planner memory of the mission's stored world.
+    pub world_memory: Option<(i64, serde_json::Value)>,
+    /// Bank entries a planner drew on (their `times_used` goes up).
+    pub bank_used: Vec<i64>,
+}
+
+/// Enum names as written by serde (`"goal_reached"`).
+pub(super) fn enum_name<T: serde::Serialize>(v: &T) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => String::new(),
+    }
+}
+
+impl Store {
+    /// Stores a new queued mission. With an idempotency key already used, stores
+    /// nothing and returns the first mission with `false`.
+    pub async fn insert_mission(
+        &self,
+        doc: &MissionDoc,
+        idempotency_key: Option<&str>,
+    ) -> Result<(MissionRow, bool)> {
+        let sql = format!(
+            "INSERT INTO missions (name, document, status, world_id, alphabet_id, idempotency_key) \
+             VALUES (?, ?, 'queued', ?, ?, ?) ON CONFLICT (idempotency_key) DO NOTHING RETURNING {COLUMNS}"
+        );
+        let row: Option<MissionRow> = sqlx::query_as(&sql)
+            .bind(&doc.name)
+            .bind(to_json(doc))
+            .bind(doc.world_id)
+            .bind(doc.alphabet_id)
+            .bind(idempotency_key)
+            .fetch_optional(&self.writer)
+            .await
+            .map_err(foreign_key_conflict)?;
+        match row {
+            Some(r) => Ok((r, true)),
+            None => {
+                let key = idempotency_key.unwrap_or_default();
+                let existing = self
+                    .mission_by_key(key)
+                    .await?
+                    .ok_or_else(|| StoreError::Conflict("idempotency key race".into()))?;
+                Ok((existing, false))
+            }
+        }
+    }
+
+    /// The mission first submitted with an idempotency key.
+    pub async fn mission_by_key(&self, key: &str) -> Result<Option<MissionRow>> {
+        let sql = format!("SELECT {COLUMNS} FROM missions WHERE idempotency_key = ?");
+        Ok(sqlx::query_as(&sql)
+            .bind(key)
+            .fetch_optional(&self.writer)
+            .await?)
+    }
+
+    /// One mission row.
+    pub async fn mission(&self, id: i64) -> Result<MissionRow> {
+        let sql = format!("SELECT {COLUMNS} FROM missions WHERE id = ?");
+        let row: Option<MissionRow> = sqlx::query_as(&sql)
+            .bind(id)
+            .fetch_optional(&self.reader)
+            .await?;
+        row.ok_or(StoreError::NotFound("mission"))
+    }
+
+    /// Missions, newest first, optionally of one status.
+    pub async fn missions(
+        &self,
+        status: Option<MissionStatus>,
+        limit: u32,
+        cursor: Option<&str>,
+    ) -> Result<Page<MissionRecord>> {
+        let before = cursor.map(parse_id_cursor).transpose()?.unwrap_or(i64::MAX);
+        let sql = format!(
+            "SELECT {COLUMNS} FROM missions WHERE id < ? AND (? IS NULL OR status = ?) \
+             ORDER BY id DESC LIMIT ?"
+        );
+        let mut rows: Vec<MissionRow> = sqlx::query_as(&sql)
+            .bind(before)
+            .bind(status.map(|s| s.as_str()))
+            .bind(status.map(|s| s.as_str()))
+            .bind(i64::from(limit) + 1)
+            .fetch_all(&self.reader)
+            .await?;
+        let next = if rows.len() > limit as usize {
+            rows.truncate(limit as usize);
+            rows.last().map(|r| id_cursor(r.id))
+        } else {
+            None
+        };
+        Ok(Page {
+            items: rows.iter().map(MissionRow::record).collect::<Result<_>>()?,
+            next,
+        })
+    }
+
+    /// The stored events of a mission, in order.
+    pub async fn mission_events(&self, id: i64) -> Result<Vec<Event>> {
+        let rows =
+            sqlx::query("SELECT event FROM mission_events WHERE mission_id = ? ORDER BY seq")
+                .bind(id)
+                .fetch_all(&self.reader)
+                .await?;
+        rows.iter()
+            .map(|r| from_json("mission event", r.get::<&str, _>(0)))
+            .collect()
+    }
+
+    /// A mission with everything it produced.
+    pub async fn mission_result(&self, id: i64) -> Result<MissionResult> {
+        let row = self.mission(id).await?;
+        let execution = row.execution()?;
+        let events = self.mission_events(id).await?;
+        let bank_log = self.bank_log(id).await?;
+        let mut promoted_ids: Vec<i64> = bank_log.iter().filter_map(|r| r.entry_id).collect();
+        promoted_ids.dedup();
+        let promoted = self.bank_entries_by_ids(&promoted_ids).await?;
+        let record = row.record()?;
+        let e = execution.unwrap_or_default();
+        Ok(MissionResult {
+            id: record.id,
+            name: record.name,
+            status: record.status,
+            outcome: record.outcome,
+            message: record.message,
+            performance: record.performance,
+            final_state: e.final_state,
+            final_time: e.final_time,
+            events,
+            trajectory: e.trajectory,
+            planner: e.planner,
+            promoted,
+            bank_log,
+            world_id: record.world_id,
+            alphabet_id: record.alphabet_id,
+            document: row.doc()?,
+            created_at: record.created_at,
+            started_at: record.started_at,
+            finished_at: record.finished_at,
+        })
+    }
+
+    /// The stored execution of a mission with its events, if it ran.
+    pub async fn mission_execution(&self, id: i64) -> Result<Option<Execution>> {
+        let row = self.mission(id).await?;
+        match row.execution()? {
+            Some(mut e) => {
+                e.events = self.mission_events(id).await?;
+                Ok(Some(e))
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// Marks a queued mission running; `None` if it is no longer queued
+    /// (cancelled meanwhile).
+    pub async fn start_mission(&self, id: i64) -> Result<Option<MissionRow>> {
+        let sql = format!(
+            "UPDATE missions SET status = 'running', attempts = attempts + 1, \
+             started_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
+             WHERE id = ? AND status = 'queued' RETURNING {COLUMNS}"
+        );
+        Ok(sqlx::query_as(&sql)
+            .bind(id)
+            .fetch_optional(&self.writer)
+            .await?)
+    }
+
+    /// Cancels a mission that is still queued; `false` if it is not queued.
+    pub async fn cancel_queued(&self, id: i64) -> Result<bool> {
+        let r = sqlx::query(
+            "UPDATE missions SET status = 'cancelled', outcome = 'cancelled', \
+             message = 'cancelled before it started', \
+             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
+             WHERE id = ? AND status = 'queued'",
+        )
+        .bind(id)
+        .execute(&self.writer)
+        .await?;
+        Ok(r.rows_affected() == 1)
+    }
+
+    /// Writes the end of a mission in one transaction: status, result, events,
+    /// the bank decisions (deduplicated), the world memory and `times_used`.
+    pub async fn finish_mission(&self, f: Finish) -> Result<Vec<AppliedDecision>> {
+        let mut tx = self.writer.begin().await?;
+        let row = sqlx::query("SELECT world_id, alphabet_id FROM missions WHERE id = ?")
+            .bind(f.id)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or(StoreError::NotFound("mission"))?;
+        let world_id: Option<i64> = row.get(0);
+        let alphabet_id: Option<i64> = row.get(1);
+        let mut execution = f.execution;
+        let events = execution
+            .as_mut()
+            .map(|e| std::mem::take(&mut e.events))
+            .unwrap_or_default();
+        sqlx::query(
+            "UPDATE missions SET status = ?, outcome = ?, message = ?, result = ?, \
+             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?",
+        )
+        .bind(f.status.as_str())
+        .bind(f.outcome.map(|o| enum_name(&o)))
+        .bind(&f.message)
+        .bind(execution.as_ref().map(to_json))
+        .bind(f.id)
+        .execute(&mut *tx)
+        .await?;
+        sqlx::query("DELETE FROM mission_events WHERE mission_id = ?")
+            .bind(f.id)
+            .execute(&mut *tx)
+            .await?;
+        for (seq, e) in events.iter().enumerate() {
+            sqlx::query("INSERT INTO mission_events (mission_id, seq, event) VALUES (?, ?, ?)")
+                .bind(f.id)
+                .bind(seq as i64)
+                .bind(to_json(e))
+                .execute(&mut *tx)
+                .await?;
+        }
+        let applied =
+            apply_decisions_tx(&mut tx, f.id, alphabet_id, world_id, &f.decisions).await?;
+        if let Some((world, memory)) = &f.world_memory {
+            sqlx::query(
+                "INSERT INTO world_memory (world_id, memory, mission_id) VALUES (?, ?, ?) \
+                 ON CONFLICT (world_id) DO UPDATE SET memory = excluded.memory, \
+                 mission_id = excluded.mission_id, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
+            )
+            .bind(world)
+            .bind(to_json(memory))
+            .bind(f.id)
+            .execute(&mut *tx)
+            .await?;
+        }
+        for id in &f.bank_used {
+            sqlx::query("UPDATE bank_entries SET times_used = times_used + 1 WHERE id = ?")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+        }
+        tx.commit().await?;
+        Ok(applied)
+    }
+
+    /// After a restart: missions left `queued` or `running` are queued again,
+    /// except those already started `max_attempts` times, which are marked
+    /// failed. Returns the ids to run, oldest first.
+    pub async fn recover(&self, max_attempts: i64) -> Result<Vec<i64>> {
+        let mut tx = self.writer.begin().await?;
+        sqlx::query(
+            "UPDATE missions SET status = 'failed', outcome = 'error', \
+             message = 'abandoned: the server stopped while it ran, ' || attempts || ' times', \
+             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
+             WHERE status = 'running' AND attempts >= ?",
+        )
+        .bind(max_attempts)
+        .execute(&mut *tx)
+        .await?;
+        let rows = sqlx::query(
+            "UPDATE missions SET status = 'queued', started_at = NULL \
+             WHERE status IN ('queued', 'running') RETURNING id",
+        )
+        .fetch_all(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        let mut ids: Vec<i64> = rows.iter().map(|r| r.get(0)).collect();
+        ids.sort_unstable();
+        Ok(ids)
+    }
+
+    /// Number of missions of a status.
+    pub async fn count_missions(&self, status: MissionStatus) -> Result<i64> {
+        Ok(
+            sqlx::query_scalar("SELECT COUNT(*) FROM missions WHERE status = ?")
+                .bind(status.as_str())
+                .fetch_one(&self.reader)
+                .await?,
+        )
+    }
+}
+
+/// A mission naming a world or alphabet that vanished between validation and insert.
+fn foreign_key_conflict(e: sqlx::Error) -> StoreError {
+    match &e {
+        sqlx::Error::Database(d) if d.message().contains("FOREIGN KEY") => {
+            StoreError::Conflict("a referenced world or alphabet does not exist".into())
+        }
+        _ => StoreError::Database(e),
+    }
+}

@@ -1,0 +1,148 @@
+//! The SQLite store: alphabets, worlds, missions and their events, the behavior
+//! bank, the bank log and what planners learned per world. All SQL of the
+//! service lives here; callers get wire types and a [`StoreError`], never
+//! `sqlx::Error`.
+//!
+//! # Connections and durability
+//! - One **writer** connection (a pool of size 1): every write, and every
+//!   read-then-write transaction, goes through it, so in-process writers queue
+//!   instead of failing with "database is locked".
+//! - A small **read pool** of read-only connections; in WAL mode readers never
+//!   block the writer nor each other.
+//! - `journal_mode=WAL`, `synchronous=NORMAL`: a committed transaction survives a
+//!   crash of the process; a power loss or OS crash may lose the last
+//!   transactions committed before it, but never corrupts the database. This is
+//!   the usual choice for WAL and costs no fsync per commit. Set `synchronous`
+//!   to FULL in [`Store::connect`] if every acknowledged mission must survive a
+//!   power cut.
+//! - `busy_timeout` of 5 s for another process holding the lock; foreign keys on.
+//! - `sqlite::memory:` (tests) uses one connection with no idle timeout and no
+//!   lifetime, for both roles, since an in-memory database lives as long as its
+//!   connection.
+
+mod bank;
+mod missions;
+mod resources;
+
+pub use bank::AppliedDecision;
+pub use missions::{Finish, MissionRow};
+
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::SqlitePool;
+use std::str::FromStr;
+use std::time::Duration;
+
+/// The migrations of `migrations/`, embedded at build time.
+pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations");
+
+/// What can go wrong in the store.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// No row with that id.
+    #[error("{0} not found")]
+    NotFound(&'static str),
+    /// A uniqueness or state conflict.
+    #[error("conflict: {0}")]
+    Conflict(String),
+    /// A cursor that this store did not hand out.
+    #[error("invalid cursor")]
+    InvalidCursor,
+    /// A stored JSON value that no longer decodes (a bug or a manual edit).
+    #[error("corrupt stored value: {0}")]
+    Corrupt(String),
+    /// The database failed (I/O, lock timeout, closed pool...).
+    #[error("database error: {0}")]
+    Database(#[from] sqlx::Error),
+    /// Applying the migrations failed.
+    #[error("migration error: {0}")]
+    Migrate(#[from] sqlx::migrate::MigrateError),
+}
+
+/// Result of the store.
+pub type Result<T, E = StoreError> = std::result::Result<T, E>;
+
+/// Handle on the database; cheap to clone.
+#[derive(Clone, Debug)]
+pub struct Store {
+    writer: SqlitePool,
+    reader: SqlitePool,
+}
+
+/// Number of read-only connections for a file database.
+const READERS: u32 = 4;
+
+impl Store {
+    /// Opens (creating if missing) the database at `url` and applies the migrations.
+    pub async fn connect(url: &str) -> Result<Store> {
+        let memory = url.contains(":memory:") || url.contains("mode=memory");
+        let options = SqliteConnectOptions::from_str(url)?
+            .create_if_missing(true)
+            .journal_mode(if memory {
+                SqliteJournalMode::Memory
+            } else {
+                SqliteJournalMode::Wal
+            })
+            .synchronous(SqliteSynchronous::Normal)
+            .busy_timeout(Duration::from_secs(5))
+            .foreign_keys(true);
+        if memory {
+            let pool = SqlitePoolOptions::new()
+                .min_connections(1)
+                .max_connections(1)
+                .idle_timeout(None)
+                .max_lifetime(None)
+                .connect_with(options)
+                .await?;
+            MIGRATOR.run(&pool).await?;
+            return Ok(Store {
+                writer: pool.clone(),
+                reader: pool,
+            });
+        }
+        let writer = SqlitePoolOptions::new()
+            .max_connections(1)
+            .idle_timeout(None)
+            .max_lifetime(None)
+            .connect_with(options.clone())
+            .await?;
+        MIGRATOR.run(&writer).await?;
+        let reader = SqlitePoolOptions::new()
+            .max_connections(READERS)
+            .connect_with(options.read_only(true))
+            .await?;
+        Ok(Store { writer, reader })
+    }
+
+    /// Closes every connection (after checkpointing what the writer can).
+    pub async fn close(&self) {
+        self.reader.close().await;
+        self.writer.close().await;
+    }
+
+    /// Checks that the database answers.
+    pub async fn ping(&self) -> Result<()> {
+        sqlx::query("SELECT 1").execute(&self.reader).await?;
+        Ok(())
+    }
+}
+
+/// Encodes a value as stored JSON text.
+fn to_json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string(v).unwrap_or_else(|_| "null".into())
+}
+
+/// Decodes stored JSON text.
+fn from_json<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> Result<T> {
+    serde_json::from_str(text).map_err(|e| StoreError::Corrupt(format!("{what}: {e}")))
+}
+
+/// Cursors are opaque to clients: `i<id>` for id order, `t<theta>:<id>` for Θ order.
+fn id_cursor(id: i64) -> String {
+    format!("i{id}")
+}
+
+fn parse_id_cursor(c: &str) -> Result<i64> {
+    c.strip_prefix('i')
+        .and_then(|s| s.parse::<i64>().ok())
+        .ok_or(StoreError::InvalidCursor)
+}
