@@ -2,4 +2,7 @@
 //! server), a typed HTTP client, and the `mdle` CLI.
 
 pub mod api;
+pub mod client;
 pub mod wire;
+
+pub use client::{Client, Error};
