@@ -1,1 +1,2743 @@
+# The HTTP contract of the MDLe behavior bank (OpenAPI 3.0.3). Served at /openapi.yaml.
 openapi: 3.0.3
+info:
+  title: MDLe behavior bank
+  version: 0.1.0
+  description: 'Runs MDLe programs (Manikonda, Krishnaprasad, Hendler) as simulated missions and keeps the behaviors that
+    worked (SPEC.md §6-8). Errors are `{"error": {"code", "message", "details"}}`; lists are `{"items", "next"}`. Request
+    bodies are limited to 4 MiB; every number of an input document to ±1e9, strings to 4096 bytes, arrays to 10 000 items.
+    With MDLE_TOKEN set, writes need `Authorization: Bearer <token>`.'
+servers:
+- url: http://127.0.0.1:8080
+paths:
+  /healthz:
+    get:
+      operationId: health
+      summary: Liveness and queue state
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Health'
+              example:
+                status: ok
+                version: 0.1.0
+                queued: 0
+                queue_capacity: 64
+                workers: 2
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /openapi.yaml:
+    get:
+      operationId: openapi
+      summary: This document
+      responses:
+        '200':
+          description: OpenAPI 3.0.3
+          content:
+            application/yaml:
+              schema:
+                type: string
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/alphabets:
+    post:
+      operationId: createAlphabet
+      summary: Store an alphabet
+      responses:
+        '201':
+          description: Stored.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StoredAlphabet'
+              example:
+                id: 1
+                name: wander
+                document:
+                  name: wander
+                  model: unicycle
+                  atoms:
+                  - name: forward
+                    u:
+                    - 1
+                    - 0
+                    xi: range > 10
+                    t: 1
+                  - name: turn
+                    u:
+                    - 0
+                    - 1
+                    xi: 'true'
+                    t: 1
+                created_at: '2026-01-01T00:00:00.000Z'
+          headers:
+            Location:
+              schema:
+                type: string
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/Alphabet'
+      security:
+      - bearer: []
+      - {}
+    get:
+      operationId: listAlphabets
+      summary: List alphabets (id order)
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StoredAlphabetPage'
+              example:
+                items:
+                - id: 1
+                  name: wander
+                  document:
+                    name: wander
+                    model: unicycle
+                    atoms:
+                    - name: forward
+                      u:
+                      - 1
+                      - 0
+                      xi: range > 10
+                      t: 1
+                    - name: turn
+                      u:
+                      - 0
+                      - 1
+                      xi: 'true'
+                      t: 1
+                  created_at: '2026-01-01T00:00:00.000Z'
+                next: null
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: limit
+        in: query
+        required: false
+        description: Page size (default 50).
+        schema:
+          type: integer
+          minimum: 1
+          maximum: 500
+          default: 50
+      - name: cursor
+        in: query
+        required: false
+        description: The `next` of the previous page (opaque).
+        schema:
+          type: string
+          maxLength: 200
+  /v1/alphabets/{id}:
+    get:
+      operationId: getAlphabet
+      summary: One alphabet
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StoredAlphabet'
+              example:
+                id: 1
+                name: wander
+                document:
+                  name: wander
+                  model: unicycle
+                  atoms:
+                  - name: forward
+                    u:
+                    - 1
+                    - 0
+                    xi: range > 10
+                    t: 1
+                  - name: turn
+                    u:
+                    - 0
+                    - 1
+                    xi: 'true'
+                    t: 1
+                created_at: '2026-01-01T00:00:00.000Z'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+  /v1/worlds:
+    post:
+      operationId: createWorld
+      summary: Store a world
+      responses:
+        '201':
+          description: Stored.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StoredWorld'
+              example:
+                id: 1
+                name: two-walls
+                document:
+                  name: two-walls
+                  obstacles:
+                  - type: segment
+                    from:
+                    - 200
+                    - -400
+                    to:
+                    - 200
+                    - 400
+                  - type: circle
+                    center:
+                    - 50
+                    - 60
+                    radius: 8
+                created_at: '2026-01-01T00:00:00.000Z'
+          headers:
+            Location:
+              schema:
+                type: string
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/World'
+      security:
+      - bearer: []
+      - {}
+    get:
+      operationId: listWorlds
+      summary: List worlds (id order)
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StoredWorldPage'
+              example:
+                items:
+                - id: 1
+                  name: two-walls
+                  document:
+                    name: two-walls
+                    obstacles:
+                    - type: segment
+                      from:
+                      - 200
+                      - -400
+                      to:
+                      - 200
+                      - 400
+                    - type: circle
+                      center:
+                      - 50
+                      - 60
+                      radius: 8
+                  created_at: '2026-01-01T00:00:00.000Z'
+                next: i1
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: limit
+        in: query
+        required: false
+        description: Page size (default 50).
+        schema:
+          type: integer
+          minimum: 1
+          maximum: 500
+          default: 50
+      - name: cursor
+        in: query
+        required: false
+        description: The `next` of the previous page (opaque).
+        schema:
+          type: string
+          maxLength: 200
+  /v1/worlds/{id}:
+    get:
+      operationId: getWorld
+      summary: One world
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/StoredWorld'
+              example:
+                id: 1
+                name: two-walls
+                document:
+                  name: two-walls
+                  obstacles:
+                  - type: segment
+                    from:
+                    - 200
+                    - -400
+                    to:
+                    - 200
+                    - 400
+                  - type: circle
+                    center:
+                    - 50
+                    - 60
+                    radius: 8
+                created_at: '2026-01-01T00:00:00.000Z'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+  /v1/missions:
+    post:
+      operationId: submitMission
+      summary: Submit a mission
+      responses:
+        '200':
+          description: 'With `wait=true`: the mission ended; its result.'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MissionResult'
+              example:
+                id: 1
+                name: example-6.2.2-gamma1
+                status: succeeded
+                outcome: completed
+                message: null
+                performance:
+                  duration: 1.0
+                  length: 1
+                  tau: 1.0
+                  theta: 2.0
+                  switches: 1
+                  distance: 1.0
+                world_id: null
+                alphabet_id: null
+                created_at: '2026-01-01T00:00:00.000Z'
+                started_at: '2026-01-01T00:00:00.100Z'
+                finished_at: '2026-01-01T00:00:00.200Z'
+                final_state:
+                - 1
+                - 0
+                - 0
+                final_time: 1.0
+                events:
+                - kind: atom
+                  name: forward
+                  path:
+                  - 0
+                  - 0
+                  - 0
+                  - 0
+                  pp_pass: 0
+                  start: 0.0
+                  end: 1.0
+                  reason: timer
+                  level: null
+                  alpha:
+                  - 1
+                  - 1
+                  beta: 1
+                trajectory:
+                - - 0
+                  - 0
+                  - 0
+                  - 0
+                - - 1
+                  - 1
+                  - 0
+                  - 0
+                planner: null
+                promoted: []
+                bank_log:
+                - id: 1
+                  mission_id: 1
+                  kind: behavior
+                  name: forward
+                  path:
+                  - 0
+                  - 0
+                  - 0
+                  reason: promoted
+                  message: ran to its end with only level-0 interrupts
+                  entry_id: 1
+                  created_at: '2026-01-01T00:00:01.000Z'
+                document:
+                  name: small
+                  world:
+                    name: empty
+                    obstacles: []
+                  robot:
+                    model: unicycle
+                    radius: 0
+                    sensors: []
+                  start:
+                  - 0
+                  - 0
+                  - 0
+                  alphabet:
+                    name: a
+                    model: unicycle
+                    atoms:
+                    - name: forward
+                      u:
+                      - 1
+                      - 0
+                      xi: 'true'
+                      t: 1
+                  plan:
+                  - name: p
+                    behaviors:
+                    - atom: forward
+                  tau: 1
+                  dt: 0.01
+                  max_time: 10
+                  bank: append
+        '202':
+          description: Validated, stored and queued.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MissionRecord'
+              example:
+                id: 1
+                name: example-6.2.2-gamma1
+                status: queued
+                outcome: null
+                message: null
+                performance: null
+                world_id: null
+                alphabet_id: null
+                created_at: '2026-01-01T00:00:00.000Z'
+                started_at: null
+                finished_at: null
+          headers:
+            Location:
+              schema:
+                type: string
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '409':
+          $ref: '#/components/responses/Conflict'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      description: 'Validates the document (422 with field paths), resolves `world_id`, `alphabet_id` and `{"bank": id}` (422
+        naming the field if unknown), stores it and only then answers. A full queue answers 503 with Retry-After and stores
+        nothing.'
+      parameters:
+      - name: wait
+        in: query
+        required: false
+        description: Answer 200 with the result once the mission ended (up to 30 s; then 202).
+        schema:
+          type: boolean
+          default: false
+      - name: Idempotency-Key
+        in: header
+        required: false
+        description: A retry with the same key returns the first submission (409 if the document differs).
+        schema:
+          type: string
+          minLength: 1
+          maxLength: 200
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/Mission'
+      security:
+      - bearer: []
+      - {}
+    get:
+      operationId: listMissions
+      summary: List missions, newest first
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MissionRecordPage'
+              example:
+                items:
+                - id: 1
+                  name: example-6.2.2-gamma1
+                  status: queued
+                  outcome: null
+                  message: null
+                  performance: null
+                  world_id: null
+                  alphabet_id: null
+                  created_at: '2026-01-01T00:00:00.000Z'
+                  started_at: null
+                  finished_at: null
+                next: null
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: status
+        in: query
+        required: false
+        schema:
+          $ref: '#/components/schemas/MissionStatus'
+      - name: limit
+        in: query
+        required: false
+        description: Page size (default 50).
+        schema:
+          type: integer
+          minimum: 1
+          maximum: 500
+          default: 50
+      - name: cursor
+        in: query
+        required: false
+        description: The `next` of the previous page (opaque).
+        schema:
+          type: string
+          maxLength: 200
+  /v1/missions/{id}:
+    get:
+      operationId: getMission
+      summary: One mission with its result
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MissionResult'
+              example:
+                id: 1
+                name: example-6.2.2-gamma1
+                status: succeeded
+                outcome: completed
+                message: null
+                performance:
+                  duration: 1.0
+                  length: 1
+                  tau: 1.0
+                  theta: 2.0
+                  switches: 1
+                  distance: 1.0
+                world_id: null
+                alphabet_id: null
+                created_at: '2026-01-01T00:00:00.000Z'
+                started_at: '2026-01-01T00:00:00.100Z'
+                finished_at: '2026-01-01T00:00:00.200Z'
+                final_state:
+                - 1
+                - 0
+                - 0
+                final_time: 1.0
+                events:
+                - kind: atom
+                  name: forward
+                  path:
+                  - 0
+                  - 0
+                  - 0
+                  - 0
+                  pp_pass: 0
+                  start: 0.0
+                  end: 1.0
+                  reason: timer
+                  level: null
+                  alpha:
+                  - 1
+                  - 1
+                  beta: 1
+                trajectory:
+                - - 0
+                  - 0
+                  - 0
+                  - 0
+                - - 1
+                  - 1
+                  - 0
+                  - 0
+                planner: null
+                promoted: []
+                bank_log:
+                - id: 1
+                  mission_id: 1
+                  kind: behavior
+                  name: forward
+                  path:
+                  - 0
+                  - 0
+                  - 0
+                  reason: promoted
+                  message: ran to its end with only level-0 interrupts
+                  entry_id: 1
+                  created_at: '2026-01-01T00:00:01.000Z'
+                document:
+                  name: small
+                  world:
+                    name: empty
+                    obstacles: []
+                  robot:
+                    model: unicycle
+                    radius: 0
+                    sensors: []
+                  start:
+                  - 0
+                  - 0
+                  - 0
+                  alphabet:
+                    name: a
+                    model: unicycle
+                    atoms:
+                    - name: forward
+                      u:
+                      - 1
+                      - 0
+                      xi: 'true'
+                      t: 1
+                  plan:
+                  - name: p
+                    behaviors:
+                    - atom: forward
+                  tau: 1
+                  dt: 0.01
+                  max_time: 10
+                  bank: append
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+  /v1/missions/{id}/events:
+    get:
+      operationId: missionEvents
+      summary: Server-Sent Events of a mission
+      responses:
+        '200':
+          description: '`status`, `progress` ({time, state, max_time}) and `node` (an Event) events while it runs, then `result`
+            (a MissionResult) and `end`; an ended mission replays its stored events.'
+          content:
+            text/event-stream:
+              schema:
+                type: string
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+  /v1/missions/{id}/civ:
+    post:
+      operationId: missionCiv
+      summary: Set a control interrupt vector entry of a running mission
+      responses:
+        '202':
+          description: Applied at the current simulated time.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MissionRecord'
+              example:
+                id: 1
+                name: example-6.2.2-gamma1
+                status: running
+                outcome: null
+                message: null
+                performance: null
+                world_id: null
+                alphabet_id: null
+                created_at: '2026-01-01T00:00:00.000Z'
+                started_at: null
+                finished_at: null
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Conflict'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/CivRequest'
+      security:
+      - bearer: []
+      - {}
+  /v1/missions/{id}/cancel:
+    post:
+      operationId: cancelMission
+      summary: Cancel a queued or running mission
+      responses:
+        '202':
+          description: Cancelled (a running mission ends shortly).
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MissionRecord'
+              example:
+                id: 1
+                name: example-6.2.2-gamma1
+                status: cancelled
+                outcome: cancelled
+                message: null
+                performance: null
+                world_id: null
+                alphabet_id: null
+                created_at: '2026-01-01T00:00:00.000Z'
+                started_at: null
+                finished_at: null
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Conflict'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+      security:
+      - bearer: []
+      - {}
+  /v1/missions/{id}/trajectory.svg:
+    get:
+      operationId: missionSvg
+      summary: Picture of a mission
+      responses:
+        '200':
+          description: An SVG picture.
+          content:
+            image/svg+xml:
+              schema:
+                type: string
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+  /v1/bank:
+    get:
+      operationId: listBank
+      summary: Browse the behavior bank
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/BankEntryPage'
+              example:
+                items:
+                - id: 1
+                  kind: behavior
+                  name: forward
+                  key: behavior|forward|5,0|38
+                  model: unicycle
+                  alphabet_id: null
+                  world_id: null
+                  body:
+                    atoms:
+                    - name: forward
+                      u:
+                      - 1
+                      - 0
+                      xi: range > 10
+                      t: 1
+                    behavior:
+                      name: forward
+                      atoms:
+                      - atom: forward
+                        alpha:
+                        - 5
+                        - 0
+                        beta: 38
+                      xi: range > 10
+                      t: 38
+                  performance:
+                    duration: 38.0
+                    length: 1
+                    tau: 1.0
+                    theta: 39.0
+                    switches: 1
+                    distance: 190.0
+                  effect:
+                    dx: 190.0
+                    dy: 0.0
+                    dtheta: 0.0
+                  interrupts:
+                    level0: 1
+                    level1: 0
+                  source_mission: 1
+                  start_state:
+                  - 0
+                  - 0
+                  - 0
+                  start_time: 0.0
+                  end_state:
+                  - 190
+                  - 0
+                  - 0
+                  times_seen: 1
+                  times_used: 0
+                  created_at: '2026-01-01T00:00:01.000Z'
+                next: null
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: kind
+        in: query
+        required: false
+        schema:
+          type: string
+          enum:
+          - behavior
+          - partial_plan
+      - name: model
+        in: query
+        required: false
+        schema:
+          type: string
+          maxLength: 200
+      - name: alphabet_id
+        in: query
+        required: false
+        schema:
+          type: integer
+          format: int64
+      - name: world_id
+        in: query
+        required: false
+        schema:
+          type: integer
+          format: int64
+      - name: sort
+        in: query
+        required: false
+        description: '`created_at`: newest first (default); `theta`: lowest Θ first.'
+        schema:
+          type: string
+          enum:
+          - created_at
+          - theta
+      - name: limit
+        in: query
+        required: false
+        description: Page size (default 50).
+        schema:
+          type: integer
+          minimum: 1
+          maximum: 500
+          default: 50
+      - name: cursor
+        in: query
+        required: false
+        description: The `next` of the previous page (opaque).
+        schema:
+          type: string
+          maxLength: 200
+  /v1/bank/{id}:
+    get:
+      operationId: getBankEntry
+      summary: One bank entry
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/BankEntry'
+              example:
+                id: 1
+                kind: behavior
+                name: forward
+                key: behavior|forward|5,0|38
+                model: unicycle
+                alphabet_id: null
+                world_id: null
+                body:
+                  atoms:
+                  - name: forward
+                    u:
+                    - 1
+                    - 0
+                    xi: range > 10
+                    t: 1
+                  behavior:
+                    name: forward
+                    atoms:
+                    - atom: forward
+                      alpha:
+                      - 5
+                      - 0
+                      beta: 38
+                    xi: range > 10
+                    t: 38
+                performance:
+                  duration: 38.0
+                  length: 1
+                  tau: 1.0
+                  theta: 39.0
+                  switches: 1
+                  distance: 190.0
+                effect:
+                  dx: 190.0
+                  dy: 0.0
+                  dtheta: 0.0
+                interrupts:
+                  level0: 1
+                  level1: 0
+                source_mission: 1
+                start_state:
+                - 0
+                - 0
+                - 0
+                start_time: 0.0
+                end_state:
+                - 190
+                - 0
+                - 0
+                times_seen: 1
+                times_used: 0
+                created_at: '2026-01-01T00:00:01.000Z'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+  /v1/bank/{id}/replay:
+    post:
+      operationId: replayBankEntry
+      summary: Replay a bank entry
+      responses:
+        '200':
+          description: 'With `wait=true`: the replay ended.'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MissionResult'
+              example:
+                id: 1
+                name: example-6.2.2-gamma1
+                status: succeeded
+                outcome: completed
+                message: null
+                performance:
+                  duration: 1.0
+                  length: 1
+                  tau: 1.0
+                  theta: 2.0
+                  switches: 1
+                  distance: 1.0
+                world_id: null
+                alphabet_id: null
+                created_at: '2026-01-01T00:00:00.000Z'
+                started_at: '2026-01-01T00:00:00.100Z'
+                finished_at: '2026-01-01T00:00:00.200Z'
+                final_state:
+                - 1
+                - 0
+                - 0
+                final_time: 1.0
+                events:
+                - kind: atom
+                  name: forward
+                  path:
+                  - 0
+                  - 0
+                  - 0
+                  - 0
+                  pp_pass: 0
+                  start: 0.0
+                  end: 1.0
+                  reason: timer
+                  level: null
+                  alpha:
+                  - 1
+                  - 1
+                  beta: 1
+                trajectory:
+                - - 0
+                  - 0
+                  - 0
+                  - 0
+                - - 1
+                  - 1
+                  - 0
+                  - 0
+                planner: null
+                promoted: []
+                bank_log:
+                - id: 1
+                  mission_id: 1
+                  kind: behavior
+                  name: forward
+                  path:
+                  - 0
+                  - 0
+                  - 0
+                  reason: promoted
+                  message: ran to its end with only level-0 interrupts
+                  entry_id: 1
+                  created_at: '2026-01-01T00:00:01.000Z'
+                document:
+                  name: small
+                  world:
+                    name: empty
+                    obstacles: []
+                  robot:
+                    model: unicycle
+                    radius: 0
+                    sensors: []
+                  start:
+                  - 0
+                  - 0
+                  - 0
+                  alphabet:
+                    name: a
+                    model: unicycle
+                    atoms:
+                    - name: forward
+                      u:
+                      - 1
+                      - 0
+                      xi: 'true'
+                      t: 1
+                  plan:
+                  - name: p
+                    behaviors:
+                    - atom: forward
+                  tau: 1
+                  dt: 0.01
+                  max_time: 10
+                  bank: append
+        '202':
+          description: The replay mission is queued.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MissionRecord'
+              example:
+                id: 1
+                name: example-6.2.2-gamma1
+                status: queued
+                outcome: null
+                message: null
+                performance: null
+                world_id: null
+                alphabet_id: null
+                created_at: '2026-01-01T00:00:00.000Z'
+                started_at: null
+                finished_at: null
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Conflict'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      description: Submits a mission (bank mode off) that runs the entry from its source start in its source world, or from
+        the given start and world.
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+      - name: wait
+        in: query
+        required: false
+        description: Answer 200 with the result once the mission ended (up to 30 s; then 202).
+        schema:
+          type: boolean
+          default: false
+      requestBody:
+        required: false
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ReplayRequest'
+        description: 'Optional; default: the entry''s source start state, start time and world.'
+      security:
+      - bearer: []
+      - {}
+  /v1/bank/{id}/trajectory.svg:
+    get:
+      operationId: bankSvg
+      summary: Picture of a bank entry's source execution
+      responses:
+        '200':
+          description: An SVG picture.
+          content:
+            image/svg+xml:
+              schema:
+                type: string
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+  schemas:
+    Num:
+      type: number
+      minimum: -1000000000.0
+      maximum: 1000000000.0
+      description: Every number of an input document lies within ±1e9.
+    Name:
+      type: string
+      minLength: 1
+      maxLength: 4096
+    Text:
+      type: string
+      maxLength: 4096
+    Expr:
+      description: 'An expression (SPEC §1): a string such as `range > 10`, or a number or boolean literal.'
+      oneOf:
+      - $ref: '#/components/schemas/Num'
+      - type: boolean
+      - type: string
+        maxLength: 4096
+    Point:
+      type: array
+      items:
+        $ref: '#/components/schemas/Num'
+      minItems: 2
+      maxItems: 2
+    Error:
+      type: object
+      additionalProperties: false
+      required:
+      - error
+      properties:
+        error:
+          type: object
+          additionalProperties: false
+          required:
+          - code
+          - message
+          - details
+          properties:
+            code:
+              type: string
+              description: 'Machine-readable: malformed_json, invalid_document, unsupported_media_type, payload_too_large,
+                not_found, no_route, method_not_allowed, invalid_query, invalid_path, invalid_cursor, invalid_header, unauthorized,
+                conflict, not_running, already_finished, idempotency_mismatch, queue_full, overloaded, timeout, internal,
+                ...'
+            message:
+              type: string
+            details:
+              nullable: true
+              description: 'For invalid_document: the list of problems with their field paths; otherwise null.'
+              type: array
+              items:
+                $ref: '#/components/schemas/FieldError'
+    FieldError:
+      type: object
+      additionalProperties: false
+      required:
+      - path
+      - message
+      properties:
+        path:
+          type: string
+          description: e.g. `plan[0].behaviors[1].atoms[0].alpha`
+        message:
+          type: string
+    Health:
+      type: object
+      additionalProperties: false
+      required:
+      - status
+      - version
+      - queued
+      - queue_capacity
+      - workers
+      properties:
+        status:
+          type: string
+          enum:
+          - ok
+        version:
+          type: string
+        queued:
+          type: integer
+          minimum: 0
+        queue_capacity:
+          type: integer
+          minimum: 0
+        workers:
+          type: integer
+          minimum: 0
+    Obstacle:
+      oneOf:
+      - type: object
+        additionalProperties: false
+        required:
+        - type
+        - from
+        - to
+        properties:
+          type:
+            type: string
+            enum:
+            - segment
+          from:
+            $ref: '#/components/schemas/Point'
+          to:
+            $ref: '#/components/schemas/Point'
+      - type: object
+        additionalProperties: false
+        required:
+        - type
+        - center
+        - radius
+        properties:
+          type:
+            type: string
+            enum:
+            - circle
+          center:
+            $ref: '#/components/schemas/Point'
+          radius:
+            type: number
+            exclusiveMinimum: true
+            minimum: 0
+            maximum: 1000000000.0
+      - type: object
+        additionalProperties: false
+        required:
+        - type
+        - points
+        properties:
+          type:
+            type: string
+            enum:
+            - polygon
+          points:
+            type: array
+            minItems: 3
+            maxItems: 10000
+            items:
+              $ref: '#/components/schemas/Point'
+    World:
+      type: object
+      additionalProperties: false
+      required:
+      - name
+      properties:
+        name:
+          $ref: '#/components/schemas/Name'
+        description:
+          $ref: '#/components/schemas/Text'
+        obstacles:
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/Obstacle'
+    CustomModel:
+      type: object
+      additionalProperties: false
+      required:
+      - state
+      - inputs
+      - g
+      description: x' = f(x) + sum_i g_i(x) u_i; must name x and y.
+      properties:
+        state:
+          type: array
+          minItems: 2
+          maxItems: 32
+          items:
+            $ref: '#/components/schemas/Name'
+        inputs:
+          type: array
+          minItems: 1
+          maxItems: 32
+          items:
+            $ref: '#/components/schemas/Name'
+        f:
+          type: array
+          maxItems: 32
+          items:
+            $ref: '#/components/schemas/Expr'
+        g:
+          type: array
+          maxItems: 32
+          items:
+            type: array
+            maxItems: 32
+            items:
+              $ref: '#/components/schemas/Expr'
+    Model:
+      oneOf:
+      - type: string
+        enum:
+        - unicycle
+        - point2d
+      - $ref: '#/components/schemas/CustomModel'
+    Sensor:
+      oneOf:
+      - type: object
+        additionalProperties: false
+        required:
+        - name
+        - type
+        - max_range
+        properties:
+          name:
+            $ref: '#/components/schemas/Name'
+          type:
+            type: string
+            enum:
+            - range
+          angle:
+            $ref: '#/components/schemas/Num'
+          max_range:
+            type: number
+            minimum: 0
+            maximum: 1000000000.0
+          rate:
+            type: number
+            exclusiveMinimum: true
+            minimum: 0
+            maximum: 1000000000.0
+            description: Sampling rate, Hz (held between samples).
+      - type: object
+        additionalProperties: false
+        required:
+        - name
+        - type
+        - count
+        - max_range
+        properties:
+          name:
+            $ref: '#/components/schemas/Name'
+          type:
+            type: string
+            enum:
+            - ring
+          count:
+            type: integer
+            minimum: 1
+            maximum: 360
+          max_range:
+            type: number
+            minimum: 0
+            maximum: 1000000000.0
+          rate:
+            type: number
+            exclusiveMinimum: true
+            minimum: 0
+            maximum: 1000000000.0
+            description: Sampling rate, Hz (held between samples).
+      - type: object
+        additionalProperties: false
+        required:
+        - name
+        - type
+        - max_range
+        properties:
+          name:
+            $ref: '#/components/schemas/Name'
+          type:
+            type: string
+            enum:
+            - proximity
+          max_range:
+            type: number
+            minimum: 0
+            maximum: 1000000000.0
+          rate:
+            type: number
+            exclusiveMinimum: true
+            minimum: 0
+            maximum: 1000000000.0
+            description: Sampling rate, Hz (held between samples).
+    Robot:
+      type: object
+      additionalProperties: false
+      required:
+      - model
+      properties:
+        model:
+          $ref: '#/components/schemas/Model'
+        radius:
+          type: number
+          minimum: 0
+          maximum: 1000000000.0
+          default: 0
+        sensors:
+          type: array
+          maxItems: 64
+          items:
+            $ref: '#/components/schemas/Sensor'
+    Atom:
+      type: object
+      additionalProperties: false
+      required:
+      - name
+      - u
+      - t
+      description: σ = (U, ξ^a, T^a) (§6.2).
+      properties:
+        name:
+          $ref: '#/components/schemas/Name'
+        description:
+          $ref: '#/components/schemas/Text'
+        u:
+          type: array
+          maxItems: 32
+          items:
+            $ref: '#/components/schemas/Expr'
+        xi:
+          $ref: '#/components/schemas/Expr'
+        t:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000000000.0
+    Alphabet:
+      type: object
+      additionalProperties: false
+      required:
+      - name
+      - model
+      - atoms
+      description: Def. 6.2.2; an atom that is a scaled copy of another is rejected (422).
+      properties:
+        name:
+          $ref: '#/components/schemas/Name'
+        description:
+          $ref: '#/components/schemas/Text'
+        model:
+          $ref: '#/components/schemas/Model'
+        atoms:
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/Atom'
+        alpha_range:
+          type: array
+          items:
+            $ref: '#/components/schemas/Num'
+          minItems: 2
+          maxItems: 2
+    ScaledAtom:
+      type: object
+      additionalProperties: false
+      required:
+      - atom
+      description: (α, β)σ (Def. 6.2.1).
+      properties:
+        atom:
+          $ref: '#/components/schemas/Name'
+        alpha:
+          type: array
+          maxItems: 32
+          items:
+            $ref: '#/components/schemas/Num'
+        beta:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000000000.0
+    Behavior:
+      type: object
+      additionalProperties: false
+      required:
+      - name
+      - atoms
+      description: π (Def. 6.2.5); `t` is required when `repeat`.
+      properties:
+        name:
+          $ref: '#/components/schemas/Name'
+        description:
+          $ref: '#/components/schemas/Text'
+        atoms:
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/ScaledAtom'
+        xi:
+          $ref: '#/components/schemas/Expr'
+        t:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000000000.0
+        repeat:
+          type: boolean
+          default: false
+    BankRef:
+      type: object
+      additionalProperties: false
+      required:
+      - bank
+      properties:
+        bank:
+          type: integer
+          format: int64
+    BehaviorItem:
+      anyOf:
+      - $ref: '#/components/schemas/Behavior'
+      - $ref: '#/components/schemas/ScaledAtom'
+      - $ref: '#/components/schemas/BankRef'
+    Goal:
+      type: object
+      additionalProperties: false
+      required:
+      - x
+      - y
+      - radius
+      properties:
+        x:
+          $ref: '#/components/schemas/Num'
+        y:
+          $ref: '#/components/schemas/Num'
+        radius:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000000000.0
+    PartialPlan:
+      type: object
+      additionalProperties: false
+      required:
+      - name
+      - behaviors
+      description: Γ^p (§6.2.1); `t` is required when `repeat`.
+      properties:
+        name:
+          $ref: '#/components/schemas/Name'
+        description:
+          $ref: '#/components/schemas/Text'
+        behaviors:
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/BehaviorItem'
+        xi:
+          $ref: '#/components/schemas/Expr'
+        t:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000000000.0
+        repeat:
+          type: boolean
+          default: false
+        goal:
+          $ref: '#/components/schemas/Goal'
+    PartialPlanItem:
+      anyOf:
+      - $ref: '#/components/schemas/PartialPlan'
+      - $ref: '#/components/schemas/BankRef'
+    Civ:
+      type: object
+      additionalProperties: false
+      required:
+      - behavior
+      - value
+      properties:
+        at:
+          type: number
+          minimum: 0
+          maximum: 1000000000.0
+        behavior:
+          $ref: '#/components/schemas/Name'
+        value:
+          type: boolean
+    Planner:
+      oneOf:
+      - type: object
+        additionalProperties: false
+        required:
+        - kind
+        - waypoints
+        properties:
+          kind:
+            type: string
+            enum:
+            - waypoints
+          waypoints:
+            type: array
+            maxItems: 10000
+            items:
+              type: array
+              items:
+                $ref: '#/components/schemas/Num'
+              minItems: 3
+              maxItems: 3
+          speed:
+            type: number
+            exclusiveMinimum: true
+            minimum: 0
+            maximum: 1000000000.0
+            default: 1
+          move:
+            $ref: '#/components/schemas/Name'
+          turn:
+            $ref: '#/components/schemas/Name'
+      - type: object
+        additionalProperties: false
+        required:
+        - kind
+        properties:
+          kind:
+            type: string
+            enum:
+            - pnmr
+          sensor:
+            $ref: '#/components/schemas/Name'
+          v_max:
+            $ref: '#/components/schemas/Num'
+          k:
+            $ref: '#/components/schemas/Num'
+          critical_radius:
+            $ref: '#/components/schemas/Num'
+          epsilon:
+            $ref: '#/components/schemas/Num'
+          trace_distance:
+            $ref: '#/components/schemas/Num'
+          trace_growth:
+            $ref: '#/components/schemas/Num'
+          max_partial_plans:
+            type: integer
+            minimum: 0
+            maximum: 1000000
+          learn:
+            type: boolean
+          use_bank:
+            type: boolean
+    Mission:
+      type: object
+      additionalProperties: false
+      required:
+      - name
+      - robot
+      - start
+      description: A mission (SPEC §7). Give `world` or `world_id`, `alphabet` or `alphabet_id`, `plan` or `planner`. Unknown
+        fields are rejected (422).
+      properties:
+        name:
+          $ref: '#/components/schemas/Name'
+        description:
+          $ref: '#/components/schemas/Text'
+        world:
+          $ref: '#/components/schemas/World'
+        world_id:
+          type: integer
+          format: int64
+        robot:
+          $ref: '#/components/schemas/Robot'
+        start:
+          type: array
+          minItems: 1
+          maxItems: 32
+          items:
+            $ref: '#/components/schemas/Num'
+        start_time:
+          type: number
+          minimum: 0
+          maximum: 1000000000.0
+        alphabet:
+          $ref: '#/components/schemas/Alphabet'
+        alphabet_id:
+          type: integer
+          format: int64
+        signals:
+          type: object
+          maxProperties: 10000
+          additionalProperties:
+            $ref: '#/components/schemas/Expr'
+          description: Named signals, evaluated in order.
+        plan:
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/PartialPlanItem'
+        goal:
+          $ref: '#/components/schemas/Goal'
+        planner:
+          $ref: '#/components/schemas/Planner'
+        tau:
+          type: number
+          minimum: 0
+          maximum: 1000000000.0
+          default: 1
+        dt:
+          type: number
+          minimum: 1.0e-06
+          maximum: 1
+          default: 0.01
+          description: Integration step, s.
+        max_time:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 100000
+          default: 10000
+          description: Cap on mission time, s (the server caps it at 100 000 s, 20 000 000 steps, 20 000 trajectory samples,
+            50 000 events and 60 s of wall-clock time).
+        civ:
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/Civ'
+        bank:
+          type: string
+          enum:
+          - append
+          - 'off'
+          default: append
+        sample_interval:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000000000.0
+      example:
+        name: small
+        world:
+          name: empty
+          obstacles: []
+        robot:
+          model: unicycle
+          radius: 0
+          sensors: []
+        start:
+        - 0
+        - 0
+        - 0
+        alphabet:
+          name: a
+          model: unicycle
+          atoms:
+          - name: forward
+            u:
+            - 1
+            - 0
+            xi: 'true'
+            t: 1
+        plan:
+        - name: p
+          behaviors:
+          - atom: forward
+        tau: 1
+        dt: 0.01
+        max_time: 10
+        bank: append
+    MissionStatus:
+      type: string
+      enum:
+      - queued
+      - running
+      - succeeded
+      - failed
+      - cancelled
+    Outcome:
+      type: string
+      enum:
+      - completed
+      - goal_reached
+      - collision
+      - max_time
+      - zeno
+      - cancelled
+      - error
+    Performance:
+      type: object
+      additionalProperties: false
+      required:
+      - duration
+      - length
+      - tau
+      - theta
+      properties:
+        duration:
+          type: number
+          description: T, s
+        length:
+          type: integer
+          minimum: 0
+          description: '|Γ|'
+        tau:
+          type: number
+        theta:
+          type: number
+          description: Θ = T + τ|Γ| (eq. 5)
+        switches:
+          type: integer
+          minimum: 0
+        distance:
+          type: number
+          minimum: 0
+    Effect:
+      type: object
+      additionalProperties: false
+      required:
+      - dx
+      - dy
+      - dtheta
+      properties:
+        dx:
+          type: number
+        dy:
+          type: number
+        dtheta:
+          type: number
+    InterruptCounts:
+      type: object
+      additionalProperties: false
+      required:
+      - level0
+      - level1
+      properties:
+        level0:
+          type: integer
+          minimum: 0
+        level1:
+          type: integer
+          minimum: 0
+    Event:
+      type: object
+      additionalProperties: false
+      required:
+      - kind
+      - name
+      - path
+      - start
+      - end
+      - reason
+      - level
+      properties:
+        kind:
+          type: string
+          enum:
+          - atom
+          - behavior
+          - partial_plan
+        name:
+          type: string
+        path:
+          type: array
+          items:
+            type: integer
+            minimum: 0
+        pp_pass:
+          type: integer
+          minimum: 0
+        start:
+          type: number
+        end:
+          type: number
+        reason:
+          type: string
+          enum:
+          - timer
+          - interrupt
+          - skipped
+          - inhibited
+          - parent
+          - stalled
+          - completed
+          - goal
+          - collision
+          - max_time
+        level:
+          type: integer
+          minimum: 0
+          maximum: 2
+          nullable: true
+        alpha:
+          type: array
+          items:
+            type: number
+        beta:
+          type: number
+        start_state:
+          type: array
+          items:
+            type: number
+        end_state:
+          type: array
+          items:
+            type: number
+    MissionRecord:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - name
+      - status
+      - outcome
+      - message
+      - performance
+      - world_id
+      - alphabet_id
+      - created_at
+      - started_at
+      - finished_at
+      properties:
+        id:
+          type: integer
+          format: int64
+        name:
+          type: string
+        status:
+          $ref: '#/components/schemas/MissionStatus'
+        outcome:
+          allOf:
+          - $ref: '#/components/schemas/Outcome'
+          nullable: true
+        message:
+          type: string
+          nullable: true
+        performance:
+          allOf:
+          - $ref: '#/components/schemas/Performance'
+          nullable: true
+        world_id:
+          type: integer
+          format: int64
+          nullable: true
+        alphabet_id:
+          type: integer
+          format: int64
+          nullable: true
+        created_at:
+          type: string
+          description: RFC 3339
+        started_at:
+          type: string
+          nullable: true
+          description: RFC 3339
+        finished_at:
+          type: string
+          nullable: true
+          description: RFC 3339
+      example:
+        id: 1
+        name: example-6.2.2-gamma1
+        status: queued
+        outcome: null
+        message: null
+        performance: null
+        world_id: null
+        alphabet_id: null
+        created_at: '2026-01-01T00:00:00.000Z'
+        started_at: null
+        finished_at: null
+    MissionResult:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - name
+      - status
+      - outcome
+      - message
+      - performance
+      - world_id
+      - alphabet_id
+      - created_at
+      - started_at
+      - finished_at
+      - final_state
+      - final_time
+      - events
+      - trajectory
+      - planner
+      - promoted
+      - bank_log
+      - document
+      properties:
+        id:
+          type: integer
+          format: int64
+        name:
+          type: string
+        status:
+          $ref: '#/components/schemas/MissionStatus'
+        outcome:
+          allOf:
+          - $ref: '#/components/schemas/Outcome'
+          nullable: true
+        message:
+          type: string
+          nullable: true
+        performance:
+          allOf:
+          - $ref: '#/components/schemas/Performance'
+          nullable: true
+        world_id:
+          type: integer
+          format: int64
+          nullable: true
+        alphabet_id:
+          type: integer
+          format: int64
+          nullable: true
+        created_at:
+          type: string
+          description: RFC 3339
+        started_at:
+          type: string
+          nullable: true
+          description: RFC 3339
+        finished_at:
+          type: string
+          nullable: true
+          description: RFC 3339
+        final_state:
+          type: array
+          items:
+            type: number
+        final_time:
+          type: number
+        events:
+          type: array
+          items:
+            $ref: '#/components/schemas/Event'
+        trajectory:
+          type: array
+          description: '[time, x, y, theta] samples'
+          items:
+            type: array
+            items:
+              type: number
+            minItems: 4
+            maxItems: 4
+        planner:
+          type: object
+          nullable: true
+          description: 'Planner missions: generated partial plans, obstacle-free disks, reuse.'
+        promoted:
+          type: array
+          items:
+            $ref: '#/components/schemas/BankEntry'
+        bank_log:
+          type: array
+          items:
+            $ref: '#/components/schemas/BankLogRow'
+        document:
+          $ref: '#/components/schemas/Mission'
+      example:
+        id: 1
+        name: example-6.2.2-gamma1
+        status: succeeded
+        outcome: completed
+        message: null
+        performance:
+          duration: 1.0
+          length: 1
+          tau: 1.0
+          theta: 2.0
+          switches: 1
+          distance: 1.0
+        world_id: null
+        alphabet_id: null
+        created_at: '2026-01-01T00:00:00.000Z'
+        started_at: '2026-01-01T00:00:00.100Z'
+        finished_at: '2026-01-01T00:00:00.200Z'
+        final_state:
+        - 1
+        - 0
+        - 0
+        final_time: 1.0
+        events:
+        - kind: atom
+          name: forward
+          path:
+          - 0
+          - 0
+          - 0
+          - 0
+          pp_pass: 0
+          start: 0.0
+          end: 1.0
+          reason: timer
+          level: null
+          alpha:
+          - 1
+          - 1
+          beta: 1
+        trajectory:
+        - - 0
+          - 0
+          - 0
+          - 0
+        - - 1
+          - 1
+          - 0
+          - 0
+        planner: null
+        promoted: []
+        bank_log:
+        - id: 1
+          mission_id: 1
+          kind: behavior
+          name: forward
+          path:
+          - 0
+          - 0
+          - 0
+          reason: promoted
+          message: ran to its end with only level-0 interrupts
+          entry_id: 1
+          created_at: '2026-01-01T00:00:01.000Z'
+        document:
+          name: small
+          world:
+            name: empty
+            obstacles: []
+          robot:
+            model: unicycle
+            radius: 0
+            sensors: []
+          start:
+          - 0
+          - 0
+          - 0
+          alphabet:
+            name: a
+            model: unicycle
+            atoms:
+            - name: forward
+              u:
+              - 1
+              - 0
+              xi: 'true'
+              t: 1
+          plan:
+          - name: p
+            behaviors:
+            - atom: forward
+          tau: 1
+          dt: 0.01
+          max_time: 10
+          bank: append
+    BankBody:
+      type: object
+      additionalProperties: false
+      required:
+      - atoms
+      properties:
+        atoms:
+          type: array
+          items:
+            $ref: '#/components/schemas/Atom'
+        behavior:
+          $ref: '#/components/schemas/Behavior'
+        partial_plan:
+          $ref: '#/components/schemas/PartialPlan'
+    BankEntry:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - kind
+      - name
+      - key
+      - model
+      - alphabet_id
+      - world_id
+      - body
+      - performance
+      - effect
+      - interrupts
+      - source_mission
+      - start_state
+      - start_time
+      - end_state
+      - times_seen
+      - times_used
+      - created_at
+      properties:
+        id:
+          type: integer
+          format: int64
+        kind:
+          type: string
+          enum:
+          - behavior
+          - partial_plan
+        name:
+          type: string
+        key:
+          type: string
+        model:
+          type: string
+        alphabet_id:
+          type: integer
+          format: int64
+          nullable: true
+        world_id:
+          type: integer
+          format: int64
+          nullable: true
+        body:
+          $ref: '#/components/schemas/BankBody'
+        performance:
+          $ref: '#/components/schemas/Performance'
+        effect:
+          $ref: '#/components/schemas/Effect'
+        interrupts:
+          $ref: '#/components/schemas/InterruptCounts'
+        source_mission:
+          type: integer
+          format: int64
+        start_state:
+          type: array
+          items:
+            type: number
+        start_time:
+          type: number
+        end_state:
+          type: array
+          items:
+            type: number
+        times_seen:
+          type: integer
+          minimum: 1
+        times_used:
+          type: integer
+          minimum: 0
+        created_at:
+          type: string
+          description: RFC 3339
+      example:
+        id: 1
+        kind: behavior
+        name: forward
+        key: behavior|forward|5,0|38
+        model: unicycle
+        alphabet_id: null
+        world_id: null
+        body:
+          atoms:
+          - name: forward
+            u:
+            - 1
+            - 0
+            xi: range > 10
+            t: 1
+          behavior:
+            name: forward
+            atoms:
+            - atom: forward
+              alpha:
+              - 5
+              - 0
+              beta: 38
+            xi: range > 10
+            t: 38
+        performance:
+          duration: 38.0
+          length: 1
+          tau: 1.0
+          theta: 39.0
+          switches: 1
+          distance: 190.0
+        effect:
+          dx: 190.0
+          dy: 0.0
+          dtheta: 0.0
+        interrupts:
+          level0: 1
+          level1: 0
+        source_mission: 1
+        start_state:
+        - 0
+        - 0
+        - 0
+        start_time: 0.0
+        end_state:
+        - 190
+        - 0
+        - 0
+        times_seen: 1
+        times_used: 0
+        created_at: '2026-01-01T00:00:01.000Z'
+    BankLogRow:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - mission_id
+      - kind
+      - name
+      - path
+      - reason
+      - message
+      - entry_id
+      - created_at
+      properties:
+        id:
+          type: integer
+          format: int64
+        mission_id:
+          type: integer
+          format: int64
+        kind:
+          type: string
+          enum:
+          - behavior
+          - partial_plan
+        name:
+          type: string
+        path:
+          type: array
+          items:
+            type: integer
+            minimum: 0
+        reason:
+          type: string
+          enum:
+          - promoted
+          - duplicate
+          - level1_interrupt
+          - level2_interrupt
+          - inhibited
+          - collision
+          - not_finished
+          - goal_missed
+          - empty
+          - bank_off
+        message:
+          type: string
+        entry_id:
+          type: integer
+          format: int64
+          nullable: true
+        created_at:
+          type: string
+          description: RFC 3339
+    StoredAlphabet:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - name
+      - document
+      - created_at
+      properties:
+        id:
+          type: integer
+          format: int64
+        name:
+          type: string
+        document:
+          $ref: '#/components/schemas/Alphabet'
+        created_at:
+          type: string
+          description: RFC 3339
+    StoredWorld:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - name
+      - document
+      - created_at
+      properties:
+        id:
+          type: integer
+          format: int64
+        name:
+          type: string
+        document:
+          $ref: '#/components/schemas/World'
+        created_at:
+          type: string
+          description: RFC 3339
+    StoredAlphabetPage:
+      type: object
+      additionalProperties: false
+      required:
+      - items
+      - next
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/StoredAlphabet'
+        next:
+          type: string
+          nullable: true
+          description: Cursor of the next page, null on the last one.
+    StoredWorldPage:
+      type: object
+      additionalProperties: false
+      required:
+      - items
+      - next
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/StoredWorld'
+        next:
+          type: string
+          nullable: true
+          description: Cursor of the next page, null on the last one.
+    MissionRecordPage:
+      type: object
+      additionalProperties: false
+      required:
+      - items
+      - next
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/MissionRecord'
+        next:
+          type: string
+          nullable: true
+          description: Cursor of the next page, null on the last one.
+    BankEntryPage:
+      type: object
+      additionalProperties: false
+      required:
+      - items
+      - next
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/BankEntry'
+        next:
+          type: string
+          nullable: true
+          description: Cursor of the next page, null on the last one.
+    CivRequest:
+      type: object
+      additionalProperties: false
+      required:
+      - behavior
+      - value
+      properties:
+        behavior:
+          $ref: '#/components/schemas/Name'
+        value:
+          type: boolean
+          description: false inhibits the behavior
+    ReplayRequest:
+      type: object
+      additionalProperties: false
+      description: Every field optional; give `world` or `world_id`, not both.
+      properties:
+        start:
+          type: array
+          minItems: 1
+          maxItems: 32
+          items:
+            $ref: '#/components/schemas/Num'
+        world:
+          $ref: '#/components/schemas/World'
+        world_id:
+          type: integer
+          format: int64
+  responses:
+    BadRequest:
+      description: Malformed JSON, or a bad query string, path or header.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: malformed_json
+              message: 'malformed JSON: EOF while parsing an object at line 1 column 14'
+              details: null
+    Unauthorized:
+      description: A write without the configured bearer token.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: unauthorized
+              message: missing or wrong bearer token
+              details: null
+    NotFound:
+      description: Unknown id.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: not_found
+              message: mission not found
+              details: null
+    Conflict:
+      description: The resource's state does not allow the request.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: not_running
+              message: mission 3 is succeeded, not running
+              details: null
+    PayloadTooLarge:
+      description: Body over 4 MiB.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: payload_too_large
+              message: request body larger than 4194304 bytes
+              details: null
+    UnsupportedMediaType:
+      description: The body is not application/json.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: unsupported_media_type
+              message: expected a body with content type application/json
+              details: null
+    Invalid:
+      description: An invalid document; `details` names every offending field.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: invalid_document
+              message: 'plan[0].behaviors[0].alpah: unknown field `alpah`, expected one of `atom`, `alpha`, `beta`'
+              details:
+              - path: plan[0].behaviors[0].alpah
+                message: unknown field `alpah`, expected one of `atom`, `alpha`, `beta`
+    Internal:
+      description: A bug; details are logged, never sent.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: internal
+              message: internal server error
+              details: null
+    Unavailable:
+      description: Mission queue full, server overloaded or shutting down, or the request timed out.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: queue_full
+              message: the mission queue is full (64 waiting); retry later
+              details: null
+      headers:
+        Retry-After:
+          description: Seconds to wait.
+          schema:
+            type: integer

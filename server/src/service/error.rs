@@ -24,9 +24,12 @@ pub enum ApiError {
     /// 401: a write without the right bearer token.
     #[error("missing or wrong bearer token")]
     Unauthorized,
-    /// 404: no such resource (or route).
+    /// 404: no such resource.
     #[error("{0}")]
     NotFound(String),
+    /// 404: no such route.
+    #[error("{0}")]
+    NoRoute(String),
     /// 405: the route exists, not with this method.
     #[error("method not allowed")]
     MethodNotAllowed,
@@ -112,7 +115,7 @@ impl ApiError {
         match self {
             ApiError::BadRequest { .. } => StatusCode::BAD_REQUEST,
             ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
-            ApiError::NotFound(_) => StatusCode::NOT_FOUND,
+            ApiError::NotFound(_) | ApiError::NoRoute(_) => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Conflict { .. } => StatusCode::CONFLICT,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
@@ -130,6 +133,7 @@ impl ApiError {
             | ApiError::Unavailable { code, .. } => code,
             ApiError::Unauthorized => "unauthorized",
             ApiError::NotFound(_) => "not_found",
+            ApiError::NoRoute(_) => "no_route",
             ApiError::MethodNotAllowed => "method_not_allowed",
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::UnsupportedMediaType => "unsupported_media_type",

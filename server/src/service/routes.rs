@@ -97,7 +97,7 @@ pub async fn openapi() -> impl IntoResponse {
 
 /// Fallback: no such route.
 pub async fn no_route(req: axum::extract::Request) -> ApiError {
-    ApiError::NotFound(format!(
+    ApiError::NoRoute(format!(
         "no route for {} {}",
         req.method(),
         req.uri().path()
