@@ -64,7 +64,7 @@ pub enum Submitted {
     /// 200: the mission ended.
     Finished(Box<MissionResult>),
     /// 202: the mission is queued or running.
-    Accepted(MissionRecord),
+    Accepted(Box<MissionRecord>),
 }
 
 impl Submitted {
@@ -318,9 +318,9 @@ impl Client {
                 serde_json::from_slice(&bytes).map_err(decode)?,
             )))
         } else {
-            Ok(Submitted::Accepted(
+            Ok(Submitted::Accepted(Box::new(
                 serde_json::from_slice(&bytes).map_err(decode)?,
-            ))
+            )))
         }
     }
 

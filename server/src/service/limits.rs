@@ -101,7 +101,7 @@ pub fn check_mission(doc: &MissionDoc) -> Vec<FieldError> {
             format!("must be within (0, {MAX_TIME}] s"),
         );
     }
-    if !(doc.tau >= 0.0) {
+    if doc.tau.is_nan() || doc.tau < 0.0 {
         push(&mut out, "tau", "must be >= 0");
     }
     if doc.start.is_empty() || doc.start.len() > MAX_STATE {
@@ -112,7 +112,7 @@ pub fn check_mission(doc: &MissionDoc) -> Vec<FieldError> {
         );
     }
     if let Some(s) = doc.sample_interval {
-        if !(s > 0.0) {
+        if s.is_nan() || s <= 0.0 {
             push(&mut out, "sample_interval", "must be > 0");
         }
     }
