@@ -159,6 +159,7 @@ paths:
         schema:
           type: string
           maxLength: 200
+          pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
   /v1/alphabets/{id}:
     get:
       operationId: getAlphabet
@@ -317,6 +318,7 @@ paths:
         schema:
           type: string
           maxLength: 200
+          pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
   /v1/worlds/{id}:
     get:
       operationId: getWorld
@@ -587,6 +589,7 @@ paths:
         schema:
           type: string
           maxLength: 200
+          pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
   /v1/missions/{id}:
     get:
       operationId: getMission
@@ -720,7 +723,27 @@ paths:
           content:
             text/event-stream:
               schema:
-                type: string
+                type: object
+                description: One Server-Sent Event; `data` is JSON.
+                required:
+                - event
+                - data
+                properties:
+                  event:
+                    type: string
+                    enum:
+                    - status
+                    - progress
+                    - node
+                    - result
+                    - end
+                    - error
+                  data:
+                    type: string
+                  id:
+                    type: string
+                  retry:
+                    type: integer
         '400':
           $ref: '#/components/responses/BadRequest'
         '404':
@@ -992,6 +1015,7 @@ paths:
         schema:
           type: string
           maxLength: 200
+          pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
   /v1/bank/{id}:
     get:
       operationId: getBankEntry

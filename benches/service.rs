@@ -1,1 +1,351 @@
-fn main() {}
+//! Service benchmark (not a timed test): the real server on 127.0.0.1:0 with a
+//! SQLite file in the temp directory, driven through `mdle_client` by 32
+//! concurrent clients.
+//!
+//! Run: `cargo bench --bench service` (optionally `-- --quick`).
+//! Prints, for each scenario, requests/s and the p50/p99 latency:
+//! - mission submit (202) of a small mission;
+//! - mission submit-and-wait (`?wait=true`, 200 with the result);
+//! - bank reads by id, with 100 000 entries in the bank;
+//! - bank listing (first page, Θ order with a cursor, a kind filter), same bank.
+
+use mdle_client::api::{BankQuery, BankSort};
+use mdle_client::wire::{
+    AtomDoc, BankBody, BehaviorDoc, DecisionReason, Effect, EntryKind, ExprSrc, InterruptCounts,
+    MissionDoc, Performance, ScaledAtomDoc,
+};
+use mdle_client::Client;
+use mdle_server::engine::bank::{Candidate, Decision};
+use mdle_server::store::Store;
+use mdle_server::Config;
+use std::future::Future;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const CLIENTS: usize = 32;
+
+fn small_mission(i: usize) -> MissionDoc {
+    serde_json::from_value(serde_json::json!({
+        "name": format!("bench-{i}"),
+        "world": {"name": "empty", "obstacles": []},
+        "robot": {"model": "unicycle", "radius": 0, "sensors": []},
+        "start": [0, 0, 0],
+        "alphabet": {"name": "a", "model": "unicycle",
+                     "atoms": [{"name": "forward", "u": [1, 0], "xi": "true", "t": 1}]},
+        "plan": [{"name": "p", "behaviors": [{"atom": "forward"}]}],
+        "dt": 0.01, "max_time": 10, "bank": "off"
+    }))
+    .expect("mission")
+}
+
+fn decision(i: usize) -> Decision {
+    let beta = 1.0 + i as f64 * 1e-3;
+    let body = BankBody {
+        atoms: vec![AtomDoc {
+            name: "forward".into(),
+            description: None,
+            u: vec![ExprSrc::Number(1.0), ExprSrc::Number(0.0)],
+            xi: Some(ExprSrc::Text("true".into())),
+            t: 1.0,
+        }],
+        behavior: Some(BehaviorDoc {
+            name: "forward".into(),
+            description: None,
+            atoms: vec![ScaledAtomDoc {
+                atom: "forward".into(),
+                alpha: Some(vec![1.0, 0.0]),
+                beta: Some(beta),
+            }],
+            xi: None,
+            t: Some(beta),
+            repeat: false,
+        }),
+        partial_plan: None,
+    };
+    Decision {
+        kind: EntryKind::Behavior,
+        name: "forward".into(),
+        path: vec![0, 0, 0],
+        reason: DecisionReason::Promoted,
+        message: "bench".into(),
+        candidate: Some(Candidate {
+            key: format!("bench|forward|{i}"),
+            body,
+            performance: Performance {
+                duration: beta,
+                length: 1,
+                tau: 1.0,
+                theta: beta + 1.0,
+                switches: 1,
+                distance: beta,
+            },
+            effect: Effect {
+                dx: beta,
+                dy: 0.0,
+                dtheta: 0.0,
+            },
+            interrupts: InterruptCounts::default(),
+            start_state: vec![0.0, 0.0, 0.0],
+            start_time: 0.0,
+            end_state: vec![beta, 0.0, 0.0],
+            model: if i % 2 == 0 { "unicycle" } else { "point2d" }.into(),
+        }),
+    }
+}
+
+struct Figures {
+    name: String,
+    ok: usize,
+    failed: usize,
+    elapsed: Duration,
+    latencies: Vec<Duration>,
+}
+
+impl Figures {
+    fn print(&mut self) {
+        self.latencies.sort();
+        let q = |p: f64| {
+            if self.latencies.is_empty() {
+                Duration::ZERO
+            } else {
+                let i = ((self.latencies.len() as f64 - 1.0) * p).round() as usize;
+                self.latencies[i]
+            }
+        };
+        println!(
+            "{:<44} {:>7} ok {:>4} failed {:>10.0} req/s   p50 {:>8.2} ms   p99 {:>8.2} ms",
+            self.name,
+            self.ok,
+            self.failed,
+            self.ok as f64 / self.elapsed.as_secs_f64(),
+            q(0.50).as_secs_f64() * 1e3,
+            q(0.99).as_secs_f64() * 1e3,
+        );
+    }
+}
+
+/// Runs `total` requests from `CLIENTS` concurrent tasks.
+async fn load<F, Fut>(name: &str, total: usize, f: F) -> Figures
+where
+    F: Fn(usize) -> Fut + Send + Sync + 'static,
+    Fut: Future<Output = bool> + Send,
+{
+    let f = Arc::new(f);
+    let next = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let start = Instant::now();
+    let mut tasks = Vec::new();
+    for _ in 0..CLIENTS {
+        let f = f.clone();
+        let next = next.clone();
+        tasks.push(tokio::spawn(async move {
+            let mut lat = Vec::new();
+            let mut failed = 0;
+            loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if i >= total {
+                    break;
+                }
+                let t = Instant::now();
+                if f(i).await {
+                    lat.push(t.elapsed());
+                } else {
+                    failed += 1;
+                }
+            }
+            (lat, failed)
+        }));
+    }
+    let mut latencies = Vec::new();
+    let mut failed = 0;
+    for t in tasks {
+        let (l, f) = t.await.expect("client task");
+        latencies.extend(l);
+        failed += f;
+    }
+    Figures {
+        name: name.to_string(),
+        ok: latencies.len(),
+        failed,
+        elapsed: start.elapsed(),
+        latencies,
+    }
+}
+
+#[tokio::main]
+async fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let scale = if quick { 10 } else { 1 };
+    let entries = 100_000 / scale;
+    let path = std::env::temp_dir().join(format!("mdle-bench-{}.db", std::process::id()));
+    let url = format!("sqlite://{}", path.display());
+    println!(
+        "command: cargo bench --bench service{}",
+        if quick { " -- --quick" } else { "" }
+    );
+    println!(
+        "machine: {} cores; {CLIENTS} concurrent clients; database {}",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(0),
+        path.display()
+    );
+
+    // Fill the bank through the store (one transaction per 5000 entries).
+    let t = Instant::now();
+    {
+        let store = Store::connect(&url).await.expect("store");
+        let (row, _) = store
+            .insert_mission(&small_mission(0), None)
+            .await
+            .expect("mission");
+        let mut i = 0;
+        while i < entries {
+            let batch: Vec<Decision> = (i..(i + 5000).min(entries)).map(decision).collect();
+            store.apply_decisions(row.id, &batch).await.expect("apply");
+            i += batch.len();
+        }
+        store.close().await;
+    }
+    println!(
+        "filled the bank with {entries} entries in {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
+
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .expect("bind");
+    let base = format!("http://{}", listener.local_addr().expect("addr"));
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let config = Config {
+        database_url: url.clone(),
+        queue_capacity: 100_000,
+        ..Config::default()
+    };
+    let server = tokio::spawn(mdle_server::launch(config, listener, async {
+        let _ = stopped.await;
+    }));
+    let client = Client::new(base);
+    while client.health().await.is_err() {
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+
+    let c = client.clone();
+    load("warm-up (GET /healthz)", 2000 / scale, move |_| {
+        let c = c.clone();
+        async move { c.health().await.is_ok() }
+    })
+    .await;
+
+    let c = client.clone();
+    load(
+        "POST /v1/missions (202, small mission)",
+        2000 / scale,
+        move |i| {
+            let c = c.clone();
+            async move { c.submit(&small_mission(i), false, None).await.is_ok() }
+        },
+    )
+    .await
+    .print();
+    // Let the queue drain before measuring submit-and-wait.
+    while client.health().await.map(|h| h.queued > 0).unwrap_or(false) {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let c = client.clone();
+    load(
+        "POST /v1/missions?wait=true (200, result)",
+        1000 / scale,
+        move |i| {
+            let c = c.clone();
+            async move {
+                matches!(
+                    c.submit(&small_mission(i), true, None).await,
+                    Ok(mdle_client::client::Submitted::Finished(_))
+                )
+            }
+        },
+    )
+    .await
+    .print();
+
+    let n = entries as u64;
+    let c = client.clone();
+    load(
+        &format!("GET /v1/bank/{{id}} ({entries} entries)"),
+        20_000 / scale,
+        move |i| {
+            let c = c.clone();
+            // A cheap deterministic spread over the ids.
+            let id = 1 + (i as u64).wrapping_mul(2_654_435_761) % n;
+            async move { c.bank_entry(id as i64).await.is_ok() }
+        },
+    )
+    .await
+    .print();
+    let c = client.clone();
+    load(
+        "GET /v1/bank?limit=50 (newest first)",
+        2000 / scale,
+        move |_| {
+            let c = c.clone();
+            async move { c.bank(&BankQuery::default()).await.is_ok() }
+        },
+    )
+    .await
+    .print();
+    let cursor = client
+        .bank(&BankQuery {
+            sort: Some(BankSort::Theta),
+            limit: Some(500),
+            ..Default::default()
+        })
+        .await
+        .expect("page")
+        .next;
+    let c = client.clone();
+    load(
+        "GET /v1/bank?sort=theta&limit=50&cursor=...",
+        2000 / scale,
+        move |_| {
+            let c = c.clone();
+            let cursor = cursor.clone();
+            async move {
+                c.bank(&BankQuery {
+                    sort: Some(BankSort::Theta),
+                    limit: Some(50),
+                    cursor,
+                    ..Default::default()
+                })
+                .await
+                .is_ok()
+            }
+        },
+    )
+    .await
+    .print();
+    let c = client.clone();
+    load(
+        "GET /v1/bank?model=point2d&sort=theta",
+        2000 / scale,
+        move |_| {
+            let c = c.clone();
+            async move {
+                c.bank(&BankQuery {
+                    model: Some("point2d".into()),
+                    sort: Some(BankSort::Theta),
+                    ..Default::default()
+                })
+                .await
+                .is_ok()
+            }
+        },
+    )
+    .await
+    .print();
+
+    let _ = stop.send(());
+    let _ = server.await;
+    for suffix in ["", "-wal", "-shm"] {
+        let _ = std::fs::remove_file(format!("{}{suffix}", path.display()));
+    }
+}

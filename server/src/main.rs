@@ -52,6 +52,9 @@ struct ServeArgs {
     /// Missions that may wait for a worker before submissions get 503.
     #[arg(long, env = "MDLE_QUEUE", default_value_t = 64)]
     queue: usize,
+    /// Wall-clock budget of one simulation, seconds.
+    #[arg(long, env = "MDLE_MISSION_DEADLINE", default_value_t = 60)]
+    mission_deadline: u64,
 }
 
 #[tokio::main]
@@ -76,6 +79,7 @@ async fn serve(args: ServeArgs) -> ExitCode {
         database_url: args.database,
         token: args.token.filter(|t| !t.is_empty()),
         queue_capacity: args.queue,
+        mission_deadline: std::time::Duration::from_secs(args.mission_deadline.max(1)),
         ..Config::default()
     };
     if let Some(w) = args.workers {
