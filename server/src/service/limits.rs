@@ -18,6 +18,8 @@ pub const MAX_DT: f64 = 1.0;
 pub const MIN_DT: f64 = 1e-6;
 /// Largest `max_time`, s (the simulation's own cap).
 pub const MAX_TIME: f64 = 100_000.0;
+/// Keys whose string values are names, which must not be empty.
+const NAME_KEYS: &[&str] = &["name", "atom", "behavior", "sensor", "move", "turn"];
 /// Most state components of a start state.
 pub const MAX_STATE: usize = 32;
 
@@ -68,6 +70,9 @@ fn walk(v: &Value, path: &mut String, out: &mut Vec<FieldError>) {
                     path.push('.');
                 }
                 path.push_str(k);
+                if NAME_KEYS.contains(&k.as_str()) && x.as_str() == Some("") {
+                    push(out, path, "must not be empty");
+                }
                 walk(x, path, out);
                 path.truncate(len);
             }
@@ -161,6 +166,12 @@ mod tests {
                "plan":[]{extra}}}"#
         ))
         .unwrap()
+    }
+
+    #[test]
+    fn empty_names_are_refused() {
+        let w: WorldDoc = serde_json::from_str(r#"{"name": ""}"#).unwrap();
+        assert_eq!(check_world(&w)[0].path, "name");
     }
 
     #[test]
