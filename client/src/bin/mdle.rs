@@ -310,7 +310,7 @@ async fn follow(cli: &Cli, client: &Client, id: i64, max_time: f64) -> Res<Missi
                 }
                 bar.set_position(p.time.max(0.0) as u64);
             }
-            MissionEvent::Node(e) => bar.set_message(format!("{:?} {} ended", e.kind, e.name)),
+            MissionEvent::Node(e) => bar.set_message(format!("{} {} ended", wire(&e.kind), e.name)),
             MissionEvent::Result(r) => {
                 bar.set_position(r.final_time.max(0.0) as u64);
                 result = Some(*r);
@@ -335,9 +335,17 @@ fn print_submitted(cli: &Cli, s: &Submitted) {
     }
 }
 
-fn opt<T: std::fmt::Debug>(v: &Option<T>) -> String {
+/// The wire name of an enum value (`partial_plan`, `not_finished`).
+fn wire<T: serde::Serialize>(v: &T) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => "?".into(),
+    }
+}
+
+fn opt<T: serde::Serialize>(v: &Option<T>) -> String {
     match v {
-        Some(v) => format!("{v:?}").to_lowercase(),
+        Some(v) => wire(v),
         None => "-".into(),
     }
 }
@@ -386,9 +394,9 @@ fn print_result(r: &MissionResult) {
         for l in &r.bank_log {
             println!(
                 "    {:<13} {:<24} {:<18} {}",
-                format!("{:?}", l.kind).to_lowercase(),
+                wire(&l.kind),
                 l.name,
-                format!("{:?}", l.reason).to_lowercase(),
+                wire(&l.reason),
                 l.entry_id.map(|i| format!("entry {i}")).unwrap_or_default()
             );
         }
@@ -404,7 +412,7 @@ fn print_bank(items: &[BankEntry]) {
         println!(
             "{:>6}  {:<13}  {:<24}  {:<10}  {:>10.3}  {:>10.3}  {:>5}  mission {}",
             e.id,
-            format!("{:?}", e.kind).to_lowercase(),
+            wire(&e.kind),
             e.name,
             e.model,
             e.performance.duration,
@@ -416,7 +424,7 @@ fn print_bank(items: &[BankEntry]) {
 }
 
 fn print_entry(e: &BankEntry) {
-    println!("bank entry {} ({:?} {})", e.id, e.kind, e.name);
+    println!("bank entry {} ({} {})", e.id, wire(&e.kind), e.name);
     println!("  model    {}", e.model);
     println!(
         "  T = {:.4} s, |π| = {}, τ = {}, Θ = {:.4}",
