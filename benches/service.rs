@@ -88,7 +88,12 @@ fn decision(i: usize) -> Decision {
             start_state: vec![0.0, 0.0, 0.0],
             start_time: 0.0,
             end_state: vec![beta, 0.0, 0.0],
-            model: if i % 2 == 0 { "unicycle" } else { "point2d" }.into(),
+            model: if i.is_multiple_of(2) {
+                "unicycle"
+            } else {
+                "point2d"
+            }
+            .into(),
         }),
     }
 }
