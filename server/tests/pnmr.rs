@@ -227,7 +227,7 @@ fn a_bank_entry_with_a_lower_theta_is_used() {
         "partial_plan": {"name": "dash", "behaviors": [{"atom": "go", "alpha": [3, 1], "beta": 2}]}
     }))
     .unwrap();
-    let pool = vec![PoolEntry {
+    let mut pool = vec![PoolEntry {
         id: 7,
         kind: EntryKind::PartialPlan,
         body,
@@ -244,6 +244,33 @@ fn a_bank_entry_with_a_lower_theta_is_used() {
             ..Default::default()
         },
     }];
+    // An entry from another world whose atoms read a sensor this robot lacks:
+    // even cheaper on paper, it does not compile here and is set aside.
+    let foreign: mdle_client::wire::BankBody = serde_json::from_value(json!({
+        "atoms": [{"name": "forward", "u": [1, 0], "xi": "range > 10", "t": 1}],
+        "behavior": {"name": "b", "atoms": [{"atom": "forward", "alpha": [5, 0], "beta": 1}]}
+    }))
+    .unwrap();
+    pool.insert(
+        0,
+        PoolEntry {
+            id: 3,
+            kind: EntryKind::Behavior,
+            body: foreign,
+            effect: Effect {
+                dx: 5.0,
+                dy: 0.0,
+                dtheta: 0.0,
+            },
+            performance: Performance {
+                duration: 1.0,
+                length: 1,
+                tau: 1.0,
+                theta: 2.0,
+                ..Default::default()
+            },
+        },
+    );
     let resolved = Resolved {
         bank_pool: pool,
         ..Default::default()

@@ -114,6 +114,7 @@ impl Ring {
 }
 
 /// The planner's alphabet, compiled against the mission's scope.
+#[derive(Clone)]
 pub struct Alphabet {
     /// The definitions (reported in `atoms`, read back by the bank rule).
     pub docs: Vec<AtomDoc>,

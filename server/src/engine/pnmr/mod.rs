@@ -172,6 +172,8 @@ struct Planner<'m> {
     last_heading: Option<f64>,
     /// Side of the last blind-wedge sweep offset.
     sweep_sign: f64,
+    /// Pool entries that do not compile in this mission.
+    unusable: Vec<usize>,
 }
 
 /// Runs the planner on `sim` until the goal is reached or it gives up; returns
@@ -241,6 +243,7 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
         links: Vec::new(),
         last_heading: None,
         sweep_sign: 1.0,
+        unusable: Vec::new(),
     };
     if pl.prm.learn && !memory.disks.is_empty() {
         pl.follow_memory(sim, &memory);
@@ -555,6 +558,9 @@ impl Planner<'_> {
         }
         if self.prm.use_bank {
             for (i, e) in self.pool.iter().enumerate() {
+                if self.unusable.contains(&i) {
+                    continue;
+                }
                 let (dx, dy) = (e.effect.dx, e.effect.dy);
                 let reach = dx.hypot(dy);
                 if !(reach > 1e-6 && reach <= disk.r && e.performance.theta.is_finite()) {
@@ -566,25 +572,43 @@ impl Planner<'_> {
                 cands.push((format!("bank:{}", e.id), Vec::new(), score, Some(i)));
             }
         }
-        let best = cands
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1 .2.total_cmp(&b.1 .2))
-            .map(|(i, _)| i)
-            .unwrap_or(0);
         let cand_json: Vec<Value> = cands
             .iter()
             .map(|c| json!({"kind": c.0, "theta": c.2}))
             .collect();
-        let (kind, steps, score, pool_i) = cands.swap_remove(best);
+        // The least Θ; a bank entry that does not compile here is set aside.
+        let mut bank_doc = None;
+        let (kind, steps, score, pool_i) = loop {
+            let best = cands
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1 .2.total_cmp(&b.1 .2))
+                .map(|(i, _)| i)
+                .unwrap_or(0);
+            let c = cands.swap_remove(best);
+            match c.3 {
+                None => break c,
+                Some(i) => match self.bank_doc(sim, i) {
+                    Some(d) => {
+                        bank_doc = Some(d);
+                        break c;
+                    }
+                    None => {
+                        self.unusable.push(i);
+                    }
+                },
+            }
+        };
         let info = json!({"disk": disk.to_array(), "control_point": [cp.x, cp.y],
             "direction": dir, "speed": v, "turn_rate": w,
             "f_a": [field.fa.x, field.fa.y], "f_r": [field.fr.x, field.fr.y],
             "candidates": cand_json, "chosen": kind, "planned_theta": score});
         self.disks.push(disk);
         self.centres.push([x.x, x.y]);
-        if let Some(i) = pool_i {
-            return self.exec_bank(sim, i, info).is_some();
+        if let (Some(i), Some(doc)) = (pool_i, bank_doc) {
+            let id = self.pool[i].id;
+            self.bank_used.push(id);
+            return self.exec_doc(sim, doc, "bank", info, Some(id)).is_some();
         }
         if steps.len() < 2 || steps[0].atom != alphabet::TURN {
             return self.exec(sim, &steps, "free", info).is_some();
@@ -617,14 +641,17 @@ impl Planner<'_> {
         self.exec(sim, &mv, "free", info2).is_some()
     }
 
-    /// Runs pool entry `i` as a partial plan whose ξ^p is ξ_nc on all rays
-    /// (Prop. 6.4.2 for behaviors that were not written with it).
-    fn exec_bank(&mut self, sim: &mut Sim, i: usize, info: Value) -> Option<PartialPlanEnd> {
+    /// Pool entry `i` as a partial plan of this mission: its atoms join the
+    /// alphabet (an identical definition is shared, a different one is renamed
+    /// `bank<id>_<name>`), and its ξ^p gains ξ_nc (eq. 11: the ring's minimum
+    /// above radius + ε, and the forward corridor), Prop. 6.4.2 for a program
+    /// not written with it. `None` (and the entry is set aside) when it does
+    /// not compile in this mission.
+    fn bank_doc(&mut self, sim: &Sim, i: usize) -> Option<PartialPlanDoc> {
         let e = &self.pool[i];
-        let id = e.id;
-        let body = e.body.clone();
-        let kind = e.kind;
-        let names = self.alpha.add(sim, &body.atoms, &format!("bank{id}"))?;
+        let (id, body, kind) = (e.id, e.body.clone(), e.kind);
+        let mut trial = self.alpha.clone();
+        let names = trial.add(sim, &body.atoms, &format!("bank{id}"))?;
         let rename: HashMap<String, String> = body
             .atoms
             .iter()
@@ -636,7 +663,13 @@ impl Planner<'_> {
                 sa.atom = n.clone();
             }
         };
-        let guard = format!("{} > {:?}", self.ring.name, self.prm.clearance());
+        let guard = format!(
+            "{} > {:?} && {}",
+            self.ring.name,
+            self.prm.clearance(),
+            self.ring
+                .xi_nc(true, self.prm.clearance(), 2.0 * self.prm.epsilon)
+        );
         let mut doc = match (kind, body.behavior, body.partial_plan) {
             (EntryKind::Behavior, Some(mut b), _) => {
                 b.atoms.iter_mut().for_each(fix);
@@ -671,8 +704,9 @@ impl Planner<'_> {
         doc.description = Some(format!(
             "PNMR: bank entry {id} as a partial plan, guarded by ξ_nc"
         ));
-        self.bank_used.push(id);
-        self.exec_doc(sim, doc, "bank", info, Some(id))
+        sim.mission().build_partial_plan(&trial.atoms, &doc).ok()?;
+        self.alpha = trial;
+        Some(doc)
     }
 
     // ----- §6.5.2: tracing boundaries ----------------------------------------
