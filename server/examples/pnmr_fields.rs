@@ -11,8 +11,10 @@
 //! (§6.5.3). Printed: share reached, collisions, path length over the grid
 //! shortest path, wall time per mission, Θ second / first.
 //!
-//! Other options: `--mission FILE` runs one mission document and prints its
-//! summary; `--dump K` prints field K's mission document (JSON).
+//! Other options: `--proximity` gives the robot a proximity sensor as well
+//! (then ξ_nc also reads it, eq. 11 literally); `--mission FILE` runs one
+//! mission document (first and second time) and prints its summary,
+//! `--verbose` the partial plans; `--dump K` prints field K's mission document.
 
 use mdle_client::wire::{MissionDoc, ObstacleDoc, Outcome, WorldDoc};
 use mdle_server::engine::document::{self, Resolved};
@@ -188,7 +190,13 @@ fn grid_shortest(world: &Obstacles, start: [f64; 2], goal: [f64; 2], goal_r: f64
     None
 }
 
-fn mission(obs: Vec<ObstacleDoc>, start: [f64; 2], goal: [f64; 2], name: String) -> MissionDoc {
+fn mission(
+    obs: Vec<ObstacleDoc>,
+    start: [f64; 2],
+    goal: [f64; 2],
+    name: String,
+    proximity: bool,
+) -> MissionDoc {
     let doc = serde_json::json!({
         "name": name,
         "world": {"name": "random-field", "obstacles": []},
@@ -201,6 +209,14 @@ fn mission(obs: Vec<ObstacleDoc>, start: [f64; 2], goal: [f64; 2], name: String)
         "max_time": 3000
     });
     let mut m: MissionDoc = serde_json::from_value(doc).expect("benchmark mission");
+    if proximity {
+        m.robot.sensors.push(
+            serde_json::from_value(serde_json::json!(
+                {"name": "near", "type": "proximity", "max_range": 2}
+            ))
+            .expect("a proximity sensor"),
+        );
+    }
     m.world = Some(WorldDoc {
         name: "random-field".into(),
         description: None,
@@ -274,6 +290,7 @@ fn main() {
         .unwrap_or(1);
     let dump: Option<usize> = arg(&args, "--dump").and_then(|v| v.parse().ok());
     let verbose = args.iter().any(|a| a == "--verbose");
+    let proximity = args.iter().any(|a| a == "--proximity");
     let mut rng = Rng::new(seed);
     let (mut reached, mut collisions, mut rejected) = (0usize, 0usize, 0usize);
     let (mut ratios, mut walls, mut walls2, mut thetas) = (vec![], vec![], vec![], vec![]);
@@ -288,7 +305,7 @@ fn main() {
             rejected += 1;
             continue;
         };
-        let doc = mission(obs, start, goal, format!("field-{seed}-{k}"));
+        let doc = mission(obs, start, goal, format!("field-{seed}-{k}"), proximity);
         if dump == Some(k) {
             println!("{}", serde_json::to_string_pretty(&doc).expect("json"));
             return;
@@ -343,7 +360,10 @@ fn main() {
         s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
     };
     let max = |v: &[f64]| v.iter().copied().fold(f64::NAN, f64::max);
-    println!("PNMR benchmark: {k} fields, seed {seed} ({rejected} generated fields without a grid path skipped)");
+    println!(
+        "PNMR benchmark: {k} fields, seed {seed}, robot: 16-ray sonar (range 8){} ({rejected} generated fields without a grid path skipped)",
+        if proximity { " + proximity sensor (range 2)" } else { "" }
+    );
     println!("| measure | value |");
     println!("|---|---|");
     println!(

@@ -124,7 +124,22 @@ pub struct Alphabet {
 
 impl Alphabet {
     /// σ_move, σ_move⁻ and σ_turn with ξ_nc at `clearance` (and `brake` ahead).
-    pub fn new(sim: &Sim, ring: &Ring, clearance: f64, brake: f64) -> Result<Alphabet, String> {
+    /// With a proximity sensor `(name, floor)`, σ_move's ξ_nc also requires
+    /// `name > floor`: eq. (11) read literally (no boundary point within ε of
+    /// the robot's disk, in any direction), which also catches the thin walls
+    /// that slip between the rays. σ_move⁻ only retraces paths already run, so
+    /// its rear rays suffice.
+    pub fn new(
+        sim: &Sim,
+        ring: &Ring,
+        clearance: f64,
+        brake: f64,
+        proximity: Option<(&str, f64)>,
+    ) -> Result<Alphabet, String> {
+        let mut front = ring.xi_nc(true, clearance, brake);
+        if let Some((name, floor)) = proximity {
+            front = format!("{front} && {name} > {floor:?}");
+        }
         let atom = |name: &str, u: [f64; 2], xi: Option<String>, description: &str| AtomDoc {
             name: name.into(),
             description: Some(description.into()),
@@ -136,7 +151,7 @@ impl Alphabet {
             atom(
                 MOVE,
                 [1.0, 0.0],
-                Some(ring.xi_nc(true, clearance, brake)),
+                Some(front),
                 "PNMR move, guarded by the collision interrupt ξ_nc (eq. 11) on the forward rays",
             ),
             atom(

@@ -174,6 +174,10 @@ struct Planner<'m> {
     sweep_sign: f64,
     /// Pool entries that do not compile in this mission.
     unusable: Vec<usize>,
+    /// The proximity sensor of ξ_nc and its floor, if the robot has one.
+    proximity: Option<(String, f64)>,
+    /// Back-offs after the proximity floor stopped a move.
+    backoffs: usize,
 }
 
 /// Runs the planner on `sim` until the goal is reached or it gives up; returns
@@ -212,7 +216,13 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
         return json!({"kind": "pnmr", "atoms": [], "partial_plans": [], "disks": []});
     };
     let prm = Params::new(cfg, sim, &ring);
-    let alpha = match Alphabet::new(sim, &ring, prm.clearance(), 2.0 * prm.epsilon) {
+    let proximity = m
+        .sensors
+        .iter()
+        .find(|s| matches!(s.kind, SensorKind::Proximity))
+        .map(|s| (s.name.clone(), prm.radius + 0.5 * prm.epsilon));
+    let prox_ref = proximity.as_ref().map(|(n, f)| (n.as_str(), *f));
+    let alpha = match Alphabet::new(sim, &ring, prm.clearance(), 2.0 * prm.epsilon, prox_ref) {
         Ok(a) => a,
         Err(e) => {
             sim.abort(e.clone());
@@ -244,6 +254,8 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
         last_heading: None,
         sweep_sign: 1.0,
         unusable: Vec::new(),
+        proximity,
+        backoffs: 0,
     };
     if pl.prm.learn && !memory.disks.is_empty() {
         pl.follow_memory(sim, &memory);
@@ -279,7 +291,46 @@ impl Planner<'_> {
         if straight && moved && !collided && mode != "retrace" && end.is_some() {
             self.links.push([from.0, from.1, x, y]);
         }
+        if mode != "retrace" && end.as_ref().is_some_and(|e| !e.mission_over) {
+            self.back_off_if_blocked(sim, from);
+        }
         end
+    }
+
+    /// When the proximity floor of ξ_nc stopped a move, something the rays do
+    /// not see (a thin wall edge-on between two rays) lies within the floor:
+    /// it enters the world map ahead of the robot and the robot backs off
+    /// along the path it came by (σ_move⁻, a path known free).
+    fn back_off_if_blocked(&mut self, sim: &mut Sim, from: (f64, f64, f64)) {
+        let Some((name, floor)) = self.proximity.clone() else {
+            return;
+        };
+        let Some(near) = sim.value(&name) else {
+            return;
+        };
+        if near > floor + 1e-6 {
+            return;
+        }
+        let (x, y, th) = sim.pose();
+        let unseen = Point::new(x, y) + floor * Point::new(th.cos(), th.sin());
+        let key = (
+            (unseen.x / 0.25).floor() as i64,
+            (unseen.y / 0.25).floor() as i64,
+        );
+        self.map.insert(key, unseen);
+        self.backoffs += 1;
+        let back = (x - from.0).hypot(y - from.1).min(2.0 * self.prm.epsilon);
+        if back <= 1e-6 {
+            return;
+        }
+        let v = 0.5 * self.prm.v_max;
+        let steps = [Step {
+            atom: alphabet::MOVE_BACK.into(),
+            alpha: [v, 1.0],
+            beta: back / v,
+        }];
+        let info = json!({"backs_off_from": [unseen.x, unseen.y], "proximity": near});
+        self.exec(sim, &steps, "retrace", info);
     }
 
     fn exec_doc(
@@ -1029,6 +1080,8 @@ impl Planner<'_> {
             "world_map_points": self.map.len(),
             "hit_points": self.hits.iter().map(|h| json!({"at": [h.at.x, h.at.y], "visits": h.visits})).collect::<Vec<_>>(),
             "retrace_error": self.retrace_error,
+            "proximity": self.proximity.as_ref().map(|p| p.0.clone()),
+            "backoffs": self.backoffs,
             "reused": self.reused,
             "bank_used": self.bank_used,
             "planned_theta": planned_theta,
