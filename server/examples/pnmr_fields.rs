@@ -404,7 +404,7 @@ fn main() {
 fn print_report(rep: Option<&serde_json::Value>) {
     let Some(rep) = rep else { return };
     println!("  reused: {}", rep["reused"]);
-    println!("  modes: {}  bank_used: {}", rep["modes"], rep["bank_used"]);
+    println!("  modes: {}  bank_used: {}  backoffs: {}", rep["modes"], rep["bank_used"], rep["backoffs"]);
     for i in rep["partial_plans_info"].as_array().into_iter().flatten() {
         let f = |k: &str| i.get(k).cloned().unwrap_or_default();
         let arr = |k: &str| {

@@ -339,3 +339,32 @@ fn a_robot_without_a_ring_sensor_is_an_error_not_a_panic() {
     assert_eq!(ex.outcome, Some(Outcome::Error));
     assert!(ex.message.unwrap().contains("ring sensor"));
 }
+
+#[test]
+fn a_thin_wall_between_two_rays_is_caught_by_the_proximity_floor_of_xi_nc() {
+    // examples/pnmr-thin-wall.json: a wall met edge-on slips between two of
+    // the 16 rays; with a proximity sensor ξ_nc (eq. 11) stops the move in
+    // time, the unseen point enters the world map and the robot backs off.
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../examples/pnmr-thin-wall.json"
+    );
+    let doc: MissionDoc =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("the example")).unwrap();
+    let (m, ex) = run(&doc, &Resolved::default());
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
+    let rep = report(&ex);
+    assert_eq!(rep["proximity"], "near");
+    assert!(
+        rep["backoffs"].as_u64().unwrap() >= 1,
+        "the proximity floor stopped a move"
+    );
+    let atoms = rep["atoms"].as_array().unwrap();
+    let mv = atoms.iter().find(|a| a["name"] == "move").unwrap();
+    assert!(mv["xi"].as_str().unwrap().contains("near > "));
+    for r in &ex.trajectory {
+        let c = mdle_server::engine::geometry::Point::new(r[1], r[2]);
+        assert!(!m.world.disk_collides(c, m.radius), "collision at {r:?}");
+    }
+    assert_report_validates(&m, &ex);
+}
