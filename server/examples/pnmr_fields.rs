@@ -14,7 +14,8 @@
 //! Other options: `--proximity` gives the robot a proximity sensor as well
 //! (then ξ_nc also reads it, eq. 11 literally); `--mission FILE` runs one
 //! mission document (first and second time) and prints its summary,
-//! `--verbose` the partial plans; `--dump K` prints field K's mission document.
+//! `--verbose` the partial plans, `--svg PREFIX` writes both pictures;
+//! `--dump K` prints field K's mission document.
 
 use mdle_client::wire::{MissionDoc, ObstacleDoc, Outcome, WorldDoc};
 use mdle_server::engine::document::{self, Resolved};
@@ -233,6 +234,7 @@ struct Run {
     memory: Option<serde_json::Value>,
     message: Option<String>,
     report: Option<serde_json::Value>,
+    execution: mdle_client::wire::Execution,
 }
 
 fn run(doc: &MissionDoc, memory: Option<serde_json::Value>) -> Run {
@@ -253,8 +255,9 @@ fn run(doc: &MissionDoc, memory: Option<serde_json::Value>) -> Run {
             .planner
             .as_ref()
             .and_then(|p| p.get("world_memory").cloned()),
-        message: ex.message,
-        report: ex.planner,
+        message: ex.message.clone(),
+        report: ex.planner.clone(),
+        execution: ex,
     }
 }
 
@@ -271,6 +274,14 @@ fn main() {
         let doc: MissionDoc = serde_json::from_str(&text).expect("a mission document");
         let r1 = run(&doc, None);
         let r2 = run(&doc, r1.memory.clone());
+        if let Some(prefix) = arg(&args, "--svg") {
+            // The world, the path and the obstacle-free disks (cf. Fig. 6.8, 6.9).
+            let m = document::prepare(&doc, &Resolved::default()).expect("valid mission");
+            for (k, ex) in [("first", &r1.execution), ("second", &r2.execution)] {
+                let svg = mdle_server::engine::svg::render(&m.world_doc, ex);
+                std::fs::write(format!("{prefix}-{k}.svg"), svg).expect("writable SVG");
+            }
+        }
         for (k, r) in [("first", &r1), ("second", &r2)] {
             println!(
                 "{k}: {:?} {:?} theta {:.2} distance {:.2} wall {:.2} ms",
@@ -404,7 +415,10 @@ fn main() {
 fn print_report(rep: Option<&serde_json::Value>) {
     let Some(rep) = rep else { return };
     println!("  reused: {}", rep["reused"]);
-    println!("  modes: {}  bank_used: {}  backoffs: {}", rep["modes"], rep["bank_used"], rep["backoffs"]);
+    println!(
+        "  modes: {}  bank_used: {}  backoffs: {}",
+        rep["modes"], rep["bank_used"], rep["backoffs"]
+    );
     for i in rep["partial_plans_info"].as_array().into_iter().flatten() {
         let f = |k: &str| i.get(k).cloned().unwrap_or_default();
         let arr = |k: &str| {

@@ -198,10 +198,13 @@ pub struct Charges {
 }
 
 impl Field {
-    /// Coulomb-like field: the goal attracts with `q_g / max(1, D)^0 ·` a unit
-    /// pull that grows as 1/D² inside unit distance; every detected boundary
-    /// point repels with `w_k q_o / n / δ²`, δ its distance to the robot's disk,
-    /// w_k heavier for the forward rays (charges depend on the sensor).
+    /// The Coulomb-like field at the robot (positive charges on the robot and
+    /// on the boundary points the rays detect, a negative one on the goal):
+    /// the goal pulls with `q_g / min(1, D)²` (constant far away, Coulomb
+    /// inside unit distance); each detected point repels with
+    /// `w_k q_o / n / δ²`, δ its distance to the robot's disk, and
+    /// `w_k = 0.75 + 0.25 cos φ_k` heavier for the forward rays (the charge
+    /// depends on the sensor that detected it).
     pub fn at(scan: &Scan, goal: Point, q: Charges) -> Field {
         let x = scan.at();
         let to_goal = goal - x;

@@ -1085,7 +1085,7 @@ impl Planner<'_> {
         });
         let mut stored = stored;
         if let Some(s) = &mut stored {
-            s.theta = self.executed_theta(sim);
+            s.theta = self.executed_theta();
         }
         memory.merge(&self.disks, &self.links, stored);
         self.bank_used.sort_unstable();
@@ -1119,7 +1119,7 @@ impl Planner<'_> {
             "reused": self.reused,
             "bank_used": self.bank_used,
             "planned_theta": planned_theta,
-            "theta": self.executed_theta(sim),
+            "theta": self.executed_theta(),
             "world_memory": memory,
             "outcome": outcome,
             "message": message,
@@ -1127,7 +1127,7 @@ impl Planner<'_> {
     }
 
     /// Θ of what ran: executed durations of the partial plans plus τ|Γ|.
-    fn executed_theta(&self, sim: &Sim) -> f64 {
+    fn executed_theta(&self) -> f64 {
         let dur: f64 = self
             .infos
             .iter()
@@ -1141,7 +1141,6 @@ impl Planner<'_> {
             .iter()
             .filter_map(|i| i.get("length").and_then(Value::as_f64))
             .sum();
-        let _ = sim;
         dur + self.prm.tau * len
     }
 }
