@@ -342,12 +342,12 @@ fn a_robot_without_a_ring_sensor_is_an_error_not_a_panic() {
 
 #[test]
 fn a_thin_wall_between_two_rays_is_caught_by_the_proximity_floor_of_xi_nc() {
-    // examples/pnmr-thin-wall.json: a wall met edge-on slips between two of
+    // tests/data/pnmr-thin-wall.json: a wall met edge-on slips between two of
     // the 16 rays; with a proximity sensor ξ_nc (eq. 11) stops the move in
     // time, the unseen point enters the world map and the robot backs off.
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../examples/pnmr-thin-wall.json"
+        "/tests/data/pnmr-thin-wall.json"
     );
     let doc: MissionDoc =
         serde_json::from_str(&std::fs::read_to_string(path).expect("the example")).unwrap();
