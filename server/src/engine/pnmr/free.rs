@@ -1,0 +1,232 @@
+//! One planning step in the obstacle-free disk (§6.5.1, steps 1-5 of §6.5):
+//! the control point from the field, the candidate partial plans of the
+//! alphabet and of the bank, the least Θ, and its execution.
+
+use super::super::executor::Sim;
+use super::super::geometry::Point;
+use super::super::waypoints::wrap;
+use super::alphabet::{self, predict, theta, turn_move, Step};
+use super::local::{control_point, Disk, Field, Scan};
+use super::*;
+use serde_json::{json, Value};
+
+impl Planner<'_> {
+    /// One partial plan in the obstacle-free disk (§6.5.1, steps 1-5 of §6.5).
+    pub(super) fn free_step(&mut self, sim: &mut Sim, scan: &Scan, disk: Disk) -> bool {
+        let x = scan.at();
+        let pose = scan.pose;
+        let field = Field::at(scan, self.goal, self.charges());
+        let (v, w) = self.speeds(&field);
+        let to_goal = self.goal - x;
+        let (cp, dir) = if to_goal.norm() <= disk.r {
+            (self.goal, to_goal.y.atan2(to_goal.x))
+        } else {
+            let mut dir = field.direction();
+            // A heading kept from the last scan would keep the rays' blind
+            // wedges where they were: offset the control point by a quarter of
+            // the ray spacing (alternating sides) so the turn sweeps them.
+            let kept = self
+                .last_heading
+                .is_some_and(|h| wrap(pose.2 - h).abs() < 0.05);
+            if kept && wrap(dir - pose.2).abs() < 0.05 {
+                self.sweep_sign = -self.sweep_sign;
+                dir += self.sweep_sign * 0.25 * scan.spacing();
+            }
+            (control_point(&disk, dir), dir)
+        };
+        // Candidates from the alphabet, and the bank; least Θ plus the distance
+        // still to cover to the control point at speed v.
+        let mut cands: Vec<(String, Vec<Step>, f64, Option<usize>)> = Vec::new();
+        let tm = turn_move(pose, (cp.x, cp.y), v, w);
+        if tm.is_empty() {
+            return false;
+        }
+        cands.push((
+            "turn_move".into(),
+            tm.clone(),
+            theta(&tm, self.prm.tau),
+            None,
+        ));
+        // Move alone keeps the heading, hence the rays' directions: a thin wall
+        // inside the wedge between two rays stays unseen along a straight run,
+        // so it is admissible only when the rays have turned since the last scan.
+        let swept = self
+            .last_heading
+            .is_none_or(|h| wrap(pose.2 - h).abs() > 1e-3);
+        if swept {
+            let straight = vec![Step::forward(disk.r.max(1e-6), v)];
+            let end = predict(pose, &straight);
+            let miss = (Point::new(end.0, end.1) - cp).norm();
+            cands.push((
+                "move".into(),
+                straight.clone(),
+                theta(&straight, self.prm.tau) + miss / v,
+                None,
+            ));
+        }
+        self.last_heading = Some(pose.2);
+        let mut tmt = tm.clone();
+        let gb = (self.goal.y - cp.y).atan2(self.goal.x - cp.x);
+        let last = wrap(gb - predict(pose, &tm).2);
+        if last.abs() > 1e-9 {
+            tmt.push(Step::turn(last, w));
+            cands.push((
+                "turn_move_turn".into(),
+                tmt.clone(),
+                theta(&tmt, self.prm.tau),
+                None,
+            ));
+        }
+        if self.prm.use_bank {
+            for (i, e) in self.pool.iter().enumerate() {
+                if self.unusable.contains(&i) {
+                    continue;
+                }
+                let (dx, dy) = (e.effect.dx, e.effect.dy);
+                let reach = dx.hypot(dy);
+                if !(reach > 1e-6 && reach <= disk.r && e.performance.theta.is_finite()) {
+                    continue;
+                }
+                let (s, c) = pose.2.sin_cos();
+                let endp = x + Point::new(c * dx - s * dy, s * dx + c * dy);
+                let score = e.performance.theta + (endp - cp).norm() / v;
+                cands.push((format!("bank:{}", e.id), Vec::new(), score, Some(i)));
+            }
+        }
+        let cand_json: Vec<Value> = cands
+            .iter()
+            .map(|c| json!({"kind": c.0, "theta": c.2}))
+            .collect();
+        // The least Θ; a bank entry that does not compile here is set aside.
+        let mut bank_doc = None;
+        let (kind, steps, score, pool_i) = loop {
+            let best = cands
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1 .2.total_cmp(&b.1 .2))
+                .map(|(i, _)| i)
+                .unwrap_or(0);
+            let c = cands.swap_remove(best);
+            match c.3 {
+                None => break c,
+                Some(i) => match self.bank_doc(sim, i) {
+                    Some(d) => {
+                        bank_doc = Some(d);
+                        break c;
+                    }
+                    None => {
+                        self.unusable.push(i);
+                    }
+                },
+            }
+        };
+        let info = json!({"disk": disk.to_array(), "control_point": [cp.x, cp.y],
+            "direction": dir, "speed": v, "turn_rate": w,
+            "f_a": [field.fa.x, field.fa.y], "f_r": [field.fr.x, field.fr.y],
+            "candidates": cand_json, "chosen": kind, "planned_theta": score});
+        self.disks.push(disk);
+        self.centres.push([x.x, x.y]);
+        if let (Some(i), Some(doc)) = (pool_i, bank_doc) {
+            let id = self.pool[i].id;
+            self.bank_used.push(id);
+            return self.exec_doc(sim, doc, "bank", info, Some(id)).is_some();
+        }
+        if steps.len() < 2 || steps[0].atom != alphabet::TURN {
+            return self.exec(sim, &steps, "free", info).is_some();
+        }
+        // Turn first and read the rays again: the new heading sweeps the rays
+        // over the old blind wedges; the move is cut to the disk seen from both.
+        let Some(e) = self.exec(sim, &steps[..1], "free", info) else {
+            return false;
+        };
+        if e.mission_over {
+            return true;
+        }
+        let scan2 = self.scan(sim);
+        let disk2 = self.disk(&scan2);
+        self.last_heading = Some(scan2.pose.2);
+        let planned = steps[1].alpha[0] * steps[1].beta;
+        let target = if (self.goal - x).norm() <= disk.r {
+            (self.goal - x).norm()
+        } else {
+            planned
+        };
+        let len = target.min(disk2.r.max(0.0));
+        if len < 0.05 {
+            return true;
+        }
+        let mv = [Step::forward(len, steps[1].alpha[0])];
+        let info2 = json!({"disk": disk2.to_array(), "control_point": [cp.x, cp.y], "direction": dir,
+            "speed": v, "planned_theta": theta(&mv, self.prm.tau), "chosen": "move (after turn)",
+            "candidates": [{"kind": "move", "theta": theta(&mv, self.prm.tau)}]});
+        self.exec(sim, &mv, "free", info2).is_some()
+    }
+
+    /// Pool entry `i` as a partial plan of this mission: its atoms join the
+    /// alphabet (an identical definition is shared, a different one is renamed
+    /// `bank<id>_<name>`), and its ξ^p gains ξ_nc (eq. 11: the ring's minimum
+    /// above radius + ε, and the forward corridor), Prop. 6.4.2 for a program
+    /// not written with it. `None` (and the entry is set aside) when it does
+    /// not compile in this mission.
+    pub(super) fn bank_doc(&mut self, sim: &Sim, i: usize) -> Option<PartialPlanDoc> {
+        let e = &self.pool[i];
+        let (id, body, kind) = (e.id, e.body.clone(), e.kind);
+        let mut trial = self.alpha.clone();
+        let names = trial.add(sim, &body.atoms, &format!("bank{id}"))?;
+        let rename: HashMap<String, String> = body
+            .atoms
+            .iter()
+            .map(|a| a.name.clone())
+            .zip(names)
+            .collect();
+        let fix = |sa: &mut mdle_client::wire::ScaledAtomDoc| {
+            if let Some(n) = rename.get(&sa.atom) {
+                sa.atom = n.clone();
+            }
+        };
+        let guard = format!(
+            "{} > {:?} && {}",
+            self.ring.name,
+            self.prm.clearance(),
+            self.ring
+                .xi_nc(true, self.prm.clearance(), 2.0 * self.prm.epsilon)
+        );
+        let mut doc = match (kind, body.behavior, body.partial_plan) {
+            (EntryKind::Behavior, Some(mut b), _) => {
+                b.atoms.iter_mut().for_each(fix);
+                b.name = format!("bank{id}");
+                PartialPlanDoc {
+                    name: String::new(),
+                    description: None,
+                    behaviors: vec![BehaviorItem::Behavior(b)],
+                    xi: None,
+                    t: None,
+                    repeat: false,
+                    goal: None,
+                }
+            }
+            (_, _, Some(mut pp)) => {
+                for b in pp.behaviors.iter_mut() {
+                    match b {
+                        BehaviorItem::Atomic(sa) => fix(sa),
+                        BehaviorItem::Behavior(b) => b.atoms.iter_mut().for_each(fix),
+                        BehaviorItem::Bank(_) => return None,
+                    }
+                }
+                pp
+            }
+            _ => return None,
+        };
+        doc.xi = Some(mdle_client::wire::ExprSrc::Text(match &doc.xi {
+            Some(x) => format!("({}) && {guard}", x.to_source()),
+            None => guard,
+        }));
+        doc.name = format!("pnmr{}_bank{id}", self.plans.len());
+        doc.description = Some(format!(
+            "PNMR: bank entry {id} as a partial plan, guarded by ξ_nc"
+        ));
+        sim.mission().build_partial_plan(&trial.atoms, &doc).ok()?;
+        self.alpha = trial;
+        Some(doc)
+    }
+}
