@@ -39,6 +39,8 @@ impl Planner<'_> {
         let mut cands: Vec<(String, Vec<Step>, f64, Option<usize>)> = Vec::new();
         let tm = turn_move(pose, (cp.x, cp.y), v, w);
         if tm.is_empty() {
+            self.gave_up =
+                Some("no partial plan: the control point is where the robot stands".into());
             return false;
         }
         cands.push((

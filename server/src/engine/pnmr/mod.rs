@@ -14,6 +14,10 @@
 //!    the kinetic state machine, every moving atom guarded by the collision
 //!    interrupt **ξ_nc** of eq. (11), so that execution is collision-free
 //!    (Prop. 6.4.2) even where the feasible path only approximates the planned one.
+//!    ξ_nc reads the ring's forward rays (a swept-corridor test, see
+//!    [`alphabet::Ring::xi_nc`]) and, when the robot has one, a proximity
+//!    sensor: with rays alone, a thin wall met edge-on between two rays stays
+//!    in a blind spot (the paper's footnote 7) until contact.
 //!
 //! When the disk falls below the **critical radius** (or the field makes no
 //! progress), the robot traces the boundary ([`trace`], §6.5.2): the heuristic
@@ -22,7 +26,8 @@
 //! f_s ← α f_s; the hit points met en route (the world map) guard against cycles.
 //! A stored world's memory ([`memory`], §6.5.3) gives later missions a plan
 //! built by the shortcut rules. Every loop is bounded: `max_partial_plans`,
-//! the mission's `max_time`, T^p, the growth count of f_s.
+//! the mission's `max_time`, every atom's timer βT^a, the growth count of
+//! f_s, the visits of a hit point, the replans of a remembered plan.
 //!
 //! Files: [`alphabet`] (atoms, ξ_nc, partial plan words, reversal), [`local`]
 //! (readings, B_ofd, the field), `free` (one step in the disk), [`trace`]
