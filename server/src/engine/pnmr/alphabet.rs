@@ -286,3 +286,48 @@ pub fn reversal(sim: &Sim, p: usize) -> Option<Vec<Step>> {
     }
     Some(steps)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ring() -> Ring {
+        Ring {
+            name: "s".into(),
+            count: 16,
+            max_range: 8.0,
+            rays: (0..16).map(|k| format!("s_{k}")).collect(),
+        }
+    }
+
+    #[test]
+    fn xi_nc_guards_the_swept_corridor_of_the_forward_rays() {
+        let x = ring().xi_nc(true, 0.75, 0.5);
+        let terms: Vec<&str> = x.split(" && ").collect();
+        // Rays at 0, ±22.5°, ±45°, ±67.5°: seven terms, none for the side or rear rays.
+        assert_eq!(terms.len(), 7, "{x}");
+        assert!(terms.contains(&"s_0 > 1.25"), "{x}");
+        // At 67.5° a hit is in the corridor when d sin φ < 0.75.
+        let side = 0.75 / (3.0 * TAU / 16.0).sin();
+        assert!(!x.contains("s_4 ") && !x.contains("s_12 "), "{x}");
+        assert!(x.contains(&format!("s_3 > {side:?}")), "{x}");
+        let back = ring().xi_nc(false, 0.75, 0.5);
+        assert!(
+            back.contains("s_8 > 1.25") && !back.contains("s_0 >"),
+            "{back}"
+        );
+    }
+
+    #[test]
+    fn turn_move_reaches_its_point_and_predict_agrees() {
+        let from = (1.0, 2.0, 0.3);
+        let steps = turn_move(from, (4.0, 6.0), 2.0, 1.5);
+        assert_eq!(steps.len(), 2);
+        let end = predict(from, &steps);
+        assert!((end.0 - 4.0).abs() < 1e-12 && (end.1 - 6.0).abs() < 1e-12);
+        assert!((theta(&steps, 1.0) - (steps[0].beta + 2.5 + 2.0)).abs() < 1e-12);
+        // Already facing it: move alone.
+        assert_eq!(turn_move((0.0, 0.0, 0.0), (3.0, 0.0), 1.0, 1.0).len(), 1);
+        assert!(turn_move((0.0, 0.0, 0.0), (0.0, 0.0), 1.0, 1.0).is_empty());
+    }
+}

@@ -249,3 +249,74 @@ impl Field {
 pub fn control_point(disk: &Disk, dir: f64) -> Point {
     disk.c() + disk.r * Point::new(dir.cos(), dir.sin())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scan(d: Vec<f64>, pose: (f64, f64, f64)) -> Scan {
+        let n = d.len();
+        Scan {
+            pose,
+            angle: (0..n).map(|k| pose.2 + TAU * k as f64 / n as f64).collect(),
+            d,
+            max_range: 8.0,
+        }
+    }
+
+    fn q() -> Charges {
+        Charges {
+            goal: 1.0,
+            obstacle: 10.0,
+            radius: 0.5,
+        }
+    }
+
+    #[test]
+    fn with_nothing_in_sight_the_field_points_at_the_goal_at_full_speed() {
+        let s = scan(vec![8.0; 16], (0.0, 0.0, 0.3));
+        let f = Field::at(&s, Point::new(0.0, 10.0), q());
+        assert!((f.direction() - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert_eq!(f.speed(2.0, 0.5, 0.1), 2.0);
+        let d = Disk::from_scan(&s, 0.75);
+        assert_eq!(d.r, 8.0 - 0.75);
+        let cp = control_point(&d, f.direction());
+        assert!((cp - Point::new(0.0, 7.25)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn an_obstacle_ahead_deflects_the_field_and_slows_the_robot() {
+        // Rays 15, 0, 1 see a wall 2 ahead; the goal is straight ahead, a bit left.
+        let mut d = vec![8.0; 16];
+        d[0] = 2.0;
+        d[1] = 2.0 / (TAU / 16.0).cos();
+        d[15] = d[1];
+        let s = scan(d, (0.0, 0.0, 0.0));
+        let f = Field::at(&s, Point::new(20.0, 1.0), q());
+        assert!(f.fr.x < 0.0, "the wall pushes back: {:?}", f.fr);
+        assert!(f.speed(2.0, 0.5, 0.1) < 2.0);
+        let disk = Disk::from_scan(&s, 0.75);
+        assert!((disk.r - 1.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn edges_join_a_wall_and_extend_past_its_last_hit() {
+        // A wall x = 2 seen by rays 15, 0, 1 only (the others read nothing).
+        let mut d = vec![8.0; 16];
+        let a = TAU / 16.0;
+        d[0] = 2.0;
+        d[1] = 2.0 / a.cos();
+        d[15] = d[1];
+        let s = scan(d, (0.0, 0.0, 0.0));
+        let e = s.edges(1.5);
+        // Two chords, and the extrapolations past rays 1 and 15 toward rays 2 and 14.
+        let reach = e.iter().map(|(_, b)| b.y.abs()).fold(0.0, f64::max);
+        assert!(e
+            .iter()
+            .all(|(p, q)| (p.x - 2.0).abs() < 1e-9 && (q.x - 2.0).abs() < 1e-9));
+        assert!(
+            reach > 2.0 * a.tan() + 1e-6,
+            "the wall is assumed to go on: {e:?}"
+        );
+    }
+}

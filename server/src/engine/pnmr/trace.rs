@@ -220,3 +220,82 @@ pub fn next_point(
     }
     None
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::TAU;
+
+    fn scan_of(walls: &[(Point, Point)], pose: (f64, f64, f64), n: usize) -> Scan {
+        use super::super::super::geometry::{Obstacles, Shape};
+        let w = Obstacles::new(
+            walls
+                .iter()
+                .map(|&(a, b)| Shape::Segment { a, b })
+                .collect(),
+        );
+        let o = Point::new(pose.0, pose.1);
+        let angle: Vec<f64> = (0..n).map(|k| pose.2 + TAU * k as f64 / n as f64).collect();
+        let d = angle
+            .iter()
+            .map(|a| {
+                w.ray_cast(o, Point::new(a.cos(), a.sin()), 8.0)
+                    .unwrap_or(8.0)
+            })
+            .collect();
+        Scan {
+            pose,
+            d,
+            angle,
+            max_range: 8.0,
+        }
+    }
+
+    #[test]
+    fn along_a_straight_wall_the_trace_keeps_its_distance() {
+        // Wall y = 0 below the robot at 1.5; boundary on the right: go +x.
+        let wall = [(Point::new(-50.0, 0.0), Point::new(50.0, 0.0))];
+        let s = scan_of(&wall, (0.0, 1.5, 0.0), 16);
+        let t = next_point(&s, Side::Right, 2.0, 1.5, 0.75, &[]).unwrap();
+        assert!(t.x > 1.0, "advances along the wall: {t:?}");
+        assert!((t.y - 2.0).abs() < 0.3, "toward the trace distance: {t:?}");
+        let t = next_point(&s, Side::Left, 2.0, 1.5, 0.75, &[]).unwrap();
+        assert!(t.x < -1.0, "the other way: {t:?}");
+    }
+
+    #[test]
+    fn the_side_whose_boundary_ends_sooner_is_traced_first() {
+        // A wall across the way to the goal, ending 2 above and 9 below.
+        let wall = [(Point::new(3.0, -9.0), Point::new(3.0, 2.0))];
+        let s = scan_of(&wall, (0.0, 0.0, 0.0), 16);
+        // Going up (counter-clockwise of the goal bearing) keeps the wall on the right.
+        assert_eq!(first_side(&s, Point::new(10.0, 0.0), 2.0), Side::Right);
+        let wall = [(Point::new(3.0, -2.0), Point::new(3.0, 9.0))];
+        let s = scan_of(&wall, (0.0, 0.0, 0.0), 16);
+        assert_eq!(first_side(&s, Point::new(10.0, 0.0), 2.0), Side::Left);
+    }
+
+    #[test]
+    fn a_move_through_a_sampled_wall_is_not_clear() {
+        let e = [(Point::new(1.0, -1.0), Point::new(1.0, 1.0))];
+        assert!(!path_clear(
+            Point::new(0.0, 0.0),
+            Point::new(2.0, 0.0),
+            &[],
+            &e,
+            0.5
+        ));
+        assert!(path_clear(
+            Point::new(0.0, 0.0),
+            Point::new(0.0, 2.0),
+            &[],
+            &e,
+            0.5
+        ));
+        assert!(
+            (segments_distance(Point::new(0.0, 0.0), Point::new(0.0, 2.0), e[0].0, e[0].1) - 1.0)
+                .abs()
+                < 1e-12
+        );
+    }
+}
