@@ -8,8 +8,10 @@
 //! for the robot's disk. The planner knows nothing of the obstacles; the grid
 //! path is ground truth for the path-length ratio. Every field is run twice:
 //! the first mission explores, the second is given the first's world memory
-//! (§6.5.3). Printed: share reached, collisions, path length over the grid
-//! shortest path, wall time per mission, Θ second / first.
+//! (§6.5.3); a third one has no memory but is offered the bank entries the
+//! first one promoted. Printed: share reached, collisions (all runs), path
+//! length over the grid shortest path, wall time per mission (planning and
+//! simulation), Θ second / first, and Θ with the bank / first.
 //!
 //! Other options: `--proximity` gives the robot a proximity sensor as well
 //! (then ξ_nc also reads it, eq. 11 literally); `--mission FILE` runs one
@@ -18,7 +20,7 @@
 //! `--dump K` prints field K's mission document.
 
 use mdle_client::wire::{MissionDoc, ObstacleDoc, Outcome, WorldDoc};
-use mdle_server::engine::document::{self, Resolved};
+use mdle_server::engine::document::{self, PoolEntry, Resolved};
 use mdle_server::engine::executor::{self, Control, Limits, NoObserver};
 use mdle_server::engine::geometry::{Obstacles, Point, Shape};
 use std::collections::BinaryHeap;
@@ -237,9 +239,31 @@ struct Run {
     execution: mdle_client::wire::Execution,
 }
 
+/// The bank pool the service would offer after `ex`: its promoted entries.
+fn pool_of(doc: &MissionDoc, ex: &mdle_client::wire::Execution) -> Vec<PoolEntry> {
+    let m = document::prepare(doc, &Resolved::default()).expect("valid mission");
+    mdle_server::engine::bank::decide(&m, ex)
+        .into_iter()
+        .filter_map(|d| d.candidate.map(|c| (d.kind, c)))
+        .enumerate()
+        .map(|(i, (kind, c))| PoolEntry {
+            id: i as i64 + 1,
+            kind,
+            body: c.body,
+            effect: c.effect,
+            performance: c.performance,
+        })
+        .collect()
+}
+
 fn run(doc: &MissionDoc, memory: Option<serde_json::Value>) -> Run {
+    run_with(doc, memory, Vec::new())
+}
+
+fn run_with(doc: &MissionDoc, memory: Option<serde_json::Value>, pool: Vec<PoolEntry>) -> Run {
     let resolved = Resolved {
         world_memory: memory,
+        bank_pool: pool,
         ..Default::default()
     };
     let m = document::prepare(doc, &resolved).expect("valid mission");
@@ -282,7 +306,14 @@ fn main() {
                 std::fs::write(format!("{prefix}-{k}.svg"), svg).expect("writable SVG");
             }
         }
-        for (k, r) in [("first", &r1), ("second", &r2)] {
+        // A third run without the world memory but with the bank the first
+        // one filled (what a mission in another world would be offered).
+        let mut doc3 = doc.clone();
+        if let Some(mdle_client::wire::PlannerDoc::Pnmr(p)) = &mut doc3.planner {
+            p.learn = Some(false);
+        }
+        let r3 = run_with(&doc3, None, pool_of(&doc, &r1.execution));
+        for (k, r) in [("first", &r1), ("second", &r2), ("bank", &r3)] {
             println!(
                 "{k}: {:?} {:?} theta {:.2} distance {:.2} wall {:.2} ms",
                 r.outcome, r.message, r.theta, r.distance, r.wall_ms
@@ -305,6 +336,8 @@ fn main() {
     let mut rng = Rng::new(seed);
     let (mut reached, mut collisions, mut rejected) = (0usize, 0usize, 0usize);
     let (mut ratios, mut walls, mut walls2, mut thetas) = (vec![], vec![], vec![], vec![]);
+    let (mut walls3, mut bank_thetas, mut bank_reached, mut bank_entries) =
+        (vec![], vec![], 0usize, 0usize);
     let mut fails: Vec<String> = vec![];
     let mut k = 0;
     let mut attempts = 0;
@@ -350,6 +383,28 @@ fn main() {
         if r1.outcome == Some(Outcome::GoalReached) && r2.outcome == Some(Outcome::GoalReached) {
             thetas.push(r2.theta / r1.theta);
         }
+        // Without the world memory but offered the bank the first mission filled.
+        let mut doc3 = doc.clone();
+        if let Some(mdle_client::wire::PlannerDoc::Pnmr(p)) = &mut doc3.planner {
+            p.learn = Some(false);
+        }
+        let r3 = run_with(&doc3, None, pool_of(&doc, &r1.execution));
+        walls3.push(r3.wall_ms);
+        match r3.outcome {
+            Some(Outcome::GoalReached) => bank_reached += 1,
+            Some(Outcome::Collision) => collisions += 1,
+            _ => {}
+        }
+        let used = r3
+            .report
+            .as_ref()
+            .and_then(|p| p.get("bank_used"))
+            .and_then(|b| b.as_array())
+            .map_or(0, Vec::len);
+        bank_entries += used;
+        if r1.outcome == Some(Outcome::GoalReached) && r3.outcome == Some(Outcome::GoalReached) {
+            bank_thetas.push(r3.theta / r1.theta);
+        }
         if verbose {
             println!(
                 "field {k}: {:?} Θ1 {:.1} Θ2 {:.1} ({:?}) len {:.1} / grid {:.1}, {:.1} ms + {:.1} ms",
@@ -381,7 +436,7 @@ fn main() {
         "| reached (first mission) | {reached}/{k} = {:.1}% |",
         100.0 * reached as f64 / k.max(1) as f64
     );
-    println!("| collisions (both missions) | {collisions} |");
+    println!("| collisions (all three runs) | {collisions} |");
     println!(
         "| path length / grid shortest (reached) | mean {:.2}, median {:.2}, max {:.2} |",
         mean(&ratios),
@@ -406,6 +461,22 @@ fn main() {
         mean(&thetas),
         median(&thetas),
         max(&thetas)
+    );
+    println!(
+        "| with the first mission's bank, no memory: reached | {bank_reached}/{k}, bank entries used {bank_entries} |"
+    );
+    println!(
+        "| Θ with the bank / first (both reached, n={}) | mean {:.2}, median {:.2}, max {:.2} |",
+        bank_thetas.len(),
+        mean(&bank_thetas),
+        median(&bank_thetas),
+        max(&bank_thetas)
+    );
+    println!(
+        "| wall time, mission with the bank | mean {:.2} ms, median {:.2} ms, max {:.2} ms |",
+        mean(&walls3),
+        median(&walls3),
+        max(&walls3)
     );
     for f in fails {
         println!("  not reached: {f}");

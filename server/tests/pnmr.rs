@@ -224,7 +224,7 @@ fn a_bank_entry_with_a_lower_theta_is_used() {
     let doc = mission(json!([]), [0.0, 0.0, 0.0], [40.0, 0.0], json!({"v_max": 1}));
     let body: mdle_client::wire::BankBody = serde_json::from_value(json!({
         "atoms": [{"name": "go", "u": [1, 0], "t": 1}],
-        "partial_plan": {"name": "dash", "behaviors": [{"atom": "go", "alpha": [3, 1], "beta": 2}]}
+        "partial_plan": {"name": "dash", "behaviors": [{"atom": "go", "alpha": [3, 1], "beta": 2.4}]}
     }))
     .unwrap();
     let mut pool = vec![PoolEntry {
@@ -232,15 +232,15 @@ fn a_bank_entry_with_a_lower_theta_is_used() {
         kind: EntryKind::PartialPlan,
         body,
         effect: Effect {
-            dx: 6.0,
+            dx: 7.2,
             dy: 0.0,
             dtheta: 0.0,
         },
         performance: Performance {
-            duration: 2.0,
+            duration: 2.4,
             length: 1,
             tau: 1.0,
-            theta: 3.0,
+            theta: 3.4,
             ..Default::default()
         },
     }];
@@ -342,15 +342,17 @@ fn a_robot_without_a_ring_sensor_is_an_error_not_a_panic() {
 
 #[test]
 fn a_thin_wall_between_two_rays_is_caught_by_the_proximity_floor_of_xi_nc() {
-    // tests/data/pnmr-thin-wall.json: a wall met edge-on slips between two of
-    // the 16 rays; with a proximity sensor ξ_nc (eq. 11) stops the move in
-    // time, the unseen point enters the world map and the robot backs off.
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/pnmr-thin-wall.json"
+    // A wall met edge-on, 0.05 beside the line the robot first drives along:
+    // ray 0 runs parallel to it and the rays at ±22.5° cross its line before
+    // it begins, so the ring never sees it. With a proximity sensor ξ_nc
+    // (eq. 11) stops the move in time, the unseen point enters the world map
+    // and the robot backs off and goes round.
+    let wall = json!([{"type": "segment", "from": [5, 0.05], "to": [14, 0.05]}]);
+    let mut doc = mission(wall, [0.0, 0.0, 0.0], [20.0, 0.0], json!({"v_max": 2}));
+    doc.robot.sensors.push(
+        serde_json::from_value(json!({"name": "near", "type": "proximity", "max_range": 2}))
+            .unwrap(),
     );
-    let doc: MissionDoc =
-        serde_json::from_str(&std::fs::read_to_string(path).expect("the example")).unwrap();
     let (m, ex) = run(&doc, &Resolved::default());
     assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
     let rep = report(&ex);

@@ -55,10 +55,13 @@ impl Planner<'_> {
         let swept = self
             .last_heading
             .is_none_or(|h| wrap(pose.2 - h).abs() > 1e-3);
-        if swept {
-            let straight = vec![Step::forward(disk.r.max(1e-6), v)];
-            let end = predict(pose, &straight);
-            let miss = (Point::new(end.0, end.1) - cp).norm();
+        // A candidate must fit the needed displacement: end within `fit` of
+        // the control point (the rest of the score is its Θ and the miss).
+        let fit = FIT * disk.r;
+        let straight = vec![Step::forward(disk.r.max(1e-6), v)];
+        let end = predict(pose, &straight);
+        let miss = (Point::new(end.0, end.1) - cp).norm();
+        if swept && miss <= fit {
             cands.push((
                 "move".into(),
                 straight.clone(),
@@ -91,7 +94,11 @@ impl Planner<'_> {
                 }
                 let (s, c) = pose.2.sin_cos();
                 let endp = x + Point::new(c * dx - s * dy, s * dx + c * dy);
-                let score = e.performance.theta + (endp - cp).norm() / v;
+                let miss = (endp - cp).norm();
+                if miss > BANK_FIT * disk.r {
+                    continue;
+                }
+                let score = e.performance.theta + miss / v;
                 cands.push((format!("bank:{}", e.id), Vec::new(), score, Some(i)));
             }
         }

@@ -18,7 +18,7 @@ pub const MAX_DISKS: usize = 240;
 /// Most links kept per world (the latest win).
 pub const MAX_LINKS: usize = 400;
 /// Most successful plans kept per world (the latest win).
-pub const MAX_PLANS: usize = 4;
+pub const MAX_PLANS: usize = 2;
 
 /// One successful plan: where it went and how.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]

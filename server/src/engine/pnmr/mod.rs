@@ -60,6 +60,13 @@ use trace::Side;
 pub const MAX_TRACE_GROWTHS: usize = 5;
 /// Most visits of one hit point before the planner calls it a cycle.
 pub const MAX_HIT_VISITS: usize = 4;
+/// A candidate partial plan fits the needed displacement when it ends within
+/// this fraction of the disk's radius from the control point.
+pub const FIT: f64 = 0.15;
+/// The same for bank entries, tighter: a step that ends elsewhere than the
+/// control point sends the reactive planner down another path, for better
+/// or (as often) worse.
+pub const BANK_FIT: f64 = 0.05;
 /// Most times the plan from the world memory is rebuilt after a cut leg.
 pub const MAX_REPLANS: usize = 4;
 /// Free steps without progress toward the goal before tracing is forced.
