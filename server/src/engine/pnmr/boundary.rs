@@ -66,11 +66,13 @@ impl Planner<'_> {
                             return if sim.is_over() {
                                 Episode::Over
                             } else {
-                                Episode::GaveUp(
-                                    self.gave_up
-                                        .clone()
-                                        .unwrap_or_else(|| "retracing failed".to_string()),
-                                )
+                                Episode::GaveUp(self.gave_up.clone().unwrap_or_else(|| {
+                                    if self.cap_reached() {
+                                        self.cap_message()
+                                    } else {
+                                        "retracing failed".to_string()
+                                    }
+                                }))
                             };
                         }
                     }
