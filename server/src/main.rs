@@ -170,7 +170,9 @@ fn run_file(file: &std::path::Path, svg_out: Option<&std::path::Path>) -> ExitCo
     }
     match serde_json::to_string_pretty(&execution) {
         Ok(s) => {
-            println!("{s}");
+            use std::io::Write;
+            // A closed pipe (`| head`) is not an error of ours.
+            let _ = writeln!(std::io::stdout().lock(), "{s}");
             ExitCode::SUCCESS
         }
         Err(e) => {
