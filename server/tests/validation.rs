@@ -26,8 +26,11 @@ fn check(v: Value) -> Result<(), ValidationErrors> {
     document::prepare(&doc, &Default::default()).map(|_| ())
 }
 
+/// An edit of the base document.
+type Edit = Box<dyn Fn(&mut Value)>;
+
 /// (what to change, expected path, a word of the expected message)
-fn cases() -> Vec<(Box<dyn Fn(&mut Value)>, &'static str, &'static str)> {
+fn cases() -> Vec<(Edit, &'static str, &'static str)> {
     vec![
         (
             Box::new(|v| v["alphabet"]["atoms"][0]["xi"] = json!("range >")),
