@@ -136,7 +136,9 @@ pub fn long_mission(max_time: f64) -> MissionDoc {
                      "atoms": [{"name": "turn", "u": [0, 1], "xi": "true", "t": 1}]},
         "plan": [{"name": "p", "behaviors": [
             {"name": "spinning", "repeat": true, "t": max_time, "atoms": [{"atom": "turn"}]}]}],
-        "dt": 0.001,
+        // Long enough to act on while it runs, within the engine's step cap
+        // (horizon / dt <= 20 000 000).
+        "dt": (max_time / 1.5e7).max(0.001),
         "max_time": max_time,
         "bank": "off"
     }))

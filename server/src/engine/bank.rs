@@ -232,7 +232,7 @@ fn unfinished(e: &Event, events: &[Event], i: usize) -> (DecisionReason, String)
 fn behavior_verdict(e: &Event, events: &[Event], i: usize) -> Result<(), (DecisionReason, String)> {
     let ran_to_end = matches!(
         (e.reason, e.level),
-        (Reason::Completed, _) | (Reason::Timer, Some(1)) | (Reason::Goal, _)
+        (Reason::Completed, _) | (Reason::Timer, Some(1))
     );
     if !ran_to_end {
         return Err(unfinished(e, events, i));
@@ -246,9 +246,11 @@ fn pp_verdict(
     i: usize,
     pp: Option<&PartialPlan>,
 ) -> Result<(), (DecisionReason, String)> {
+    // Its own goal, not the mission's (a node cut by the mission's end did not
+    // run to its end).
     let ran_to_end = matches!(
         (e.reason, e.level),
-        (Reason::Completed, _) | (Reason::Timer, Some(2)) | (Reason::Goal, _)
+        (Reason::Completed, _) | (Reason::Timer, Some(2)) | (Reason::Goal, Some(2))
     );
     if !ran_to_end {
         return Err(unfinished(e, events, i));
@@ -290,6 +292,7 @@ fn executed_word(plan: &[PartialPlan], events: &[Event], i: usize) -> (Vec<Exec>
         };
         let alpha = a.alpha.clone().unwrap_or_else(|| sa.alpha.clone());
         if let Some(last) = word.last_mut() {
+            // Not when U or ξ^a reads `t`: merging would change what they see.
             if Arc::ptr_eq(&last.atom, &sa.atom) && last.alpha == alpha && !sa.atom.uses_t {
                 last.duration += d;
                 continue;
@@ -473,7 +476,13 @@ fn clean_partial_plan(
     }
     kids.reverse();
     for (j, b) in kids {
-        if b.level == Some(1) {
+        // Timers are not interrupts.
+        if b.level == Some(1)
+            && matches!(
+                b.reason,
+                Reason::Interrupt | Reason::Inhibited | Reason::Stalled
+            )
+        {
             level1 += 1;
         }
         let Some((doc, word, l0)) = cleaned_behavior_doc(plan, b, events, j) else {

@@ -254,6 +254,9 @@ pub const MAX_MISSION_TIME: f64 = 1e6;
 pub const MAX_OBSTACLES: usize = 100_000;
 /// Cap on rays of a ring sensor.
 pub const MAX_RING_COUNT: usize = 360;
+/// Cap on the integration steps a mission may need (its horizon over `dt`):
+/// a mission that would hit the executor's step cap is refused up front.
+pub const MAX_STEPS: u64 = 20_000_000;
 
 const RESERVED: &[&str] = &[
     "t",
@@ -583,7 +586,9 @@ fn build_atoms(
             continue;
         };
         let u: Vec<Expr> = u.into_iter().flatten().collect();
-        let uses_t = t_slot.is_some_and(|s| u.iter().any(|e| e.reads_slot(s)));
+        // Whether U or ξ^a reads `t` (then consecutive executions must not be
+        // merged by the bank's cleanup: the merged run would see another `t`).
+        let uses_t = t_slot.is_some_and(|s| u.iter().any(|e| e.reads_slot(s)) || xi.reads_slot(s));
         let constant_u = u
             .iter()
             .map(Expr::as_constant)
@@ -1195,12 +1200,34 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
                     );
                 }
             }
-            for (n, what) in [(move_atom, "move"), (turn_atom, "turn")] {
-                if !alphabet.atoms.is_empty() && alphabet.atom(n).is_none() {
-                    errs.push(
-                        format!("planner.{what}"),
-                        format!("the alphabet has no atom `{n}`"),
-                    );
+            if waypoints.is_empty() {
+                errs.push(
+                    "planner.waypoints",
+                    "the waypoint planner needs at least one waypoint",
+                );
+            }
+            // Example 6.2.3's atoms: σ_move = ((1, 0), true, T), σ_turn = ((0, 1), true, T).
+            for (n, what, want) in [
+                (move_atom, "move", [1.0, 0.0]),
+                (turn_atom, "turn", [0.0, 1.0]),
+            ] {
+                match alphabet.atom(n) {
+                    None if !alphabet.atoms.is_empty() => {
+                        errs.push(
+                            format!("planner.{what}"),
+                            format!("the alphabet has no atom `{n}`"),
+                        );
+                    }
+                    Some(a)
+                        if a.constant_u.as_deref() != Some(&want[..])
+                            || a.xi.as_constant().is_none_or(|v| v == 0.0) =>
+                    {
+                        errs.push(
+                            format!("planner.{what}"),
+                            format!("atom `{n}` must have u = {want:?} and xi = true to {what} (Example 6.2.3)"),
+                        );
+                    }
+                    _ => {}
                 }
             }
             if errs.0.is_empty() {
@@ -1266,6 +1293,23 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
     }
     civ.sort_by(|a, b| a.at.total_cmp(&b.at));
 
+    // Every run is bounded: refuse a horizon the step cap cannot cover.
+    let plan_horizon: f64 = if planner.is_some() {
+        f64::INFINITY
+    } else {
+        plan.iter().map(|p| p.timer).sum()
+    };
+    let horizon = doc.max_time.min(plan_horizon);
+    if doc.dt > 0.0 && horizon.is_finite() && horizon / doc.dt > MAX_STEPS as f64 {
+        errs.push(
+            "dt",
+            format!(
+                "this mission may need {:.0} integration steps (horizon {horizon} s / dt {}), more than the cap of {MAX_STEPS}: raise dt or lower max_time",
+                horizon / doc.dt,
+                doc.dt
+            ),
+        );
+    }
     if !errs.0.is_empty() {
         return Err(ValidationErrors(errs.0));
     }

@@ -50,7 +50,7 @@ impl Default for Limits {
     fn default() -> Self {
         Limits {
             max_time: 1_000_000.0,
-            max_steps: 20_000_000,
+            max_steps: super::document::MAX_STEPS,
             max_samples: 20_000,
             max_events: 200_000,
             deadline: None,
@@ -260,6 +260,7 @@ pub fn run(
                         break;
                     }
                 }
+                sim.settle();
             }
             Some(Planner::Pnmr(cfg)) => {
                 planner_report = Some(super::pnmr::run(&mut sim, cfg));
@@ -542,22 +543,54 @@ impl<'m> Sim<'m> {
         if m.world.disk_collides(c, m.radius) {
             return true;
         }
-        match chord_from {
-            Some(a) if (c - a).norm() >= m.radius => m.world.segment_first_contact(a, c).is_some(),
-            _ => false,
+        let Some(a) = chord_from else { return false };
+        // The centre's chord crossing a boundary (a point robot, or a step
+        // longer than the disk).
+        let len = (c - a).norm();
+        if len > 0.0 && m.world.segment_first_contact(a, c).is_some() {
+            return true;
         }
+        // The disk swept along the chord, sampled at a quarter of its radius
+        // (an overlap shallower than 1% of the radius can slip between samples).
+        if m.radius > 0.0 && len > 0.25 * m.radius {
+            let n = ((len / (0.25 * m.radius)).ceil() as usize).min(10_000);
+            for k in 1..n {
+                let p = a + (c - a) * (k as f64 / n as f64);
+                if m.world.disk_collides(p, m.radius) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Whether the goal disk was entered at the current state or crossed by
+    /// the chord from `chord_from` (so a small goal is not stepped over).
+    fn in_goal(&self, g: &Goal, chord_from: Option<Point>) -> bool {
+        let (x, y, _) = self.m.model.pose_of(&self.env);
+        if g.contains(x, y) {
+            return true;
+        }
+        let Some(a) = chord_from else { return false };
+        let (c, o) = (Point::new(x, y), Point::new(g.x, g.y));
+        let d = c - a;
+        let l2 = d.norm_squared();
+        if l2 == 0.0 {
+            return false;
+        }
+        let s = ((o - a).dot(&d) / l2).clamp(0.0, 1.0);
+        (a + d * s - o).norm() <= g.radius
     }
 
     /// The interrupt-type conditions (everything but timers and the CIV, which
     /// only change at step boundaries): true when one of them fails.
     fn interrupt_fails(&self, f: &Frames, chord_from: Option<Point>) -> bool {
         let env = &self.env;
-        let (x, y, _) = self.m.model.pose_of(env);
-        if self.collided(chord_from) || self.m.goal.is_some_and(|g| g.contains(x, y)) {
+        if self.collided(chord_from) || self.m.goal.is_some_and(|g| self.in_goal(&g, chord_from)) {
             return true;
         }
         if let Some(pp) = &f.pp {
-            if pp.goal.is_some_and(|g| g.contains(x, y)) || !pp.xi.holds(env) {
+            if pp.goal.is_some_and(|g| self.in_goal(&g, chord_from)) || !pp.xi.holds(env) {
                 return true;
             }
         }
@@ -582,18 +615,23 @@ impl<'m> Sim<'m> {
             return Some(p.clone());
         }
         let env = &self.env;
-        let (x, y, _) = self.m.model.pose_of(env);
         if self.collided(chord_from) {
             return stop(Level::Mission, Cause::Collision);
         }
-        if self.m.goal.is_some_and(|g| g.contains(x, y)) {
+        // A partial plan's own goal, entered at the same instant as the
+        // mission's, is its own success (the mission ends right after it).
+        let pp_goal =
+            f.pp.as_ref()
+                .and_then(|pp| pp.goal)
+                .is_some_and(|g| self.in_goal(&g, chord_from));
+        if !pp_goal && self.m.goal.is_some_and(|g| self.in_goal(&g, chord_from)) {
             return stop(Level::Mission, Cause::Goal);
         }
         if self.time >= self.end_time {
             return stop(Level::Mission, Cause::MaxTime);
         }
         if let Some(pp) = &f.pp {
-            if pp.goal.is_some_and(|g| g.contains(x, y)) {
+            if pp_goal {
                 return stop(Level::PartialPlan, Cause::Goal);
             }
             if !pp.xi.holds(env) {
@@ -1101,10 +1139,12 @@ impl<'m> Sim<'m> {
                     )),
                 });
             }
-            self.wall_check += 1;
-            if self.wall_check >= 256 {
-                self.wall_check = 0;
+            self.wall_check = self.wall_check.wrapping_add(1);
+            if self.wall_check.is_multiple_of(16) {
+                // Cancellation, live CIV changes (at most 16 steps late) and the deadline.
                 self.poll();
+            }
+            if self.wall_check.is_multiple_of(256) {
                 let (t, st) = (self.time, self.env[..n].to_vec());
                 self.observer.on_progress(t, &st);
             }
@@ -1123,6 +1163,18 @@ impl<'m> Sim<'m> {
             let (x0p, y0p, _) = m.model.pose_of(&self.x0);
             let chord_from = Point::new(x0p, y0p);
             self.rk4(a, t0, h);
+            if !self.env[..n].iter().all(|v| v.is_finite()) {
+                self.env[..n].copy_from_slice(&self.x0);
+                self.refresh(a_start, false);
+                self.pending = Some(Stop {
+                    level: Level::Mission,
+                    cause: Cause::Error(format!(
+                        "the state became non-finite in the step after t = {t0} (atom `{}`): the last finite state is kept",
+                        a.sa.atom.name
+                    )),
+                });
+                return self.pending.clone().expect("just set");
+            }
             let t_end = if snap { bp } else { t0 + h };
             self.time = t_end;
             // Sampled sensors due at t_end take their new reading there; the
@@ -1210,6 +1262,17 @@ impl<'m> Sim<'m> {
         None
     }
 
+    /// After the plan ran out: a mission goal reached at that very instant
+    /// (by a partial plan's own goal) still makes the outcome `goal_reached`.
+    pub fn settle(&mut self) {
+        if self.stop.is_none() && self.m.goal.is_some_and(|g| self.in_goal(&g, None)) {
+            self.stop = Some(Stop {
+                level: Level::Mission,
+                cause: Cause::Goal,
+            });
+        }
+    }
+
     /// Ends the simulation and builds the report.
     pub fn finish(mut self, planner: Option<serde_json::Value>) -> Execution {
         self.sample(true);
@@ -1239,6 +1302,10 @@ impl<'m> Sim<'m> {
             });
         }
         let tau = self.m.tau;
+        if self.m.planner.is_none() {
+            // |Γ| of a written plan: as written, whether or not every partial plan ran.
+            self.length = self.m.plan.iter().map(PartialPlan::length).sum();
+        }
         let performance = Performance {
             duration: self.duration,
             length: self.length,

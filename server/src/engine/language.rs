@@ -18,7 +18,7 @@ pub struct Atom {
     pub t: f64,
     /// The definition as written, kept for bank bodies.
     pub doc: AtomDoc,
-    /// Whether U reads `t` (then consecutive executions must not be merged).
+    /// Whether U or ξ^a reads `t` (then consecutive executions must not be merged).
     pub uses_t: bool,
     /// U with every component constant (open loop), evaluated once.
     pub constant_u: Option<Vec<f64>>,

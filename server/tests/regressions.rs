@@ -1,0 +1,203 @@
+//! Regression tests, each named after the defect it pins (found in review).
+
+use mdle_client::wire::{
+    DecisionReason, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Reason,
+};
+use mdle_server::engine::{bank, document, executor};
+use serde_json::{json, Value};
+
+fn mission(v: Value) -> MissionDoc {
+    serde_json::from_value(v).expect("mission document")
+}
+
+fn prepare(doc: &MissionDoc) -> document::Mission {
+    document::prepare(doc, &Default::default()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn run(doc: &MissionDoc) -> (document::Mission, Execution) {
+    let m = prepare(doc);
+    let ex = executor::run(
+        &m,
+        &Default::default(),
+        &executor::Control::new(),
+        &mut executor::NoObserver,
+    );
+    (m, ex)
+}
+
+fn point(atoms: Value, plan: Value, extra: Value) -> MissionDoc {
+    let mut v = json!({
+        "name": "r", "robot": {"model": "point2d"}, "start": [0, 0],
+        "alphabet": {"name": "a", "model": "point2d", "atoms": atoms},
+        "plan": plan
+    });
+    for (k, x) in extra.as_object().unwrap() {
+        v[k] = x.clone();
+    }
+    mission(v)
+}
+
+#[test]
+fn a_small_goal_is_not_stepped_over() {
+    let doc = point(
+        json!([{"name": "go", "u": [1, 0], "t": 1}]),
+        json!([{"name": "p", "behaviors": [{"atom": "go"}]}]),
+        json!({"dt": 0.1, "goal": {"x": 0.55, "y": 0, "radius": 0.01}}),
+    );
+    let (_, ex) = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached));
+    assert!((ex.final_time - 0.54).abs() < 1e-8, "{}", ex.final_time);
+}
+
+#[test]
+fn a_disk_robot_sweeping_past_an_obstacle_collides() {
+    // The centre passes 0.25 from a circle of radius 0.1: the disks (0.2 + 0.1) overlap.
+    let doc = mission(json!({
+        "name": "capsule", "world": {"name": "w", "obstacles": [{"type": "circle", "center": [0, 0], "radius": 0.1}]},
+        "robot": {"model": "point2d", "radius": 0.2}, "start": [-0.75, 0.25],
+        "alphabet": {"name": "a", "model": "point2d", "atoms": [{"name": "go", "u": [5, 0], "t": 1}]},
+        "plan": [{"name": "p", "behaviors": [{"atom": "go"}]}], "dt": 0.1
+    }));
+    let (_, ex) = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::Collision));
+    // First contact: centre distance 0.3 from (0, 0) at y = 0.25, x = -sqrt(0.3² - 0.25²).
+    let x = -(0.09f64 - 0.0625).sqrt();
+    assert!(
+        (ex.final_state[0] - x).abs() < 0.01,
+        "{:?} vs {x}",
+        ex.final_state
+    );
+}
+
+#[test]
+fn a_state_that_blows_up_ends_the_mission_with_an_error() {
+    let doc = mission(json!({
+        "name": "blowup", "robot": {"model": {"state": ["x", "y"], "inputs": ["u"], "f": ["x*x", "0"], "g": [["1", "0"]]}},
+        "start": [1, 0],
+        "alphabet": {"name": "a", "model": {"state": ["x", "y"], "inputs": ["u"], "f": ["x*x", "0"], "g": [["1", "0"]]},
+                     "atoms": [{"name": "rest", "u": [0], "t": 5}]},
+        "plan": [{"name": "p", "behaviors": [{"atom": "rest"}]}]
+    }));
+    let (_, ex) = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::Error));
+    assert!(
+        ex.message.as_deref().unwrap_or("").contains("non-finite"),
+        "{:?}",
+        ex.message
+    );
+    assert!(ex.final_state.iter().all(|v| v.is_finite()));
+    assert!(ex.trajectory.iter().flatten().all(|v| v.is_finite()));
+    assert!(ex.performance.distance.is_finite());
+    // The execution survives a round trip (a NaN would come back as null and fail).
+    let text = serde_json::to_string(&ex).unwrap();
+    serde_json::from_str::<Execution>(&text).expect("round trip");
+}
+
+#[test]
+fn executions_of_an_atom_whose_xi_reads_t_are_not_merged() {
+    // σ = (u = (1, 0), ξ = t < 0.5, T = 1) repeated for 2 s: four 0.5 s pulses.
+    let doc = point(
+        json!([{"name": "pulse", "u": [1, 0], "xi": "t < 0.5", "t": 1}]),
+        json!([{"name": "p", "behaviors": [{"name": "b", "repeat": true, "t": 2, "atoms": [{"atom": "pulse"}]}]}]),
+        json!({}),
+    );
+    let (m, ex) = run(&doc);
+    let d = bank::decide(&m, &ex);
+    let b = d.iter().find(|x| x.kind == EntryKind::Behavior).unwrap();
+    let c = b.candidate.as_ref().expect("promoted");
+    assert_eq!(c.body.behavior.as_ref().unwrap().atoms.len(), 4);
+    let replay = bank::replay_document(&doc, &c.body, c.start_state.clone(), c.start_time);
+    let (_, rx) = run(&replay);
+    assert!(
+        (rx.final_state[0] - c.end_state[0]).abs() < 1e-9,
+        "{:?} vs {:?}",
+        rx.final_state,
+        c.end_state
+    );
+    // The partial plan's behavior ended by its own timer: not an interrupt.
+    let pp = d.iter().find(|x| x.kind == EntryKind::PartialPlan).unwrap();
+    assert_eq!(pp.candidate.as_ref().unwrap().interrupts.level1, 0);
+}
+
+#[test]
+fn nodes_cut_by_the_mission_goal_are_not_promoted_but_a_partial_plan_reaching_its_goal_is() {
+    let atoms = json!([{"name": "go", "u": [1, 0], "t": 1}]);
+    let doc = point(
+        atoms.clone(),
+        json!([{"name": "p", "behaviors": [{"atom": "go"}]}]),
+        json!({"goal": {"x": 0.5, "y": 0, "radius": 0.1}}),
+    );
+    let (m, ex) = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached));
+    for d in bank::decide(&m, &ex) {
+        assert_eq!(d.reason, DecisionReason::NotFinished, "{d:?}");
+    }
+    let doc = point(
+        atoms,
+        json!([{"name": "p", "goal": {"x": 0.5, "y": 0, "radius": 0.1}, "behaviors": [{"atom": "go"}]}]),
+        json!({"goal": {"x": 0.5, "y": 0, "radius": 0.1}}),
+    );
+    let (m, ex) = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached));
+    let pp = ex
+        .events
+        .iter()
+        .find(|e| e.kind == NodeKind::PartialPlan)
+        .unwrap();
+    assert_eq!((pp.reason, pp.level), (Reason::Goal, Some(2)));
+    let d = bank::decide(&m, &ex);
+    let p = d.iter().find(|x| x.kind == EntryKind::PartialPlan).unwrap();
+    assert_eq!(p.reason, DecisionReason::Promoted, "{p:?}");
+}
+
+#[test]
+fn waypoint_planner_checks_its_atoms_and_waypoints() {
+    let doc = |atoms: Value, wps: Value| {
+        mission(json!({
+            "name": "w", "robot": {"model": "unicycle"}, "start": [0, 0, 0],
+            "alphabet": {"name": "s", "model": "unicycle", "atoms": atoms},
+            "planner": {"kind": "waypoints", "waypoints": wps}
+        }))
+    };
+    let good =
+        json!([{"name": "move", "u": [1, 0], "t": 1}, {"name": "turn", "u": [0, 1], "t": 1}]);
+    assert!(document::prepare(&doc(good.clone(), json!([[1, 1, 0]])), &Default::default()).is_ok());
+    let e = document::prepare(&doc(good, json!([])), &Default::default()).unwrap_err();
+    assert_eq!(e.0[0].path, "planner.waypoints");
+    let swapped =
+        json!([{"name": "move", "u": [0, 1], "t": 1}, {"name": "turn", "u": [1, 0], "t": 1}]);
+    let e = document::prepare(&doc(swapped, json!([[1, 1, 0]])), &Default::default()).unwrap_err();
+    assert!(
+        e.0.iter().any(|x| x.path == "planner.move")
+            && e.0.iter().any(|x| x.path == "planner.turn"),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn a_mission_needing_more_steps_than_the_cap_is_refused() {
+    let doc = point(
+        json!([{"name": "go", "u": [1, 0], "t": 1}]),
+        json!([{"name": "p", "behaviors": [{"atom": "go", "beta": 100000}]}]),
+        json!({"dt": 1e-6, "max_time": 100000}),
+    );
+    let e = document::prepare(&doc, &Default::default()).unwrap_err();
+    assert_eq!(e.0[0].path, "dt");
+    assert!(e.0[0].message.contains("integration steps"));
+}
+
+#[test]
+fn plan_length_counts_the_plan_as_written() {
+    // The mission ends (max_time) before the second partial plan starts: |Γ| is still 3.
+    let doc = point(
+        json!([{"name": "go", "u": [1, 0], "t": 1}]),
+        json!([
+            {"name": "p1", "behaviors": [{"atom": "go", "beta": 10}]},
+            {"name": "p2", "behaviors": [{"name": "b", "atoms": [{"atom": "go"}, {"atom": "go"}]}]}
+        ]),
+        json!({"max_time": 5}),
+    );
+    let (_, ex) = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::MaxTime));
+    assert_eq!(ex.performance.length, 3);
+}
