@@ -1860,6 +1860,12 @@ components:
           type: number
           minimum: 0
           maximum: 1000000000.0
+        start_readings:
+          description: Held readings of the sampled sensors at the start, concatenated in sensor order (a bank replay continues its source's samples).
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/Num'
         alphabet:
           $ref: '#/components/schemas/Alphabet'
         alphabet_id:
@@ -2079,6 +2085,10 @@ components:
           items:
             type: number
         end_state:
+          type: array
+          items:
+            type: number
+        start_readings:
           type: array
           items:
             type: number
@@ -2350,6 +2360,10 @@ components:
           $ref: '#/components/schemas/Behavior'
         partial_plan:
           $ref: '#/components/schemas/PartialPlan'
+        start_readings:
+          type: array
+          items:
+            type: number
     BankEntry:
       type: object
       additionalProperties: false

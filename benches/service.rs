@@ -61,6 +61,7 @@ fn decision(i: usize) -> Decision {
             repeat: false,
         }),
         partial_plan: None,
+        start_readings: None,
     };
     Decision {
         kind: EntryKind::Behavior,

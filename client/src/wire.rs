@@ -590,6 +590,11 @@ pub struct MissionDoc {
     /// source's start time so that time-dependent signals agree).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start_time: Option<f64>,
+    /// Held readings of the sampled sensors (those with a `rate`) at the
+    /// start, concatenated in sensor order: a bank replay continues its
+    /// source's samples instead of sampling afresh between two sample instants.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_readings: Option<Vec<f64>>,
     /// An inline alphabet (or give `alphabet_id`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alphabet: Option<AlphabetDoc>,
@@ -705,6 +710,10 @@ pub struct Event {
     /// For behaviors and partial plans: the state when it ended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub end_state: Option<Vec<f64>>,
+    /// For behaviors and partial plans of a robot with sampled sensors: their
+    /// held readings when it started (see [`MissionDoc::start_readings`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_readings: Option<Vec<f64>>,
 }
 
 /// How a mission ended.
@@ -784,6 +793,10 @@ pub struct BankBody {
     /// ... or a partial plan.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub partial_plan: Option<PartialPlanDoc>,
+    /// Held readings of the source robot's sampled sensors when it started,
+    /// so that a replay continues the same samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_readings: Option<Vec<f64>>,
 }
 
 /// Interrupts a promoted execution received, by level.

@@ -201,3 +201,33 @@ fn plan_length_counts_the_plan_as_written() {
     assert_eq!(ex.outcome, Some(Outcome::MaxTime));
     assert_eq!(ex.performance.length, 3);
 }
+
+#[test]
+fn a_replay_continues_the_samples_of_its_source() {
+    // Range sampled at 1 Hz; the wall at x = 8.7. b1 starts at t = 0.25 on the
+    // reading taken at t = 0 (8.7 > 8.5) and runs until the sample at t = 1.
+    let doc = mission(json!({
+        "name": "sampled", "world": {"name": "w", "obstacles": [{"type": "segment", "from": [8.7, -5], "to": [8.7, 5]}]},
+        "robot": {"model": "point2d", "sensors": [{"name": "range", "type": "range", "max_range": 20, "rate": 1}]},
+        "start": [0, 0],
+        "alphabet": {"name": "a", "model": "point2d", "atoms": [{"name": "go", "u": [1, 0], "xi": "range > 8.5", "t": 1}]},
+        "plan": [{"name": "p", "behaviors": [{"name": "b0", "atoms": [{"atom": "go", "beta": 0.25}]}, {"name": "b1", "atoms": [{"atom": "go"}]}]}]
+    }));
+    let (m, ex) = run(&doc);
+    let b1 = ex.events.iter().find(|e| e.name == "b1").unwrap();
+    assert_eq!((b1.start, b1.end), (0.25, 1.0));
+    let d = bank::decide(&m, &ex);
+    let c = d
+        .iter()
+        .find(|x| x.name == "b1")
+        .and_then(|x| x.candidate.as_ref())
+        .expect("b1 promoted");
+    assert_eq!(c.body.start_readings.as_deref(), Some(&[8.7][..]));
+    let replay = bank::replay_document(&doc, &c.body, c.start_state.clone(), c.start_time);
+    let (_, rx) = run(&replay);
+    assert!(
+        (rx.final_state[0] - 1.0).abs() < 1e-9,
+        "{:?}",
+        rx.final_state
+    );
+}

@@ -424,6 +424,7 @@ fn clean_behavior(
             atoms: atom_docs(word.iter()),
             behavior: Some(doc),
             partial_plan: None,
+            start_readings: e.start_readings.clone(),
         },
         performance: Performance {
             duration,
@@ -541,6 +542,7 @@ fn clean_partial_plan(
             atoms: atom_docs(all.iter()),
             behavior: None,
             partial_plan: Some(doc),
+            start_readings: e.start_readings.clone(),
         },
         performance: Performance {
             duration,
@@ -573,6 +575,7 @@ pub fn replay_document(
     doc.name = format!("replay of {}", source.name);
     doc.start = start;
     doc.start_time = Some(start_time);
+    doc.start_readings = body.start_readings.clone();
     doc.alphabet_id = None;
     doc.alphabet = Some(AlphabetDoc {
         name: "bank entry".into(),

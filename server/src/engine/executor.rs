@@ -240,6 +240,8 @@ pub struct Sim<'m> {
     xs: Vec<f64>,
     u: Vec<f64>,
     wall_check: u32,
+    seeded: bool,
+    n_held: usize,
 }
 
 /// Runs a validated mission to its end.
@@ -300,7 +302,7 @@ impl<'m> Sim<'m> {
                 sensor_dep[*slot] = true;
             }
         }
-        let holds = m
+        let mut holds: Vec<SensorHold> = m
             .sensors
             .iter()
             .map(|s| SensorHold {
@@ -309,6 +311,34 @@ impl<'m> Sim<'m> {
                 held: vec![s.max_range; s.value_count()],
             })
             .collect();
+        // A replay continues its source's samples: seed the held readings and
+        // take the next sample at the next k / rate after the start.
+        let n_held: usize = holds
+            .iter()
+            .filter(|h| h.rate.is_some())
+            .map(|h| h.held.len())
+            .sum();
+        let mut seeded = false;
+        if let Some(r) = m
+            .doc
+            .start_readings
+            .as_ref()
+            .filter(|r| r.len() == n_held && n_held > 0)
+        {
+            let mut it = r.iter();
+            for h in holds.iter_mut() {
+                if let Some(rate) = h.rate {
+                    for v in h.held.iter_mut() {
+                        *v = *it.next().unwrap_or(v);
+                    }
+                    h.next_k = (m.start_time * rate).floor() + 1.0;
+                    while h.next_k / rate <= m.start_time {
+                        h.next_k += 1.0;
+                    }
+                }
+            }
+            seeded = true;
+        }
         let mut civ_index = HashMap::new();
         let mut civ_values = Vec::new();
         for name in m
@@ -358,7 +388,20 @@ impl<'m> Sim<'m> {
             xs: vec![0.0; n],
             u: vec![0.0; m.model.inputs.len()],
             wall_check: 0,
+            seeded,
+            n_held,
         }
+    }
+
+    /// The held readings of the sampled sensors, concatenated (None without any).
+    fn held_readings(&self) -> Option<Vec<f64>> {
+        (self.n_held > 0).then(|| {
+            self.holds
+                .iter()
+                .filter(|h| h.rate.is_some())
+                .flat_map(|h| h.held.iter().copied())
+                .collect()
+        })
     }
 
     /// The mission being run.
@@ -410,7 +453,8 @@ impl<'m> Sim<'m> {
     /// Returns false when the mission is over at once (e.g. starts in collision).
     pub fn begin(&mut self) -> bool {
         self.apply_civ_schedule();
-        self.refresh(self.time, true);
+        let resample = !self.seeded;
+        self.refresh(self.time, resample);
         self.sample(true);
         let frames = Frames::default();
         if let Some(s) = self.check(&frames, None) {
@@ -789,8 +833,10 @@ impl<'m> Sim<'m> {
         level: Option<u8>,
         atom: Option<&ScaledAtom>,
         start_state: Option<Vec<f64>>,
+        start_readings: Option<Vec<f64>>,
     ) {
         let end_state = start_state.as_ref().map(|_| self.state().to_vec());
+        let start_readings = start_readings.filter(|_| start_state.is_some());
         let ev = Event {
             kind,
             name: name.to_string(),
@@ -804,6 +850,7 @@ impl<'m> Sim<'m> {
             beta: atom.map(|a| a.beta),
             start_state,
             end_state,
+            start_readings,
         };
         self.observer.on_event(&ev);
         self.sample(true);
@@ -841,6 +888,7 @@ impl<'m> Sim<'m> {
     pub fn run_partial_plan(&mut self, p: usize, pp: &PartialPlan) -> PartialPlanEnd {
         let start = self.time;
         let start_state = self.state().to_vec();
+        let start_readings = self.held_readings();
         self.length += pp.length();
         let mut f = Frames {
             pp: Some(PpFrame {
@@ -881,6 +929,7 @@ impl<'m> Sim<'m> {
                             None,
                             None,
                             Some(start_state),
+                            start_readings,
                         );
                         return PartialPlanEnd {
                             reason: Reason::Completed,
@@ -901,6 +950,7 @@ impl<'m> Sim<'m> {
                     Some(2),
                     None,
                     Some(start_state),
+                    start_readings,
                 );
                 return PartialPlanEnd {
                     reason: Reason::Stalled,
@@ -921,6 +971,7 @@ impl<'m> Sim<'m> {
             level,
             None,
             Some(start_state),
+            start_readings,
         );
         let over = outcome.level == Level::Mission;
         if over {
@@ -944,6 +995,7 @@ impl<'m> Sim<'m> {
     ) -> Option<Stop> {
         let start = self.time;
         let start_state = self.state().to_vec();
+        let start_readings = self.held_readings();
         let civ = Some(self.civ_slot(&beh.name));
         f.b = Some(BFrame {
             xi: (!beh.atomic).then_some(&beh.xi),
@@ -998,6 +1050,7 @@ impl<'m> Sim<'m> {
             level,
             None,
             Some(start_state),
+            start_readings,
         );
         ret
     }
@@ -1056,6 +1109,7 @@ impl<'m> Sim<'m> {
                     Some(0),
                     Some(sa),
                     None,
+                    None,
                 );
                 return s;
             }
@@ -1071,6 +1125,7 @@ impl<'m> Sim<'m> {
                     Reason::Timer,
                     Some(0),
                     Some(sa),
+                    None,
                     None,
                 );
             }
@@ -1090,6 +1145,7 @@ impl<'m> Sim<'m> {
             reason,
             level,
             Some(sa),
+            None,
             None,
         );
         stop
