@@ -71,6 +71,17 @@ fn cases() -> Vec<(Edit, &'static str, &'static str)> {
             "scaled copy",
         ),
         (
+            Box::new(|v| {
+                v["alphabet"]["atoms"][0] =
+                    json!({"name": "steer", "u": ["x", 0], "xi": "true", "t": 1});
+                v["alphabet"]["atoms"][1] =
+                    json!({"name": "steer2", "u": ["-(x * 3)", 0], "xi": "true", "t": 1});
+                v["plan"] = json!([{"name": "p", "behaviors": [{"atom": "steer"}]}]);
+            }),
+            "alphabet.atoms[0]",
+            "scaled copy",
+        ),
+        (
             Box::new(|v| v["plan"][0]["behaviors"][0]["atom"] = json!("fly")),
             "plan[0].behaviors[0].atom",
             "unknown atom",

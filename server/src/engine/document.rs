@@ -621,7 +621,7 @@ fn build_atoms(
 }
 
 /// Whether `a = (α, β) b` for some α (componentwise) and β: same normalised ξ
-/// and every component of U_a a scaling of U_b's.
+/// and every component of U_a a constant multiple of U_b's (`2*x` of `x`).
 fn scaled_copy(a: &Atom, b: &Atom) -> bool {
     if a.xi.normalized() != b.xi.normalized() || a.u.len() != b.u.len() {
         return false;
@@ -631,8 +631,69 @@ fn scaled_copy(a: &Atom, b: &Atom) -> bool {
         .all(|(ua, ub)| match (ua.as_constant(), ub.as_constant()) {
             (Some(0.0), _) => true,
             (Some(_), Some(y)) => y != 0.0,
-            _ => ua.normalized() == ub.normalized(),
+            (Some(_), None) | (None, Some(_)) => false,
+            (None, None) => {
+                let (na, nb) = (ua.normalized(), ub.normalized());
+                let ((_, ra), (cb, rb)) = (factor(&na), factor(&nb));
+                ra == rb && cb != 0.0
+            }
         })
+}
+
+/// Splits a normalised expression into a constant factor and the rest:
+/// `(2 * x)` → (2, `x`), `(-(x * 3))` → (-3, `x`), `y` → (1, `y`).
+fn factor(norm: &str) -> (f64, String) {
+    let Some(inner) = norm.strip_prefix('(').and_then(|r| r.strip_suffix(')')) else {
+        return (1.0, norm.to_string());
+    };
+    if !balanced(inner) {
+        return (1.0, norm.to_string());
+    }
+    if let Some(rest) = inner.strip_prefix('-') {
+        if balanced(rest) && rest.starts_with('(') {
+            let (c, r) = factor(rest);
+            return (-c, r);
+        }
+    }
+    let mut depth = 0i32;
+    for (i, ch) in inner.char_indices() {
+        match ch {
+            '(' => depth += 1,
+            ')' => depth -= 1,
+            '*' if depth == 0 && inner[..i].ends_with(' ') && inner[i + 1..].starts_with(' ') => {
+                let (l, r) = (inner[..i].trim(), inner[i + 1..].trim());
+                if let Ok(c) = l.parse::<f64>() {
+                    let (c2, rest) = factor(r);
+                    return (c * c2, rest);
+                }
+                if let Ok(c) = r.parse::<f64>() {
+                    let (c2, rest) = factor(l);
+                    return (c * c2, rest);
+                }
+                return (1.0, norm.to_string());
+            }
+            _ => {}
+        }
+    }
+    (1.0, norm.to_string())
+}
+
+/// Whether the parentheses of `s` are balanced and never close below zero.
+fn balanced(s: &str) -> bool {
+    let mut d = 0i32;
+    for ch in s.chars() {
+        match ch {
+            '(' => d += 1,
+            ')' => {
+                d -= 1;
+                if d < 0 {
+                    return false;
+                }
+            }
+            _ => {}
+        }
+    }
+    d == 0
 }
 
 /// Validates an alphabet document on its own (for `POST /v1/alphabets`): syntax,
@@ -1415,4 +1476,21 @@ pub fn parse<T: serde::de::DeserializeOwned>(
         }
         ValidationErrors(vec![ValidationError { path, message }])
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::factor;
+
+    #[test]
+    fn constant_factors_are_split_off() {
+        assert_eq!(factor("(2 * x)"), (2.0, "x".into()));
+        assert_eq!(factor("(x * 2)"), (2.0, "x".into()));
+        assert_eq!(factor("(-(x * 3))"), (-3.0, "x".into()));
+        assert_eq!(factor("(2 * (0.5 * (x + y)))"), (1.0, "(x + y)".into()));
+        assert_eq!(factor("((0.5 * x) * y)"), (1.0, "((0.5 * x) * y)".into()));
+        assert_eq!(factor("(x * y)"), (1.0, "(x * y)".into()));
+        assert_eq!(factor("(x + 2)"), (1.0, "(x + 2)".into()));
+        assert_eq!(factor("(a) * (b)"), (1.0, "(a) * (b)".into()));
+    }
 }
