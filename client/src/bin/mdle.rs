@@ -11,6 +11,16 @@
 //! `--server URL` (or `MDLE_SERVER`), `--token` (or `MDLE_TOKEN`), `--json` for
 //! machine-readable output.
 
+/// `println!` that ends the program quietly when stdout is closed (`mdle bank | head`).
+macro_rules! println {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if writeln!(std::io::stdout(), $($t)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
