@@ -26,8 +26,11 @@ fn check(v: Value) -> Result<(), ValidationErrors> {
     document::prepare(&doc, &Default::default()).map(|_| ())
 }
 
+/// An edit of the base document.
+type Edit = Box<dyn Fn(&mut Value)>;
+
 /// (what to change, expected path, a word of the expected message)
-fn cases() -> Vec<(Box<dyn Fn(&mut Value)>, &'static str, &'static str)> {
+fn cases() -> Vec<(Edit, &'static str, &'static str)> {
     vec![
         (
             Box::new(|v| v["alphabet"]["atoms"][0]["xi"] = json!("range >")),
@@ -63,6 +66,17 @@ fn cases() -> Vec<(Box<dyn Fn(&mut Value)>, &'static str, &'static str)> {
             Box::new(|v| {
                 v["alphabet"]["atoms"][1] =
                     json!({"name": "fast", "u": [5, 0], "xi": "range>10", "t": 3})
+            }),
+            "alphabet.atoms[0]",
+            "scaled copy",
+        ),
+        (
+            Box::new(|v| {
+                v["alphabet"]["atoms"][0] =
+                    json!({"name": "steer", "u": ["x", 0], "xi": "true", "t": 1});
+                v["alphabet"]["atoms"][1] =
+                    json!({"name": "steer2", "u": ["-(x * 3)", 0], "xi": "true", "t": 1});
+                v["plan"] = json!([{"name": "p", "behaviors": [{"atom": "steer"}]}]);
             }),
             "alphabet.atoms[0]",
             "scaled copy",

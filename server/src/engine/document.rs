@@ -254,6 +254,9 @@ pub const MAX_MISSION_TIME: f64 = 1e6;
 pub const MAX_OBSTACLES: usize = 100_000;
 /// Cap on rays of a ring sensor.
 pub const MAX_RING_COUNT: usize = 360;
+/// Cap on the integration steps a mission may need (its horizon over `dt`):
+/// a mission that would hit the executor's step cap is refused up front.
+pub const MAX_STEPS: u64 = 20_000_000;
 
 const RESERVED: &[&str] = &[
     "t",
@@ -583,7 +586,9 @@ fn build_atoms(
             continue;
         };
         let u: Vec<Expr> = u.into_iter().flatten().collect();
-        let uses_t = t_slot.is_some_and(|s| u.iter().any(|e| e.reads_slot(s)));
+        // Whether U or ξ^a reads `t` (then consecutive executions must not be
+        // merged by the bank's cleanup: the merged run would see another `t`).
+        let uses_t = t_slot.is_some_and(|s| u.iter().any(|e| e.reads_slot(s)) || xi.reads_slot(s));
         let constant_u = u
             .iter()
             .map(Expr::as_constant)
@@ -616,7 +621,7 @@ fn build_atoms(
 }
 
 /// Whether `a = (α, β) b` for some α (componentwise) and β: same normalised ξ
-/// and every component of U_a a scaling of U_b's.
+/// and every component of U_a a constant multiple of U_b's (`2*x` of `x`).
 fn scaled_copy(a: &Atom, b: &Atom) -> bool {
     if a.xi.normalized() != b.xi.normalized() || a.u.len() != b.u.len() {
         return false;
@@ -626,8 +631,69 @@ fn scaled_copy(a: &Atom, b: &Atom) -> bool {
         .all(|(ua, ub)| match (ua.as_constant(), ub.as_constant()) {
             (Some(0.0), _) => true,
             (Some(_), Some(y)) => y != 0.0,
-            _ => ua.normalized() == ub.normalized(),
+            (Some(_), None) | (None, Some(_)) => false,
+            (None, None) => {
+                let (na, nb) = (ua.normalized(), ub.normalized());
+                let ((_, ra), (cb, rb)) = (factor(&na), factor(&nb));
+                ra == rb && cb != 0.0
+            }
         })
+}
+
+/// Splits a normalised expression into a constant factor and the rest:
+/// `(2 * x)` → (2, `x`), `(-(x * 3))` → (-3, `x`), `y` → (1, `y`).
+fn factor(norm: &str) -> (f64, String) {
+    let Some(inner) = norm.strip_prefix('(').and_then(|r| r.strip_suffix(')')) else {
+        return (1.0, norm.to_string());
+    };
+    if !balanced(inner) {
+        return (1.0, norm.to_string());
+    }
+    if let Some(rest) = inner.strip_prefix('-') {
+        if balanced(rest) && rest.starts_with('(') {
+            let (c, r) = factor(rest);
+            return (-c, r);
+        }
+    }
+    let mut depth = 0i32;
+    for (i, ch) in inner.char_indices() {
+        match ch {
+            '(' => depth += 1,
+            ')' => depth -= 1,
+            '*' if depth == 0 && inner[..i].ends_with(' ') && inner[i + 1..].starts_with(' ') => {
+                let (l, r) = (inner[..i].trim(), inner[i + 1..].trim());
+                if let Ok(c) = l.parse::<f64>() {
+                    let (c2, rest) = factor(r);
+                    return (c * c2, rest);
+                }
+                if let Ok(c) = r.parse::<f64>() {
+                    let (c2, rest) = factor(l);
+                    return (c * c2, rest);
+                }
+                return (1.0, norm.to_string());
+            }
+            _ => {}
+        }
+    }
+    (1.0, norm.to_string())
+}
+
+/// Whether the parentheses of `s` are balanced and never close below zero.
+fn balanced(s: &str) -> bool {
+    let mut d = 0i32;
+    for ch in s.chars() {
+        match ch {
+            '(' => d += 1,
+            ')' => {
+                d -= 1;
+                if d < 0 {
+                    return false;
+                }
+            }
+            _ => {}
+        }
+    }
+    d == 0
 }
 
 /// Validates an alphabet document on its own (for `POST /v1/alphabets`): syntax,
@@ -1195,12 +1261,34 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
                     );
                 }
             }
-            for (n, what) in [(move_atom, "move"), (turn_atom, "turn")] {
-                if !alphabet.atoms.is_empty() && alphabet.atom(n).is_none() {
-                    errs.push(
-                        format!("planner.{what}"),
-                        format!("the alphabet has no atom `{n}`"),
-                    );
+            if waypoints.is_empty() {
+                errs.push(
+                    "planner.waypoints",
+                    "the waypoint planner needs at least one waypoint",
+                );
+            }
+            // Example 6.2.3's atoms: σ_move = ((1, 0), true, T), σ_turn = ((0, 1), true, T).
+            for (n, what, want) in [
+                (move_atom, "move", [1.0, 0.0]),
+                (turn_atom, "turn", [0.0, 1.0]),
+            ] {
+                match alphabet.atom(n) {
+                    None if !alphabet.atoms.is_empty() => {
+                        errs.push(
+                            format!("planner.{what}"),
+                            format!("the alphabet has no atom `{n}`"),
+                        );
+                    }
+                    Some(a)
+                        if a.constant_u.as_deref() != Some(&want[..])
+                            || a.xi.as_constant().is_none_or(|v| v == 0.0) =>
+                    {
+                        errs.push(
+                            format!("planner.{what}"),
+                            format!("atom `{n}` must have u = {want:?} and xi = true to {what} (Example 6.2.3)"),
+                        );
+                    }
+                    _ => {}
                 }
             }
             if errs.0.is_empty() {
@@ -1266,6 +1354,23 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
     }
     civ.sort_by(|a, b| a.at.total_cmp(&b.at));
 
+    // Every run is bounded: refuse a horizon the step cap cannot cover.
+    let plan_horizon: f64 = if planner.is_some() {
+        f64::INFINITY
+    } else {
+        plan.iter().map(|p| p.timer).sum()
+    };
+    let horizon = doc.max_time.min(plan_horizon);
+    if doc.dt > 0.0 && horizon.is_finite() && horizon / doc.dt > MAX_STEPS as f64 {
+        errs.push(
+            "dt",
+            format!(
+                "this mission may need {:.0} integration steps (horizon {horizon} s / dt {}), more than the cap of {MAX_STEPS}: raise dt or lower max_time",
+                horizon / doc.dt,
+                doc.dt
+            ),
+        );
+    }
     if !errs.0.is_empty() {
         return Err(ValidationErrors(errs.0));
     }
@@ -1371,4 +1476,21 @@ pub fn parse<T: serde::de::DeserializeOwned>(
         }
         ValidationErrors(vec![ValidationError { path, message }])
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::factor;
+
+    #[test]
+    fn constant_factors_are_split_off() {
+        assert_eq!(factor("(2 * x)"), (2.0, "x".into()));
+        assert_eq!(factor("(x * 2)"), (2.0, "x".into()));
+        assert_eq!(factor("(-(x * 3))"), (-3.0, "x".into()));
+        assert_eq!(factor("(2 * (0.5 * (x + y)))"), (1.0, "(x + y)".into()));
+        assert_eq!(factor("((0.5 * x) * y)"), (1.0, "((0.5 * x) * y)".into()));
+        assert_eq!(factor("(x * y)"), (1.0, "(x * y)".into()));
+        assert_eq!(factor("(x + 2)"), (1.0, "(x + 2)".into()));
+        assert_eq!(factor("(a) * (b)"), (1.0, "(a) * (b)".into()));
+    }
 }
