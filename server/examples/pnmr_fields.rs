@@ -16,7 +16,9 @@
 //! Other options: `--proximity` gives the robot a proximity sensor as well
 //! (then ξ_nc also reads it, eq. 11 literally); `--mission FILE` runs one
 //! mission document (first and second time) and prints its summary,
-//! `--verbose` the partial plans, `--svg PREFIX` writes both pictures;
+//! `--verbose` the partial plans, `--svg PREFIX` writes both pictures,
+//! `--repeat K` runs K missions in its world from shifted starts, the world
+//! memory growing;
 //! `--dump K` prints field K's mission document.
 
 use mdle_client::wire::{MissionDoc, ObstacleDoc, Outcome, WorldDoc};
@@ -296,6 +298,26 @@ fn main() {
     if let Some(path) = arg(&args, "--mission") {
         let text = std::fs::read_to_string(&path).expect("readable mission file");
         let doc: MissionDoc = serde_json::from_str(&text).expect("a mission document");
+        if let Some(k) = arg(&args, "--repeat").and_then(|v| v.parse::<usize>().ok()) {
+            // K missions in the same world from shifted starts, the memory growing.
+            let mut memory = None;
+            for i in 0..k {
+                let mut d = doc.clone();
+                d.start[1] += (i % 5) as f64 * 2.0 - 4.0;
+                let r = run(&d, memory.clone());
+                let m = r.memory.clone().unwrap_or_default();
+                println!(
+                    "mission {i}: {:?} theta {:.2} wall {:.2} ms, memory: {} disks, {} links",
+                    r.outcome,
+                    r.theta,
+                    r.wall_ms,
+                    m["disks"].as_array().map_or(0, Vec::len),
+                    m["links"].as_array().map_or(0, Vec::len)
+                );
+                memory = r.memory;
+            }
+            return;
+        }
         let r1 = run(&doc, None);
         let r2 = run(&doc, r1.memory.clone());
         if let Some(prefix) = arg(&args, "--svg") {
