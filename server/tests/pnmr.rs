@@ -315,7 +315,8 @@ fn a_field_with_no_path_ends_bounded_with_a_clear_outcome() {
         json!({"v_max": 2, "max_partial_plans": 400}),
     );
     let (m, ex) = run(&doc, &Resolved::default());
-    assert_eq!(ex.outcome, Some(Outcome::Error), "{:?}", ex.message);
+    // A bounded give-up: the planner's plan ran out, the goal not reached.
+    assert_eq!(ex.outcome, Some(Outcome::Completed), "{:?}", ex.message);
     let msg = ex.message.clone().unwrap_or_default();
     assert!(
         msg.contains("unreachable") || msg.contains("no path") || msg.contains("cycle"),
@@ -328,16 +329,16 @@ fn a_field_with_no_path_ends_bounded_with_a_clear_outcome() {
 }
 
 #[test]
-fn a_robot_without_a_ring_sensor_is_an_error_not_a_panic() {
+fn a_robot_without_a_ring_sensor_is_a_validation_error() {
     let mut doc = mission(json!([]), [0.0, 0.0, 0.0], [10.0, 0.0], json!({}));
     doc.robot.sensors =
         vec![
             serde_json::from_value(json!({"name": "front", "type": "range", "max_range": 5}))
                 .unwrap(),
         ];
-    let (_, ex) = run(&doc, &Resolved::default());
-    assert_eq!(ex.outcome, Some(Outcome::Error));
-    assert!(ex.message.unwrap().contains("ring sensor"));
+    let e = mdle_server::engine::document::prepare(&doc, &Resolved::default()).unwrap_err();
+    assert_eq!(e.0[0].path, "planner.sensor", "{e:?}");
+    assert!(e.0[0].message.contains("ring sensor"), "{e:?}");
 }
 
 #[test]

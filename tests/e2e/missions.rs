@@ -36,8 +36,14 @@ async fn every_example_runs_to_an_end() {
         let v = serde_json::to_value(&r).unwrap();
         spec.validate_named("MissionResult", &v)
             .unwrap_or_else(|e| panic!("{name}: result does not match the schema: {e}"));
-        if name == "pnmr-field.json" {
-            continue; // the PNMR planner is issue 4; see `pnmr_reaches_its_goal`
+        if name.starts_with("pnmr-") {
+            assert_eq!(
+                r.outcome,
+                Some(Outcome::GoalReached),
+                "{name}: {:?}",
+                r.message
+            );
+            continue;
         }
         assert_eq!(
             r.status,
@@ -58,7 +64,6 @@ async fn every_example_runs_to_an_end() {
 }
 
 #[tokio::test]
-#[ignore = "needs the PNMR planner (issue 4)"]
 async fn pnmr_reaches_its_goal() {
     let app = TestApp::spawn().await;
     let r = app

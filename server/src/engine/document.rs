@@ -1318,6 +1318,19 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
             if mission_goal.is_none() {
                 errs.push("goal", "the PNMR planner needs a mission `goal`");
             }
+            let ring = |s: &Sensor| matches!(s.kind, SensorKind::Ring { .. });
+            match &cfg.sensor {
+                Some(n) if !sensors.iter().any(|s| s.name == *n && ring(s)) => {
+                    errs.push("planner.sensor", format!("the PNMR planner reads a ring sensor: the robot has no ring sensor `{n}`"));
+                }
+                None if !sensors.iter().any(ring) => {
+                    errs.push(
+                        "planner.sensor",
+                        "the PNMR planner needs a ring sensor on the robot",
+                    );
+                }
+                _ => {}
+            }
             planner = Some(Planner::Pnmr(cfg.clone()));
         }
     }

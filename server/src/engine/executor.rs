@@ -240,6 +240,7 @@ pub struct Sim<'m> {
     xs: Vec<f64>,
     u: Vec<f64>,
     wall_check: u32,
+    note: Option<String>,
     seeded: bool,
     n_held: usize,
 }
@@ -388,6 +389,7 @@ impl<'m> Sim<'m> {
             xs: vec![0.0; n],
             u: vec![0.0; m.model.inputs.len()],
             wall_check: 0,
+            note: None,
             seeded,
             n_held,
         }
@@ -1333,7 +1335,7 @@ impl<'m> Sim<'m> {
     pub fn finish(mut self, planner: Option<serde_json::Value>) -> Execution {
         self.sample(true);
         let (outcome, mut message) = match &self.stop {
-            None => (Outcome::Completed, None),
+            None => (Outcome::Completed, self.note.clone()),
             Some(s) => match &s.cause {
                 Cause::Collision => (Outcome::Collision, Some("the robot touched an obstacle".to_string())),
                 Cause::Goal => (Outcome::GoalReached, None),
@@ -1380,6 +1382,21 @@ impl<'m> Sim<'m> {
             trajectory: std::mem::take(&mut self.traj),
             planner,
         }
+    }
+
+    /// Ends a planner's plan without reaching its goal, for a reason it states
+    /// (the goal is unreachable, a bound on partial plans was hit): the outcome
+    /// is `completed` — the plan ran out — with `message` saying why, not an
+    /// engine `error`.
+    pub fn give_up(&mut self, message: impl Into<String>) {
+        if self.stop.is_none() && self.note.is_none() {
+            self.note = Some(message.into());
+        }
+    }
+
+    /// Whether a planner gave up (see [`Sim::give_up`]).
+    pub fn gave_up(&self) -> Option<&str> {
+        self.note.as_deref()
     }
 
     /// Ends the mission with an engine or planner error (planners use this

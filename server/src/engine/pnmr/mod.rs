@@ -506,8 +506,9 @@ impl Planner<'_> {
 
     fn report(mut self, sim: &mut Sim, mut memory: WorldMemory) -> Value {
         if !sim.is_over() {
+            // A bounded give-up: the plan ran out without reaching the goal.
             let msg = self.gave_up.clone().unwrap_or_else(|| self.cap_message());
-            sim.abort(msg);
+            sim.give_up(msg);
         }
         let stop = sim.mission_stop().map(|s| s.cause.clone());
         let (outcome, message) = match &stop {
@@ -523,6 +524,7 @@ impl Planner<'_> {
             Some(Cause::Error(m)) => ("error", Some(m.clone())),
             Some(Cause::Zeno) => ("zeno", None),
             Some(Cause::Cancelled) => ("cancelled", None),
+            None => ("completed", sim.gave_up().map(str::to_string)),
             _ => ("error", None),
         };
         let reached = matches!(stop, Some(Cause::Goal));
