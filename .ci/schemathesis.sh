@@ -33,12 +33,15 @@ for _ in $(seq 1 100); do
   sleep 0.1
 done
 
+# One worker: with two, CPython 3.11.7's ast module (used by hypothesis to
+# describe lambdas) races across threads ("AST constructor recursion depth
+# mismatch"), a runtime error of the tool, not of the API.
 status=0
 timeout --kill-after=10 $((MAX_TIME + 60)) schemathesis run "http://127.0.0.1:$PORT/openapi.yaml" \
   --checks not_a_server_error,status_code_conformance,content_type_conformance,response_headers_conformance,response_schema_conformance \
   --max-examples "$MAX_EXAMPLES" \
   --max-time "$MAX_TIME" \
-  --workers 2 \
+  --workers 1 \
   --request-timeout 45 \
   --phases examples,coverage,fuzzing \
   --suppress-health-check all \
