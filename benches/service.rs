@@ -1,8 +1,14 @@
-//! Service benchmark (not a timed test): the real server on 127.0.0.1:0 with a
-//! SQLite file in the temp directory, driven through `mdle_client` by 32
-//! concurrent clients.
+//! Service benchmark (not a timed test): the real `mdle-server` binary (release
+//! build, default logging) in its own process on a SQLite file in the temp
+//! directory, driven through `mdle_client` by 32 concurrent clients from this
+//! process. Both processes share the machine's cores: the figures include the
+//! cost of the load generator.
 //!
-//! Run: `cargo bench --bench service` (optionally `-- --quick`).
+//! Run: `cargo bench --bench service` (optionally `-- --quick`). Flags:
+//! - `--quick`: a tenth of the requests and of the bank;
+//! - `--in-process`: serve from a task of this process instead (the former setup);
+//! - any other argument selects the scenarios whose name contains it.
+//!
 //! Prints, for each scenario, requests/s and the p50/p99 latency:
 //! - mission submit (202) of a small mission;
 //! - mission submit-and-wait (`?wait=true`, 200 with the result);
@@ -176,23 +182,141 @@ where
     }
 }
 
+/// The server under test: a child process running the release binary, or a
+/// task of this process (`--in-process`).
+enum Server {
+    Process(std::process::Child),
+    Task(
+        tokio::sync::oneshot::Sender<()>,
+        tokio::task::JoinHandle<Result<(), mdle_server::service::LaunchError>>,
+    ),
+}
+
+impl Server {
+    async fn stop(self) {
+        match self {
+            Server::Process(mut child) => {
+                // SIGTERM: the graceful shutdown of the binary.
+                let _ = std::process::Command::new("kill")
+                    .arg(child.id().to_string())
+                    .status();
+                let _ = tokio::task::spawn_blocking(move || child.wait()).await;
+            }
+            Server::Task(stop, task) => {
+                let _ = stop.send(());
+                let _ = task.await;
+            }
+        }
+    }
+}
+
+/// Builds (if needed) the release `mdle-server` next to this bench binary and returns its path.
+fn server_binary() -> std::path::PathBuf {
+    let status = std::process::Command::new(env!("CARGO"))
+        .args([
+            "build",
+            "--release",
+            "--quiet",
+            "-p",
+            "mdle-server",
+            "--bin",
+            "mdle-server",
+        ])
+        .arg("--manifest-path")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"))
+        .status()
+        .expect("run cargo build");
+    assert!(status.success(), "cargo build of mdle-server failed");
+    let exe = std::env::current_exe().expect("current exe");
+    // target/release/deps/service-… → target/release/mdle-server
+    let dir = exe.parent().and_then(|d| d.parent()).expect("target dir");
+    dir.join(format!("mdle-server{}", std::env::consts::EXE_SUFFIX))
+}
+
+async fn start_server(url: &str, in_process: bool) -> (Server, String) {
+    if in_process {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
+        let base = format!("http://{}", listener.local_addr().expect("addr"));
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let config = Config {
+            database_url: url.to_string(),
+            queue_capacity: 100_000,
+            ..Config::default()
+        };
+        let task = tokio::spawn(mdle_server::launch(config, listener, async {
+            let _ = stopped.await;
+        }));
+        return (Server::Task(stop, task), base);
+    }
+    let binary = server_binary();
+    // A free port: bind :0, note it, release it for the child.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("free port")
+        .port();
+    let listen = format!("127.0.0.1:{port}");
+    let child = std::process::Command::new(&binary)
+        .args([
+            "serve",
+            "--listen",
+            &listen,
+            "--database",
+            url,
+            "--queue",
+            "100000",
+        ])
+        .env_remove("RUST_LOG")
+        .env_remove("MDLE_TOKEN")
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("start {}: {e}", binary.display()));
+    println!("server: {} (pid {})", binary.display(), child.id());
+    (Server::Process(child), format!("http://{listen}"))
+}
+
 #[tokio::main]
 async fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let in_process = args.iter().any(|a| a == "--in-process");
+    let filters: Vec<&str> = args
+        .iter()
+        .filter(|a| !a.starts_with("--"))
+        .map(String::as_str)
+        .collect();
+    let selected = |name: &str| filters.is_empty() || filters.iter().any(|f| name.contains(f));
     let scale = if quick { 10 } else { 1 };
     let entries = 100_000 / scale;
     let path = std::env::temp_dir().join(format!("mdle-bench-{}.db", std::process::id()));
     let url = format!("sqlite://{}", path.display());
     println!(
         "command: cargo bench --bench service{}",
-        if quick { " -- --quick" } else { "" }
+        if args.iter().any(|a| a != "--bench") {
+            format!(
+                " -- {}",
+                args.iter()
+                    .filter(|a| *a != "--bench")
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            )
+        } else {
+            String::new()
+        }
     );
     println!(
-        "machine: {} cores; {CLIENTS} concurrent clients; database {}",
+        "machine: {} cores; {CLIENTS} concurrent clients; database {}; server {}",
         std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(0),
-        path.display()
+        path.display(),
+        if in_process {
+            "in this process"
+        } else {
+            "in its own process"
+        }
     );
 
     // Fill the bank through the store (one transaction per 5000 entries).
@@ -216,21 +340,14 @@ async fn main() {
         t.elapsed().as_secs_f64()
     );
 
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-        .await
-        .expect("bind");
-    let base = format!("http://{}", listener.local_addr().expect("addr"));
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let config = Config {
-        database_url: url.clone(),
-        queue_capacity: 100_000,
-        ..Config::default()
-    };
-    let server = tokio::spawn(mdle_server::launch(config, listener, async {
-        let _ = stopped.await;
-    }));
+    let (server, base) = start_server(&url, in_process).await;
     let client = Client::new(base);
+    let t = Instant::now();
     while client.health().await.is_err() {
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "server did not start"
+        );
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
 
@@ -241,26 +358,24 @@ async fn main() {
     })
     .await;
 
-    let c = client.clone();
-    load(
-        "POST /v1/missions (202, small mission)",
-        2000 / scale,
-        move |i| {
+    let name = "POST /v1/missions (202, small mission)";
+    if selected(name) {
+        let c = client.clone();
+        load(name, 2000 / scale, move |i| {
             let c = c.clone();
             async move { c.submit(&small_mission(i), false, None).await.is_ok() }
-        },
-    )
-    .await
-    .print();
-    // Let the queue drain before measuring submit-and-wait.
-    while client.health().await.map(|h| h.queued > 0).unwrap_or(false) {
-        tokio::time::sleep(Duration::from_millis(50)).await;
+        })
+        .await
+        .print();
+        // Let the queue drain before measuring anything else.
+        while client.health().await.map(|h| h.queued > 0).unwrap_or(false) {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
     }
-    let c = client.clone();
-    load(
-        "POST /v1/missions?wait=true (200, result)",
-        1000 / scale,
-        move |i| {
+    let name = "POST /v1/missions?wait=true (200, result)";
+    if selected(name) {
+        let c = client.clone();
+        load(name, 1000 / scale, move |i| {
             let c = c.clone();
             async move {
                 matches!(
@@ -268,50 +383,47 @@ async fn main() {
                     Ok(mdle_client::client::Submitted::Finished(_))
                 )
             }
-        },
-    )
-    .await
-    .print();
+        })
+        .await
+        .print();
+    }
 
     let n = entries as u64;
-    let c = client.clone();
-    load(
-        &format!("GET /v1/bank/{{id}} ({entries} entries)"),
-        20_000 / scale,
-        move |i| {
+    let name = format!("GET /v1/bank/{{id}} ({entries} entries)");
+    if selected(&name) {
+        let c = client.clone();
+        load(&name, 20_000 / scale, move |i| {
             let c = c.clone();
             // A cheap deterministic spread over the ids.
             let id = 1 + (i as u64).wrapping_mul(2_654_435_761) % n;
             async move { c.bank_entry(id as i64).await.is_ok() }
-        },
-    )
-    .await
-    .print();
-    let c = client.clone();
-    load(
-        "GET /v1/bank?limit=50 (newest first)",
-        2000 / scale,
-        move |_| {
-            let c = c.clone();
-            async move { c.bank(&BankQuery::default()).await.is_ok() }
-        },
-    )
-    .await
-    .print();
-    let cursor = client
-        .bank(&BankQuery {
-            sort: Some(BankSort::Theta),
-            limit: Some(500),
-            ..Default::default()
         })
         .await
-        .expect("page")
-        .next;
-    let c = client.clone();
-    load(
-        "GET /v1/bank?sort=theta&limit=50&cursor=...",
-        2000 / scale,
-        move |_| {
+        .print();
+    }
+    let name = "GET /v1/bank?limit=50 (newest first)";
+    if selected(name) {
+        let c = client.clone();
+        load(name, 2000 / scale, move |_| {
+            let c = c.clone();
+            async move { c.bank(&BankQuery::default()).await.is_ok() }
+        })
+        .await
+        .print();
+    }
+    let name = "GET /v1/bank?sort=theta&limit=50&cursor=...";
+    if selected(name) {
+        let cursor = client
+            .bank(&BankQuery {
+                sort: Some(BankSort::Theta),
+                limit: Some(500),
+                ..Default::default()
+            })
+            .await
+            .expect("page")
+            .next;
+        let c = client.clone();
+        load(name, 2000 / scale, move |_| {
             let c = c.clone();
             let cursor = cursor.clone();
             async move {
@@ -324,15 +436,14 @@ async fn main() {
                 .await
                 .is_ok()
             }
-        },
-    )
-    .await
-    .print();
-    let c = client.clone();
-    load(
-        "GET /v1/bank?model=point2d&sort=theta",
-        2000 / scale,
-        move |_| {
+        })
+        .await
+        .print();
+    }
+    let name = "GET /v1/bank?model=point2d&sort=theta";
+    if selected(name) {
+        let c = client.clone();
+        load(name, 2000 / scale, move |_| {
             let c = c.clone();
             async move {
                 c.bank(&BankQuery {
@@ -343,13 +454,12 @@ async fn main() {
                 .await
                 .is_ok()
             }
-        },
-    )
-    .await
-    .print();
+        })
+        .await
+        .print();
+    }
 
-    let _ = stop.send(());
-    let _ = server.await;
+    server.stop().await;
     for suffix in ["", "-wal", "-shm"] {
         let _ = std::fs::remove_file(format!("{}{suffix}", path.display()));
     }
