@@ -104,12 +104,51 @@ fn decision(i: usize) -> Decision {
     }
 }
 
+/// The server child's pid, for its CPU time (unset with `--in-process`).
+static SERVER_PID: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+
+/// CPU seconds used so far: (this process, the server process, the whole machine).
+/// Linux `/proc`; zeros elsewhere.
+fn cpu_times() -> (f64, f64, f64) {
+    // utime + stime of /proc/PID/stat, in clock ticks (100 per second on Linux).
+    let proc_cpu = |pid: &str| -> f64 {
+        std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .ok()
+            .and_then(|s| {
+                let rest = s.rsplit_once(')')?.1.to_string();
+                let f: Vec<&str> = rest.split_whitespace().collect();
+                Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+            })
+            .unwrap_or(0.0)
+    };
+    let machine = std::fs::read_to_string("/proc/stat")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().next()?.to_string();
+            let v: Vec<f64> = line
+                .split_whitespace()
+                .skip(1)
+                .filter_map(|x| x.parse().ok())
+                .collect();
+            // user nice system idle iowait irq softirq steal: busy = all but idle and iowait.
+            Some((v.iter().take(8).sum::<f64>() - v.get(3)? - v.get(4)?) / 100.0)
+        })
+        .unwrap_or(0.0);
+    let server = SERVER_PID
+        .get()
+        .map(|p| proc_cpu(&p.to_string()))
+        .unwrap_or(0.0);
+    (proc_cpu("self"), server, machine)
+}
+
 struct Figures {
     name: String,
     ok: usize,
     failed: usize,
     elapsed: Duration,
     latencies: Vec<Duration>,
+    /// CPU seconds of (the load generator, the server, everything else on the machine).
+    cpu: (f64, f64, f64),
 }
 
 impl Figures {
@@ -132,6 +171,15 @@ impl Figures {
             q(0.50).as_secs_f64() * 1e3,
             q(0.99).as_secs_f64() * 1e3,
         );
+        let per = |cpu: f64| cpu / self.ok.max(1) as f64 * 1e6;
+        println!(
+            "{:<44} cpu/request: server {:>6.0} µs, load generator {:>6.0} µs; other processes used {:.2} of {} cores",
+            "",
+            per(self.cpu.1),
+            per(self.cpu.0),
+            self.cpu.2 / self.elapsed.as_secs_f64(),
+            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+        );
     }
 }
 
@@ -143,6 +191,7 @@ where
 {
     let f = Arc::new(f);
     let next = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let cpu0 = cpu_times();
     let start = Instant::now();
     let mut tasks = Vec::new();
     for _ in 0..CLIENTS {
@@ -173,7 +222,10 @@ where
         latencies.extend(l);
         failed += f;
     }
+    let cpu1 = cpu_times();
+    let (me, server) = (cpu1.0 - cpu0.0, cpu1.1 - cpu0.1);
     Figures {
+        cpu: (me, server, (cpu1.2 - cpu0.2 - me - server).max(0.0)),
         name: name.to_string(),
         ok: latencies.len(),
         failed,
@@ -273,6 +325,7 @@ async fn start_server(url: &str, in_process: bool) -> (Server, String) {
         .spawn()
         .unwrap_or_else(|e| panic!("start {}: {e}", binary.display()));
     println!("server: {} (pid {})", binary.display(), child.id());
+    let _ = SERVER_PID.set(child.id());
     (Server::Process(child), format!("http://{listen}"))
 }
 
