@@ -293,7 +293,7 @@ impl Runner {
         let status = finish.status;
         store.finish_mission(finish).await?;
         let _ = live.events.send(LiveMsg::Status(status));
-        tracing::info!(mission = id, status = status.as_str(), "mission ended");
+        tracing::debug!(mission = id, status = status.as_str(), "mission ended");
         Ok(())
     }
 }

@@ -15,6 +15,11 @@
 //!   the usual choice for WAL and costs no fsync per commit. Set `synchronous`
 //!   to FULL in [`Store::connect`] if every acknowledged mission must survive a
 //!   power cut.
+//! - No ping before each acquire (`test_before_acquire(false)`): with sqlx's
+//!   SQLite driver every statement is a round trip to the connection's own
+//!   thread, and a ping doubles it for one-statement requests; a broken
+//!   connection shows up as an error of the statement instead. Readers stay
+//!   open (no idle timeout) so that their prepared-statement caches stay warm.
 //! - `busy_timeout` of 5 s for another process holding the lock; foreign keys on.
 //! - `sqlite::memory:` (tests) uses one connection with no idle timeout and no
 //!   lifetime, for both roles, since an in-memory database lives as long as its
@@ -87,6 +92,7 @@ impl Store {
             .foreign_keys(true);
         if memory {
             let pool = SqlitePoolOptions::new()
+                .test_before_acquire(false)
                 .min_connections(1)
                 .max_connections(1)
                 .idle_timeout(None)
@@ -100,6 +106,7 @@ impl Store {
             });
         }
         let writer = SqlitePoolOptions::new()
+            .test_before_acquire(false)
             .max_connections(1)
             .idle_timeout(None)
             .max_lifetime(None)
@@ -107,7 +114,10 @@ impl Store {
             .await?;
         MIGRATOR.run(&writer).await?;
         let reader = SqlitePoolOptions::new()
+            .test_before_acquire(false)
+            .min_connections(READERS)
             .max_connections(READERS)
+            .idle_timeout(None)
             .connect_with(options.read_only(true))
             .await?;
         Ok(Store { writer, reader })
