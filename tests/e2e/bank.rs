@@ -284,3 +284,96 @@ async fn replaying_an_entry_ends_where_its_source_ended() {
     assert_eq!(e.status(), Some(404));
     app.stop().await;
 }
+
+/// Bank reads serve the stored JSON without decoding it: the documents must be
+/// those of the typed entries (the mission result's `promoted` goes through the
+/// typed path of the store), with the same fields. (Not byte for byte:
+/// serde_json's default float parser may land one ulp off, so the typed path
+/// could print `…783` for a stored `…785`; the raw path serves what was stored.)
+#[tokio::test]
+async fn bank_reads_serve_the_same_json_as_the_typed_entries() {
+    let app = TestApp::spawn().await;
+    let r = app
+        .client
+        .submit(&example("wander-gamma1.json"), true, None)
+        .await
+        .unwrap()
+        .finished()
+        .unwrap();
+    assert_eq!(r.promoted.len(), 5);
+    for entry in &r.promoted {
+        let raw = app
+            .client
+            .raw(
+                reqwest::Method::GET,
+                &format!("/v1/bank/{}", entry.id),
+                None,
+                Vec::new(),
+            )
+            .await
+            .unwrap();
+        assert_eq!(raw.status, 200);
+        assert_eq!(raw.content_type.as_deref(), Some("application/json"));
+        let served: serde_json::Value = serde_json::from_slice(&raw.body).unwrap();
+        same_json(&served, &serde_json::to_value(entry).unwrap(), "$");
+    }
+    for path in [
+        "/v1/bank?limit=2",
+        "/v1/bank?sort=theta&limit=3",
+        "/v1/bank?kind=partial_plan",
+    ] {
+        let raw = app
+            .client
+            .raw(reqwest::Method::GET, path, None, Vec::new())
+            .await
+            .unwrap();
+        assert_eq!(raw.status, 200, "{path}");
+        assert_eq!(raw.content_type.as_deref(), Some("application/json"));
+        let page: mdle_client::api::Page<mdle_client::api::BankEntry> =
+            serde_json::from_slice(&raw.body).unwrap();
+        assert!(!page.items.is_empty(), "{path}");
+        let served: serde_json::Value = serde_json::from_slice(&raw.body).unwrap();
+        assert_eq!(keys(&served), ["items", "next"], "{path}");
+        for item in served["items"].as_array().unwrap() {
+            let id = item["id"].as_i64().unwrap();
+            let typed = r.promoted.iter().find(|e| e.id == id).unwrap();
+            same_json(item, &serde_json::to_value(typed).unwrap(), path);
+        }
+    }
+    app.stop().await;
+}
+
+/// The keys of a JSON object (sorted: serde_json without `preserve_order`).
+fn keys(v: &serde_json::Value) -> Vec<String> {
+    v.as_object()
+        .map(|o| o.keys().cloned().collect())
+        .unwrap_or_default()
+}
+
+/// Equal JSON documents, numbers within a few ulps (serde_json's default float
+/// parser is not always correctly rounded, and the typed path parses twice).
+fn same_json(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!(
+                (x - y).abs() <= 4.0 * f64::EPSILON * x.abs().max(y.abs()),
+                "{at}: {x} != {y}"
+            );
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}");
+            for (i, (x, y)) in x.iter().zip(y).enumerate() {
+                same_json(x, y, &format!("{at}[{i}]"));
+            }
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            assert_eq!(keys(a), keys(b), "{at}");
+            for (k, x) in x {
+                same_json(x, &y[k], &format!("{at}.{k}"));
+            }
+        }
+        _ => assert_eq!(a, b, "{at}"),
+    }
+}

@@ -15,9 +15,7 @@ use axum::response::sse::{Event as SseEvent, KeepAlive, KeepAliveStream, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use futures::stream::{self, BoxStream, StreamExt};
-use mdle_client::api::{
-    BankQuery, CivRequest, Health, MissionStatus, Page, ReplayRequest, StatusEvent,
-};
+use mdle_client::api::{BankQuery, CivRequest, Health, MissionStatus, ReplayRequest, StatusEvent};
 use mdle_client::wire::{AlphabetDoc, BankMode, Execution, MissionDoc, WorldDoc};
 use serde::Deserialize;
 use std::convert::Infallible;
@@ -60,6 +58,13 @@ fn check_id(id: i64) -> ApiResult<i64> {
         return Err(ApiError::NotFound(format!("no resource with id {id}")));
     }
     Ok(id)
+}
+
+/// A 200 with a JSON body the store already wrote.
+fn json_bytes(body: Vec<u8>) -> Response {
+    // The content type `axum::Json` sets.
+    let json = HeaderValue::from_static("application/json");
+    ([(header::CONTENT_TYPE, json)], body).into_response()
 }
 
 fn created<T: serde::Serialize>(location: String, body: T) -> Response {
@@ -556,13 +561,12 @@ pub async fn list_bank(
         return Err(ApiError::bad_request("invalid_query", "model too long"));
     }
     let limit = page_limit(q.limit)?;
-    let page: Page<_> = s.store.bank(&q, limit).await?;
-    Ok(Json(page).into_response())
+    Ok(json_bytes(s.store.bank_json(&q, limit).await?))
 }
 
 /// `GET /v1/bank/{id}`.
 pub async fn get_bank(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> ApiResult<Response> {
-    Ok(Json(s.store.bank_entry(check_id(id)?).await?).into_response())
+    Ok(json_bytes(s.store.bank_entry_json(check_id(id)?).await?))
 }
 
 /// `POST /v1/bank/{id}/replay`: simulates the entry again, by default from its

@@ -7,6 +7,8 @@ use crate::engine::bank::Decision;
 use crate::engine::document::PoolEntry;
 use mdle_client::api::{BankEntry, BankLogRow, BankQuery, BankSort, Page};
 use mdle_client::wire::{DecisionReason, EntryKind};
+use serde::Serialize;
+use serde_json::value::RawValue;
 use sqlx::{QueryBuilder, Row, Sqlite, Transaction};
 
 /// What became of one decision once applied.
@@ -71,6 +73,66 @@ impl EntryRow {
             times_used: self.times_used,
             created_at: self.created_at,
         })
+    }
+}
+
+/// A bank entry as served: the stored JSON columns are copied, not decoded and
+/// encoded again. Same fields, same order as [`BankEntry`], hence the same JSON
+/// (the columns hold what `serde_json` wrote of those types).
+#[derive(Serialize)]
+struct RawEntry<'a> {
+    id: i64,
+    kind: &'a str,
+    name: &'a str,
+    key: &'a str,
+    model: &'a str,
+    alphabet_id: Option<i64>,
+    world_id: Option<i64>,
+    body: &'a RawValue,
+    performance: &'a RawValue,
+    effect: &'a RawValue,
+    interrupts: &'a RawValue,
+    source_mission: i64,
+    start_state: &'a RawValue,
+    start_time: f64,
+    end_state: &'a RawValue,
+    times_seen: i64,
+    times_used: i64,
+    created_at: &'a str,
+}
+
+/// Checks that a stored column is one JSON value (a scan, no decoding into types).
+fn raw<'a>(what: &str, text: &'a str) -> Result<&'a RawValue> {
+    serde_json::from_str(text).map_err(|e| StoreError::Corrupt(format!("{what}: {e}")))
+}
+
+impl EntryRow {
+    /// Appends the entry's JSON to `out`.
+    fn write_json(&self, out: &mut Vec<u8>) -> Result<()> {
+        if !matches!(self.kind.as_str(), "behavior" | "partial_plan") {
+            return Err(StoreError::Corrupt(format!("entry kind {}", self.kind)));
+        }
+        let e = RawEntry {
+            id: self.id,
+            kind: &self.kind,
+            name: &self.name,
+            key: &self.key,
+            model: &self.model,
+            alphabet_id: self.alphabet_id,
+            world_id: self.world_id,
+            body: raw("bank body", &self.body)?,
+            performance: raw("bank performance", &self.performance)?,
+            effect: raw("bank effect", &self.effect)?,
+            interrupts: raw("bank interrupts", &self.interrupts)?,
+            source_mission: self.source_mission,
+            start_state: raw("bank start state", &self.start_state)?,
+            start_time: self.start_time,
+            end_state: raw("bank end state", &self.end_state)?,
+            times_seen: self.times_seen,
+            times_used: self.times_used,
+            created_at: &self.created_at,
+        };
+        serde_json::to_writer(out, &e).map_err(|e| StoreError::Corrupt(format!("bank entry: {e}")))
     }
 }
 
@@ -208,6 +270,20 @@ impl Store {
         row.ok_or(StoreError::NotFound("bank entry"))?.entry()
     }
 
+    /// One bank entry as JSON text, ready to serve (same document as
+    /// [`Store::bank_entry`], without decoding the stored JSON).
+    pub async fn bank_entry_json(&self, id: i64) -> Result<Vec<u8>> {
+        let sql = format!("SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id = ?");
+        let row: Option<EntryRow> = sqlx::query_as(&sql)
+            .bind(id)
+            .fetch_optional(&self.reader)
+            .await?;
+        let mut out = Vec::with_capacity(1024);
+        row.ok_or(StoreError::NotFound("bank entry"))?
+            .write_json(&mut out)?;
+        Ok(out)
+    }
+
     /// Bank entries by id, in id order (unknown ids are left out).
     pub async fn bank_entries_by_ids(&self, ids: &[i64]) -> Result<Vec<BankEntry>> {
         if ids.is_empty() {
@@ -227,6 +303,40 @@ impl Store {
 
     /// Browses the bank with filters, a sort and a cursor.
     pub async fn bank(&self, query: &BankQuery, limit: u32) -> Result<Page<BankEntry>> {
+        let (rows, next) = self.bank_rows(query, limit).await?;
+        Ok(Page {
+            items: rows
+                .into_iter()
+                .map(EntryRow::entry)
+                .collect::<Result<_>>()?,
+            next,
+        })
+    }
+
+    /// [`Store::bank`] as JSON text of the page, ready to serve.
+    pub async fn bank_json(&self, query: &BankQuery, limit: u32) -> Result<Vec<u8>> {
+        let (rows, next) = self.bank_rows(query, limit).await?;
+        let mut out = Vec::with_capacity(256 + 1024 * rows.len());
+        out.extend_from_slice(b"{\"items\":[");
+        for (i, r) in rows.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            r.write_json(&mut out)?;
+        }
+        out.extend_from_slice(b"],\"next\":");
+        serde_json::to_writer(&mut out, &next)
+            .map_err(|e| StoreError::Corrupt(format!("cursor: {e}")))?;
+        out.push(b'}');
+        Ok(out)
+    }
+
+    /// The rows of one page and the cursor of the next.
+    async fn bank_rows(
+        &self,
+        query: &BankQuery,
+        limit: u32,
+    ) -> Result<(Vec<EntryRow>, Option<String>)> {
         let sort = query.sort.unwrap_or_default();
         let mut q = QueryBuilder::<Sqlite>::new(format!(
             "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE 1 = 1"
@@ -274,13 +384,7 @@ impl Store {
         } else {
             None
         };
-        Ok(Page {
-            items: rows
-                .into_iter()
-                .map(EntryRow::entry)
-                .collect::<Result<_>>()?,
-            next,
-        })
+        Ok((rows, next))
     }
 
     /// Up to `limit` entries of a model, lowest Θ first, for a planner.
