@@ -5,7 +5,10 @@ use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, Store
 use crate::engine::bank::Decision;
 use mdle_client::api::{MissionRecord, MissionResult, MissionStatus, Page};
 use mdle_client::wire::{Event, Execution, MissionDoc, Outcome, Performance};
-use sqlx::Row;
+use sqlx::{QueryBuilder, Row, Sqlite};
+
+/// Events inserted by one statement (3 parameters each, well under SQLite's limit).
+const EVENTS_PER_STATEMENT: usize = 1000;
 
 /// A mission row as stored.
 #[derive(Clone, Debug, sqlx::FromRow)]
@@ -289,41 +292,52 @@ impl Store {
     /// Writes the end of a mission in one transaction: status, result, events,
     /// the bank decisions (deduplicated), the world memory and `times_used`.
     pub async fn finish_mission(&self, f: Finish) -> Result<Vec<AppliedDecision>> {
+        // Every statement is a round trip to the writer's thread, and the writer
+        // serves every submission too: the status and the events take two.
         let mut tx = self.writer.begin().await?;
-        let row = sqlx::query("SELECT world_id, alphabet_id FROM missions WHERE id = ?")
-            .bind(f.id)
-            .fetch_optional(&mut *tx)
-            .await?
-            .ok_or(StoreError::NotFound("mission"))?;
-        let world_id: Option<i64> = row.get(0);
-        let alphabet_id: Option<i64> = row.get(1);
         let mut execution = f.execution;
         let events = execution
             .as_mut()
             .map(|e| std::mem::take(&mut e.events))
             .unwrap_or_default();
-        sqlx::query(
+        let row = sqlx::query(
             "UPDATE missions SET status = ?, outcome = ?, message = ?, result = ?, \
-             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?",
+             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ? \
+             RETURNING world_id, alphabet_id",
         )
         .bind(f.status.as_str())
         .bind(f.outcome.map(|o| enum_name(&o)))
         .bind(&f.message)
         .bind(execution.as_ref().map(to_json))
         .bind(f.id)
-        .execute(&mut *tx)
-        .await?;
-        sqlx::query("DELETE FROM mission_events WHERE mission_id = ?")
-            .bind(f.id)
-            .execute(&mut *tx)
-            .await?;
-        for (seq, e) in events.iter().enumerate() {
-            sqlx::query("INSERT INTO mission_events (mission_id, seq, event) VALUES (?, ?, ?)")
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or(StoreError::NotFound("mission"))?;
+        let world_id: Option<i64> = row.get(0);
+        let alphabet_id: Option<i64> = row.get(1);
+        // A re-run after a restart replaces the events of the first attempt.
+        let mut chunks = events.chunks(EVENTS_PER_STATEMENT).enumerate().peekable();
+        if chunks.peek().is_none() {
+            sqlx::query("DELETE FROM mission_events WHERE mission_id = ?")
                 .bind(f.id)
-                .bind(seq as i64)
-                .bind(to_json(e))
                 .execute(&mut *tx)
                 .await?;
+        }
+        for (c, chunk) in chunks {
+            let mut q = QueryBuilder::<Sqlite>::new("");
+            if c == 0 {
+                q.push("DELETE FROM mission_events WHERE mission_id = ")
+                    .push_bind(f.id)
+                    .push("; ");
+            }
+            q.push("INSERT INTO mission_events (mission_id, seq, event) ");
+            let first = c * EVENTS_PER_STATEMENT;
+            q.push_values(chunk.iter().enumerate(), |mut b, (i, e)| {
+                b.push_bind(f.id)
+                    .push_bind((first + i) as i64)
+                    .push_bind(to_json(e));
+            });
+            q.build().execute(&mut *tx).await?;
         }
         let applied =
             apply_decisions_tx(&mut tx, f.id, alphabet_id, world_id, &f.decisions).await?;
