@@ -421,9 +421,16 @@ async fn main() {
         .await
         .print();
         // Let the queue drain before measuring anything else.
+        let t = Instant::now();
+        let queued = client.health().await.map(|h| h.queued).unwrap_or(0);
         while client.health().await.map(|h| h.queued > 0).unwrap_or(false) {
-            tokio::time::sleep(Duration::from_millis(50)).await;
+            tokio::time::sleep(Duration::from_millis(10)).await;
         }
+        println!(
+            "{:<44} {queued} missions still queued at the end; the workers ran them in {:.2} s more",
+            "",
+            t.elapsed().as_secs_f64()
+        );
     }
     let name = "POST /v1/missions?wait=true (200, result)";
     if selected(name) {

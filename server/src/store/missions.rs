@@ -122,11 +122,32 @@ pub(super) fn enum_name<T: serde::Serialize>(v: &T) -> String {
 impl Store {
     /// Stores a new queued mission. With an idempotency key already used, stores
     /// nothing and returns the first mission with `false`.
+    ///
+    /// Submissions without a key go through the insert batcher: the ones that
+    /// arrive while the writer is busy are stored together, by one multi-row
+    /// `INSERT` (one statement, so one transaction and one commit), when the
+    /// writer is free again. Each is answered only once its row is committed.
     pub async fn insert_mission(
         &self,
         doc: &MissionDoc,
         idempotency_key: Option<&str>,
     ) -> Result<(MissionRow, bool)> {
+        if idempotency_key.is_none() {
+            let (reply, answer) = tokio::sync::oneshot::channel();
+            let req = NewMission {
+                name: doc.name.clone(),
+                document: to_json(doc),
+                world_id: doc.world_id,
+                alphabet_id: doc.alphabet_id,
+                reply,
+            };
+            if self.inserts.send(req).await.is_ok() {
+                if let Ok(row) = answer.await {
+                    return row.map(|r| (r, true));
+                }
+            }
+            return Err(StoreError::Database(sqlx::Error::PoolClosed));
+        }
         let sql = format!(
             "INSERT INTO missions (name, document, status, world_id, alphabet_id, idempotency_key) \
              VALUES (?, ?, 'queued', ?, ?, ?) ON CONFLICT (idempotency_key) DO NOTHING RETURNING {COLUMNS}"
@@ -408,4 +429,83 @@ fn foreign_key_conflict(e: sqlx::Error) -> StoreError {
         }
         _ => StoreError::Database(e),
     }
+}
+
+/// A mission to store, waiting in the insert batcher.
+#[derive(Debug)]
+pub(super) struct NewMission {
+    name: String,
+    document: String,
+    world_id: Option<i64>,
+    alphabet_id: Option<i64>,
+    reply: tokio::sync::oneshot::Sender<Result<MissionRow>>,
+}
+
+/// Largest number of missions stored by one statement (5 parameters each).
+const INSERTS_PER_STATEMENT: usize = 64;
+
+/// The insert batcher: takes what is waiting (up to [`INSERTS_PER_STATEMENT`]),
+/// stores it with one statement, answers each; never waits to fill a batch.
+/// Ends when every [`Store`] handle is dropped.
+pub(super) async fn insert_batcher(
+    writer: sqlx::SqlitePool,
+    mut rx: tokio::sync::mpsc::Receiver<NewMission>,
+) {
+    let mut batch = Vec::with_capacity(INSERTS_PER_STATEMENT);
+    while rx.recv_many(&mut batch, INSERTS_PER_STATEMENT).await > 0 {
+        // Ids follow the order of the VALUES rows (AUTOINCREMENT, one statement).
+        match insert_many(&writer, &batch).await {
+            Ok(rows) => {
+                for (req, row) in batch.drain(..).zip(rows) {
+                    let _ = req.reply.send(Ok(row));
+                }
+            }
+            Err(e) if batch.len() == 1 => {
+                if let Some(req) = batch.pop() {
+                    let _ = req.reply.send(Err(e));
+                }
+            }
+            Err(_) => {
+                // One bad row fails the statement: store them one by one, so
+                // that each gets its own answer.
+                for req in batch.drain(..) {
+                    let one = insert_many(&writer, std::slice::from_ref(&req))
+                        .await
+                        .and_then(|mut rows| {
+                            rows.pop()
+                                .ok_or_else(|| StoreError::Conflict("mission not stored".into()))
+                        });
+                    let _ = req.reply.send(one);
+                }
+            }
+        }
+    }
+}
+
+async fn insert_many(writer: &sqlx::SqlitePool, batch: &[NewMission]) -> Result<Vec<MissionRow>> {
+    let mut q = QueryBuilder::<Sqlite>::new(
+        "INSERT INTO missions (name, document, status, world_id, alphabet_id) ",
+    );
+    q.push_values(batch, |mut b, m| {
+        b.push_bind(&m.name)
+            .push_bind(&m.document)
+            .push_bind("queued")
+            .push_bind(m.world_id)
+            .push_bind(m.alphabet_id);
+    });
+    q.push(format_args!(" RETURNING {COLUMNS}"));
+    let mut rows: Vec<MissionRow> = q
+        .build_query_as()
+        .fetch_all(writer)
+        .await
+        .map_err(foreign_key_conflict)?;
+    rows.sort_unstable_by_key(|r| r.id);
+    if rows.len() != batch.len() {
+        return Err(StoreError::Conflict(format!(
+            "stored {} of {} missions",
+            rows.len(),
+            batch.len()
+        )));
+    }
+    Ok(rows)
 }

@@ -71,7 +71,12 @@ pub type Result<T, E = StoreError> = std::result::Result<T, E>;
 pub struct Store {
     writer: SqlitePool,
     reader: SqlitePool,
+    /// The insert batcher of new missions (see [`Store::insert_mission`]).
+    inserts: tokio::sync::mpsc::Sender<missions::NewMission>,
 }
+
+/// Submissions that may wait for the insert batcher.
+const INSERT_QUEUE: usize = 1024;
 
 /// Number of read-only connections for a file database.
 const READERS: u32 = 4;
@@ -100,10 +105,7 @@ impl Store {
                 .connect_with(options)
                 .await?;
             MIGRATOR.run(&pool).await?;
-            return Ok(Store {
-                writer: pool.clone(),
-                reader: pool,
-            });
+            return Ok(Store::new(pool.clone(), pool));
         }
         let writer = SqlitePoolOptions::new()
             .test_before_acquire(false)
@@ -120,7 +122,17 @@ impl Store {
             .idle_timeout(None)
             .connect_with(options.read_only(true))
             .await?;
-        Ok(Store { writer, reader })
+        Ok(Store::new(writer, reader))
+    }
+
+    fn new(writer: SqlitePool, reader: SqlitePool) -> Store {
+        let (inserts, rx) = tokio::sync::mpsc::channel(INSERT_QUEUE);
+        tokio::spawn(missions::insert_batcher(writer.clone(), rx));
+        Store {
+            writer,
+            reader,
+            inserts,
+        }
     }
 
     /// Closes every connection (after checkpointing what the writer can).
