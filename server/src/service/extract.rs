@@ -28,6 +28,23 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for AppJson<T> {
     }
 }
 
+/// [`AppJson`] that also gives the size of the body in bytes.
+#[derive(Debug)]
+pub struct SizedJson<T>(pub T, pub usize);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for SizedJson<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        let headers = req.headers().clone();
+        check_json_content_type(&headers)?;
+        let bytes = Bytes::from_request(req, state)
+            .await
+            .map_err(body_rejection)?;
+        parse_json(&bytes).map(|v| SizedJson(v, bytes.len()))
+    }
+}
+
 /// The raw body, with the limit's rejection in our format (for optional bodies).
 #[derive(Debug)]
 pub struct RawBody(pub HeaderMap, pub Bytes);

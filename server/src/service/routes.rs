@@ -2,7 +2,7 @@
 //! no SQL here, no simulation on the async threads.
 
 use super::error::ApiError;
-use super::extract::{AppJson, AppPath, AppQuery, RawBody};
+use super::extract::{AppJson, AppPath, AppQuery, RawBody, SizedJson};
 use super::limits;
 use super::resolve::resolve;
 use super::runner::LiveMsg;
@@ -199,15 +199,31 @@ pub struct WaitQuery {
     wait: bool,
 }
 
+/// Submitted documents up to this size are prepared on the async thread: with
+/// no stored world nor planner, that is a few tens of µs at most (the engine
+/// bench prepares a 200-obstacle world in ~0.4 ms), less than the round trip to
+/// the blocking pool costs under load.
+const INLINE_PREPARE_BYTES: usize = 8 * 1024;
+
 /// Validates a mission as the workers will run it: limits, references, meaning.
-async fn validate(s: &AppState, doc: &MissionDoc) -> ApiResult<()> {
+/// `size` is the size of the submitted JSON, when the document came in a body.
+async fn validate(s: &AppState, doc: &MissionDoc, size: Option<usize>) -> ApiResult<()> {
     let problems = limits::check_mission(doc);
     if !problems.is_empty() {
         return Err(ApiError::invalid_all(problems));
     }
     let resolved = resolve(&s.store, doc).await?;
+    let small = size.is_some_and(|n| n <= INLINE_PREPARE_BYTES)
+        && doc.world_id.is_none()
+        && doc.alphabet_id.is_none()
+        && doc.planner.is_none()
+        && resolved.bank.is_empty();
+    if small {
+        document::prepare(doc, &resolved)?;
+        return Ok(());
+    }
     let doc = doc.clone();
-    // Validation compiles expressions: cheap, but keep it off the async threads anyway.
+    // Larger documents compile more: keep that off the async threads.
     tokio::task::spawn_blocking(move || document::prepare(&doc, &resolved).map(|_| ()))
         .await
         .map_err(|e| ApiError::Internal(format!("validation task failed: {e}")))??;
@@ -236,16 +252,17 @@ pub async fn submit_mission(
     State(s): State<AppState>,
     AppQuery(q): AppQuery<WaitQuery>,
     headers: HeaderMap,
-    AppJson(doc): AppJson<MissionDoc>,
+    SizedJson(doc, size): SizedJson<MissionDoc>,
 ) -> ApiResult<Response> {
     let key = idempotency_key(&headers)?;
-    submit(&s, doc, key, q.wait).await
+    submit(&s, doc, Some(size), key, q.wait).await
 }
 
 /// Stores and queues a mission document; answers 202, or 200 with the result when `wait`.
 async fn submit(
     s: &AppState,
     doc: MissionDoc,
+    size: Option<usize>,
     key: Option<String>,
     wait: bool,
 ) -> ApiResult<Response> {
@@ -254,7 +271,7 @@ async fn submit(
             return replayed(s, existing, &doc, wait).await;
         }
     }
-    validate(s, &doc).await?;
+    validate(s, &doc, size).await?;
     let permit = s.runner.reserve().ok_or_else(|| ApiError::Unavailable {
         code: "queue_full",
         message: format!(
@@ -597,7 +614,7 @@ pub async fn replay_bank(
         doc.world_id = Some(w);
     }
     doc.bank = BankMode::Off;
-    submit(&s, doc, None, q.wait).await
+    submit(&s, doc, None, None, q.wait).await
 }
 
 /// `GET /v1/bank/{id}/trajectory.svg`: the source execution between the entry's
