@@ -411,3 +411,40 @@ async fn stored_world_and_alphabet_are_used_by_id() {
     assert!(svg.contains("<svg"));
     app.stop().await;
 }
+
+/// Concurrent submissions are stored together by the insert batcher: each
+/// answer must carry the id of its own document, on a file database as on the
+/// in-memory one.
+#[tokio::test]
+async fn concurrent_submissions_each_get_their_own_row() {
+    let (path, url) = crate::helpers::temp_db("batch");
+    for database_url in ["sqlite::memory:".to_string(), url] {
+        let app = TestApp::spawn_with(Config {
+            database_url,
+            queue_capacity: 1000,
+            ..test_config()
+        })
+        .await;
+        let submissions = (0..64).map(|i| {
+            let client = app.client.clone();
+            async move {
+                let mut doc = small_mission();
+                doc.name = format!("batch-{i}");
+                let answer = client.submit(&doc, false, None).await.unwrap();
+                (doc.name, answer.id())
+            }
+        });
+        let answers = futures::future::join_all(submissions).await;
+        let mut ids: Vec<i64> = answers.iter().map(|(_, id)| *id).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), 64, "every submission got its own id");
+        for (name, id) in &answers {
+            let stored = app.client.mission(*id).await.unwrap();
+            assert_eq!(&stored.name, name, "mission {id}");
+            assert_eq!(&stored.document.name, name, "mission {id}");
+        }
+        app.stop().await;
+    }
+    crate::helpers::remove_db(&path);
+}

@@ -453,7 +453,6 @@ pub(super) async fn insert_batcher(
 ) {
     let mut batch = Vec::with_capacity(INSERTS_PER_STATEMENT);
     while rx.recv_many(&mut batch, INSERTS_PER_STATEMENT).await > 0 {
-        // Ids follow the order of the VALUES rows (AUTOINCREMENT, one statement).
         match insert_many(&writer, &batch).await {
             Ok(rows) => {
                 for (req, row) in batch.drain(..).zip(rows) {
@@ -493,19 +492,44 @@ async fn insert_many(writer: &sqlx::SqlitePool, batch: &[NewMission]) -> Result<
             .push_bind(m.world_id)
             .push_bind(m.alphabet_id);
     });
-    q.push(format_args!(" RETURNING {COLUMNS}"));
-    let mut rows: Vec<MissionRow> = q
-        .build_query_as()
+    // The new rows are the batch's documents as given: ask only for what the
+    // database chose (not the documents back).
+    q.push(" RETURNING id, created_at");
+    let mut stored: Vec<(i64, String)> = q
+        .build()
         .fetch_all(writer)
         .await
-        .map_err(foreign_key_conflict)?;
-    rows.sort_unstable_by_key(|r| r.id);
-    if rows.len() != batch.len() {
+        .map_err(foreign_key_conflict)?
+        .iter()
+        .map(|r| (r.get(0), r.get(1)))
+        .collect();
+    if stored.len() != batch.len() {
         return Err(StoreError::Conflict(format!(
             "stored {} of {} missions",
-            rows.len(),
+            stored.len(),
             batch.len()
         )));
     }
+    // RETURNING gives no order; the ids follow the VALUES rows.
+    stored.sort_unstable_by_key(|(id, _)| *id);
+    let rows = stored
+        .into_iter()
+        .zip(batch)
+        .map(|((id, created_at), m)| MissionRow {
+            id,
+            name: m.name.clone(),
+            document: m.document.clone(),
+            status: "queued".into(),
+            outcome: None,
+            message: None,
+            result: None,
+            world_id: m.world_id,
+            alphabet_id: m.alphabet_id,
+            attempts: 0,
+            created_at,
+            started_at: None,
+            finished_at: None,
+        })
+        .collect();
     Ok(rows)
 }
