@@ -7,6 +7,9 @@
 //! - One **writer** connection (a pool of size 1): every write, and every
 //!   read-then-write transaction, goes through it, so in-process writers queue
 //!   instead of failing with "database is locked".
+//! - New missions without an idempotency key are stored by an **insert
+//!   batcher** on that writer: what waits is stored by one multi-row INSERT
+//!   (group commit), each submission answered after its commit.
 //! - A small **read pool** of read-only connections; in WAL mode readers never
 //!   block the writer nor each other.
 //! - `journal_mode=WAL`, `synchronous=NORMAL`: a committed transaction survives a
