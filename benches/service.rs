@@ -519,6 +519,27 @@ async fn main() {
         .print();
     }
 
+    // No entry matches: before the (kind, theta, id) index this walked the
+    // whole Θ order.
+    let name = "GET /v1/bank?kind=partial_plan&sort=theta (none)";
+    if selected(name) {
+        let c = client.clone();
+        load(name, 2000 / scale, move |_| {
+            let c = c.clone();
+            async move {
+                c.bank(&BankQuery {
+                    kind: Some(EntryKind::PartialPlan),
+                    sort: Some(BankSort::Theta),
+                    ..Default::default()
+                })
+                .await
+                .is_ok_and(|p| p.items.is_empty())
+            }
+        })
+        .await
+        .print();
+    }
+
     server.stop().await;
     for suffix in ["", "-wal", "-shm"] {
         let _ = std::fs::remove_file(format!("{}{suffix}", path.display()));

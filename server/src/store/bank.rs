@@ -359,13 +359,14 @@ impl Store {
             }
             (BankSort::Theta, Some(c)) => {
                 let (theta, id) = parse_theta_cursor(c)?;
-                q.push(" AND (theta > ")
+                // A row value, which SQLite turns into a seek on the (…, theta, id)
+                // index; the equivalent `theta > ? OR (theta = ? AND id > ?)` is
+                // planned as a walk of the index from its start.
+                q.push(" AND (theta, id) > (")
                     .push_bind(theta)
-                    .push(" OR (theta = ")
-                    .push_bind(theta)
-                    .push(" AND id > ")
+                    .push(", ")
                     .push_bind(id)
-                    .push("))");
+                    .push(")");
             }
             (_, None) => {}
         }
