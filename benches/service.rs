@@ -413,10 +413,14 @@ async fn main() {
 
     let name = "POST /v1/missions (202, small mission)";
     if selected(name) {
+        // The documents are built before the clock starts, as a load tool sends
+        // prepared bodies; serialising each is still the client's work.
+        let docs: Arc<Vec<MissionDoc>> = Arc::new((0..2000 / scale).map(small_mission).collect());
         let c = client.clone();
         load(name, 2000 / scale, move |i| {
             let c = c.clone();
-            async move { c.submit(&small_mission(i), false, None).await.is_ok() }
+            let docs = docs.clone();
+            async move { c.submit(&docs[i], false, None).await.is_ok() }
         })
         .await
         .print();
@@ -434,12 +438,14 @@ async fn main() {
     }
     let name = "POST /v1/missions?wait=true (200, result)";
     if selected(name) {
+        let docs: Arc<Vec<MissionDoc>> = Arc::new((0..1000 / scale).map(small_mission).collect());
         let c = client.clone();
         load(name, 1000 / scale, move |i| {
             let c = c.clone();
+            let docs = docs.clone();
             async move {
                 matches!(
-                    c.submit(&small_mission(i), true, None).await,
+                    c.submit(&docs[i], true, None).await,
                     Ok(mdle_client::client::Submitted::Finished(_))
                 )
             }
