@@ -5,7 +5,10 @@ use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, Store
 use crate::engine::bank::Decision;
 use mdle_client::api::{MissionRecord, MissionResult, MissionStatus, Page};
 use mdle_client::wire::{Event, Execution, MissionDoc, Outcome, Performance};
-use sqlx::Row;
+use sqlx::{QueryBuilder, Row, Sqlite};
+
+/// Events inserted by one statement (3 parameters each, well under SQLite's limit).
+const EVENTS_PER_STATEMENT: usize = 1000;
 
 /// A mission row as stored.
 #[derive(Clone, Debug, sqlx::FromRow)]
@@ -119,11 +122,32 @@ pub(super) fn enum_name<T: serde::Serialize>(v: &T) -> String {
 impl Store {
     /// Stores a new queued mission. With an idempotency key already used, stores
     /// nothing and returns the first mission with `false`.
+    ///
+    /// Submissions without a key go through the insert batcher: the ones that
+    /// arrive while the writer is busy are stored together, by one multi-row
+    /// `INSERT` (one statement, so one transaction and one commit), when the
+    /// writer is free again. Each is answered only once its row is committed.
     pub async fn insert_mission(
         &self,
         doc: &MissionDoc,
         idempotency_key: Option<&str>,
     ) -> Result<(MissionRow, bool)> {
+        if idempotency_key.is_none() {
+            let (reply, answer) = tokio::sync::oneshot::channel();
+            let req = NewMission {
+                name: doc.name.clone(),
+                document: to_json(doc),
+                world_id: doc.world_id,
+                alphabet_id: doc.alphabet_id,
+                reply,
+            };
+            if self.inserts.send(req).await.is_ok() {
+                if let Ok(row) = answer.await {
+                    return row.map(|r| (r, true));
+                }
+            }
+            return Err(StoreError::Database(sqlx::Error::PoolClosed));
+        }
         let sql = format!(
             "INSERT INTO missions (name, document, status, world_id, alphabet_id, idempotency_key) \
              VALUES (?, ?, 'queued', ?, ?, ?) ON CONFLICT (idempotency_key) DO NOTHING RETURNING {COLUMNS}"
@@ -289,41 +313,52 @@ impl Store {
     /// Writes the end of a mission in one transaction: status, result, events,
     /// the bank decisions (deduplicated), the world memory and `times_used`.
     pub async fn finish_mission(&self, f: Finish) -> Result<Vec<AppliedDecision>> {
+        // Every statement is a round trip to the writer's thread, and the writer
+        // serves every submission too: the status and the events take two.
         let mut tx = self.writer.begin().await?;
-        let row = sqlx::query("SELECT world_id, alphabet_id FROM missions WHERE id = ?")
-            .bind(f.id)
-            .fetch_optional(&mut *tx)
-            .await?
-            .ok_or(StoreError::NotFound("mission"))?;
-        let world_id: Option<i64> = row.get(0);
-        let alphabet_id: Option<i64> = row.get(1);
         let mut execution = f.execution;
         let events = execution
             .as_mut()
             .map(|e| std::mem::take(&mut e.events))
             .unwrap_or_default();
-        sqlx::query(
+        let row = sqlx::query(
             "UPDATE missions SET status = ?, outcome = ?, message = ?, result = ?, \
-             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ?",
+             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ? \
+             RETURNING world_id, alphabet_id",
         )
         .bind(f.status.as_str())
         .bind(f.outcome.map(|o| enum_name(&o)))
         .bind(&f.message)
         .bind(execution.as_ref().map(to_json))
         .bind(f.id)
-        .execute(&mut *tx)
-        .await?;
-        sqlx::query("DELETE FROM mission_events WHERE mission_id = ?")
-            .bind(f.id)
-            .execute(&mut *tx)
-            .await?;
-        for (seq, e) in events.iter().enumerate() {
-            sqlx::query("INSERT INTO mission_events (mission_id, seq, event) VALUES (?, ?, ?)")
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or(StoreError::NotFound("mission"))?;
+        let world_id: Option<i64> = row.get(0);
+        let alphabet_id: Option<i64> = row.get(1);
+        // A re-run after a restart replaces the events of the first attempt.
+        let mut chunks = events.chunks(EVENTS_PER_STATEMENT).enumerate().peekable();
+        if chunks.peek().is_none() {
+            sqlx::query("DELETE FROM mission_events WHERE mission_id = ?")
                 .bind(f.id)
-                .bind(seq as i64)
-                .bind(to_json(e))
                 .execute(&mut *tx)
                 .await?;
+        }
+        for (c, chunk) in chunks {
+            let mut q = QueryBuilder::<Sqlite>::new("");
+            if c == 0 {
+                q.push("DELETE FROM mission_events WHERE mission_id = ")
+                    .push_bind(f.id)
+                    .push("; ");
+            }
+            q.push("INSERT INTO mission_events (mission_id, seq, event) ");
+            let first = c * EVENTS_PER_STATEMENT;
+            q.push_values(chunk.iter().enumerate(), |mut b, (i, e)| {
+                b.push_bind(f.id)
+                    .push_bind((first + i) as i64)
+                    .push_bind(to_json(e));
+            });
+            q.build().execute(&mut *tx).await?;
         }
         let applied =
             apply_decisions_tx(&mut tx, f.id, alphabet_id, world_id, &f.decisions).await?;
@@ -394,4 +429,107 @@ fn foreign_key_conflict(e: sqlx::Error) -> StoreError {
         }
         _ => StoreError::Database(e),
     }
+}
+
+/// A mission to store, waiting in the insert batcher.
+#[derive(Debug)]
+pub(super) struct NewMission {
+    name: String,
+    document: String,
+    world_id: Option<i64>,
+    alphabet_id: Option<i64>,
+    reply: tokio::sync::oneshot::Sender<Result<MissionRow>>,
+}
+
+/// Largest number of missions stored by one statement (5 parameters each).
+const INSERTS_PER_STATEMENT: usize = 64;
+
+/// The insert batcher: takes what is waiting (up to [`INSERTS_PER_STATEMENT`]),
+/// stores it with one statement, answers each; never waits to fill a batch.
+/// Ends when every [`Store`] handle is dropped.
+pub(super) async fn insert_batcher(
+    writer: sqlx::SqlitePool,
+    mut rx: tokio::sync::mpsc::Receiver<NewMission>,
+) {
+    let mut batch = Vec::with_capacity(INSERTS_PER_STATEMENT);
+    while rx.recv_many(&mut batch, INSERTS_PER_STATEMENT).await > 0 {
+        match insert_many(&writer, &batch).await {
+            Ok(rows) => {
+                for (req, row) in batch.drain(..).zip(rows) {
+                    let _ = req.reply.send(Ok(row));
+                }
+            }
+            Err(e) if batch.len() == 1 => {
+                if let Some(req) = batch.pop() {
+                    let _ = req.reply.send(Err(e));
+                }
+            }
+            Err(_) => {
+                // One bad row fails the statement: store them one by one, so
+                // that each gets its own answer.
+                for req in batch.drain(..) {
+                    let one = insert_many(&writer, std::slice::from_ref(&req))
+                        .await
+                        .and_then(|mut rows| {
+                            rows.pop()
+                                .ok_or_else(|| StoreError::Conflict("mission not stored".into()))
+                        });
+                    let _ = req.reply.send(one);
+                }
+            }
+        }
+    }
+}
+
+async fn insert_many(writer: &sqlx::SqlitePool, batch: &[NewMission]) -> Result<Vec<MissionRow>> {
+    let mut q = QueryBuilder::<Sqlite>::new(
+        "INSERT INTO missions (name, document, status, world_id, alphabet_id) ",
+    );
+    q.push_values(batch, |mut b, m| {
+        b.push_bind(&m.name)
+            .push_bind(&m.document)
+            .push_bind("queued")
+            .push_bind(m.world_id)
+            .push_bind(m.alphabet_id);
+    });
+    // The new rows are the batch's documents as given: ask only for what the
+    // database chose (not the documents back).
+    q.push(" RETURNING id, created_at");
+    let mut stored: Vec<(i64, String)> = q
+        .build()
+        .fetch_all(writer)
+        .await
+        .map_err(foreign_key_conflict)?
+        .iter()
+        .map(|r| (r.get(0), r.get(1)))
+        .collect();
+    if stored.len() != batch.len() {
+        return Err(StoreError::Conflict(format!(
+            "stored {} of {} missions",
+            stored.len(),
+            batch.len()
+        )));
+    }
+    // RETURNING gives no order; the ids follow the VALUES rows.
+    stored.sort_unstable_by_key(|(id, _)| *id);
+    let rows = stored
+        .into_iter()
+        .zip(batch)
+        .map(|((id, created_at), m)| MissionRow {
+            id,
+            name: m.name.clone(),
+            document: m.document.clone(),
+            status: "queued".into(),
+            outcome: None,
+            message: None,
+            result: None,
+            world_id: m.world_id,
+            alphabet_id: m.alphabet_id,
+            attempts: 0,
+            created_at,
+            started_at: None,
+            finished_at: None,
+        })
+        .collect();
+    Ok(rows)
 }

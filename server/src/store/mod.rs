@@ -7,6 +7,9 @@
 //! - One **writer** connection (a pool of size 1): every write, and every
 //!   read-then-write transaction, goes through it, so in-process writers queue
 //!   instead of failing with "database is locked".
+//! - New missions without an idempotency key are stored by an **insert
+//!   batcher** on that writer: what waits is stored by one multi-row INSERT
+//!   (group commit), each submission answered after its commit.
 //! - A small **read pool** of read-only connections; in WAL mode readers never
 //!   block the writer nor each other.
 //! - `journal_mode=WAL`, `synchronous=NORMAL`: a committed transaction survives a
@@ -15,6 +18,11 @@
 //!   the usual choice for WAL and costs no fsync per commit. Set `synchronous`
 //!   to FULL in [`Store::connect`] if every acknowledged mission must survive a
 //!   power cut.
+//! - No ping before each acquire (`test_before_acquire(false)`): with sqlx's
+//!   SQLite driver every statement is a round trip to the connection's own
+//!   thread, and a ping doubles it for one-statement requests; a broken
+//!   connection shows up as an error of the statement instead. Readers stay
+//!   open (no idle timeout) so that their prepared-statement caches stay warm.
 //! - `busy_timeout` of 5 s for another process holding the lock; foreign keys on.
 //! - `sqlite::memory:` (tests) uses one connection with no idle timeout and no
 //!   lifetime, for both roles, since an in-memory database lives as long as its
@@ -66,7 +74,12 @@ pub type Result<T, E = StoreError> = std::result::Result<T, E>;
 pub struct Store {
     writer: SqlitePool,
     reader: SqlitePool,
+    /// The insert batcher of new missions (see [`Store::insert_mission`]).
+    inserts: tokio::sync::mpsc::Sender<missions::NewMission>,
 }
+
+/// Submissions that may wait for the insert batcher.
+const INSERT_QUEUE: usize = 1024;
 
 /// Number of read-only connections for a file database.
 const READERS: u32 = 4;
@@ -87,6 +100,7 @@ impl Store {
             .foreign_keys(true);
         if memory {
             let pool = SqlitePoolOptions::new()
+                .test_before_acquire(false)
                 .min_connections(1)
                 .max_connections(1)
                 .idle_timeout(None)
@@ -94,12 +108,10 @@ impl Store {
                 .connect_with(options)
                 .await?;
             MIGRATOR.run(&pool).await?;
-            return Ok(Store {
-                writer: pool.clone(),
-                reader: pool,
-            });
+            return Ok(Store::new(pool.clone(), pool));
         }
         let writer = SqlitePoolOptions::new()
+            .test_before_acquire(false)
             .max_connections(1)
             .idle_timeout(None)
             .max_lifetime(None)
@@ -107,10 +119,23 @@ impl Store {
             .await?;
         MIGRATOR.run(&writer).await?;
         let reader = SqlitePoolOptions::new()
+            .test_before_acquire(false)
+            .min_connections(READERS)
             .max_connections(READERS)
+            .idle_timeout(None)
             .connect_with(options.read_only(true))
             .await?;
-        Ok(Store { writer, reader })
+        Ok(Store::new(writer, reader))
+    }
+
+    fn new(writer: SqlitePool, reader: SqlitePool) -> Store {
+        let (inserts, rx) = tokio::sync::mpsc::channel(INSERT_QUEUE);
+        tokio::spawn(missions::insert_batcher(writer.clone(), rx));
+        Store {
+            writer,
+            reader,
+            inserts,
+        }
     }
 
     /// Closes every connection (after checkpointing what the writer can).
