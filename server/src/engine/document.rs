@@ -962,11 +962,17 @@ impl BankSource<'_> {
         (errs.0.len() == before).then_some(atoms)
     }
 
-    fn behavior(&self, errs: &mut Errors, p: &str, id: i64, outer: &Lang) -> Option<Behavior> {
-        let Some(body) = self.bank.get(&id) else {
+    /// The entry's body, or an error naming the reference.
+    fn body(&self, errs: &mut Errors, p: &str, id: i64) -> Option<&BankBody> {
+        let body = self.bank.get(&id);
+        if body.is_none() {
             errs.push(p, format!("unknown bank entry {id}"));
-            return None;
-        };
+        }
+        body
+    }
+
+    fn behavior(&self, errs: &mut Errors, p: &str, id: i64, outer: &Lang) -> Option<Behavior> {
+        let body = self.body(errs, p, id)?;
         let Some(doc) = &body.behavior else {
             errs.push(
                 p,
@@ -992,10 +998,7 @@ impl BankSource<'_> {
         id: i64,
         outer: &Lang,
     ) -> Option<PartialPlan> {
-        let Some(body) = self.bank.get(&id) else {
-            errs.push(p, format!("unknown bank entry {id}"));
-            return None;
-        };
+        let body = self.body(errs, p, id)?;
         let Some(doc) = &body.partial_plan else {
             errs.push(
                 p,
