@@ -324,7 +324,7 @@ fn main() {
             // The world, the path and the obstacle-free disks (cf. Fig. 6.8, 6.9).
             let m = document::prepare(&doc, &Resolved::default()).expect("valid mission");
             for (k, ex) in [("first", &r1.execution), ("second", &r2.execution)] {
-                let svg = mdle_server::engine::svg::render(&m.world_doc, ex);
+                let svg = mdle_server::engine::svg::render(&m.world_doc, ex, m.doc.goal.as_ref());
                 std::fs::write(format!("{prefix}-{k}.svg"), svg).expect("writable SVG");
             }
         }

@@ -163,7 +163,7 @@ fn run_file(file: &std::path::Path, svg_out: Option<&std::path::Path>) -> ExitCo
             description: None,
             obstacles: Vec::new(),
         });
-        if let Err(e) = std::fs::write(out, svg::render(&world, &execution)) {
+        if let Err(e) = std::fs::write(out, svg::render(&world, &execution, doc.goal.as_ref())) {
             eprintln!("mdle-server: cannot write {}: {e}", out.display());
             return ExitCode::FAILURE;
         }

@@ -1,14 +1,19 @@
 //! Pictures of executions: the world, the path, the interrupt points and (for
 //! planner missions) the obstacle-free disks, as SVG (cf. Fig. 6.1, 6.2, 6.8).
 
-use mdle_client::wire::{Execution, NodeKind, ObstacleDoc, Reason, WorldDoc};
+use mdle_client::wire::{Execution, GoalDoc, NodeKind, ObstacleDoc, Reason, WorldDoc};
 use std::fmt::Write;
 
 /// Draws `execution` in `world`: obstacles in grey, the path in blue, level-0
 /// interrupt points in orange, level-1 in red, level-2 in purple, the start as
-/// a green dot, the end as a black one, obstacle-free disks dashed.
-pub fn render(world: &WorldDoc, execution: &Execution) -> String {
+/// a green dot, the end as a black one, obstacle-free disks dashed, the
+/// mission's goal disk (when given) in green.
+pub fn render(world: &WorldDoc, execution: &Execution, goal: Option<&GoalDoc>) -> String {
     let mut pts: Vec<(f64, f64)> = execution.trajectory.iter().map(|r| (r[1], r[2])).collect();
+    if let Some(g) = goal {
+        pts.push((g.x - g.radius, g.y - g.radius));
+        pts.push((g.x + g.radius, g.y + g.radius));
+    }
     let disks = disks(execution);
     for o in &world.obstacles {
         match o {
@@ -101,6 +106,13 @@ pub fn render(world: &WorldDoc, execution: &Execution) -> String {
             r##"<circle cx="{x}" cy="{y}" r="{r}" stroke="#2a9d8f" stroke-dasharray="{} {}"/>"##,
             4.0 * stroke,
             3.0 * stroke
+        );
+    }
+    if let Some(g) = goal {
+        let _ = write!(
+            s,
+            r##"<circle cx="{}" cy="{}" r="{}" fill="#2a9d8f" fill-opacity="0.25" stroke="#2a9d8f"/>"##,
+            g.x, g.y, g.radius
         );
     }
     if !execution.trajectory.is_empty() {

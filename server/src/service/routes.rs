@@ -16,7 +16,7 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use futures::stream::{self, BoxStream, StreamExt};
 use mdle_client::api::{BankQuery, CivRequest, Health, MissionStatus, ReplayRequest, StatusEvent};
-use mdle_client::wire::{AlphabetDoc, BankMode, Execution, MissionDoc, WorldDoc};
+use mdle_client::wire::{AlphabetDoc, BankMode, Execution, GoalDoc, MissionDoc, WorldDoc};
 use serde::Deserialize;
 use std::convert::Infallible;
 use tokio::sync::broadcast;
@@ -545,8 +545,12 @@ async fn world_of(s: &AppState, doc: &MissionDoc) -> ApiResult<WorldDoc> {
     })
 }
 
-async fn render(world: WorldDoc, execution: Execution) -> ApiResult<Response> {
-    let body = tokio::task::spawn_blocking(move || svg::render(&world, &execution))
+async fn render(
+    world: WorldDoc,
+    execution: Execution,
+    goal: Option<GoalDoc>,
+) -> ApiResult<Response> {
+    let body = tokio::task::spawn_blocking(move || svg::render(&world, &execution, goal.as_ref()))
         .await
         .map_err(|e| ApiError::Internal(format!("rendering failed: {e}")))?;
     Ok(svg_response(body))
@@ -559,9 +563,10 @@ pub async fn mission_svg(
 ) -> ApiResult<Response> {
     let id = check_id(id)?;
     let row = s.store.mission(id).await?;
-    let world = world_of(&s, &row.doc()?).await?;
+    let doc = row.doc()?;
+    let world = world_of(&s, &doc).await?;
     let execution = s.store.mission_execution(id).await?.unwrap_or_default();
-    render(world, execution).await
+    render(world, execution, doc.goal).await
 }
 
 // ---------------------------------------------------------------------------
@@ -622,7 +627,8 @@ pub async fn replay_bank(
 pub async fn bank_svg(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> ApiResult<Response> {
     let entry = s.store.bank_entry(check_id(id)?).await?;
     let row = s.store.mission(entry.source_mission).await?;
-    let world = world_of(&s, &row.doc()?).await?;
+    let doc = row.doc()?;
+    let world = world_of(&s, &doc).await?;
     let mut e = s
         .store
         .mission_execution(entry.source_mission)
@@ -639,5 +645,5 @@ pub async fn bank_svg(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> A
         .retain(|ev| ev.start >= t0 - eps && ev.end <= t1 + eps);
     e.final_state = entry.end_state.clone();
     e.final_time = t1;
-    render(world, e).await
+    render(world, e, doc.goal).await
 }
