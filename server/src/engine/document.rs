@@ -962,22 +962,26 @@ impl BankSource<'_> {
         (errs.0.len() == before).then_some(atoms)
     }
 
-    /// The entry's body, or an error naming the reference.
-    fn body(&self, errs: &mut Errors, p: &str, id: i64) -> Option<&BankBody> {
-        let body = self.bank.get(&id);
-        if body.is_none() {
+    /// Resolves `{"bank": id}`: the entry's body must hold the wanted kind of
+    /// program (`pick`); its atoms are compiled on their own and `build`
+    /// converts the program with them.
+    #[allow(clippy::too_many_arguments)]
+    fn resolve<D, T>(
+        &self,
+        errs: &mut Errors,
+        p: &str,
+        id: i64,
+        outer: &Lang,
+        pick: fn(&BankBody) -> Option<&D>,
+        wrong_kind: &str,
+        build: impl FnOnce(&Lang, &mut Errors, &str, &D) -> Option<T>,
+    ) -> Option<T> {
+        let Some(body) = self.bank.get(&id) else {
             errs.push(p, format!("unknown bank entry {id}"));
-        }
-        body
-    }
-
-    fn behavior(&self, errs: &mut Errors, p: &str, id: i64, outer: &Lang) -> Option<Behavior> {
-        let body = self.body(errs, p, id)?;
-        let Some(doc) = &body.behavior else {
-            errs.push(
-                p,
-                format!("bank entry {id} is a partial plan, not a behavior"),
-            );
+            return None;
+        };
+        let Some(doc) = pick(body) else {
+            errs.push(p, format!("bank entry {id} is {wrong_kind}"));
             return None;
         };
         let atoms = self.lang_for(errs, p, body, outer)?;
@@ -986,7 +990,19 @@ impl BankSource<'_> {
             alpha_range: None,
             ..*outer
         };
-        let mut b = lang.behavior(errs, &format!("{p}(entry)"), doc)?;
+        build(&lang, errs, &format!("{p}(entry)"), doc)
+    }
+
+    fn behavior(&self, errs: &mut Errors, p: &str, id: i64, outer: &Lang) -> Option<Behavior> {
+        let mut b = self.resolve(
+            errs,
+            p,
+            id,
+            outer,
+            |b| b.behavior.as_ref(),
+            "a partial plan, not a behavior",
+            |lang, errs, p, doc| lang.behavior(errs, p, doc),
+        )?;
         b.bank = Some(id);
         Some(b)
     }
@@ -998,21 +1014,15 @@ impl BankSource<'_> {
         id: i64,
         outer: &Lang,
     ) -> Option<PartialPlan> {
-        let body = self.body(errs, p, id)?;
-        let Some(doc) = &body.partial_plan else {
-            errs.push(
-                p,
-                format!("bank entry {id} is a behavior, not a partial plan"),
-            );
-            return None;
-        };
-        let atoms = self.lang_for(errs, p, body, outer)?;
-        let lang = Lang {
-            atoms: &atoms,
-            alpha_range: None,
-            ..*outer
-        };
-        let mut pp = lang.partial_plan(errs, &format!("{p}(entry)"), doc, self)?;
+        let mut pp = self.resolve(
+            errs,
+            p,
+            id,
+            outer,
+            |b| b.partial_plan.as_ref(),
+            "a behavior, not a partial plan",
+            |lang, errs, p, doc| lang.partial_plan(errs, p, doc, self),
+        )?;
         pp.bank = Some(id);
         Some(pp)
     }
