@@ -15,15 +15,15 @@
 //! - bank reads by id, with 100 000 entries in the bank;
 //! - bank listing (first page, Θ order with a cursor, a kind filter), same bank.
 
-use mdle_client::api::{BankQuery, BankSort};
-use mdle_client::wire::{
-    AtomDoc, BankBody, BehaviorDoc, DecisionReason, Effect, EntryKind, ExprSrc, InterruptCounts,
-    MissionDoc, Performance, ScaledAtomDoc,
-};
 use mdle_client::Client;
 use mdle_server::engine::bank::{Candidate, Decision};
 use mdle_server::store::Store;
 use mdle_server::Config;
+use mdle_wire::api::{BankQuery, BankSort};
+use mdle_wire::doc::{
+    AtomDoc, BankBody, BehaviorDoc, DecisionReason, Effect, EntryKind, ExprSrc, InterruptCounts,
+    MissionDoc, Performance, ScaledAtomDoc,
+};
 use std::future::Future;
 use std::sync::Arc;
 use std::time::{Duration, Instant};

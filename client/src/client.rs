@@ -1,12 +1,12 @@
 //! A typed async client of the MDLe behavior bank: one method per endpoint of
 //! SPEC §8; error bodies are parsed into [`Error::Api`].
 
-use crate::api::{
+use futures::stream::{self, BoxStream, StreamExt};
+use mdle_wire::api::{
     BankEntry, BankQuery, CivRequest, ErrorBody, Health, MissionRecord, MissionResult,
     MissionStatus, Page, Progress, ReplayRequest, StatusEvent, StoredAlphabet, StoredWorld,
 };
-use crate::wire::{AlphabetDoc, Event, MissionDoc, WorldDoc};
-use futures::stream::{self, BoxStream, StreamExt};
+use mdle_wire::doc::{AlphabetDoc, Event, MissionDoc, WorldDoc};
 use reqwest::{Method, RequestBuilder, StatusCode};
 use serde::de::DeserializeOwned;
 use serde::Serialize;

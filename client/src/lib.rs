@@ -1,8 +1,8 @@
-//! mdle-client: the wire types of the MDLe behavior bank (shared with the
-//! server), a typed HTTP client, and the `mdle` CLI.
+//! mdle-client: a typed HTTP client of the MDLe behavior bank and the `mdle`
+//! CLI. The wire types live in `mdle-wire`, re-exported here as [`doc`] and
+//! [`api`] so that a client user needs one dependency.
 
-pub mod api;
 pub mod client;
-pub mod wire;
 
 pub use client::{Client, Error};
+pub use mdle_wire::{api, doc};

@@ -4,8 +4,8 @@
 //!
 //! `cargo bench -p mdle-server --bench engine`
 
-use mdle_client::wire::MissionDoc;
 use mdle_server::engine::{document, executor};
+use mdle_wire::doc::MissionDoc;
 use serde_json::json;
 
 fn main() {

@@ -21,10 +21,10 @@
 //! memory growing;
 //! `--dump K` prints field K's mission document.
 
-use mdle_client::wire::{MissionDoc, ObstacleDoc, Outcome, WorldDoc};
 use mdle_server::engine::document::{self, PoolEntry, Resolved};
 use mdle_server::engine::executor::{self, Control, Limits, NoObserver};
 use mdle_server::engine::geometry::{Obstacles, Point, Shape};
+use mdle_wire::doc::{MissionDoc, ObstacleDoc, Outcome, WorldDoc};
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
@@ -238,11 +238,11 @@ struct Run {
     memory: Option<serde_json::Value>,
     message: Option<String>,
     report: Option<serde_json::Value>,
-    execution: mdle_client::wire::Execution,
+    execution: mdle_wire::doc::Execution,
 }
 
 /// The bank pool the service would offer after `ex`: its promoted entries.
-fn pool_of(doc: &MissionDoc, ex: &mdle_client::wire::Execution) -> Vec<PoolEntry> {
+fn pool_of(doc: &MissionDoc, ex: &mdle_wire::doc::Execution) -> Vec<PoolEntry> {
     let m = document::prepare(doc, &Resolved::default()).expect("valid mission");
     mdle_server::engine::bank::decide(&m, ex)
         .into_iter()
@@ -331,7 +331,7 @@ fn main() {
         // A third run without the world memory but with the bank the first
         // one filled (what a mission in another world would be offered).
         let mut doc3 = doc.clone();
-        if let Some(mdle_client::wire::PlannerDoc::Pnmr(p)) = &mut doc3.planner {
+        if let Some(mdle_wire::doc::PlannerDoc::Pnmr(p)) = &mut doc3.planner {
             p.learn = Some(false);
         }
         let r3 = run_with(&doc3, None, pool_of(&doc, &r1.execution));
@@ -407,7 +407,7 @@ fn main() {
         }
         // Without the world memory but offered the bank the first mission filled.
         let mut doc3 = doc.clone();
-        if let Some(mdle_client::wire::PlannerDoc::Pnmr(p)) = &mut doc3.planner {
+        if let Some(mdle_wire::doc::PlannerDoc::Pnmr(p)) = &mut doc3.planner {
             p.learn = Some(false);
         }
         let r3 = run_with(&doc3, None, pool_of(&doc, &r1.execution));

@@ -2,9 +2,9 @@
 //! or runs one mission file without a database (`run`).
 
 use clap::{Parser, Subcommand};
-use mdle_client::wire::MissionDoc;
 use mdle_server::engine::{document, executor, svg};
 use mdle_server::Config;
+use mdle_wire::doc::MissionDoc;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -158,7 +158,7 @@ fn run_file(file: &std::path::Path, svg_out: Option<&std::path::Path>) -> ExitCo
         &mut executor::NoObserver,
     );
     if let Some(out) = svg_out {
-        let world = doc.world.clone().unwrap_or(mdle_client::wire::WorldDoc {
+        let world = doc.world.clone().unwrap_or(mdle_wire::doc::WorldDoc {
             name: "empty".into(),
             description: None,
             obstacles: Vec::new(),

@@ -2,10 +2,10 @@
 //! hand from the paper's text and the closed-form kinematics, not against what
 //! the engine printed.
 
-use mdle_client::wire::{
+use mdle_server::engine::{bank, document, executor};
+use mdle_wire::doc::{
     DecisionReason, EntryKind, Event, Execution, MissionDoc, NodeKind, Outcome, Reason,
 };
-use mdle_server::engine::{bank, document, executor};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 

@@ -2,10 +2,10 @@
 //! `executor::run`: the shared example, a U-shaped trap, exact retracing
 //! (Remark 6.5.2), world memory (§6.5.3), the bank, and a field with no path.
 
-use mdle_client::wire::{Effect, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Performance};
 use mdle_server::engine::bank;
 use mdle_server::engine::document::{self, Mission, PoolEntry, Resolved};
 use mdle_server::engine::executor::{self, Control, Limits, NoObserver};
+use mdle_wire::doc::{Effect, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Performance};
 use serde_json::{json, Value};
 
 fn shared_example() -> MissionDoc {
@@ -60,10 +60,10 @@ fn pose(v: &Value) -> [f64; 3] {
 /// plan, in order (the bank rule relies on it).
 fn assert_report_validates(m: &Mission, ex: &Execution) {
     let rep = report(ex);
-    let atoms: Vec<mdle_client::wire::AtomDoc> =
+    let atoms: Vec<mdle_wire::doc::AtomDoc> =
         serde_json::from_value(rep["atoms"].clone()).expect("atoms");
     let atoms = m.build_atoms(&atoms).expect("the reported atoms compile");
-    let pps: Vec<mdle_client::wire::PartialPlanDoc> =
+    let pps: Vec<mdle_wire::doc::PartialPlanDoc> =
         serde_json::from_value(rep["partial_plans"].clone()).expect("partial plans");
     for (p, d) in pps.iter().enumerate() {
         m.build_partial_plan(&atoms, d)
@@ -222,7 +222,7 @@ fn a_bank_entry_with_a_lower_theta_is_used() {
     // A promoted partial plan that covers the first disk faster than g allows
     // here (its α came from elsewhere): the planner picks it by Θ.
     let doc = mission(json!([]), [0.0, 0.0, 0.0], [40.0, 0.0], json!({"v_max": 1}));
-    let body: mdle_client::wire::BankBody = serde_json::from_value(json!({
+    let body: mdle_wire::doc::BankBody = serde_json::from_value(json!({
         "atoms": [{"name": "go", "u": [1, 0], "t": 1}],
         "partial_plan": {"name": "dash", "behaviors": [{"atom": "go", "alpha": [3, 1], "beta": 2.4}]}
     }))
@@ -246,7 +246,7 @@ fn a_bank_entry_with_a_lower_theta_is_used() {
     }];
     // An entry from another world whose atoms read a sensor this robot lacks:
     // even cheaper on paper, it does not compile here and is set aside.
-    let foreign: mdle_client::wire::BankBody = serde_json::from_value(json!({
+    let foreign: mdle_wire::doc::BankBody = serde_json::from_value(json!({
         "atoms": [{"name": "forward", "u": [1, 0], "xi": "range > 10", "t": 1}],
         "behavior": {"name": "b", "atoms": [{"atom": "forward", "alpha": [5, 0], "beta": 1}]}
     }))

@@ -1,8 +1,8 @@
 //! Invariants of the executor (SPEC §5) as property tests, and an independent
 //! check of the integrator against closed forms.
 
-use mdle_client::wire::{Execution, MissionDoc, NodeKind, Outcome, Reason};
 use mdle_server::engine::{document, executor};
+use mdle_wire::doc::{Execution, MissionDoc, NodeKind, Outcome, Reason};
 use proptest::prelude::*;
 use serde_json::json;
 

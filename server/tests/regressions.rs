@@ -1,9 +1,7 @@
 //! Regression tests, each named after the defect it pins (found in review).
 
-use mdle_client::wire::{
-    DecisionReason, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Reason,
-};
 use mdle_server::engine::{bank, document, executor};
+use mdle_wire::doc::{DecisionReason, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Reason};
 use serde_json::{json, Value};
 
 fn mission(v: Value) -> MissionDoc {

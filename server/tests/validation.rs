@@ -1,7 +1,7 @@
 //! Bad documents give typed validation errors naming the field, never a panic.
 
-use mdle_client::wire::MissionDoc;
 use mdle_server::engine::document::{self, ValidationErrors};
+use mdle_wire::doc::MissionDoc;
 use proptest::prelude::*;
 use serde_json::{json, Value};
 
@@ -257,7 +257,7 @@ fn bad_documents_name_the_field() {
 
 #[test]
 fn stored_alphabets_are_checked_on_their_own() {
-    let ok: mdle_client::wire::AlphabetDoc =
+    let ok: mdle_wire::doc::AlphabetDoc =
         serde_json::from_value(base()["alphabet"].clone()).unwrap();
     document::validate_alphabet(&ok).unwrap();
     let mut bad = ok.clone();

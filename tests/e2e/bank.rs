@@ -15,10 +15,10 @@
 
 use crate::helpers::{example, TestApp};
 use crate::schema::Spec;
-use mdle_client::api::{BankQuery, BankSort, ReplayRequest};
-use mdle_client::wire::{BankMode, DecisionReason, EntryKind, Outcome};
+use mdle_wire::api::{BankQuery, BankSort, ReplayRequest};
+use mdle_wire::doc::{BankMode, DecisionReason, EntryKind, Outcome};
 
-fn count(log: &[mdle_client::api::BankLogRow], reason: DecisionReason) -> usize {
+fn count(log: &[mdle_wire::api::BankLogRow], reason: DecisionReason) -> usize {
     log.iter().filter(|l| l.reason == reason).count()
 }
 
@@ -329,7 +329,7 @@ async fn bank_reads_serve_the_same_json_as_the_typed_entries() {
             .unwrap();
         assert_eq!(raw.status, 200, "{path}");
         assert_eq!(raw.content_type.as_deref(), Some("application/json"));
-        let page: mdle_client::api::Page<mdle_client::api::BankEntry> =
+        let page: mdle_wire::api::Page<mdle_wire::api::BankEntry> =
             serde_json::from_slice(&raw.body).unwrap();
         assert!(!page.items.is_empty(), "{path}");
         let served: serde_json::Value = serde_json::from_slice(&raw.body).unwrap();

@@ -1,9 +1,9 @@
 //! The real server on 127.0.0.1:0, driven through `mdle_client`.
 
-use mdle_client::api::{MissionResult, MissionStatus};
-use mdle_client::wire::MissionDoc;
 use mdle_client::Client;
 use mdle_server::Config;
+use mdle_wire::api::{MissionResult, MissionStatus};
+use mdle_wire::doc::MissionDoc;
 use std::path::PathBuf;
 use std::time::Duration;
 use tokio::sync::oneshot;

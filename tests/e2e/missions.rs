@@ -4,10 +4,10 @@
 use crate::helpers::{example, examples_dir, long_mission, small_mission, test_config, TestApp};
 use crate::schema::Spec;
 use futures::StreamExt;
-use mdle_client::api::MissionStatus;
 use mdle_client::client::{MissionEvent, Submitted};
-use mdle_client::wire::{Outcome, WorldDoc};
 use mdle_server::Config;
+use mdle_wire::api::MissionStatus;
+use mdle_wire::doc::{Outcome, WorldDoc};
 use reqwest::Method;
 use std::time::Duration;
 
@@ -296,7 +296,7 @@ async fn civ_and_cancel_act_on_a_running_mission() {
     assert!(
         r.events
             .iter()
-            .any(|e| e.name == "spinning" && e.reason == mdle_client::wire::Reason::Inhibited),
+            .any(|e| e.name == "spinning" && e.reason == mdle_wire::doc::Reason::Inhibited),
         "no inhibited event"
     );
     assert!(r.final_time < 50_000.0);

@@ -2,8 +2,8 @@
 //! server stopped) all end `succeeded` or `failed` after a start on the same file.
 
 use crate::helpers::{long_mission, remove_db, small_mission, temp_db, test_config, TestApp};
-use mdle_client::api::MissionStatus;
 use mdle_server::Config;
+use mdle_wire::api::MissionStatus;
 use std::time::Duration;
 
 #[tokio::test]

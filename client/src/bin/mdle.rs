@@ -24,11 +24,11 @@ macro_rules! println {
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
-use mdle_client::api::{
+use mdle_client::client::{to_pretty, Client, MissionEvent, Submitted};
+use mdle_wire::api::{
     BankEntry, BankQuery, BankSort, MissionRecord, MissionResult, MissionStatus, ReplayRequest,
 };
-use mdle_client::client::{to_pretty, Client, MissionEvent, Submitted};
-use mdle_client::wire::{EntryKind, MissionDoc};
+use mdle_wire::doc::{EntryKind, MissionDoc};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]

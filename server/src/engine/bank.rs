@@ -11,7 +11,7 @@
 use super::document::Mission;
 use super::language::{Atom, PartialPlan};
 use super::waypoints::wrap;
-use mdle_client::wire::{
+use mdle_wire::doc::{
     AlphabetDoc, AtomDoc, BankBody, BankMode, BehaviorDoc, BehaviorItem, DecisionReason, Effect,
     EntryKind, Event, Execution, InterruptCounts, MissionDoc, NodeKind, Outcome, PartialPlanDoc,
     PartialPlanItem, Performance, Reason, ScaledAtomDoc,

@@ -3,7 +3,7 @@
 //! Every error names the path of the offending field, e.g.
 //! `plan[0].behaviors[1].atoms[0].alpha`.
 
-use mdle_client::wire::{AlphabetDoc, BankBody, MissionDoc, WorldDoc};
+use mdle_wire::doc::{AlphabetDoc, BankBody, MissionDoc, WorldDoc};
 use serde::Serialize;
 use std::collections::HashMap;
 
@@ -67,18 +67,18 @@ pub struct PoolEntry {
     /// Bank entry id.
     pub id: i64,
     /// Behavior or partial plan.
-    pub kind: mdle_client::wire::EntryKind,
+    pub kind: mdle_wire::doc::EntryKind,
     /// The cleaned program.
     pub body: BankBody,
     /// Its displacement in its start frame.
-    pub effect: mdle_client::wire::Effect,
+    pub effect: mdle_wire::doc::Effect,
     /// Its measures.
-    pub performance: mdle_client::wire::Performance,
+    pub performance: mdle_wire::doc::Performance,
 }
 
 /// The ids a mission document refers to.
 pub fn references(doc: &MissionDoc) -> References {
-    use mdle_client::wire::{BehaviorItem, PartialPlanItem};
+    use mdle_wire::doc::{BehaviorItem, PartialPlanItem};
     let mut bank_ids = Vec::new();
     for pp in doc.plan.iter().flatten() {
         match pp {
@@ -108,7 +108,7 @@ use super::geometry::{Obstacles, Point, Shape};
 use super::language::{Alphabet, Atom, Behavior, Goal, PartialPlan, ScaledAtom};
 use super::model::{Dynamics, Model};
 use super::sensors::{Sensor, SensorKind};
-use mdle_client::wire::{
+use mdle_wire::doc::{
     AtomDoc, BankMode, BehaviorDoc, BehaviorItem, ExprSrc, ModelDoc, ObstacleDoc, PartialPlanDoc,
     PartialPlanItem, PlannerDoc, PnmrDoc, RobotDoc, ScaledAtomDoc, SensorDoc,
 };
@@ -927,7 +927,7 @@ fn timer(
     }
 }
 
-fn goal(errs: &mut Errors, p: &str, g: &mdle_client::wire::GoalDoc) -> Option<Goal> {
+fn goal(errs: &mut Errors, p: &str, g: &mdle_wire::doc::GoalDoc) -> Option<Goal> {
     let ok = errs.range(&format!("{p}.x"), g.x, -MAX_COORD, MAX_COORD, false)
         & errs.range(&format!("{p}.y"), g.y, -MAX_COORD, MAX_COORD, false)
         & errs.range(&format!("{p}.radius"), g.radius, 0.0, MAX_COORD, true);

@@ -16,7 +16,7 @@ use super::expr::Expr;
 use super::geometry::Point;
 use super::language::{Goal, PartialPlan, ScaledAtom};
 use super::waypoints::wrap;
-use mdle_client::wire::{Event, Execution, NodeKind, Outcome, Performance, Reason};
+use mdle_wire::doc::{Event, Execution, NodeKind, Outcome, Performance, Reason};
 use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;

@@ -2,7 +2,7 @@
 //! plans and plans, as validated domain types (built by [`super::document`]).
 
 use super::expr::Expr;
-use mdle_client::wire::{AtomDoc, BehaviorDoc, ExprSrc, GoalDoc, PartialPlanDoc, ScaledAtomDoc};
+use mdle_wire::doc::{AtomDoc, BehaviorDoc, ExprSrc, GoalDoc, PartialPlanDoc, ScaledAtomDoc};
 use std::sync::Arc;
 
 /// An atom σ = (U, ξ^a, T^a) (§6.2), compiled against the mission's scope.
@@ -149,7 +149,7 @@ impl PartialPlan {
 
     /// Back to the document form (atomic behaviors written out as behaviors).
     pub fn to_doc(&self) -> PartialPlanDoc {
-        use mdle_client::wire::BehaviorItem;
+        use mdle_wire::doc::BehaviorItem;
         PartialPlanDoc {
             name: self.name.clone(),
             description: None,

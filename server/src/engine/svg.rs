@@ -1,7 +1,7 @@
 //! Pictures of executions: the world, the path, the interrupt points and (for
 //! planner missions) the obstacle-free disks, as SVG (cf. Fig. 6.1, 6.2, 6.8).
 
-use mdle_client::wire::{Execution, GoalDoc, NodeKind, ObstacleDoc, Reason, WorldDoc};
+use mdle_wire::doc::{Execution, GoalDoc, NodeKind, ObstacleDoc, Reason, WorldDoc};
 use std::fmt::Write;
 
 /// Draws `execution` in `world`: obstacles in grey, the path in blue, level-0

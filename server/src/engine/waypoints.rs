@@ -3,7 +3,7 @@
 //! `Γ^p_i = ((±s, |θ_i1|/s) σ_turn (s, d_i/s) σ_move (±s, |θ_i2|/s) σ_turn)`,
 //! θ_i1 and θ_i2 wrapped to (-π, π]; a turn of zero angle is left out.
 
-use mdle_client::wire::{BehaviorItem, PartialPlanDoc, ScaledAtomDoc};
+use mdle_wire::doc::{BehaviorItem, PartialPlanDoc, ScaledAtomDoc};
 
 /// Maps an angle to (-π, π].
 pub fn wrap(a: f64) -> f64 {

@@ -8,7 +8,7 @@ use crate::store::StoreError;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use mdle_client::api::{ErrorBody, ErrorDetail, FieldError};
+use mdle_wire::api::{ErrorBody, ErrorDetail, FieldError};
 
 /// What a handler can answer instead of a success.
 #[derive(Debug, thiserror::Error)]

@@ -8,7 +8,7 @@ use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 use axum::http::{header, HeaderMap, StatusCode};
-use mdle_client::api::FieldError;
+use mdle_wire::api::FieldError;
 use serde::de::DeserializeOwned;
 
 /// A JSON body parsed with field paths in its errors.
@@ -224,7 +224,7 @@ impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for AppPath
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mdle_client::wire::MissionDoc;
+    use mdle_wire::doc::MissionDoc;
 
     fn details(e: ApiError) -> (StatusCode, Vec<FieldError>) {
         let s = e.status();

@@ -2,8 +2,8 @@
 //! before the engine validates the document's meaning. Every violation is a
 //! 422 naming the field.
 
-use mdle_client::api::FieldError;
-use mdle_client::wire::{AlphabetDoc, MissionDoc, WorldDoc};
+use mdle_wire::api::FieldError;
+use mdle_wire::doc::{AlphabetDoc, MissionDoc, WorldDoc};
 use serde_json::Value;
 
 /// Largest magnitude of any number in a document.

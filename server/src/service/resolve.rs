@@ -4,7 +4,7 @@
 use super::error::ApiError;
 use crate::engine::document::{self, Resolved};
 use crate::store::{Store, StoreError};
-use mdle_client::wire::{BehaviorItem, MissionDoc, PartialPlanItem, PlannerDoc};
+use mdle_wire::doc::{BehaviorItem, MissionDoc, PartialPlanItem, PlannerDoc};
 
 /// Size of the bank pool offered to a planner.
 pub const BANK_POOL: u32 = 200;

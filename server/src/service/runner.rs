@@ -11,8 +11,8 @@
 use super::resolve::resolve;
 use crate::engine::{bank, document, executor};
 use crate::store::{Finish, Store};
-use mdle_client::api::{MissionStatus, Progress};
-use mdle_client::wire::{BankMode, Event, Execution, Outcome};
+use mdle_wire::api::{MissionStatus, Progress};
+use mdle_wire::doc::{BankMode, Event, Execution, Outcome};
 use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -301,7 +301,7 @@ impl Runner {
 /// What to store of a finished execution.
 fn finish_of(
     id: i64,
-    doc: &mdle_client::wire::MissionDoc,
+    doc: &mdle_wire::doc::MissionDoc,
     execution: Execution,
     decisions: Vec<bank::Decision>,
 ) -> Finish {

@@ -3,8 +3,8 @@
 use super::bank::{apply_decisions_tx, AppliedDecision};
 use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, StoreError};
 use crate::engine::bank::Decision;
-use mdle_client::api::{MissionRecord, MissionResult, MissionStatus, Page};
-use mdle_client::wire::{Event, Execution, MissionDoc, Outcome, Performance};
+use mdle_wire::api::{MissionRecord, MissionResult, MissionStatus, Page};
+use mdle_wire::doc::{Event, Execution, MissionDoc, Outcome, Performance};
 use sqlx::{QueryBuilder, Row, Sqlite};
 
 /// Events inserted by one statement (3 parameters each, well under SQLite's limit).

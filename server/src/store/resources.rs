@@ -1,8 +1,8 @@
 //! Stored alphabets and worlds, and the per-world planner memory.
 
 use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, StoreError};
-use mdle_client::api::{Page, StoredAlphabet, StoredWorld};
-use mdle_client::wire::{AlphabetDoc, WorldDoc};
+use mdle_wire::api::{Page, StoredAlphabet, StoredWorld};
+use mdle_wire::doc::{AlphabetDoc, WorldDoc};
 use sqlx::Row;
 
 #[derive(sqlx::FromRow)]

@@ -6,7 +6,7 @@
 use super::super::executor::Sim;
 use super::super::language::Atom;
 use super::super::waypoints::wrap;
-use mdle_client::wire::{AtomDoc, BehaviorItem, ExprSrc, NodeKind, PartialPlanDoc, ScaledAtomDoc};
+use mdle_wire::doc::{AtomDoc, BehaviorItem, ExprSrc, NodeKind, PartialPlanDoc, ScaledAtomDoc};
 use std::f64::consts::TAU;
 use std::sync::Arc;
 

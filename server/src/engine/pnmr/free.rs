@@ -188,7 +188,7 @@ impl Planner<'_> {
             .map(|a| a.name.clone())
             .zip(names)
             .collect();
-        let fix = |sa: &mut mdle_client::wire::ScaledAtomDoc| {
+        let fix = |sa: &mut mdle_wire::doc::ScaledAtomDoc| {
             if let Some(n) = rename.get(&sa.atom) {
                 sa.atom = n.clone();
             }
@@ -226,7 +226,7 @@ impl Planner<'_> {
             }
             _ => return None,
         };
-        doc.xi = Some(mdle_client::wire::ExprSrc::Text(match &doc.xi {
+        doc.xi = Some(mdle_wire::doc::ExprSrc::Text(match &doc.xi {
             Some(x) => format!("({}) && {guard}", x.to_source()),
             None => guard,
         }));

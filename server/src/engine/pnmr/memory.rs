@@ -10,7 +10,7 @@
 
 use super::super::geometry::Point;
 use super::local::Disk;
-use mdle_client::wire::{AtomDoc, PartialPlanDoc};
+use mdle_wire::doc::{AtomDoc, PartialPlanDoc};
 use serde::{Deserialize, Serialize};
 
 /// Most disks kept per world (the largest win).

@@ -50,7 +50,7 @@ use super::geometry::Point;
 use super::sensors::SensorKind;
 use alphabet::{partial_plan_doc, Alphabet, Ring, Step};
 use local::{Charges, Disk, Field, Scan};
-use mdle_client::wire::{BehaviorItem, EntryKind, PartialPlanDoc, PnmrDoc};
+use mdle_wire::doc::{BehaviorItem, EntryKind, PartialPlanDoc, PnmrDoc};
 use memory::{StoredPlan, WorldMemory};
 use serde_json::{json, Value};
 use std::collections::HashMap;

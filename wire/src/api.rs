@@ -1,9 +1,9 @@
 //! HTTP-level wire types of the MDLe behavior bank (SPEC §8): the error body,
 //! the list envelope, mission records and results, bank entries and the bank
 //! log, stored alphabets and worlds. Shared by the server and the client; the
-//! documents themselves are in [`crate::wire`].
+//! documents themselves are in [`crate::doc`].
 
-use crate::wire::{
+use crate::doc::{
     AlphabetDoc, BankBody, DecisionReason, Effect, EntryKind, Event, InterruptCounts, MissionDoc,
     Outcome, Performance, WorldDoc,
 };
