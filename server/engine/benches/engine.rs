@@ -4,7 +4,7 @@
 //!
 //! `cargo bench -p mdle-server --bench engine`
 
-use mdle_server::engine::{document, executor};
+use mdle_engine::{document, executor};
 use mdle_wire::doc::MissionDoc;
 use serde_json::json;
 
