@@ -78,27 +78,8 @@ pub enum MissionStatus {
 }
 
 impl MissionStatus {
-    /// The name used on the wire and in the store.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            MissionStatus::Queued => "queued",
-            MissionStatus::Running => "running",
-            MissionStatus::Succeeded => "succeeded",
-            MissionStatus::Failed => "failed",
-            MissionStatus::Cancelled => "cancelled",
-        }
-    }
-    /// Parses [`MissionStatus::as_str`].
-    pub fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "queued" => MissionStatus::Queued,
-            "running" => MissionStatus::Running,
-            "succeeded" => MissionStatus::Succeeded,
-            "failed" => MissionStatus::Failed,
-            "cancelled" => MissionStatus::Cancelled,
-            _ => return None,
-        })
-    }
+    // `as_str` and `parse`: see `crate::names`.
+
     /// Whether the mission will not change any more.
     pub fn is_final(self) -> bool {
         matches!(

@@ -2,7 +2,9 @@
 //!
 //! - [`doc`]: the documents (missions, alphabets, worlds, plans) and what an
 //!   execution reports (events, performance, outcome, bank bodies);
-//! - [`api`]: the HTTP-level bodies (errors, lists, mission records, bank entries).
+//! - [`api`]: the HTTP-level bodies (errors, lists, mission records, bank entries);
+//! - the text names of the unit enums (`as_str`, `parse` of [`api::MissionStatus`],
+//!   [`doc::Outcome`], [`doc::EntryKind`], [`doc::DecisionReason`]), serde's own.
 //!
 //! Both the server (`mdle-server`) and the client (`mdle-client`) use these types,
 //! so the engine links no HTTP client and no CLI parser. The reference for every
@@ -10,3 +12,4 @@
 
 pub mod api;
 pub mod doc;
+mod names;
