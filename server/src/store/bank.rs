@@ -1,24 +1,18 @@
-//! The behavior bank (SPEC §6): entries deduplicated by canonical key, and the
-//! bank log of every decision of the emergent-behavior rule.
+//! Reading the behavior bank (SPEC §6): its entries, deduplicated by canonical
+//! key, and the bank log of every decision of the emergent-behavior rule (both
+//! written by [`super::decisions`]).
 
-use super::missions::enum_name;
-use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, StoreError};
-use crate::engine::bank::Decision;
+use super::codec::{
+    from_json, from_name, id_cursor, parse_id_cursor, parse_theta_cursor, theta_cursor,
+};
+use super::error::{Result, StoreError};
+use super::Store;
 use crate::engine::document::PoolEntry;
 use mdle_wire::api::{BankEntry, BankLogRow, BankQuery, BankSort, Page};
 use mdle_wire::doc::{DecisionReason, EntryKind};
 use serde::Serialize;
 use serde_json::value::RawValue;
-use sqlx::{QueryBuilder, Row, Sqlite, Transaction};
-
-/// What became of one decision once applied.
-#[derive(Clone, Debug, PartialEq)]
-pub struct AppliedDecision {
-    /// The decision's reason after deduplication (`promoted` may become `duplicate`).
-    pub reason: DecisionReason,
-    /// The entry stored or updated.
-    pub entry_id: Option<i64>,
-}
+use sqlx::{QueryBuilder, Row, Sqlite};
 
 #[derive(sqlx::FromRow)]
 struct EntryRow {
@@ -47,15 +41,11 @@ const ENTRY_COLUMNS: &str = "id, kind, name, key, model, alphabet_id, world_id, 
      effect, interrupts, source_mission, start_state, start_time, end_state, times_seen, times_used, \
      created_at, theta";
 
-fn kind_from(s: &str) -> Result<EntryKind> {
-    from_json("entry kind", &format!("\"{s}\""))
-}
-
 impl EntryRow {
     fn entry(self) -> Result<BankEntry> {
         Ok(BankEntry {
             id: self.id,
-            kind: kind_from(&self.kind)?,
+            kind: from_name("entry kind", &self.kind, EntryKind::parse)?,
             name: self.name,
             key: self.key,
             model: self.model,
@@ -109,7 +99,7 @@ fn raw<'a>(what: &str, text: &'a str) -> Result<&'a RawValue> {
 impl EntryRow {
     /// Appends the entry's JSON to `out`.
     fn write_json(&self, out: &mut Vec<u8>) -> Result<()> {
-        if !matches!(self.kind.as_str(), "behavior" | "partial_plan") {
+        if EntryKind::parse(&self.kind).is_none() {
             return Err(StoreError::Corrupt(format!("entry kind {}", self.kind)));
         }
         let e = RawEntry {
@@ -136,130 +126,7 @@ impl EntryRow {
     }
 }
 
-/// Applies decisions of the bank rule inside `tx`: a `promoted` candidate whose
-/// key exists becomes `duplicate` (`times_seen + 1`, the lower Θ kept), else it
-/// is inserted; every decision is logged.
-pub(super) async fn apply_decisions_tx(
-    tx: &mut Transaction<'_, Sqlite>,
-    mission_id: i64,
-    alphabet_id: Option<i64>,
-    world_id: Option<i64>,
-    decisions: &[Decision],
-) -> Result<Vec<AppliedDecision>> {
-    let mut applied = Vec::with_capacity(decisions.len());
-    for d in decisions {
-        let mut reason = d.reason;
-        let mut entry_id = None;
-        let mut message = d.message.clone();
-        if let (DecisionReason::Promoted, Some(c)) = (d.reason, &d.candidate) {
-            let existing = sqlx::query("SELECT id, theta FROM bank_entries WHERE key = ?")
-                .bind(&c.key)
-                .fetch_optional(&mut **tx)
-                .await?;
-            match existing {
-                Some(row) => {
-                    let id: i64 = row.get(0);
-                    let theta: f64 = row.get(1);
-                    reason = DecisionReason::Duplicate;
-                    entry_id = Some(id);
-                    let lower = c.performance.theta < theta;
-                    message = format!(
-                        "same canonical key as bank entry {id}; {}",
-                        if lower {
-                            "this execution has a lower Θ and replaces its body"
-                        } else {
-                            "the stored entry keeps its lower or equal Θ"
-                        }
-                    );
-                    sqlx::query("UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = ?")
-                        .bind(id)
-                        .execute(&mut **tx)
-                        .await?;
-                    if lower {
-                        sqlx::query(
-                            "UPDATE bank_entries SET body = ?, performance = ?, theta = ?, effect = ?, \
-                             interrupts = ?, source_mission = ?, start_state = ?, start_time = ?, \
-                             end_state = ? WHERE id = ?",
-                        )
-                        .bind(to_json(&c.body))
-                        .bind(to_json(&c.performance))
-                        .bind(c.performance.theta)
-                        .bind(to_json(&c.effect))
-                        .bind(to_json(&c.interrupts))
-                        .bind(mission_id)
-                        .bind(to_json(&c.start_state))
-                        .bind(c.start_time)
-                        .bind(to_json(&c.end_state))
-                        .bind(id)
-                        .execute(&mut **tx)
-                        .await?;
-                    }
-                }
-                None => {
-                    let id: i64 = sqlx::query_scalar(
-                        "INSERT INTO bank_entries (key, kind, name, model, alphabet_id, world_id, body, \
-                         performance, theta, effect, interrupts, source_mission, start_state, start_time, \
-                         end_state) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
-                    )
-                    .bind(&c.key)
-                    .bind(enum_name(&d.kind))
-                    .bind(&d.name)
-                    .bind(&c.model)
-                    .bind(alphabet_id)
-                    .bind(world_id)
-                    .bind(to_json(&c.body))
-                    .bind(to_json(&c.performance))
-                    .bind(c.performance.theta)
-                    .bind(to_json(&c.effect))
-                    .bind(to_json(&c.interrupts))
-                    .bind(mission_id)
-                    .bind(to_json(&c.start_state))
-                    .bind(c.start_time)
-                    .bind(to_json(&c.end_state))
-                    .fetch_one(&mut **tx)
-                    .await?;
-                    entry_id = Some(id);
-                }
-            }
-        }
-        sqlx::query(
-            "INSERT INTO bank_log (mission_id, kind, name, path, reason, message, entry_id) \
-             VALUES (?, ?, ?, ?, ?, ?, ?)",
-        )
-        .bind(mission_id)
-        .bind(enum_name(&d.kind))
-        .bind(&d.name)
-        .bind(to_json(&d.path))
-        .bind(enum_name(&reason))
-        .bind(&message)
-        .bind(entry_id)
-        .execute(&mut **tx)
-        .await?;
-        applied.push(AppliedDecision { reason, entry_id });
-    }
-    Ok(applied)
-}
-
 impl Store {
-    /// Applies decisions of the bank rule for a stored mission in their own
-    /// transaction (the service does it inside [`Store::finish_mission`]).
-    pub async fn apply_decisions(
-        &self,
-        mission_id: i64,
-        decisions: &[Decision],
-    ) -> Result<Vec<AppliedDecision>> {
-        let mut tx = self.writer.begin().await?;
-        let row = sqlx::query("SELECT world_id, alphabet_id FROM missions WHERE id = ?")
-            .bind(mission_id)
-            .fetch_optional(&mut *tx)
-            .await?
-            .ok_or(StoreError::NotFound("mission"))?;
-        let applied =
-            apply_decisions_tx(&mut tx, mission_id, row.get(1), row.get(0), decisions).await?;
-        tx.commit().await?;
-        Ok(applied)
-    }
-
     /// One bank entry.
     pub async fn bank_entry(&self, id: i64) -> Result<BankEntry> {
         let sql = format!("SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id = ?");
@@ -342,7 +209,7 @@ impl Store {
             "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE 1 = 1"
         ));
         if let Some(kind) = query.kind {
-            q.push(" AND kind = ").push_bind(enum_name(&kind));
+            q.push(" AND kind = ").push_bind(kind.as_str());
         }
         if let Some(model) = &query.model {
             q.push(" AND model = ").push_bind(model.clone());
@@ -380,7 +247,7 @@ impl Store {
             rows.truncate(limit as usize);
             rows.last().map(|r| match sort {
                 BankSort::CreatedAt => id_cursor(r.id),
-                BankSort::Theta => format!("t{}:{}", r.theta, r.id),
+                BankSort::Theta => theta_cursor(r.theta, r.id),
             })
         } else {
             None
@@ -426,10 +293,10 @@ impl Store {
                 Ok(BankLogRow {
                     id: r.get(0),
                     mission_id: r.get(1),
-                    kind: kind_from(r.get::<&str, _>(2))?,
+                    kind: from_name("entry kind", r.get(2), EntryKind::parse)?,
                     name: r.get(3),
                     path: from_json("bank log path", r.get::<&str, _>(4))?,
-                    reason: from_json("bank log reason", &format!("\"{}\"", r.get::<&str, _>(5)))?,
+                    reason: from_name("bank log reason", r.get(5), DecisionReason::parse)?,
                     message: r.get(6),
                     entry_id: r.get(7),
                     created_at: r.get(8),
@@ -444,15 +311,4 @@ impl Store {
             .fetch_one(&self.reader)
             .await?)
     }
-}
-
-fn parse_theta_cursor(c: &str) -> Result<(f64, i64)> {
-    let rest = c.strip_prefix('t').ok_or(StoreError::InvalidCursor)?;
-    let (theta, id) = rest.rsplit_once(':').ok_or(StoreError::InvalidCursor)?;
-    let theta: f64 = theta.parse().map_err(|_| StoreError::InvalidCursor)?;
-    let id: i64 = id.parse().map_err(|_| StoreError::InvalidCursor)?;
-    if !theta.is_finite() {
-        return Err(StoreError::InvalidCursor);
-    }
-    Ok((theta, id))
 }

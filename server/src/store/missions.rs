@@ -1,7 +1,9 @@
 //! Missions, their events, their results and their recovery after a restart.
 
-use super::bank::{apply_decisions_tx, AppliedDecision};
-use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, StoreError};
+use super::codec::{from_json, from_name, id_cursor, parse_id_cursor, to_json};
+use super::decisions::{apply_decisions_tx, AppliedDecision};
+use super::error::{Result, StoreError};
+use super::Store;
 use crate::engine::bank::Decision;
 use mdle_wire::api::{MissionRecord, MissionResult, MissionStatus, Page};
 use mdle_wire::doc::{Event, Execution, MissionDoc, Outcome, Performance};
@@ -48,8 +50,7 @@ const COLUMNS: &str =
 impl MissionRow {
     /// The mission's status.
     pub fn status(&self) -> Result<MissionStatus> {
-        MissionStatus::parse(&self.status)
-            .ok_or_else(|| StoreError::Corrupt(format!("mission status {}", self.status)))
+        from_name("mission status", &self.status, MissionStatus::parse)
     }
 
     /// The stored document.
@@ -60,7 +61,7 @@ impl MissionRow {
     fn outcome(&self) -> Result<Option<Outcome>> {
         self.outcome
             .as_deref()
-            .map(|o| from_json("outcome", &format!("\"{o}\"")))
+            .map(|o| from_name("outcome", o, Outcome::parse))
             .transpose()
     }
 
@@ -109,14 +110,6 @@ pub struct Finish {
     pub world_memory: Option<(i64, serde_json::Value)>,
     /// Bank entries a planner drew on (their `times_used` goes up).
     pub bank_used: Vec<i64>,
-}
-
-/// Enum names as written by serde (`"goal_reached"`).
-pub(super) fn enum_name<T: serde::Serialize>(v: &T) -> String {
-    match serde_json::to_value(v) {
-        Ok(serde_json::Value::String(s)) => s,
-        _ => String::new(),
-    }
 }
 
 impl Store {
@@ -327,7 +320,7 @@ impl Store {
              RETURNING world_id, alphabet_id",
         )
         .bind(f.status.as_str())
-        .bind(f.outcome.map(|o| enum_name(&o)))
+        .bind(f.outcome.map(Outcome::as_str))
         .bind(&f.message)
         .bind(execution.as_ref().map(to_json))
         .bind(f.id)

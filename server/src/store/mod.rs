@@ -29,10 +29,14 @@
 //!   connection.
 
 mod bank;
+mod codec;
+mod decisions;
+mod error;
 mod missions;
 mod resources;
 
-pub use bank::AppliedDecision;
+pub use decisions::AppliedDecision;
+pub use error::{Result, StoreError};
 pub use missions::{Finish, MissionRow};
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
@@ -42,32 +46,6 @@ use std::time::Duration;
 
 /// The migrations of `migrations/`, embedded at build time.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations");
-
-/// What can go wrong in the store.
-#[derive(Debug, thiserror::Error)]
-pub enum StoreError {
-    /// No row with that id.
-    #[error("{0} not found")]
-    NotFound(&'static str),
-    /// A uniqueness or state conflict.
-    #[error("conflict: {0}")]
-    Conflict(String),
-    /// A cursor that this store did not hand out.
-    #[error("invalid cursor")]
-    InvalidCursor,
-    /// A stored JSON value that no longer decodes (a bug or a manual edit).
-    #[error("corrupt stored value: {0}")]
-    Corrupt(String),
-    /// The database failed (I/O, lock timeout, closed pool...).
-    #[error("database error: {0}")]
-    Database(#[from] sqlx::Error),
-    /// Applying the migrations failed.
-    #[error("migration error: {0}")]
-    Migrate(#[from] sqlx::migrate::MigrateError),
-}
-
-/// Result of the store.
-pub type Result<T, E = StoreError> = std::result::Result<T, E>;
 
 /// Handle on the database; cheap to clone.
 #[derive(Clone, Debug)]
@@ -149,25 +127,4 @@ impl Store {
         sqlx::query("SELECT 1").execute(&self.reader).await?;
         Ok(())
     }
-}
-
-/// Encodes a value as stored JSON text.
-fn to_json<T: serde::Serialize>(v: &T) -> String {
-    serde_json::to_string(v).unwrap_or_else(|_| "null".into())
-}
-
-/// Decodes stored JSON text.
-fn from_json<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> Result<T> {
-    serde_json::from_str(text).map_err(|e| StoreError::Corrupt(format!("{what}: {e}")))
-}
-
-/// Cursors are opaque to clients: `i<id>` for id order, `t<theta>:<id>` for Θ order.
-fn id_cursor(id: i64) -> String {
-    format!("i{id}")
-}
-
-fn parse_id_cursor(c: &str) -> Result<i64> {
-    c.strip_prefix('i')
-        .and_then(|s| s.parse::<i64>().ok())
-        .ok_or(StoreError::InvalidCursor)
 }

@@ -1,6 +1,8 @@
 //! Stored alphabets and worlds, and the per-world planner memory.
 
-use super::{from_json, id_cursor, parse_id_cursor, to_json, Result, Store, StoreError};
+use super::codec::{from_json, id_cursor, parse_id_cursor, to_json};
+use super::error::{Result, StoreError};
+use super::Store;
 use mdle_wire::api::{Page, StoredAlphabet, StoredWorld};
 use mdle_wire::doc::{AlphabetDoc, WorldDoc};
 use sqlx::Row;
