@@ -2,7 +2,7 @@
 
 use crate::helpers::TestApp;
 use crate::schema::Spec;
-use mdle_server::service::ROUTES;
+use mdle_server::service::{api, route_table};
 use reqwest::Method;
 use std::collections::BTreeSet;
 
@@ -20,24 +20,82 @@ fn documented(spec: &Spec) -> BTreeSet<(String, String)> {
     out
 }
 
+/// How the routes of a router and the operations of `openapi.yaml` differ.
+#[derive(Debug, Default, PartialEq)]
+struct Mismatch {
+    /// Routed, not in the spec.
+    undocumented: Vec<(String, String)>,
+    /// In the spec, not routed.
+    unrouted: Vec<(String, String)>,
+}
+
+/// Compares a router's table of `(method, path)` with the documented operations.
+fn compare(routed: &[(&str, &str)], documented: &BTreeSet<(String, String)>) -> Mismatch {
+    let routed: BTreeSet<(String, String)> = routed
+        .iter()
+        .map(|(m, p)| (m.to_string(), p.to_string()))
+        .collect();
+    Mismatch {
+        undocumented: routed.difference(documented).cloned().collect(),
+        unrouted: documented.difference(&routed).cloned().collect(),
+    }
+}
+
+fn pairs(v: &[(&str, &str)]) -> Vec<(String, String)> {
+    v.iter()
+        .map(|(m, p)| (m.to_string(), p.to_string()))
+        .collect()
+}
+
 #[test]
 fn every_route_is_documented_and_every_documented_path_is_routed() {
     let spec = Spec::load();
     assert_eq!(spec.doc["openapi"], "3.0.3");
-    let routed: BTreeSet<(String, String)> = ROUTES
-        .iter()
-        .map(|(m, p)| (m.to_string(), p.to_string()))
-        .collect();
-    let documented = documented(&spec);
-    let missing: Vec<_> = routed.difference(&documented).collect();
-    let extra: Vec<_> = documented.difference(&routed).collect();
+    let table = route_table();
+    assert!(table.len() >= 19, "only {} routes recorded", table.len());
+    let m = compare(&table, &documented(&spec));
     assert!(
-        missing.is_empty(),
-        "routes not in openapi.yaml: {missing:?}"
+        m.undocumented.is_empty(),
+        "routes not in openapi.yaml: {:?}",
+        m.undocumented
     );
     assert!(
-        extra.is_empty(),
-        "paths of openapi.yaml not routed: {extra:?}"
+        m.unrouted.is_empty(),
+        "paths of openapi.yaml not routed: {:?}",
+        m.unrouted
+    );
+}
+
+/// The table is read from the router as it is built: a route added to it and
+/// to no spec is reported, and so is a documented path that nothing routes.
+#[test]
+fn a_route_missing_from_the_spec_is_reported_and_so_is_a_path_missing_from_the_router() {
+    let spec = Spec::load();
+    let documented = documented(&spec);
+    let routes = api()
+        .get("/v1/undocumented", || async {})
+        .post("/healthz", || async {});
+    let m = compare(routes.table(), &documented);
+    assert_eq!(
+        m,
+        Mismatch {
+            undocumented: pairs(&[("GET", "/v1/undocumented"), ("POST", "/healthz")]),
+            unrouted: vec![],
+        }
+    );
+    // The recorded routes are a real router.
+    let _ = routes.into_router();
+    let without_bank: Vec<_> = route_table()
+        .into_iter()
+        .filter(|(_, p)| *p != "/v1/bank/{id}")
+        .collect();
+    let m = compare(&without_bank, &documented);
+    assert_eq!(
+        m,
+        Mismatch {
+            undocumented: vec![],
+            unrouted: pairs(&[("GET", "/v1/bank/{id}")]),
+        }
     );
 }
 
@@ -80,7 +138,7 @@ async fn every_documented_route_is_served_and_the_file_is_served() {
     let app = TestApp::spawn().await;
     let served = app.client.openapi().await.unwrap();
     assert_eq!(served, mdle_server::service::OPENAPI);
-    for (method, path) in ROUTES {
+    for (method, path) in route_table() {
         let path = path.replace("{id}", "1");
         let method = Method::from_bytes(method.as_bytes()).unwrap();
         let r = app

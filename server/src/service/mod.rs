@@ -7,6 +7,7 @@ pub mod extract;
 pub mod limits;
 pub mod resolve;
 mod routes;
+pub mod routing;
 pub mod runner;
 
 use crate::engine::executor::Limits;
@@ -16,9 +17,9 @@ use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
 use axum::http::{header, Method, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
 use axum::Router;
 use error::ApiError;
+use routing::Routes;
 use runner::{Runner, RunnerConfig};
 use std::future::Future;
 use std::sync::Arc;
@@ -86,29 +87,36 @@ pub struct AppState {
     pub config: Arc<Config>,
 }
 
-/// Every route of the router, as `(method, OpenAPI path)`; `openapi.yaml`
-/// documents exactly these (checked by a test).
-pub const ROUTES: &[(&str, &str)] = &[
-    ("GET", "/healthz"),
-    ("GET", "/openapi.yaml"),
-    ("POST", "/v1/alphabets"),
-    ("GET", "/v1/alphabets"),
-    ("GET", "/v1/alphabets/{id}"),
-    ("POST", "/v1/worlds"),
-    ("GET", "/v1/worlds"),
-    ("GET", "/v1/worlds/{id}"),
-    ("POST", "/v1/missions"),
-    ("GET", "/v1/missions"),
-    ("GET", "/v1/missions/{id}"),
-    ("GET", "/v1/missions/{id}/events"),
-    ("POST", "/v1/missions/{id}/civ"),
-    ("POST", "/v1/missions/{id}/cancel"),
-    ("GET", "/v1/missions/{id}/trajectory.svg"),
-    ("GET", "/v1/bank"),
-    ("GET", "/v1/bank/{id}"),
-    ("POST", "/v1/bank/{id}/replay"),
-    ("GET", "/v1/bank/{id}/trajectory.svg"),
-];
+/// Every route of the service, recorded as it is built: [`router`] serves
+/// these and only these, and `openapi.yaml` documents exactly the table of
+/// `(method, path)` they record (checked by a test).
+pub fn api() -> Routes<AppState> {
+    Routes::new()
+        .get("/healthz", routes::health)
+        .get("/openapi.yaml", routes::openapi)
+        .post("/v1/alphabets", routes::create_alphabet)
+        .get("/v1/alphabets", routes::list_alphabets)
+        .get("/v1/alphabets/{id}", routes::get_alphabet)
+        .post("/v1/worlds", routes::create_world)
+        .get("/v1/worlds", routes::list_worlds)
+        .get("/v1/worlds/{id}", routes::get_world)
+        .post("/v1/missions", routes::submit_mission)
+        .get("/v1/missions", routes::list_missions)
+        .get("/v1/missions/{id}", routes::get_mission)
+        .get("/v1/missions/{id}/events", routes::mission_events)
+        .post("/v1/missions/{id}/civ", routes::mission_civ)
+        .post("/v1/missions/{id}/cancel", routes::cancel_mission)
+        .get("/v1/missions/{id}/trajectory.svg", routes::mission_svg)
+        .get("/v1/bank", routes::list_bank)
+        .get("/v1/bank/{id}", routes::get_bank)
+        .post("/v1/bank/{id}/replay", routes::replay_bank)
+        .get("/v1/bank/{id}/trajectory.svg", routes::bank_svg)
+}
+
+/// The `(method, path)` of every route of [`router`] (see [`api`]).
+pub fn route_table() -> Vec<(&'static str, &'static str)> {
+    api().table().to_vec()
+}
 
 /// The OpenAPI document, served at `/openapi.yaml`.
 pub const OPENAPI: &str = include_str!("../../../openapi.yaml");
@@ -116,32 +124,9 @@ pub const OPENAPI: &str = include_str!("../../../openapi.yaml");
 /// The router with every route and layer.
 pub fn router(state: AppState) -> Router {
     let config = state.config.clone();
-    Router::new()
-        .route("/healthz", get(routes::health))
-        .route("/openapi.yaml", get(routes::openapi))
-        .route(
-            "/v1/alphabets",
-            post(routes::create_alphabet).get(routes::list_alphabets),
-        )
-        .route("/v1/alphabets/{id}", get(routes::get_alphabet))
-        .route(
-            "/v1/worlds",
-            post(routes::create_world).get(routes::list_worlds),
-        )
-        .route("/v1/worlds/{id}", get(routes::get_world))
-        .route(
-            "/v1/missions",
-            post(routes::submit_mission).get(routes::list_missions),
-        )
-        .route("/v1/missions/{id}", get(routes::get_mission))
-        .route("/v1/missions/{id}/events", get(routes::mission_events))
-        .route("/v1/missions/{id}/civ", post(routes::mission_civ))
-        .route("/v1/missions/{id}/cancel", post(routes::cancel_mission))
-        .route("/v1/missions/{id}/trajectory.svg", get(routes::mission_svg))
-        .route("/v1/bank", get(routes::list_bank))
-        .route("/v1/bank/{id}", get(routes::get_bank))
-        .route("/v1/bank/{id}/replay", post(routes::replay_bank))
-        .route("/v1/bank/{id}/trajectory.svg", get(routes::bank_svg))
+    // Routes only through `api()`, so that its table stays the router's.
+    api()
+        .into_router()
         .fallback(routes::no_route)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(middleware::from_fn_with_state(state.clone(), auth))
