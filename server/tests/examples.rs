@@ -2,36 +2,13 @@
 //! hand from the paper's text and the closed-form kinematics, not against what
 //! the engine printed.
 
-use mdle_server::engine::{bank, document, executor};
-use mdle_wire::doc::{
-    DecisionReason, EntryKind, Event, Execution, MissionDoc, NodeKind, Outcome, Reason,
-};
+mod common;
+
+use common::{atoms, load, run};
+use mdle_server::engine::bank;
+use mdle_wire::doc::{DecisionReason, EntryKind, MissionDoc, NodeKind, Outcome, Reason};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
-
-fn load(name: &str) -> MissionDoc {
-    let path = format!("{}/../examples/{name}", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
-
-fn run(doc: &MissionDoc) -> (document::Mission, Execution) {
-    let m = document::prepare(doc, &Default::default()).expect("valid mission");
-    let ex = executor::run(
-        &m,
-        &Default::default(),
-        &executor::Control::new(),
-        &mut executor::NoObserver,
-    );
-    (m, ex)
-}
-
-fn atoms(ex: &Execution) -> Vec<&Event> {
-    ex.events
-        .iter()
-        .filter(|e| e.kind == NodeKind::Atom)
-        .collect()
-}
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol

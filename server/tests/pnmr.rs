@@ -2,16 +2,16 @@
 //! `executor::run`: the shared example, a U-shaped trap, exact retracing
 //! (Remark 6.5.2), world memory (§6.5.3), the bank, and a field with no path.
 
+mod common;
+
+use common::{load, run_with as run};
 use mdle_server::engine::bank;
-use mdle_server::engine::document::{self, Mission, PoolEntry, Resolved};
-use mdle_server::engine::executor::{self, Control, Limits, NoObserver};
+use mdle_server::engine::document::{Mission, PoolEntry, Resolved};
 use mdle_wire::doc::{Effect, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Performance};
 use serde_json::{json, Value};
 
 fn shared_example() -> MissionDoc {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/pnmr-field.json");
-    let text = std::fs::read_to_string(path).expect("examples/pnmr-field.json");
-    serde_json::from_str(&text).expect("a mission document")
+    load("pnmr-field.json")
 }
 
 fn mission(world: Value, start: [f64; 3], goal: [f64; 2], planner: Value) -> MissionDoc {
@@ -29,12 +29,6 @@ fn mission(world: Value, start: [f64; 3], goal: [f64; 2], planner: Value) -> Mis
         "max_time": 3000
     }))
     .expect("a mission document")
-}
-
-fn run(doc: &MissionDoc, resolved: &Resolved) -> (Mission, Execution) {
-    let m = document::prepare(doc, resolved).expect("a valid mission");
-    let ex = executor::run(&m, &Limits::default(), &Control::new(), &mut NoObserver);
-    (m, ex)
 }
 
 fn report(ex: &Execution) -> &Value {

@@ -1,24 +1,13 @@
 //! Invariants of the executor (SPEC §5) as property tests, and an independent
 //! check of the integrator against closed forms.
 
+mod common;
+
+use common::{execute as run, mission};
 use mdle_server::engine::{document, executor};
 use mdle_wire::doc::{Execution, MissionDoc, NodeKind, Outcome, Reason};
 use proptest::prelude::*;
 use serde_json::json;
-
-fn mission(v: serde_json::Value) -> MissionDoc {
-    serde_json::from_value(v).expect("mission document")
-}
-
-fn run(doc: &MissionDoc) -> Execution {
-    let m = document::prepare(doc, &Default::default()).unwrap_or_else(|e| panic!("{e}"));
-    executor::run(
-        &m,
-        &Default::default(),
-        &executor::Control::new(),
-        &mut executor::NoObserver,
-    )
-}
 
 fn unicycle(
     atoms: serde_json::Value,

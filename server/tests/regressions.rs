@@ -1,27 +1,11 @@
 //! Regression tests, each named after the defect it pins (found in review).
 
-use mdle_server::engine::{bank, document, executor};
+mod common;
+
+use common::{mission, run};
+use mdle_server::engine::{bank, document};
 use mdle_wire::doc::{DecisionReason, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Reason};
 use serde_json::{json, Value};
-
-fn mission(v: Value) -> MissionDoc {
-    serde_json::from_value(v).expect("mission document")
-}
-
-fn prepare(doc: &MissionDoc) -> document::Mission {
-    document::prepare(doc, &Default::default()).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn run(doc: &MissionDoc) -> (document::Mission, Execution) {
-    let m = prepare(doc);
-    let ex = executor::run(
-        &m,
-        &Default::default(),
-        &executor::Control::new(),
-        &mut executor::NoObserver,
-    );
-    (m, ex)
-}
 
 fn point(atoms: Value, plan: Value, extra: Value) -> MissionDoc {
     let mut v = json!({
