@@ -2092,6 +2092,9 @@ components:
           type: array
           items:
             type: number
+        distance:
+          type: number
+          description: For behaviors and partial plans, the path length the robot's centre travelled while it ran.
     MissionRecord:
       type: object
       additionalProperties: false

@@ -22,8 +22,8 @@
 //! `--dump K` prints field K's mission document.
 
 use mdle_server::engine::document::{self, PoolEntry, Resolved};
-use mdle_server::engine::executor::{self, Control, Limits, NoObserver};
 use mdle_server::engine::geometry::{Obstacles, Point, Shape};
+use mdle_server::engine::mission::{self, RunOptions};
 use mdle_wire::doc::{MissionDoc, ObstacleDoc, Outcome, WorldDoc};
 use std::collections::BinaryHeap;
 use std::time::Instant;
@@ -237,7 +237,7 @@ struct Run {
     wall_ms: f64,
     memory: Option<serde_json::Value>,
     message: Option<String>,
-    report: Option<serde_json::Value>,
+    report: Option<mdle_wire::planner::PlannerReport>,
     execution: mdle_wire::doc::Execution,
 }
 
@@ -245,6 +245,7 @@ struct Run {
 fn pool_of(doc: &MissionDoc, ex: &mdle_wire::doc::Execution) -> Vec<PoolEntry> {
     let m = document::prepare(doc, &Resolved::default()).expect("valid mission");
     mdle_server::engine::bank::decide(&m, ex)
+        .expect("bank rule")
         .into_iter()
         .filter_map(|d| d.candidate.map(|c| (d.kind, c)))
         .enumerate()
@@ -270,7 +271,7 @@ fn run_with(doc: &MissionDoc, memory: Option<serde_json::Value>, pool: Vec<PoolE
     };
     let m = document::prepare(doc, &resolved).expect("valid mission");
     let t0 = Instant::now();
-    let ex = executor::run(&m, &Limits::default(), &Control::new(), &mut NoObserver);
+    let ex = mission::simulate(&m, RunOptions::default());
     let wall_ms = t0.elapsed().as_secs_f64() * 1e3;
     Run {
         outcome: ex.outcome,
@@ -280,7 +281,8 @@ fn run_with(doc: &MissionDoc, memory: Option<serde_json::Value>, pool: Vec<PoolE
         memory: ex
             .planner
             .as_ref()
-            .and_then(|p| p.get("world_memory").cloned()),
+            .and_then(|p| p.world_memory.as_ref())
+            .and_then(|m| serde_json::to_value(m).ok()),
         message: ex.message.clone(),
         report: ex.planner.clone(),
         execution: ex,
@@ -417,12 +419,7 @@ fn main() {
             Some(Outcome::Collision) => collisions += 1,
             _ => {}
         }
-        let used = r3
-            .report
-            .as_ref()
-            .and_then(|p| p.get("bank_used"))
-            .and_then(|b| b.as_array())
-            .map_or(0, Vec::len);
+        let used = r3.report.as_ref().map_or(0, |p| p.bank_used.len());
         bank_entries += used;
         if r1.outcome == Some(Outcome::GoalReached) && r3.outcome == Some(Outcome::GoalReached) {
             bank_thetas.push(r3.theta / r1.theta);
@@ -505,8 +502,10 @@ fn main() {
     }
 }
 
-fn print_report(rep: Option<&serde_json::Value>) {
-    let Some(rep) = rep else { return };
+fn print_report(rep: Option<&mdle_wire::planner::PlannerReport>) {
+    let Some(rep) = rep.and_then(|r| serde_json::to_value(r).ok()) else {
+        return;
+    };
     println!("  reused: {}", rep["reused"]);
     println!(
         "  modes: {}  bank_used: {}  backoffs: {}",

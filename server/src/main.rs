@@ -2,7 +2,8 @@
 //! or runs one mission file without a database (`run`).
 
 use clap::{Parser, Subcommand};
-use mdle_server::engine::{document, executor, svg};
+use mdle_server::engine::mission::{self, RunOptions};
+use mdle_server::engine::{bounds, document, svg};
 use mdle_server::Config;
 use mdle_wire::doc::MissionDoc;
 use std::path::PathBuf;
@@ -144,6 +145,18 @@ fn run_file(file: &std::path::Path, svg_out: Option<&std::path::Path>) -> ExitCo
             return ExitCode::FAILURE;
         }
     };
+    let problems = bounds::check_mission(&doc);
+    if !problems.is_empty() {
+        for p in problems {
+            eprintln!(
+                "mdle-server: {}: invalid: {}: {}",
+                file.display(),
+                p.path,
+                p.message
+            );
+        }
+        return ExitCode::FAILURE;
+    }
     let mission = match document::prepare(&doc, &document::Resolved::default()) {
         Ok(m) => m,
         Err(e) => {
@@ -151,12 +164,13 @@ fn run_file(file: &std::path::Path, svg_out: Option<&std::path::Path>) -> ExitCo
             return ExitCode::FAILURE;
         }
     };
-    let execution = executor::run(
-        &mission,
-        &executor::Limits::default(),
-        &executor::Control::new(),
-        &mut executor::NoObserver,
+    // The same caps as the service, its default wall-clock budget included.
+    let mut opts = RunOptions::default();
+    opts.caps.deadline = Some(
+        std::time::Instant::now()
+            + std::time::Duration::from_secs(mdle_wire::limits::DEFAULT_MISSION_DEADLINE_S),
     );
+    let execution = mission::simulate(&mission, opts);
     if let Some(out) = svg_out {
         let world = doc.world.clone().unwrap_or(mdle_wire::doc::WorldDoc {
             name: "empty".into(),

@@ -56,7 +56,7 @@ fn gamma1_events_reasons_and_levels() {
         "{f:?}"
     );
     assert!(close(
-        mdle_server::engine::waypoints::wrap(f[2]),
+        mdle_server::engine::angle::wrap(f[2]),
         22f64.to_radians(),
         1e-9
     ));
@@ -75,7 +75,7 @@ fn gamma1_events_reasons_and_levels() {
 #[test]
 fn gamma1_bank_decisions() {
     let (m, ex) = run(&load("wander-gamma1.json"));
-    let d = bank::decide(&m, &ex);
+    let d = bank::decide(&m, &ex).expect("bank rule");
     assert_eq!(d.len(), 9);
     let refused: Vec<_> = d
         .iter()
@@ -137,7 +137,7 @@ fn gamma1_bank_decisions() {
 fn gamma1_replay_reproduces_end_poses() {
     let doc = load("wander-gamma1.json");
     let (m, ex) = run(&doc);
-    for d in bank::decide(&m, &ex) {
+    for d in bank::decide(&m, &ex).expect("bank rule") {
         let Some(c) = d.candidate else { continue };
         let replay = bank::replay_document(&doc, &c.body, c.start_state.clone(), c.start_time);
         let (_, rx) = run(&replay);
@@ -212,7 +212,7 @@ fn frog_approaches_small_and_retreats_from_large() {
         .unwrap();
     assert_eq!((b.reason, b.level), (Reason::Timer, Some(1)));
     // The bank: π promoted, cleaned to approach β=30 then retreat β=30.
-    let d = bank::decide(&m, &ex);
+    let d = bank::decide(&m, &ex).expect("bank rule");
     let pi = d.iter().find(|x| x.kind == EntryKind::Behavior).unwrap();
     let c = pi.candidate.as_ref().expect("promoted");
     let w = &c.body.behavior.as_ref().unwrap().atoms;

@@ -1,5 +1,5 @@
 //! The PNMR planner (§6.5) end to end through `document::prepare` and
-//! `executor::run`: the shared example, a U-shaped trap, exact retracing
+//! `mission::simulate`: the shared example, a U-shaped trap, exact retracing
 //! (Remark 6.5.2), world memory (§6.5.3), the bank, and a field with no path.
 
 mod common;
@@ -31,14 +31,16 @@ fn mission(world: Value, start: [f64; 3], goal: [f64; 2], planner: Value) -> Mis
     .expect("a mission document")
 }
 
-fn report(ex: &Execution) -> &Value {
-    ex.planner.as_ref().expect("a planner report")
+/// The typed planner report as the service serializes it.
+fn report(ex: &Execution) -> Value {
+    serde_json::to_value(ex.planner.as_ref().expect("a planner report")).expect("serializable")
 }
 
-fn infos(ex: &Execution) -> &Vec<Value> {
+fn infos(ex: &Execution) -> Vec<Value> {
     report(ex)["partial_plans_info"]
         .as_array()
         .expect("partial_plans_info")
+        .clone()
 }
 
 fn count_mode(ex: &Execution, mode: &str) -> usize {
@@ -97,7 +99,7 @@ fn shared_example_reaches_its_goal_without_collision() {
         assert!(!world.disk_collides(c, m.radius), "collision at {r:?}");
     }
     // Promotion (the emergent rule) reads the same report.
-    let decisions = bank::decide(&m, &ex);
+    let decisions = bank::decide(&m, &ex).expect("bank rule");
     assert!(
         decisions
             .iter()
@@ -132,7 +134,8 @@ fn a_u_trap_is_escaped_by_tracing() {
         "the robot entered the trap"
     );
     assert_report_validates(&m, &ex);
-    let hits = report(&ex)["hit_points"].as_array().unwrap();
+    let rep = report(&ex);
+    let hits = rep["hit_points"].as_array().unwrap();
     assert!(hits.iter().all(|h| h["visits"].as_u64().unwrap() <= 4));
 }
 
@@ -160,7 +163,7 @@ fn a_retrace_reverses_its_partial_plans_exactly() {
         let start = pose(&all[q]["start"]);
         let end = pose(&r["end"]);
         let dpos = (start[0] - end[0]).hypot(start[1] - end[1]);
-        let dth = mdle_server::engine::waypoints::wrap(start[2] - end[2]).abs();
+        let dth = mdle_server::engine::angle::wrap(start[2] - end[2]).abs();
         assert!(
             dpos < 1e-6 && dth < 1e-6,
             "retrace of {q}: start {start:?}, end {end:?}"
@@ -193,7 +196,8 @@ fn a_second_mission_in_the_same_world_is_cheaper_in_theta() {
         "{:?}",
         second.message
     );
-    let reused = &report(&second)["reused"];
+    let rep2 = report(&second);
+    let reused = &rep2["reused"];
     assert_eq!(reused["used"], true, "{reused}");
     assert!(count_mode(&second, "shortcut") > 0);
     let (t1, t2) = (first.performance.theta, second.performance.theta);

@@ -4,7 +4,9 @@
 mod common;
 
 use common::{execute as run, mission};
-use mdle_server::engine::{document, executor};
+use mdle_server::engine::document;
+use mdle_server::engine::ksm::{Caps, Control, NoObserver};
+use mdle_server::engine::mission::{self, RunOptions};
 use mdle_wire::doc::{Execution, MissionDoc, NodeKind, Outcome, Reason};
 use proptest::prelude::*;
 use serde_json::json;
@@ -316,9 +318,9 @@ fn live_cancel_ends_with_cancelled() {
         0.01,
     );
     let m = document::prepare(&doc, &Default::default()).unwrap();
-    let control = executor::Control::new();
+    let control = Control::new();
     control.cancel();
-    let ex = executor::run(&m, &Default::default(), &control, &mut executor::NoObserver);
+    let ex = mission::simulate(&m, RunOptions::new(&control, &mut NoObserver));
     assert_eq!(ex.outcome, Some(Outcome::Cancelled));
     assert!(ex.final_time < 1.0);
 }
@@ -335,16 +337,11 @@ fn step_cap_and_max_time_bound_every_run() {
     assert_eq!(ex.outcome, Some(Outcome::MaxTime));
     assert_eq!(ex.final_time, 500.0);
     let m = document::prepare(&doc, &Default::default()).unwrap();
-    let limits = executor::Limits {
+    let caps = Caps {
         max_steps: 1000,
         ..Default::default()
     };
-    let ex = executor::run(
-        &m,
-        &limits,
-        &executor::Control::new(),
-        &mut executor::NoObserver,
-    );
+    let ex = mission::simulate(&m, RunOptions::default().with_caps(caps));
     assert_eq!(ex.outcome, Some(Outcome::Error));
     assert!(ex.message.unwrap().contains("integration steps"));
 }

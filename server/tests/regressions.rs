@@ -84,7 +84,7 @@ fn executions_of_an_atom_whose_xi_reads_t_are_not_merged() {
         json!({}),
     );
     let (m, ex) = run(&doc);
-    let d = bank::decide(&m, &ex);
+    let d = bank::decide(&m, &ex).expect("bank rule");
     let b = d.iter().find(|x| x.kind == EntryKind::Behavior).unwrap();
     let c = b.candidate.as_ref().expect("promoted");
     assert_eq!(c.body.behavior.as_ref().unwrap().atoms.len(), 4);
@@ -111,7 +111,7 @@ fn nodes_cut_by_the_mission_goal_are_not_promoted_but_a_partial_plan_reaching_it
     );
     let (m, ex) = run(&doc);
     assert_eq!(ex.outcome, Some(Outcome::GoalReached));
-    for d in bank::decide(&m, &ex) {
+    for d in bank::decide(&m, &ex).expect("bank rule") {
         assert_eq!(d.reason, DecisionReason::NotFinished, "{d:?}");
     }
     let doc = point(
@@ -127,7 +127,7 @@ fn nodes_cut_by_the_mission_goal_are_not_promoted_but_a_partial_plan_reaching_it
         .find(|e| e.kind == NodeKind::PartialPlan)
         .unwrap();
     assert_eq!((pp.reason, pp.level), (Reason::Goal, Some(2)));
-    let d = bank::decide(&m, &ex);
+    let d = bank::decide(&m, &ex).expect("bank rule");
     let p = d.iter().find(|x| x.kind == EntryKind::PartialPlan).unwrap();
     assert_eq!(p.reason, DecisionReason::Promoted, "{p:?}");
 }
@@ -198,7 +198,7 @@ fn a_replay_continues_the_samples_of_its_source() {
     let (m, ex) = run(&doc);
     let b1 = ex.events.iter().find(|e| e.name == "b1").unwrap();
     assert_eq!((b1.start, b1.end), (0.25, 1.0));
-    let d = bank::decide(&m, &ex);
+    let d = bank::decide(&m, &ex).expect("bank rule");
     let c = d
         .iter()
         .find(|x| x.name == "b1")

@@ -140,7 +140,7 @@ pub struct MissionResult {
     /// `[time, x, y, theta]` samples.
     pub trajectory: Vec<[f64; 4]>,
     /// Planner missions: generated partial plans, obstacle-free disks, reuse.
-    pub planner: Option<serde_json::Value>,
+    pub planner: Option<crate::planner::PlannerReport>,
     /// Bank entries this mission promoted (new or deduplicated), as stored now.
     pub promoted: Vec<BankEntry>,
     /// Every decision of the bank rule on this mission, also the refusals.
@@ -194,7 +194,8 @@ pub struct BankEntry {
     pub end_state: Vec<f64>,
     /// How many executions were promoted to this entry (duplicates included).
     pub times_seen: i64,
-    /// How many planner missions drew on it.
+    /// How many missions ran it: a planner drawing on it, or a document
+    /// naming it with `{"bank": id}` (once per mission).
     pub times_used: i64,
     /// When it was first stored (RFC 3339).
     pub created_at: String,

@@ -714,6 +714,10 @@ pub struct Event {
     /// held readings when it started (see [`MissionDoc::start_readings`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start_readings: Option<Vec<f64>>,
+    /// For behaviors and partial plans: the path length the robot's centre
+    /// travelled while it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f64>,
 }
 
 /// How a mission ended.
@@ -855,5 +859,5 @@ pub struct Execution {
     pub trajectory: Vec<[f64; 4]>,
     /// Planner missions: the partial plans generated, their obstacle-free disks, what was reused.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub planner: Option<serde_json::Value>,
+    pub planner: Option<crate::planner::PlannerReport>,
 }

@@ -3,6 +3,8 @@
 //! - [`doc`]: the documents (missions, alphabets, worlds, plans) and what an
 //!   execution reports (events, performance, outcome, bank bodies);
 //! - [`api`]: the HTTP-level bodies (errors, lists, mission records, bank entries);
+//! - [`planner`]: what a planner reports of the partial plans it generated;
+//! - [`limits`]: every limit of the contract;
 //! - the text names of the unit enums (`as_str`, `parse` of [`api::MissionStatus`],
 //!   [`doc::Outcome`], [`doc::EntryKind`], [`doc::DecisionReason`]), serde's own.
 //!
@@ -12,4 +14,6 @@
 
 pub mod api;
 pub mod doc;
+pub mod limits;
 mod names;
+pub mod planner;

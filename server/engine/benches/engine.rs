@@ -4,7 +4,8 @@
 //!
 //! `cargo bench -p mdle-server --bench engine`
 
-use mdle_engine::{document, executor};
+use mdle_engine::document;
+use mdle_engine::mission::{self, RunOptions};
 use mdle_wire::doc::MissionDoc;
 use serde_json::json;
 
@@ -78,12 +79,7 @@ fn mission_100s(b: divan::Bencher) {
     let m = document::prepare(&mission(), &Default::default()).expect("valid");
     b.counter(divan::counter::ItemsCount::new(10_000usize))
         .bench(|| {
-            let ex = executor::run(
-                &m,
-                &Default::default(),
-                &executor::Control::new(),
-                &mut executor::NoObserver,
-            );
+            let ex = mission::simulate(&m, RunOptions::default());
             assert!(
                 ex.final_time > 99.0,
                 "the bench mission ended early: {:?} at {}",

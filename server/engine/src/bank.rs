@@ -10,7 +10,7 @@
 
 use super::document::Mission;
 use super::language::{Atom, PartialPlan};
-use super::waypoints::wrap;
+use crate::angle::wrap;
 use mdle_wire::doc::{
     AlphabetDoc, AtomDoc, BankBody, BankMode, BehaviorDoc, BehaviorItem, DecisionReason, Effect,
     EntryKind, Event, Execution, InterruptCounts, MissionDoc, NodeKind, Outcome, PartialPlanDoc,
@@ -66,38 +66,44 @@ struct Exec {
     duration: f64,
 }
 
+/// The bank rule could not read what a mission executed: an engine fault
+/// (a planner's report that does not compile), never "nothing to promote".
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("the bank rule cannot read the executed plan: {0}")]
+pub struct BankError(String);
+
 /// The partial plans that ran: the written plan, or those a planner generated
-/// (reported in `planner.partial_plans` with their atoms in `planner.atoms`).
-fn executed_plan(mission: &Mission, execution: &Execution) -> Vec<PartialPlan> {
+/// (its report's partial plans, index = p, with the atoms it defined).
+fn executed_plan(mission: &Mission, execution: &Execution) -> Result<Vec<PartialPlan>, BankError> {
     if mission.planner.is_none() {
-        return mission.plan.clone();
+        return Ok(mission.plan.clone());
     }
     let Some(rep) = &execution.planner else {
-        return vec![];
+        return Err(BankError(
+            "a planner mission without the planner's report".into(),
+        ));
     };
-    let atoms: Vec<AtomDoc> = rep
-        .get("atoms")
-        .and_then(|a| serde_json::from_value(a.clone()).ok())
-        .unwrap_or_default();
-    let pps: Vec<PartialPlanDoc> = rep
-        .get("partial_plans")
-        .and_then(|a| serde_json::from_value(a.clone()).ok())
-        .unwrap_or_default();
-    let Ok(atoms) = mission.build_atoms(&atoms) else {
-        return vec![];
-    };
-    pps.iter()
-        .filter_map(|d| mission.build_partial_plan(&atoms, d).ok())
+    let atoms = mission
+        .build_atoms(&rep.atoms)
+        .map_err(|e| BankError(format!("the planner's atoms: {e}")))?;
+    rep.partial_plans
+        .iter()
+        .enumerate()
+        .map(|(p, d)| {
+            mission
+                .build_partial_plan(&atoms, d)
+                .map_err(|e| BankError(format!("the planner's partial plan {p}: {e}")))
+        })
         .collect()
 }
 
 /// Applies the emergent-behavior rule to a finished execution. Returns one
 /// decision per executed behavior and partial plan (none in bank mode `off`).
-pub fn decide(mission: &Mission, execution: &Execution) -> Vec<Decision> {
+pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>, BankError> {
     if mission.bank == BankMode::Off {
-        return Vec::new();
+        return Ok(Vec::new());
     }
-    let plan = executed_plan(mission, execution);
+    let plan = executed_plan(mission, execution)?;
     let collision = execution.outcome == Some(Outcome::Collision);
     let events = &execution.events;
     let mut out = Vec::new();
@@ -150,7 +156,7 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Vec<Decision> {
         }
         out.push(d);
     }
-    out
+    Ok(out)
 }
 
 /// The events of the children of the node whose event is `events[i]`: those
@@ -432,7 +438,7 @@ fn clean_behavior(
             tau: mission.tau,
             theta: duration + mission.tau * length as f64,
             switches: length,
-            distance: 0.0,
+            distance: e.distance.unwrap_or(0.0),
         },
         effect: effect(mission, &start_state, &end_state),
         interrupts: InterruptCounts { level0, level1: 0 },
@@ -550,7 +556,7 @@ fn clean_partial_plan(
             tau: mission.tau,
             theta: duration + mission.tau * length as f64,
             switches: length,
-            distance: 0.0,
+            distance: e.distance.unwrap_or(0.0),
         },
         effect: effect(mission, &start_state, &end_state),
         interrupts: InterruptCounts { level0, level1 },

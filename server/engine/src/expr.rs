@@ -34,7 +34,7 @@
 //! capped at [`MAX_SOURCE_LEN`] characters and nesting at [`MAX_DEPTH`] levels.
 
 use std::collections::HashMap;
-use std::f64::consts::{E, PI, TAU};
+use std::f64::consts::{E, PI};
 use std::fmt;
 use std::sync::Arc;
 
@@ -353,18 +353,7 @@ fn sign(x: f64) -> f64 {
     }
 }
 
-/// Maps an angle to (-π, π]: `wrap(pi) = wrap(-pi) = wrap(3*pi) = pi`.
-fn wrap_angle(a: f64) -> f64 {
-    if a > -PI && a <= PI {
-        return a; // already in range: exact, and the common case
-    }
-    let r = a.rem_euclid(TAU); // [0, τ], exact remainder then one rounding
-    if r > PI {
-        r - TAU // exact (Sterbenz), lands in (-π, 0]
-    } else {
-        r
-    }
-}
+use crate::angle::wrap as wrap_angle;
 
 // ---------------------------------------------------------------------------
 // Syntax tree
@@ -1275,6 +1264,7 @@ fn call(f: Func, args: &[Node]) -> Operand {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+    use std::f64::consts::TAU;
 
     fn scope() -> Scope {
         ["x", "y", "z", "range", "object_x", "dist", "nan"]

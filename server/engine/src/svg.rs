@@ -176,23 +176,11 @@ fn position_at(execution: &Execution, t: f64) -> Option<(f64, f64)> {
     Some((r[1], r[2]))
 }
 
-/// Obstacle-free disks reported by a planner: `planner.partial_plans_info[*].disk = {x, y, r}`
-/// or `planner.disks = [[x, y, r], ...]`.
+/// Obstacle-free disks `[x, y, r]` reported by a planner.
 fn disks(execution: &Execution) -> Vec<(f64, f64, f64)> {
-    let Some(p) = &execution.planner else {
-        return vec![];
-    };
-    let Some(list) = p.get("disks").and_then(|d| d.as_array()) else {
-        return vec![];
-    };
-    list.iter()
-        .filter_map(|d| {
-            let a = d.as_array()?;
-            Some((
-                a.first()?.as_f64()?,
-                a.get(1)?.as_f64()?,
-                a.get(2)?.as_f64()?,
-            ))
-        })
+    execution
+        .planner
+        .iter()
+        .flat_map(|p| p.disks.iter().map(|d| (d[0], d[1], d[2])))
         .collect()
 }

@@ -5,15 +5,7 @@
 
 use mdle_wire::doc::{BehaviorItem, PartialPlanDoc, ScaledAtomDoc};
 
-/// Maps an angle to (-π, π].
-pub fn wrap(a: f64) -> f64 {
-    use std::f64::consts::PI;
-    let mut r = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if r <= -PI {
-        r += 2.0 * PI;
-    }
-    r
-}
+use crate::angle::wrap;
 
 /// The three legs' measures of one partial plan: (θ1, d, θ2).
 pub fn leg(from: (f64, f64, f64), to: [f64; 3]) -> (f64, f64, f64) {

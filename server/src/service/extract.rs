@@ -72,8 +72,7 @@ impl RawBody {
     }
 }
 
-/// The request body limit, shared with the rejection message.
-pub const BODY_LIMIT: usize = 4 * 1024 * 1024;
+pub use mdle_wire::limits::BODY_LIMIT;
 
 fn body_rejection(r: BytesRejection) -> ApiError {
     if r.status() == StatusCode::PAYLOAD_TOO_LARGE {

@@ -4,13 +4,12 @@
 
 pub mod error;
 pub mod extract;
-pub mod limits;
 pub mod resolve;
 mod routes;
 pub mod routing;
 pub mod runner;
 
-use crate::engine::executor::Limits;
+use crate::engine::ksm::Caps;
 use crate::store::{Store, StoreError};
 use axum::error_handling::HandleErrorLayer;
 use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
@@ -48,8 +47,8 @@ pub struct Config {
     pub request_timeout: Duration,
     /// Requests in flight before new ones are shed with 503 (default 512).
     pub max_in_flight: usize,
-    /// Caps of the engine on one simulation.
-    pub limits: Limits,
+    /// Caps of the engine on one simulation (the contract's limits by default).
+    pub caps: Caps,
 }
 
 impl Default for Config {
@@ -61,17 +60,11 @@ impl Default for Config {
                 .map(|n| n.get())
                 .unwrap_or(2),
             queue_capacity: 64,
-            mission_deadline: Duration::from_secs(60),
+            mission_deadline: Duration::from_secs(mdle_wire::limits::DEFAULT_MISSION_DEADLINE_S),
             wait_timeout: Duration::from_secs(30),
             request_timeout: Duration::from_secs(60),
             max_in_flight: 512,
-            limits: Limits {
-                max_time: limits::MAX_TIME,
-                max_steps: 20_000_000,
-                max_samples: 20_000,
-                max_events: 50_000,
-                deadline: None,
-            },
+            caps: Caps::default(),
         }
     }
 }
@@ -258,7 +251,7 @@ pub async fn launch(
         workers: config.workers,
         queue_capacity: config.queue_capacity,
         deadline: config.mission_deadline,
-        limits: config.limits.clone(),
+        caps: config.caps.clone(),
     });
     let recovered = store.recover(runner::MAX_ATTEMPTS).await?;
     let workers = runner.start(store.clone());

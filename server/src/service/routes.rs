@@ -3,10 +3,10 @@
 
 use super::error::ApiError;
 use super::extract::{AppJson, AppPath, AppQuery, RawBody, SizedJson};
-use super::limits;
 use super::resolve::resolve;
 use super::runner::LiveMsg;
 use super::{AppState, OPENAPI};
+use crate::engine::bounds;
 use crate::engine::{bank, document, svg};
 use crate::store::MissionRow;
 use axum::extract::State;
@@ -21,10 +21,8 @@ use serde::Deserialize;
 use std::convert::Infallible;
 use tokio::sync::broadcast;
 
-/// Default page size.
-pub const DEFAULT_LIMIT: u32 = 50;
-/// Largest page size.
-pub const MAX_LIMIT: u32 = 500;
+pub use mdle_wire::limits::DEFAULT_PAGE as DEFAULT_LIMIT;
+pub use mdle_wire::limits::MAX_PAGE as MAX_LIMIT;
 
 type ApiResult<T> = Result<T, ApiError>;
 
@@ -123,7 +121,7 @@ pub async fn create_alphabet(
     State(s): State<AppState>,
     AppJson(doc): AppJson<AlphabetDoc>,
 ) -> ApiResult<Response> {
-    let problems = limits::check_alphabet(&doc);
+    let problems = bounds::check_alphabet(&doc);
     if !problems.is_empty() {
         return Err(ApiError::invalid_all(problems));
     }
@@ -158,7 +156,7 @@ pub async fn create_world(
     State(s): State<AppState>,
     AppJson(doc): AppJson<WorldDoc>,
 ) -> ApiResult<Response> {
-    let problems = limits::check_world(&doc);
+    let problems = bounds::check_world(&doc);
     if !problems.is_empty() {
         return Err(ApiError::invalid_all(problems));
     }
@@ -208,7 +206,7 @@ const INLINE_PREPARE_BYTES: usize = 8 * 1024;
 /// Validates a mission as the workers will run it: limits, references, meaning.
 /// `size` is the size of the submitted JSON, when the document came in a body.
 async fn validate(s: &AppState, doc: &MissionDoc, size: Option<usize>) -> ApiResult<()> {
-    let problems = limits::check_mission(doc);
+    let problems = bounds::check_mission(doc);
     if !problems.is_empty() {
         return Err(ApiError::invalid_all(problems));
     }
@@ -483,7 +481,7 @@ pub async fn mission_civ(
     AppJson(civ): AppJson<CivRequest>,
 ) -> ApiResult<Response> {
     let id = check_id(id)?;
-    if civ.behavior.is_empty() || civ.behavior.len() > limits::MAX_STRING {
+    if civ.behavior.is_empty() || civ.behavior.len() > mdle_wire::limits::MAX_STRING {
         return Err(ApiError::invalid("behavior", "must be a behavior name"));
     }
     let row = s.store.mission(id).await?;

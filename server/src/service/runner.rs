@@ -8,8 +8,10 @@
 //! wall-clock deadline checked by the engine, and a panic marks the mission
 //! failed instead of killing the worker.
 
-use super::resolve::resolve;
-use crate::engine::{bank, document, executor};
+use super::resolve::{bank_refs, resolve};
+use crate::engine::ksm::{Caps, Control, Observer};
+use crate::engine::mission::{self, RunOptions};
+use crate::engine::{bank, document};
 use crate::store::{Finish, Store};
 use mdle_wire::api::{MissionStatus, Progress};
 use mdle_wire::doc::{BankMode, Event, Execution, Outcome};
@@ -40,7 +42,7 @@ pub enum LiveMsg {
 #[derive(Debug)]
 pub struct Live {
     /// Cancellation and live CIV changes.
-    pub control: Arc<executor::Control>,
+    pub control: Arc<Control>,
     /// Messages for watchers.
     pub events: broadcast::Sender<LiveMsg>,
     /// Whether a worker is simulating it.
@@ -57,7 +59,7 @@ pub struct RunnerConfig {
     /// Wall-clock budget of one simulation.
     pub deadline: Duration,
     /// Caps of the engine.
-    pub limits: executor::Limits,
+    pub caps: Caps,
 }
 
 /// The queue, its workers and the registry of live missions.
@@ -134,7 +136,7 @@ impl Runner {
         live.entry(id)
             .or_insert_with(|| {
                 Arc::new(Live {
-                    control: Arc::new(executor::Control::new()),
+                    control: Arc::new(Control::new()),
                     events: broadcast::channel(1024).0,
                     running: AtomicBool::new(false),
                 })
@@ -247,8 +249,8 @@ impl Runner {
                 return Ok(());
             }
         };
-        let mut limits = self.config.limits.clone();
-        limits.deadline = Some(Instant::now() + self.config.deadline);
+        let mut caps = self.config.caps.clone();
+        caps.deadline = Some(Instant::now() + self.config.deadline);
         let control = live.control.clone();
         let tx = live.events.clone();
         let max_time = doc.max_time;
@@ -260,11 +262,12 @@ impl Runner {
                     last: Instant::now(),
                     max_time,
                 };
-                let execution = executor::run(&mission, &limits, &control, &mut observer);
+                let opts = RunOptions::new(&control, &mut observer).with_caps(caps);
+                let execution = mission::simulate(&mission, opts);
                 let decisions = if bank_on {
                     bank::decide(&mission, &execution)
                 } else {
-                    Vec::new()
+                    Ok(Vec::new())
                 };
                 (execution, decisions)
             }))
@@ -275,7 +278,11 @@ impl Runner {
             return Ok(());
         }
         let finish = match joined {
-            Ok(Ok((execution, decisions))) => finish_of(id, &doc, execution, decisions),
+            Ok(Ok((execution, Ok(decisions)))) => finish_of(id, &doc, execution, decisions),
+            Ok(Ok((_, Err(e)))) => {
+                tracing::error!(mission = id, error = %e, "the bank rule failed");
+                failed(e.to_string())
+            }
             Ok(Err(panic)) => {
                 let what = panic
                     .downcast_ref::<&str>()
@@ -298,7 +305,9 @@ impl Runner {
     }
 }
 
-/// What to store of a finished execution.
+/// What to store of a finished execution. `times_used` goes up once per
+/// mission for every bank entry it ran: those its document names with
+/// `{"bank": id}` and those a planner drew on.
 fn finish_of(
     id: i64,
     doc: &mdle_wire::doc::MissionDoc,
@@ -311,16 +320,15 @@ fn finish_of(
         Outcome::Cancelled => MissionStatus::Cancelled,
         _ => MissionStatus::Succeeded,
     };
-    let planner = execution.planner.as_ref();
-    let world_memory = match (doc.world_id, planner.and_then(|p| p.get("world_memory"))) {
-        (Some(w), Some(m)) if !m.is_null() => Some((w, m.clone())),
+    let report = execution.planner.as_ref();
+    let world_memory = match (doc.world_id, report.and_then(|p| p.world_memory.as_ref())) {
+        (Some(w), Some(m)) => serde_json::to_value(m).ok().map(|m| (w, m)),
         _ => None,
     };
-    let bank_used = planner
-        .and_then(|p| p.get("bank_used"))
-        .and_then(|u| u.as_array())
-        .map(|a| a.iter().filter_map(|v| v.as_i64()).collect())
-        .unwrap_or_default();
+    let mut bank_used: Vec<i64> = bank_refs(doc).into_iter().map(|(_, id)| id).collect();
+    bank_used.extend(report.iter().flat_map(|p| p.bank_used.iter().copied()));
+    bank_used.sort_unstable();
+    bank_used.dedup();
     Finish {
         id,
         status,
@@ -340,7 +348,7 @@ struct LiveObserver {
     max_time: f64,
 }
 
-impl executor::Observer for LiveObserver {
+impl Observer for LiveObserver {
     fn on_event(&mut self, event: &Event) {
         if self.tx.receiver_count() > 0 {
             let _ = self.tx.send(LiveMsg::Node(Box::new(event.clone())));

@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 use mdle_server::engine::document::{self, Mission, Resolved};
-use mdle_server::engine::executor::{self, Control, Limits, NoObserver};
+use mdle_server::engine::mission::{self, RunOptions};
 use mdle_wire::doc::{Event, Execution, MissionDoc, NodeKind};
 use serde_json::Value;
 
@@ -30,7 +30,7 @@ pub fn prepare_with(doc: &MissionDoc, resolved: &Resolved) -> Mission {
     document::prepare(doc, resolved).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Prepares and runs a mission with the default limits.
+/// Prepares and runs a mission with the default caps.
 pub fn run(doc: &MissionDoc) -> (Mission, Execution) {
     run_with(doc, &Default::default())
 }
@@ -38,7 +38,7 @@ pub fn run(doc: &MissionDoc) -> (Mission, Execution) {
 /// [`run`] with resolved references.
 pub fn run_with(doc: &MissionDoc, resolved: &Resolved) -> (Mission, Execution) {
     let m = prepare_with(doc, resolved);
-    let ex = executor::run(&m, &Limits::default(), &Control::new(), &mut NoObserver);
+    let ex = mission::simulate(&m, RunOptions::default());
     (m, ex)
 }
 

@@ -3,9 +3,9 @@
 //! eq. (11), and the partial plans built from them (turn-move, move, and the
 //! reversal of Remark 6.5.2).
 
-use super::super::executor::Sim;
 use super::super::language::Atom;
-use super::super::waypoints::wrap;
+use crate::angle::wrap;
+use crate::ksm::Ksm;
 use mdle_wire::doc::{AtomDoc, BehaviorItem, ExprSrc, NodeKind, PartialPlanDoc, ScaledAtomDoc};
 use std::f64::consts::TAU;
 use std::sync::Arc;
@@ -130,7 +130,7 @@ impl Alphabet {
     /// that slip between the rays. σ_move⁻ only retraces paths already run, so
     /// its rear rays suffice.
     pub fn new(
-        sim: &Sim,
+        sim: &Ksm,
         ring: &Ring,
         clearance: f64,
         brake: f64,
@@ -171,7 +171,7 @@ impl Alphabet {
 
     /// Adds atom definitions (from a bank entry); returns the names they got,
     /// reusing an identical definition already present, otherwise `prefix_name`.
-    pub fn add(&mut self, sim: &Sim, defs: &[AtomDoc], prefix: &str) -> Option<Vec<String>> {
+    pub fn add(&mut self, sim: &Ksm, defs: &[AtomDoc], prefix: &str) -> Option<Vec<String>> {
         let mut names = Vec::new();
         let mut new_docs = Vec::new();
         for d in defs {
@@ -252,7 +252,7 @@ pub fn predict(pose: (f64, f64, f64), steps: &[Step]) -> (f64, f64, f64) {
 /// with the same α, which is −α applied to U_move) and β set to the executed
 /// durations, so that on the drift-free unicycle it retraces the path exactly.
 /// `None` when an atom of it has no reversal in the PNMR alphabet.
-pub fn reversal(sim: &Sim, p: usize) -> Option<Vec<Step>> {
+pub fn reversal(sim: &Ksm, p: usize) -> Option<Vec<Step>> {
     let mut steps = Vec::new();
     for e in sim.events().iter().rev() {
         if e.kind != NodeKind::Atom || e.path.first() != Some(&p) {

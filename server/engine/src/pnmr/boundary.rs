@@ -2,17 +2,17 @@
 //! point (both directions, f_s ← α f_s), one direction's trace with its leave,
 //! f ≥ f_s and closed-loop tests, and retracing by reversal (Remark 6.5.2).
 
-use super::super::executor::Sim;
-use super::super::geometry::Point;
-use super::super::waypoints::wrap;
 use super::alphabet::{predict, reversal, theta, turn_move, Step};
 use super::local::{Field, Scan};
 use super::trace::{self, Side};
 use super::*;
-use serde_json::json;
+use crate::angle::wrap;
+use crate::geometry::Point;
+use crate::ksm::Ksm;
+use mdle_wire::planner::{PartialPlanInfo, PlanMode};
 
 impl Planner<'_> {
-    pub(super) fn trace_episode(&mut self, sim: &mut Sim, scan: &Scan) -> Episode {
+    pub(super) fn trace_episode(&mut self, sim: &mut Ksm, scan: &Scan) -> Episode {
         let x_init = scan.at();
         let d_hit = (self.goal - x_init).norm();
         let reach = self.prm.trace_offset();
@@ -104,7 +104,7 @@ impl Planner<'_> {
     /// the loop stands (the goal is enclosed).
     pub(super) fn trace_direction(
         &mut self,
-        sim: &mut Sim,
+        sim: &mut Ksm,
         side: Side,
         (x_init, d_hit, f_s): (Point, f64, f64),
         to_best: Option<usize>,
@@ -161,11 +161,20 @@ impl Planner<'_> {
                 let (v, w) = self.speeds(&field);
                 let steps = turn_move(scan.pose, (to.x, to.y), v, w);
                 let planned = theta(&steps, self.prm.tau);
-                let info = json!({"control_point": [to.x, to.y], "side": side.name(), "f": (x - x_init).norm(),
-                    "f_s": f_s, "speed": v, "turn_rate": w, "planned_theta": planned,
-                    "candidates": [{"kind": "turn_move", "theta": planned}], "chosen": "leave"});
+                let info = PartialPlanInfo {
+                    control_point: Some([to.x, to.y]),
+                    side: Some(side.name().into()),
+                    f: Some((x - x_init).norm()),
+                    f_s: Some(f_s),
+                    speed: Some(v),
+                    turn_rate: Some(w),
+                    planned_theta: Some(planned),
+                    candidates: vec![turn_move_candidate(planned)],
+                    chosen: Some("leave".into()),
+                    ..Default::default()
+                };
                 if !steps.is_empty() {
-                    match self.exec(sim, &steps, "trace", info) {
+                    match self.exec(sim, &steps, PlanMode::Trace, info) {
                         None => return TraceEnd::Over,
                         Some(e) if e.mission_over => return TraceEnd::Over,
                         Some(_) => {}
@@ -201,12 +210,22 @@ impl Planner<'_> {
             }
             let disk = self.disk(&scan);
             let planned = theta(&steps, self.prm.tau);
-            let info = json!({"disk": disk.to_array(), "control_point": [t.x, t.y], "side": side.name(),
-                "f": f, "f_s": f_s, "speed": v, "turn_rate": w, "planned_theta": planned,
-                "candidates": [{"kind": "turn_move", "theta": planned}], "chosen": "turn_move"});
+            let info = PartialPlanInfo {
+                disk: Some(disk.to_array()),
+                control_point: Some([t.x, t.y]),
+                side: Some(side.name().into()),
+                f: Some(f),
+                f_s: Some(f_s),
+                speed: Some(v),
+                turn_rate: Some(w),
+                planned_theta: Some(planned),
+                candidates: vec![turn_move_candidate(planned)],
+                chosen: Some("turn_move".into()),
+                ..Default::default()
+            };
             self.disks.push(disk);
             self.centres.push([x.x, x.y]);
-            match self.exec(sim, &steps, "trace", info) {
+            match self.exec(sim, &steps, PlanMode::Trace, info) {
                 None => return TraceEnd::Over,
                 Some(e) if e.mission_over => return TraceEnd::Over,
                 Some(_) => {}
@@ -218,7 +237,7 @@ impl Planner<'_> {
     /// Remark 6.5.2: runs the reversals of partial plans `from..` (latest
     /// first), which brings the robot back to `start`; a last exact
     /// turn-move-turn corrects any residual left by an interrupt.
-    pub(super) fn retrace(&mut self, sim: &mut Sim, from: usize, start: (f64, f64, f64)) -> bool {
+    pub(super) fn retrace(&mut self, sim: &mut Ksm, from: usize, start: (f64, f64, f64)) -> bool {
         let to = self.plans.len();
         for p in (from..to).rev() {
             if sim.is_over() || self.cap_reached() {
@@ -234,8 +253,12 @@ impl Planner<'_> {
                 continue;
             }
             let planned = theta(&steps, self.prm.tau);
-            let info = json!({"retraces": p, "planned_theta": planned});
-            match self.exec(sim, &steps, "retrace", info) {
+            let info = PartialPlanInfo {
+                retraces: Some(p),
+                planned_theta: Some(planned),
+                ..Default::default()
+            };
+            match self.exec(sim, &steps, PlanMode::Retrace, info) {
                 None => return false,
                 Some(e) if e.mission_over => return false,
                 Some(_) => {}
@@ -252,8 +275,11 @@ impl Planner<'_> {
             if last.abs() > 1e-9 {
                 steps.push(Step::turn(last, w));
             }
-            let info = json!({"corrects_retrace_by": err});
-            match self.exec(sim, &steps, "retrace", info) {
+            let info = PartialPlanInfo {
+                corrects_retrace_by: Some(err),
+                ..Default::default()
+            };
+            match self.exec(sim, &steps, PlanMode::Retrace, info) {
                 None => return false,
                 Some(e) if e.mission_over => return false,
                 Some(_) => {}

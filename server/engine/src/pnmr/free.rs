@@ -2,17 +2,17 @@
 //! the control point from the field, the candidate partial plans of the
 //! alphabet and of the bank, the least Θ, and its execution.
 
-use super::super::executor::Sim;
 use super::super::geometry::Point;
-use super::super::waypoints::wrap;
 use super::alphabet::{self, predict, theta, turn_move, Step};
 use super::local::{control_point, Disk, Field, Scan};
 use super::*;
-use serde_json::{json, Value};
+use crate::angle::wrap;
+use crate::ksm::Ksm;
+use mdle_wire::planner::{CandidateInfo, PartialPlanInfo, PlanMode};
 
 impl Planner<'_> {
     /// One partial plan in the obstacle-free disk (§6.5.1, steps 1-5 of §6.5).
-    pub(super) fn free_step(&mut self, sim: &mut Sim, scan: &Scan, disk: Disk) -> bool {
+    pub(super) fn free_step(&mut self, sim: &mut Ksm, scan: &Scan, disk: Disk) -> bool {
         let x = scan.at();
         let pose = scan.pose;
         let field = Field::at(scan, self.goal, self.charges());
@@ -102,9 +102,12 @@ impl Planner<'_> {
                 cands.push((format!("bank:{}", e.id), Vec::new(), score, Some(i)));
             }
         }
-        let cand_json: Vec<Value> = cands
+        let candidates: Vec<CandidateInfo> = cands
             .iter()
-            .map(|c| json!({"kind": c.0, "theta": c.2}))
+            .map(|c| CandidateInfo {
+                kind: c.0.clone(),
+                theta: c.2,
+            })
             .collect();
         // The least Θ; a bank entry that does not compile here is set aside.
         let mut bank_doc = None;
@@ -129,23 +132,34 @@ impl Planner<'_> {
                 },
             }
         };
-        let info = json!({"disk": disk.to_array(), "control_point": [cp.x, cp.y],
-            "direction": dir, "speed": v, "turn_rate": w,
-            "f_a": [field.fa.x, field.fa.y], "f_r": [field.fr.x, field.fr.y],
-            "candidates": cand_json, "chosen": kind, "planned_theta": score});
+        let info = PartialPlanInfo {
+            disk: Some(disk.to_array()),
+            control_point: Some([cp.x, cp.y]),
+            direction: Some(dir),
+            speed: Some(v),
+            turn_rate: Some(w),
+            f_a: Some([field.fa.x, field.fa.y]),
+            f_r: Some([field.fr.x, field.fr.y]),
+            candidates,
+            chosen: Some(kind),
+            planned_theta: Some(score),
+            ..Default::default()
+        };
         self.disks.push(disk);
         self.centres.push([x.x, x.y]);
         if let (Some(i), Some(doc)) = (pool_i, bank_doc) {
             let id = self.pool[i].id;
             self.bank_used.push(id);
-            return self.exec_doc(sim, doc, "bank", info, Some(id)).is_some();
+            return self
+                .exec_doc(sim, doc, PlanMode::Bank, info, Some(id))
+                .is_some();
         }
         if steps.len() < 2 || steps[0].atom != alphabet::TURN {
-            return self.exec(sim, &steps, "free", info).is_some();
+            return self.exec(sim, &steps, PlanMode::Free, info).is_some();
         }
         // Turn first and read the rays again: the new heading sweeps the rays
         // over the old blind wedges; the move is cut to the disk seen from both.
-        let Some(e) = self.exec(sim, &steps[..1], "free", info) else {
+        let Some(e) = self.exec(sim, &steps[..1], PlanMode::Free, info) else {
             return false;
         };
         if e.mission_over {
@@ -165,10 +179,21 @@ impl Planner<'_> {
             return true;
         }
         let mv = [Step::forward(len, steps[1].alpha[0])];
-        let info2 = json!({"disk": disk2.to_array(), "control_point": [cp.x, cp.y], "direction": dir,
-            "speed": v, "planned_theta": theta(&mv, self.prm.tau), "chosen": "move (after turn)",
-            "candidates": [{"kind": "move", "theta": theta(&mv, self.prm.tau)}]});
-        self.exec(sim, &mv, "free", info2).is_some()
+        let planned = theta(&mv, self.prm.tau);
+        let info2 = PartialPlanInfo {
+            disk: Some(disk2.to_array()),
+            control_point: Some([cp.x, cp.y]),
+            direction: Some(dir),
+            speed: Some(v),
+            planned_theta: Some(planned),
+            chosen: Some("move (after turn)".into()),
+            candidates: vec![CandidateInfo {
+                kind: "move".into(),
+                theta: planned,
+            }],
+            ..Default::default()
+        };
+        self.exec(sim, &mv, PlanMode::Free, info2).is_some()
     }
 
     /// Pool entry `i` as a partial plan of this mission: its atoms join the
@@ -177,7 +202,7 @@ impl Planner<'_> {
     /// above radius + ε, and the forward corridor), Prop. 6.4.2 for a program
     /// not written with it. `None` (and the entry is set aside) when it does
     /// not compile in this mission.
-    pub(super) fn bank_doc(&mut self, sim: &Sim, i: usize) -> Option<PartialPlanDoc> {
+    pub(super) fn bank_doc(&mut self, sim: &Ksm, i: usize) -> Option<PartialPlanDoc> {
         let e = &self.pool[i];
         let (id, body, kind) = (e.id, e.body.clone(), e.kind);
         let mut trial = self.alpha.clone();

@@ -3,9 +3,9 @@
 //! picks the control point on the disk's circumference, and the velocity
 //! scaling g(f_a, f_r).
 
-use super::super::executor::Sim;
 use super::super::geometry::Point;
 use super::alphabet::Ring;
+use crate::ksm::Ksm;
 use std::f64::consts::TAU;
 
 /// The ring readings at one pose: what the planner knows of the obstacles.
@@ -23,7 +23,7 @@ pub struct Scan {
 
 impl Scan {
     /// Reads the ring through the mission's scope (`sim.value("sonar_3")`).
-    pub fn read(sim: &Sim, ring: &Ring) -> Scan {
+    pub fn read(sim: &Ksm, ring: &Ring) -> Scan {
         let pose = sim.pose();
         let d = ring
             .rays
@@ -66,7 +66,7 @@ impl Scan {
         let mut best = (f64::INFINITY, self.max_range);
         let mut m = f64::INFINITY;
         for (d, a) in self.d.iter().zip(&self.angle) {
-            let off = super::super::waypoints::wrap(a - dir).abs();
+            let off = crate::angle::wrap(a - dir).abs();
             if off <= half_width {
                 m = m.min(*d);
             }
@@ -223,7 +223,7 @@ impl Field {
                 continue;
             }
             let delta = (dist - q.radius).max(0.05);
-            let rel = super::super::waypoints::wrap(scan.angle[k] - scan.pose.2);
+            let rel = crate::angle::wrap(scan.angle[k] - scan.pose.2);
             let w = 0.75 + 0.25 * rel.cos();
             fr += away / dist * (w * q.obstacle / n / (delta * delta));
         }

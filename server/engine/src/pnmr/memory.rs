@@ -10,8 +10,7 @@
 
 use super::super::geometry::Point;
 use super::local::Disk;
-use mdle_wire::doc::{AtomDoc, PartialPlanDoc};
-use serde::{Deserialize, Serialize};
+pub use mdle_wire::planner::{StoredPlan, WorldMemory};
 
 /// Most disks kept per world (the largest win).
 pub const MAX_DISKS: usize = 240;
@@ -20,49 +19,25 @@ pub const MAX_LINKS: usize = 400;
 /// Most successful plans kept per world (the latest win).
 pub const MAX_PLANS: usize = 2;
 
-/// One successful plan: where it went and how.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct StoredPlan {
-    /// Start pose.
-    pub start: [f64; 3],
-    /// Goal centre.
-    pub goal: [f64; 2],
-    /// Θ of the executed plan.
-    pub theta: f64,
-    /// The centres C_i of the disks its partial plans steered through.
-    pub centres: Vec<[f64; 2]>,
-    /// Its atoms.
-    pub atoms: Vec<AtomDoc>,
-    /// Its partial plans, in execution order.
-    pub partial_plans: Vec<PartialPlanDoc>,
+/// Reads a stored memory; anything unreadable is ignored (an empty memory).
+pub fn from_value(v: Option<&serde_json::Value>) -> WorldMemory {
+    v.and_then(|v| serde_json::from_value(v.clone()).ok())
+        .unwrap_or_default()
 }
 
-/// What the planner keeps for a world (the service stores it per world).
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct WorldMemory {
-    /// Format version.
-    pub version: u32,
-    /// Obstacle-free disks `[x, y, r]` (radius for the robot's centre).
-    pub disks: Vec<[f64; 3]>,
-    /// Straight moves `[x0, y0, x1, y1]` the robot's centre made in full: known
-    /// free segments joining the disks (the executed partial plans' paths).
-    #[serde(default)]
-    pub links: Vec<[f64; 4]>,
-    /// Successful plans.
-    pub plans: Vec<StoredPlan>,
-    /// Missions that contributed.
-    pub missions: usize,
-}
-
-impl WorldMemory {
-    /// Reads a stored memory; anything unreadable is ignored (an empty memory).
-    pub fn from_value(v: Option<&serde_json::Value>) -> WorldMemory {
-        v.and_then(|v| serde_json::from_value(v.clone()).ok())
-            .unwrap_or_default()
-    }
-
+/// The planner's reading and update of a [`WorldMemory`] (§6.5.3).
+pub trait Remember {
     /// The disks, as [`Disk`]s.
-    pub fn disk_list(&self) -> Vec<Disk> {
+    fn disk_list(&self) -> Vec<Disk>;
+    /// The links, as point pairs.
+    fn link_list(&self) -> Vec<(Point, Point)>;
+    /// Adds explored disks (rule (i) drops the contained ones), the executed
+    /// straight moves and, when the mission succeeded, its plan.
+    fn merge(&mut self, disks: &[Disk], links: &[[f64; 4]], plan: Option<StoredPlan>);
+}
+
+impl Remember for WorldMemory {
+    fn disk_list(&self) -> Vec<Disk> {
         self.disks
             .iter()
             .filter(|d| d.iter().all(|v| v.is_finite()) && d[2] > 0.0)
@@ -74,8 +49,7 @@ impl WorldMemory {
             .collect()
     }
 
-    /// The links, as point pairs.
-    pub fn link_list(&self) -> Vec<(Point, Point)> {
+    fn link_list(&self) -> Vec<(Point, Point)> {
         self.links
             .iter()
             .filter(|l| l.iter().all(|v| v.is_finite()))
@@ -83,9 +57,7 @@ impl WorldMemory {
             .collect()
     }
 
-    /// Adds explored disks (rule (i) drops the contained ones), the executed
-    /// straight moves and, when the mission succeeded, its plan.
-    pub fn merge(&mut self, disks: &[Disk], links: &[[f64; 4]], plan: Option<StoredPlan>) {
+    fn merge(&mut self, disks: &[Disk], links: &[[f64; 4]], plan: Option<StoredPlan>) {
         for l in links {
             let known = self.links.iter().any(|k| {
                 (k[0] - l[0]).hypot(k[1] - l[1]) < 1e-3 && (k[2] - l[2]).hypot(k[3] - l[3]) < 1e-3
@@ -284,7 +256,7 @@ pub fn shortcut(
                 continue;
             }
             let dir = (nodes[w].y - nodes[u].y).atan2(nodes[w].x - nodes[u].x);
-            let turn = super::super::waypoints::wrap(dir - h).abs();
+            let turn = crate::angle::wrap(dir - h).abs();
             let c = dist[u] + d / v + turn / omega + 2.0 * tau;
             if c >= dist[w] {
                 continue;

@@ -44,15 +44,18 @@ pub mod memory;
 mod shortcut;
 pub mod trace;
 
-use super::document::PoolEntry;
-use super::executor::{Cause, PartialPlanEnd, Sim};
-use super::geometry::Point;
-use super::sensors::SensorKind;
+use crate::document::PoolEntry;
+use crate::geometry::Point;
+use crate::ksm::{Cause, Ksm, PartialPlanEnd};
+use crate::sensors::SensorKind;
 use alphabet::{partial_plan_doc, Alphabet, Ring, Step};
 use local::{Charges, Disk, Field, Scan};
-use mdle_wire::doc::{BehaviorItem, EntryKind, PartialPlanDoc, PnmrDoc};
-use memory::{StoredPlan, WorldMemory};
-use serde_json::{json, Value};
+use mdle_wire::doc::{BehaviorItem, EntryKind, Outcome, PartialPlanDoc, PnmrDoc};
+use mdle_wire::planner::{
+    CandidateInfo, HitPoint, PartialPlanInfo, PlanMode, PlannerReport, PnmrParams, Reuse,
+    StoredPlan, WorldMemory,
+};
+use memory::Remember;
 use std::collections::HashMap;
 use trace::Side;
 
@@ -100,7 +103,7 @@ pub struct Params {
 }
 
 impl Params {
-    fn new(cfg: &PnmrDoc, sim: &Sim, ring: &Ring) -> Params {
+    fn new(cfg: &PnmrDoc, sim: &Ksm, ring: &Ring) -> Params {
         let m = sim.mission();
         let pos = |v: Option<f64>, d: f64| v.filter(|v| v.is_finite() && *v > 0.0).unwrap_or(d);
         let v_max = pos(cfg.v_max, 1.0);
@@ -130,11 +133,27 @@ impl Params {
         self.clearance() + self.critical_radius + 0.5
     }
 
-    fn as_json(&self) -> Value {
-        json!({"v_max": self.v_max, "k": self.k, "critical_radius": self.critical_radius,
-               "epsilon": self.epsilon, "trace_distance": self.trace_distance,
-               "trace_growth": self.trace_growth, "max_partial_plans": self.max_partial_plans,
-               "trace_offset": self.trace_offset(), "learn": self.learn, "use_bank": self.use_bank})
+    fn report(&self) -> PnmrParams {
+        PnmrParams {
+            v_max: self.v_max,
+            k: self.k,
+            critical_radius: self.critical_radius,
+            epsilon: self.epsilon,
+            trace_distance: self.trace_distance,
+            trace_growth: self.trace_growth,
+            max_partial_plans: self.max_partial_plans,
+            trace_offset: self.trace_offset(),
+            learn: self.learn,
+            use_bank: self.use_bank,
+        }
+    }
+}
+
+/// The one candidate of a turn-move step, for the report.
+fn turn_move_candidate(theta: f64) -> CandidateInfo {
+    CandidateInfo {
+        kind: "turn_move".into(),
+        theta,
     }
 }
 
@@ -176,13 +195,13 @@ struct Planner<'m> {
     goal: Point,
     pool: &'m [PoolEntry],
     plans: Vec<PartialPlanDoc>,
-    infos: Vec<Value>,
+    infos: Vec<PartialPlanInfo>,
     disks: Vec<Disk>,
     centres: Vec<[f64; 2]>,
     map: HashMap<(i64, i64), Point>,
     hits: Vec<Hit>,
     bank_used: Vec<i64>,
-    reused: Value,
+    reused: Reuse,
     best_goal_distance: f64,
     stall: usize,
     retrace_error: f64,
@@ -203,11 +222,22 @@ struct Planner<'m> {
     backoffs: usize,
 }
 
+/// A report of a mission the planner could not start.
+fn refused(sim: &mut Ksm, message: String) -> PlannerReport {
+    sim.abort(message.clone());
+    PlannerReport {
+        kind: "pnmr".into(),
+        outcome: Some(Outcome::Error),
+        message: Some(message),
+        ..Default::default()
+    }
+}
+
 /// Runs the planner on `sim` until the goal is reached or it gives up; returns
-/// its report: `atoms` and `partial_plans` (index = p, as executed; the bank
-/// rule reads them), `disks`, `partial_plans_info`, `reused`, `bank_used`,
-/// `world_memory`, `outcome`, `message`.
-pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
+/// its report: the atoms and partial plans it generated (index = p, as
+/// executed; the bank rule reads them), why each was chosen, the disks, what
+/// it reused, the bank entries it ran and the world memory after it.
+pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
     let m = sim.mission();
     let ring = m
         .sensors
@@ -230,13 +260,10 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
             Some(n) => format!("the PNMR planner needs a ring sensor: `{n}` is not one"),
             None => "the PNMR planner needs a ring sensor on the robot".to_string(),
         };
-        sim.abort(msg.clone());
-        return json!({"kind": "pnmr", "atoms": [], "partial_plans": [], "disks": [],
-                      "outcome": "error", "message": msg});
+        return refused(sim, msg);
     };
     let Some(goal) = m.goal else {
-        sim.abort("the PNMR planner needs a mission goal");
-        return json!({"kind": "pnmr", "atoms": [], "partial_plans": [], "disks": []});
+        return refused(sim, "the PNMR planner needs a mission goal".into());
     };
     let prm = Params::new(cfg, sim, &ring);
     let proximity = m
@@ -247,13 +274,9 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
     let prox_ref = proximity.as_ref().map(|(n, f)| (n.as_str(), *f));
     let alpha = match Alphabet::new(sim, &ring, prm.clearance(), 2.0 * prm.epsilon, prox_ref) {
         Ok(a) => a,
-        Err(e) => {
-            sim.abort(e.clone());
-            return json!({"kind": "pnmr", "atoms": [], "partial_plans": [], "disks": [],
-                          "outcome": "error", "message": e});
-        }
+        Err(e) => return refused(sim, e),
     };
-    let memory = WorldMemory::from_value(m.resolved.world_memory.as_ref());
+    let memory = memory::from_value(m.resolved.world_memory.as_ref());
     let mut pl = Planner {
         prm,
         ring,
@@ -267,7 +290,7 @@ pub fn run(sim: &mut Sim, cfg: &PnmrDoc) -> Value {
         map: HashMap::new(),
         hits: Vec::new(),
         bank_used: Vec::new(),
-        reused: json!({"world_memory": false}),
+        reused: Reuse::default(),
         best_goal_distance: f64::INFINITY,
         stall: 0,
         retrace_error: 0.0,
@@ -293,15 +316,16 @@ impl Planner<'_> {
     /// Builds partial plan p from `steps` and runs it; records it for the report.
     fn exec(
         &mut self,
-        sim: &mut Sim,
+        sim: &mut Ksm,
         steps: &[Step],
-        mode: &str,
-        info: Value,
+        mode: PlanMode,
+        info: PartialPlanInfo,
     ) -> Option<PartialPlanEnd> {
+        let name = mode.as_str();
         let doc = partial_plan_doc(
-            format!("pnmr{}_{mode}", self.plans.len()),
+            format!("pnmr{}_{name}", self.plans.len()),
             steps,
-            &format!("PNMR {mode} partial plan"),
+            &format!("PNMR {name} partial plan"),
         );
         let from = sim.pose();
         let end = self.exec_doc(sim, doc, mode, info, None);
@@ -311,10 +335,10 @@ impl Planner<'_> {
         let straight = steps.iter().filter(|s| s.atom != alphabet::TURN).count() <= 1;
         let moved = (x - from.0).hypot(y - from.1) > 1e-6;
         let collided = matches!(sim.mission_stop(), Some(st) if st.cause == Cause::Collision);
-        if straight && moved && !collided && mode != "retrace" && end.is_some() {
+        if straight && moved && !collided && mode != PlanMode::Retrace && end.is_some() {
             self.links.push([from.0, from.1, x, y]);
         }
-        if mode != "retrace" && end.as_ref().is_some_and(|e| !e.mission_over) {
+        if mode != PlanMode::Retrace && end.as_ref().is_some_and(|e| !e.mission_over) {
             self.back_off_if_blocked(sim, from);
         }
         end
@@ -324,7 +348,7 @@ impl Planner<'_> {
     /// not see (a thin wall edge-on between two rays) lies within the floor:
     /// it enters the world map ahead of the robot and the robot backs off
     /// along the path it came by (σ_move⁻, a path known free).
-    fn back_off_if_blocked(&mut self, sim: &mut Sim, from: (f64, f64, f64)) {
+    fn back_off_if_blocked(&mut self, sim: &mut Ksm, from: (f64, f64, f64)) {
         let Some((name, floor)) = self.proximity.clone() else {
             return;
         };
@@ -352,16 +376,20 @@ impl Planner<'_> {
             alpha: [v, 1.0],
             beta: back / v,
         }];
-        let info = json!({"backs_off_from": [unseen.x, unseen.y], "proximity": near});
-        self.exec(sim, &steps, "retrace", info);
+        let info = PartialPlanInfo {
+            backs_off_from: Some([unseen.x, unseen.y]),
+            proximity: Some(near),
+            ..Default::default()
+        };
+        self.exec(sim, &steps, PlanMode::Retrace, info);
     }
 
     fn exec_doc(
         &mut self,
-        sim: &mut Sim,
+        sim: &mut Ksm,
         doc: PartialPlanDoc,
-        mode: &str,
-        mut info: Value,
+        mode: PlanMode,
+        mut info: PartialPlanInfo,
         bank: Option<i64>,
     ) -> Option<PartialPlanEnd> {
         let p = self.plans.len();
@@ -376,26 +404,22 @@ impl Planner<'_> {
         let time0 = sim.time();
         let end = sim.run_partial_plan(p, &pp);
         let (x1, y1, t1) = sim.pose();
-        if let Value::Object(o) = &mut info {
-            o.insert("p".into(), json!(p));
-            o.insert("name".into(), json!(doc.name));
-            o.insert("mode".into(), json!(mode));
-            o.insert("start".into(), json!([x0, y0, t0]));
-            o.insert("end".into(), json!([x1, y1, t1]));
-            o.insert("time".into(), json!([time0, sim.time()]));
-            o.insert("length".into(), json!(pp.length()));
-            o.insert("reason".into(), json!(end.reason));
-            o.insert("level".into(), json!(end.level));
-            if let Some(id) = bank {
-                o.insert("bank".into(), json!(id));
-            }
-        }
+        info.p = p;
+        info.name = doc.name.clone();
+        info.mode = Some(mode);
+        info.start = [x0, y0, t0];
+        info.end = [x1, y1, t1];
+        info.time = [time0, sim.time()];
+        info.length = pp.length();
+        info.reason = Some(end.reason);
+        info.level = end.level;
+        info.bank = bank;
         self.plans.push(doc);
         self.infos.push(info);
         Some(end)
     }
 
-    fn over(&self, sim: &Sim) -> bool {
+    fn over(&self, sim: &Ksm) -> bool {
         sim.is_over() || self.gave_up.is_some()
     }
 
@@ -406,7 +430,7 @@ impl Planner<'_> {
     // ----- the world map -----------------------------------------------------
 
     /// Reads the ring and records the detected boundary points in the world map.
-    fn scan(&mut self, sim: &Sim) -> Scan {
+    fn scan(&mut self, sim: &Ksm) -> Scan {
         let s = Scan::read(sim, &self.ring);
         for (_, p) in s.hits() {
             let key = ((p.x / 0.25).floor() as i64, (p.y / 0.25).floor() as i64);
@@ -469,7 +493,7 @@ impl Planner<'_> {
 
     // ----- the reactive planner ----------------------------------------------
 
-    fn reactive(&mut self, sim: &mut Sim) {
+    fn reactive(&mut self, sim: &mut Ksm) {
         let max = self.prm.max_partial_plans;
         for _ in 0..max {
             if self.over(sim) || self.cap_reached() {
@@ -504,7 +528,7 @@ impl Planner<'_> {
 
     // ----- the report ----------------------------------------------------------
 
-    fn report(mut self, sim: &mut Sim, mut memory: WorldMemory) -> Value {
+    fn report(mut self, sim: &mut Ksm, mut memory: WorldMemory) -> PlannerReport {
         if !sim.is_over() {
             // A bounded give-up: the plan ran out without reaching the goal.
             let msg = self.gave_up.clone().unwrap_or_else(|| self.cap_message());
@@ -512,95 +536,79 @@ impl Planner<'_> {
         }
         let stop = sim.mission_stop().map(|s| s.cause.clone());
         let (outcome, message) = match &stop {
-            Some(Cause::Goal) => ("goal_reached", None),
+            Some(Cause::Goal) => (Outcome::GoalReached, None),
             Some(Cause::Collision) => (
-                "collision",
+                Outcome::Collision,
                 Some("the robot touched an obstacle".to_string()),
             ),
             Some(Cause::MaxTime) => (
-                "max_time",
+                Outcome::MaxTime,
                 Some("the mission's max_time was reached".to_string()),
             ),
-            Some(Cause::Error(m)) => ("error", Some(m.clone())),
-            Some(Cause::Zeno) => ("zeno", None),
-            Some(Cause::Cancelled) => ("cancelled", None),
-            None => ("completed", sim.gave_up().map(str::to_string)),
-            _ => ("error", None),
+            Some(Cause::Error(m)) => (Outcome::Error, Some(m.clone())),
+            Some(Cause::Zeno(m)) => (Outcome::Zeno, Some(m.clone())),
+            Some(Cause::Cancelled) => (Outcome::Cancelled, None),
+            None => (Outcome::Completed, sim.gave_up().map(str::to_string)),
+            _ => (Outcome::Error, None),
         };
         let reached = matches!(stop, Some(Cause::Goal));
         let start = sim.mission().start.clone();
         let (sx, sy, sth) = sim.mission().model.pose_of(&start);
-        let planned_theta: f64 = self
-            .infos
-            .iter()
-            .filter_map(|i| i.get("planned_theta").and_then(Value::as_f64))
-            .sum();
+        let planned_theta: f64 = self.infos.iter().filter_map(|i| i.planned_theta).sum();
+        let theta = self.executed_theta();
         let stored = reached.then(|| StoredPlan {
             start: [sx, sy, sth],
             goal: [self.goal.x, self.goal.y],
-            theta: 0.0,
+            theta,
             centres: self.centres.clone(),
             atoms: self.alpha.docs.clone(),
             partial_plans: self.plans.clone(),
         });
-        let mut stored = stored;
-        if let Some(s) = &mut stored {
-            s.theta = self.executed_theta();
-        }
         memory.merge(&self.disks, &self.links, stored);
         self.bank_used.sort_unstable();
         self.bank_used.dedup();
-        let modes = ["free", "trace", "retrace", "shortcut", "bank"];
-        let counts: serde_json::Map<String, Value> = modes
+        let modes = PlanMode::ALL
             .iter()
             .map(|m| {
-                let n = self
-                    .infos
-                    .iter()
-                    .filter(|i| i.get("mode").and_then(Value::as_str) == Some(m))
-                    .count();
-                (m.to_string(), json!(n))
+                let n = self.infos.iter().filter(|i| i.mode == Some(*m)).count();
+                (m.as_str().to_string(), n)
             })
             .collect();
-        json!({
-            "kind": "pnmr",
-            "sensor": self.ring.name,
-            "params": self.prm.as_json(),
-            "atoms": self.alpha.docs,
-            "partial_plans": self.plans,
-            "partial_plans_info": self.infos,
-            "modes": counts,
-            "disks": self.disks.iter().map(|d| d.to_array()).collect::<Vec<_>>(),
-            "world_map_points": self.map.len(),
-            "hit_points": self.hits.iter().map(|h| json!({"at": [h.at.x, h.at.y], "visits": h.visits})).collect::<Vec<_>>(),
-            "retrace_error": self.retrace_error,
-            "proximity": self.proximity.as_ref().map(|p| p.0.clone()),
-            "backoffs": self.backoffs,
-            "reused": self.reused,
-            "bank_used": self.bank_used,
-            "planned_theta": planned_theta,
-            "theta": self.executed_theta(),
-            "world_memory": memory,
-            "outcome": outcome,
-            "message": message,
-        })
+        PlannerReport {
+            kind: "pnmr".into(),
+            sensor: Some(self.ring.name.clone()),
+            params: Some(self.prm.report()),
+            atoms: self.alpha.docs.clone(),
+            partial_plans: self.plans,
+            partial_plans_info: self.infos,
+            modes,
+            disks: self.disks.iter().map(|d| d.to_array()).collect(),
+            world_map_points: self.map.len(),
+            hit_points: self
+                .hits
+                .iter()
+                .map(|h| HitPoint {
+                    at: [h.at.x, h.at.y],
+                    visits: h.visits,
+                })
+                .collect(),
+            retrace_error: self.retrace_error,
+            proximity: self.proximity.as_ref().map(|p| p.0.clone()),
+            backoffs: self.backoffs,
+            reused: self.reused,
+            bank_used: self.bank_used,
+            planned_theta,
+            theta,
+            world_memory: Some(memory),
+            outcome: Some(outcome),
+            message,
+        }
     }
 
     /// Θ of what ran: executed durations of the partial plans plus τ|Γ|.
     fn executed_theta(&self) -> f64 {
-        let dur: f64 = self
-            .infos
-            .iter()
-            .filter_map(|i| {
-                let t = i.get("time")?.as_array()?;
-                Some(t.get(1)?.as_f64()? - t.first()?.as_f64()?)
-            })
-            .sum();
-        let len: f64 = self
-            .infos
-            .iter()
-            .filter_map(|i| i.get("length").and_then(Value::as_f64))
-            .sum();
-        dur + self.prm.tau * len
+        let dur: f64 = self.infos.iter().map(|i| i.time[1] - i.time[0]).sum();
+        let len: usize = self.infos.iter().map(|i| i.length).sum();
+        dur + self.prm.tau * len as f64
     }
 }

@@ -2,13 +2,13 @@
 //! shortcut chain ([`super::memory::shortcut`]), each a turn-move partial plan
 //! guarded by ξ_nc, rebuilt when a leg is cut.
 
-use super::super::executor::Sim;
-use super::super::geometry::Point;
 use super::alphabet::{theta, turn_move};
 use super::local::Disk;
 use super::trace;
 use super::*;
-use serde_json::json;
+use crate::geometry::Point;
+use crate::ksm::Ksm;
+use mdle_wire::planner::{PartialPlanInfo, PlanMode, Reuse, WorldMemory};
 
 impl Planner<'_> {
     /// Follows the plan built from the world memory (§6.5.3). A leg cut by
@@ -16,7 +16,7 @@ impl Planner<'_> {
     /// blind spot when it was seen): the disks holding what the rays now see
     /// are dropped and the plan is rebuilt from here, at most
     /// [`MAX_REPLANS`] times; then the reactive planner takes over.
-    pub(super) fn follow_memory(&mut self, sim: &mut Sim, mem: &WorldMemory) {
+    pub(super) fn follow_memory(&mut self, sim: &mut Ksm, mem: &WorldMemory) {
         let mut disks = memory::prune(mem.disk_list(), memory::MAX_DISKS);
         let known = disks.len();
         let (v, w) = (self.prm.v_max, self.prm.v_max);
@@ -62,10 +62,15 @@ impl Planner<'_> {
                     continue;
                 }
                 let planned = theta(&steps, self.prm.tau);
-                let info = json!({"control_point": [to.0, to.1], "planned_theta": planned,
-                    "candidates": [{"kind": "turn_move", "theta": planned}], "chosen": "turn_move",
-                    "plan": attempt});
-                if self.exec(sim, &steps, "shortcut", info).is_none() {
+                let info = PartialPlanInfo {
+                    control_point: Some([to.0, to.1]),
+                    planned_theta: Some(planned),
+                    candidates: vec![turn_move_candidate(planned)],
+                    chosen: Some("turn_move".into()),
+                    plan: Some(attempt),
+                    ..Default::default()
+                };
+                if self.exec(sim, &steps, PlanMode::Shortcut, info).is_none() {
                     return;
                 }
                 self.centres.push([pose.0, pose.1]);
@@ -91,15 +96,29 @@ impl Planner<'_> {
         }
         self.disks.extend(used.iter().copied());
         self.reused = if planned_once {
-            json!({"world_memory": true, "used": true, "disks_known": known,
-                "disks_used": used.len(), "disks_dropped": dropped, "replans": replans,
-                "legs_planned": legs, "legs_completed": done,
-                "links_known": links.len(), "plans_known": mem.plans.len(),
-                "rules": ["(i) contained disks dropped", "(ii) C_i to C_i+2 inside B_i ∪ B_i+1",
-                          "(iii) longer segments inside the union of disks"]})
+            Reuse {
+                world_memory: true,
+                used: true,
+                disks_known: known,
+                disks_used: used.len(),
+                disks_dropped: dropped,
+                replans,
+                legs_planned: legs,
+                legs_completed: done,
+                links_known: links.len(),
+                plans_known: mem.plans.len(),
+                why: None,
+            }
         } else {
-            json!({"world_memory": true, "disks_known": known, "used": false,
-                "why": "start or goal outside the explored region, or no chain of segments inside it"})
+            Reuse {
+                world_memory: true,
+                disks_known: known,
+                why: Some(
+                    "start or goal outside the explored region, or no chain of segments inside it"
+                        .into(),
+                ),
+                ..Default::default()
+            }
         };
     }
 }

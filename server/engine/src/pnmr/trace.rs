@@ -51,8 +51,8 @@ pub fn first_side(scan: &Scan, goal: Point, gap: f64) -> Side {
     let gb = (goal.y - x.y).atan2(goal.x - x.x);
     let k0 = (0..n)
         .min_by(|&a, &b| {
-            let oa = super::super::waypoints::wrap(scan.angle[a] - gb).abs();
-            let ob = super::super::waypoints::wrap(scan.angle[b] - gb).abs();
+            let oa = crate::angle::wrap(scan.angle[a] - gb).abs();
+            let ob = crate::angle::wrap(scan.angle[b] - gb).abs();
             oa.total_cmp(&ob)
         })
         .unwrap_or(0);

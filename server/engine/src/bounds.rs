@@ -1,27 +1,16 @@
-//! Limits of the HTTP contract, written in `openapi.yaml` and enforced here,
-//! before the engine validates the document's meaning. Every violation is a
-//! 422 naming the field.
+//! The contract's bounds on documents ([`mdle_wire::limits`]), checked before
+//! validation reads their meaning, by `mdle-server run` and the service alike.
+//! Every violation names its field.
 
 use mdle_wire::api::FieldError;
 use mdle_wire::doc::{AlphabetDoc, MissionDoc, WorldDoc};
+use mdle_wire::limits::{
+    MAX_ABS_NUMBER, MAX_DT, MAX_ITEMS, MAX_STATE, MAX_STRING, MAX_TIME, MIN_DT,
+};
 use serde_json::Value;
 
-/// Largest magnitude of any number in a document.
-pub const MAX_ABS_NUMBER: f64 = 1e9;
-/// Longest string in a document (names, expressions, descriptions).
-pub const MAX_STRING: usize = 4096;
-/// Longest array in a document (obstacles, atoms, partial plans, ...).
-pub const MAX_ITEMS: usize = 10_000;
-/// Largest integration step, s.
-pub const MAX_DT: f64 = 1.0;
-/// Smallest integration step, s.
-pub const MIN_DT: f64 = 1e-6;
-/// Largest `max_time`, s (the simulation's own cap).
-pub const MAX_TIME: f64 = 100_000.0;
 /// Keys whose string values are names, which must not be empty.
 const NAME_KEYS: &[&str] = &["name", "atom", "behavior", "sensor", "move", "turn"];
-/// Most state components of a start state.
-pub const MAX_STATE: usize = 32;
 
 fn push(out: &mut Vec<FieldError>, path: &str, message: impl Into<String>) {
     out.push(FieldError {

@@ -1,0 +1,53 @@
+//! Every limit of the contract, in one place. Validation, `mdle-server run`,
+//! the service and `openapi.yaml` all state these numbers (a test reads the
+//! OpenAPI file and compares); `docs/limits.md` explains them to users.
+
+// ----- documents -----------------------------------------------------------
+
+/// Largest magnitude of any number in a document.
+pub const MAX_ABS_NUMBER: f64 = 1e9;
+/// Longest string in a document (names, expressions, descriptions), bytes.
+pub const MAX_STRING: usize = 4096;
+/// Longest array in a document (obstacles, atoms, partial plans, ...).
+pub const MAX_ITEMS: usize = 10_000;
+/// Most components of a start state (and of a custom model's state).
+pub const MAX_STATE: usize = 32;
+/// Largest magnitude of a coordinate (obstacles, start, goal, waypoints).
+pub const MAX_COORD: f64 = 1e7;
+/// Most obstacles in one world.
+pub const MAX_OBSTACLES: usize = 100_000;
+/// Most rays of one ring sensor.
+pub const MAX_RING_COUNT: usize = 360;
+/// Longest expression source, bytes.
+pub const MAX_EXPR_LEN: usize = 10_000;
+/// Deepest nesting of an expression.
+pub const MAX_EXPR_DEPTH: usize = 64;
+
+// ----- one simulation ------------------------------------------------------
+
+/// Smallest integration step `dt`, s.
+pub const MIN_DT: f64 = 1e-6;
+/// Largest integration step `dt`, s.
+pub const MAX_DT: f64 = 1.0;
+/// `max_time` when a mission does not give one, s.
+pub const DEFAULT_MAX_TIME: f64 = 10_000.0;
+/// Largest `max_time`, s of simulated time.
+pub const MAX_TIME: f64 = 100_000.0;
+/// Most integration steps of one mission: a horizon `min(max_time, Σ T^p)`
+/// needing more steps of `dt` is refused at validation.
+pub const MAX_STEPS: u64 = 20_000_000;
+/// Most events kept in a result (further ones still count in the measures).
+pub const MAX_EVENTS: usize = 50_000;
+/// Most trajectory samples kept in a result (periodic ones are thinned).
+pub const MAX_SAMPLES: usize = 20_000;
+/// Wall-clock budget of one simulation by default, s (configurable).
+pub const DEFAULT_MISSION_DEADLINE_S: u64 = 60;
+
+// ----- HTTP ----------------------------------------------------------------
+
+/// Largest request body, bytes (413 beyond).
+pub const BODY_LIMIT: usize = 4 * 1024 * 1024;
+/// Items per page of a listing when `limit` is not given.
+pub const DEFAULT_PAGE: u32 = 50;
+/// Largest `limit` of a listing.
+pub const MAX_PAGE: u32 = 500;
