@@ -307,3 +307,35 @@ proptest! {
         let _ = check(v);
     }
 }
+
+/// Regression: an atom that fails validation (here an unknown identifier in its
+/// ξ^a) was reported, and then every behavior using it added a false "unknown
+/// atom" error. Only the atom's own error is reported.
+#[test]
+fn an_invalid_atom_adds_no_unknown_atom_error_to_the_behaviors_using_it() {
+    let mut v = base();
+    v["alphabet"]["atoms"][1]["xi"] = json!("rnage > 10");
+    // `turn` is used by an atomic behavior and inside the word of behavior `b`.
+    v["plan"][0]["behaviors"][0] = json!({"atom": "turn"});
+    let errs = check(v).expect_err("the atom is invalid");
+    assert_eq!(errs.0.len(), 1, "{errs:?}");
+    assert_eq!(errs.0[0].path, "alphabet.atoms[1].xi", "{errs:?}");
+    assert!(errs.0[0].message.contains("unknown identifier"), "{errs:?}");
+}
+
+/// Regression: the waypoint planner named an invalid move atom missing from the
+/// alphabet (a false error on top of the atom's own).
+#[test]
+fn an_invalid_atom_adds_no_missing_atom_error_to_the_waypoint_planner() {
+    let v = json!({
+        "name": "w", "robot": {"model": "unicycle"}, "start": [0, 0, 0],
+        "alphabet": {"name": "s", "model": "unicycle", "atoms": [
+            {"name": "move", "u": [1, 0], "xi": "nowhere", "t": 1},
+            {"name": "turn", "u": [0, 1], "t": 1}]},
+        "planner": {"kind": "waypoints", "waypoints": [[1, 1, 0]]},
+        "dt": 0.01, "max_time": 100
+    });
+    let errs = check(v).expect_err("the atom is invalid");
+    assert_eq!(errs.0.len(), 1, "{errs:?}");
+    assert_eq!(errs.0[0].path, "alphabet.atoms[0].xi", "{errs:?}");
+}

@@ -307,6 +307,7 @@ impl Mission {
         let mut errs = Errors::default();
         let lang = plan::Lang {
             atoms,
+            invalid: &[],
             inputs: self.model.inputs.len(),
             alpha_range: None,
             scope: &self.scope,

@@ -49,8 +49,16 @@ pub(super) fn plan(
     resolved: &Resolved,
     cx: &Context,
 ) -> Planned {
+    let invalid: Vec<&str> = cx.alphabet_doc.map_or(vec![], |a| {
+        a.atoms
+            .iter()
+            .map(|d| d.name.as_str())
+            .filter(|n| cx.alphabet.atom(n).is_none())
+            .collect()
+    });
     let lang = Lang {
         atoms: &cx.alphabet.atoms,
+        invalid: &invalid,
         inputs: cx.model.inputs.len(),
         alpha_range: cx.alphabet.alpha_range,
         scope: &cx.scoped.scope,
@@ -147,7 +155,7 @@ fn waypoints(
         (turn_atom, "turn", [0.0, 1.0]),
     ] {
         match alphabet.atom(n) {
-            None if !alphabet.atoms.is_empty() => {
+            None if !alphabet.atoms.is_empty() && !lang.invalid.contains(&n.as_str()) => {
                 errs.push(
                     format!("planner.{what}"),
                     format!("the alphabet has no atom `{n}`"),
@@ -220,6 +228,9 @@ fn pnmr(errs: &mut Errors, cx: &Context, cfg: &PnmrDoc) -> Planner {
 pub(super) struct Lang<'a> {
     /// The alphabet's atoms.
     pub atoms: &'a [Arc<Atom>],
+    /// Atoms the alphabet defines that failed validation: their own errors
+    /// are reported, so a scaled atom using one adds none.
+    pub invalid: &'a [&'a str],
     /// Number of model inputs (the length of α).
     pub inputs: usize,
     /// The range of every α component, if the alphabet bounds it.
@@ -231,6 +242,9 @@ pub(super) struct Lang<'a> {
 impl Lang<'_> {
     fn scaled(&self, errs: &mut Errors, p: &str, d: &ScaledAtomDoc) -> Option<ScaledAtom> {
         let Some(atom) = self.atoms.iter().find(|a| a.name == d.atom) else {
+            if self.invalid.contains(&d.atom.as_str()) {
+                return None;
+            }
             let known: Vec<&str> = self.atoms.iter().map(|a| a.name.as_str()).collect();
             errs.push(
                 format!("{p}.atom"),
@@ -455,6 +469,7 @@ impl BankSource<'_> {
         let atoms = self.lang_for(errs, p, body, outer)?;
         let lang = Lang {
             atoms: &atoms,
+            invalid: &[],
             alpha_range: None,
             ..*outer
         };
