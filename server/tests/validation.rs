@@ -339,3 +339,18 @@ fn an_invalid_atom_adds_no_missing_atom_error_to_the_waypoint_planner() {
     assert_eq!(errs.0.len(), 1, "{errs:?}");
     assert_eq!(errs.0[0].path, "alphabet.atoms[0].xi", "{errs:?}");
 }
+
+/// Regression: a two-value `start` for a unicycle (state `[x, y, theta]`) was
+/// silently accepted with heading 0; it is refused like any wrong-sized state.
+#[test]
+fn a_two_value_start_for_a_unicycle_is_refused() {
+    let mut v = base();
+    v["start"] = json!([0, 0]);
+    let errs = check(v).expect_err("the start lacks the heading");
+    assert!(
+        errs.0
+            .iter()
+            .any(|e| e.path == "start" && e.message.contains("one value per state")),
+        "{errs:?}"
+    );
+}

@@ -143,6 +143,14 @@ async fn every_bad_input_gets_its_4xx_and_error_body() {
             Some("dt"),
         ),
         case(
+            "a unicycle start without its heading",
+            "/v1/missions",
+            gamma1_with(|v| v["start"] = json!([0, 0])),
+            422,
+            "invalid_document",
+            Some("start"),
+        ),
+        case(
             "unknown atom",
             "/v1/missions",
             gamma1_with(|v| v["plan"][0]["behaviors"][0]["atom"] = json!("fly")),
