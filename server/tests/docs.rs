@@ -37,6 +37,7 @@ use mdle_wire::api::{self, FieldError};
 use mdle_wire::doc::{self as wd, AlphabetDoc, MissionDoc, WorldDoc};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
+use serde_json::value::RawValue;
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::PathBuf;
@@ -265,10 +266,10 @@ fn base_mission() -> Value {
 }
 
 fn patched(text: &str) -> Result<String, String> {
-    let patch: Value = serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
-    let Value::Object(patch) = patch else {
-        return Err("a patch is a JSON object of mission fields".into());
-    };
+    // Raw values keep the order of the keys inside them (signals are
+    // evaluated in the order written).
+    let patch: BTreeMap<String, Box<RawValue>> = serde_json::from_str(text)
+        .map_err(|e| format!("a patch is a JSON object of mission fields: {e}"))?;
     let mut base = base_mission();
     let obj = base.as_object_mut().unwrap();
     if patch.contains_key("planner") {
@@ -280,22 +281,30 @@ fn patched(text: &str) -> Result<String, String> {
     if patch.contains_key("world_id") {
         obj.remove("world");
     }
-    if patch.contains_key("planner") && !patch.contains_key("alphabet") {
-        // The waypoint planner needs `move` and `turn`; PNMR brings its own.
-        obj.insert(
-            "alphabet".into(),
-            json!({"name": "steer", "model": "unicycle", "atoms": [
-                {"name": "move", "u": [1, 0], "xi": "true", "t": 1},
-                {"name": "turn", "u": [0, 1], "xi": "true", "t": 1}]}),
-        );
-        if patch.get("planner").and_then(|p| p.get("kind")) == Some(&json!("pnmr")) {
-            obj.remove("alphabet");
+    if let Some(planner) = patch.get("planner") {
+        let kind: Value = serde_json::from_str(planner.get()).map_err(|e| e.to_string())?;
+        obj.remove("alphabet");
+        if kind.get("kind") == Some(&json!("waypoints")) {
+            // The waypoint planner needs `move` and `turn`; PNMR brings its own.
+            obj.insert(
+                "alphabet".into(),
+                json!({"name": "steer", "model": "unicycle", "atoms": [
+                    {"name": "move", "u": [1, 0], "xi": "true", "t": 1},
+                    {"name": "turn", "u": [0, 1], "xi": "true", "t": 1}]}),
+            );
         }
     }
-    for (k, v) in patch {
-        obj.insert(k, v);
-    }
-    Ok(base.to_string())
+    let mut fields: Vec<String> = obj
+        .iter()
+        .filter(|(k, _)| !patch.contains_key(*k))
+        .map(|(k, v)| format!("{}: {v}", Value::from(k.as_str())))
+        .collect();
+    fields.extend(
+        patch
+            .iter()
+            .map(|(k, v)| format!("{}: {}", Value::from(k.as_str()), v.get())),
+    );
+    Ok(format!("{{{}}}", fields.join(", ")))
 }
 
 fn num_attr(b: &Block, k: &str) -> Option<f64> {
@@ -563,8 +572,15 @@ fn id_attr(b: &Block) -> Option<i64> {
 /// docs can refer to them.
 fn store_of(blocks: &[Block]) -> Store {
     let mut store = Store::default();
+    let mut seen = HashSet::new();
     for b in blocks {
         let Some(id) = id_attr(b) else { continue };
+        let kind = b.words.first().cloned().unwrap_or_default();
+        assert!(
+            seen.insert((kind.clone(), id)),
+            "{}: a second {kind} with id={id}",
+            b.at
+        );
         match b.words.first().map(String::as_str) {
             Some("world") => {
                 if let Ok(w) = validate_world(&b.text) {
@@ -608,6 +624,9 @@ fn check(b: &Block, store: &Store) -> Result<(), String> {
         if !KNOWN.contains(&k.as_str()) {
             return Err(format!("unknown attribute `{k}=`"));
         }
+    }
+    if b.attrs.contains_key("path") && !b.attrs.contains_key("error") {
+        return Err("`path=` names the field of an expected error: add `error=`".into());
     }
     match tag.as_str() {
         "mission" | "patch" => {
