@@ -4,7 +4,7 @@ info:
   title: MDLe behavior bank
   version: 0.1.0
   description: 'Runs MDLe programs (Manikonda, Krishnaprasad, Hendler) as simulated missions and keeps the behaviors that
-    worked (SPEC.md §6-8). Errors are `{"error": {"code", "message", "details"}}`; lists are `{"items", "next"}`. Request
+    worked (docs/). Errors are `{"error": {"code", "message", "details"}}`; lists are `{"items", "next"}`. Request
     bodies are limited to 4 MiB; every number of an input document to ±1e9, strings to 4096 bytes, arrays to 10 000 items.
     With MDLE_TOKEN set, writes need `Authorization: Bearer <token>`.'
 servers:
@@ -1311,7 +1311,7 @@ components:
       type: string
       maxLength: 4096
     Expr:
-      description: 'An expression (SPEC §1): a string such as `range > 10`, or a number or boolean literal.'
+      description: 'An expression (docs/expressions.md): a string such as `range > 10`, or a number or boolean literal.'
       oneOf:
       - $ref: '#/components/schemas/Num'
       - type: boolean
@@ -1836,7 +1836,7 @@ components:
       - name
       - robot
       - start
-      description: A mission (SPEC §7). Give `world` or `world_id`, `alphabet` or `alphabet_id`, `plan` or `planner`. Unknown
+      description: A mission (docs/mission.md). Give `world` or `world_id`, `alphabet` or `alphabet_id`, `plan` or `planner`. Unknown
         fields are rejected (422).
       properties:
         name:
@@ -2536,6 +2536,8 @@ components:
           - level2_interrupt
           - inhibited
           - collision
+          - zeno
+          - error
           - not_finished
           - goal_missed
           - empty

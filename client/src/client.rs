@@ -1,5 +1,5 @@
 //! A typed async client of the MDLe behavior bank: one method per endpoint of
-//! SPEC §8; error bodies are parsed into [`Error::Api`].
+//! docs/http.md; error bodies are parsed into [`Error::Api`].
 
 use futures::stream::{self, BoxStream, StreamExt};
 use mdle_wire::api::{

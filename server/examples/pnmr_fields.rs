@@ -235,7 +235,7 @@ struct Run {
     theta: f64,
     distance: f64,
     wall_ms: f64,
-    memory: Option<serde_json::Value>,
+    memory: Option<mdle_wire::planner::WorldMemory>,
     message: Option<String>,
     report: Option<mdle_wire::planner::PlannerReport>,
     execution: mdle_wire::doc::Execution,
@@ -259,11 +259,15 @@ fn pool_of(doc: &MissionDoc, ex: &mdle_wire::doc::Execution) -> Vec<PoolEntry> {
         .collect()
 }
 
-fn run(doc: &MissionDoc, memory: Option<serde_json::Value>) -> Run {
+fn run(doc: &MissionDoc, memory: Option<mdle_wire::planner::WorldMemory>) -> Run {
     run_with(doc, memory, Vec::new())
 }
 
-fn run_with(doc: &MissionDoc, memory: Option<serde_json::Value>, pool: Vec<PoolEntry>) -> Run {
+fn run_with(
+    doc: &MissionDoc,
+    memory: Option<mdle_wire::planner::WorldMemory>,
+    pool: Vec<PoolEntry>,
+) -> Run {
     let resolved = Resolved {
         world_memory: memory,
         bank_pool: pool,
@@ -278,11 +282,7 @@ fn run_with(doc: &MissionDoc, memory: Option<serde_json::Value>, pool: Vec<PoolE
         theta: ex.performance.theta,
         distance: ex.performance.distance,
         wall_ms,
-        memory: ex
-            .planner
-            .as_ref()
-            .and_then(|p| p.world_memory.as_ref())
-            .and_then(|m| serde_json::to_value(m).ok()),
+        memory: ex.planner.as_ref().and_then(|p| p.world_memory.clone()),
         message: ex.message.clone(),
         report: ex.planner.clone(),
         execution: ex,
@@ -313,8 +313,8 @@ fn main() {
                     r.outcome,
                     r.theta,
                     r.wall_ms,
-                    m["disks"].as_array().map_or(0, Vec::len),
-                    m["links"].as_array().map_or(0, Vec::len)
+                    m.disks.len(),
+                    m.links.len()
                 );
                 memory = r.memory;
             }

@@ -30,9 +30,11 @@
 //! block must then be refused with that status and, for a 422, a detail whose
 //! path is `P`.
 
+use mdle_server::engine::bounds as limits;
 use mdle_server::engine::expr::{Expr, Scope};
-use mdle_server::engine::{bank, document, executor};
-use mdle_server::service::{error::ApiError, extract, limits};
+use mdle_server::engine::mission::{self, RunOptions};
+use mdle_server::engine::{bank, document};
+use mdle_server::service::{error::ApiError, extract};
 use mdle_wire::api::{self, FieldError};
 use mdle_wire::doc::{self as wd, AlphabetDoc, MissionDoc, WorldDoc};
 use serde::de::DeserializeOwned;
@@ -335,14 +337,9 @@ fn check_run(b: &Block, m: &document::Mission) -> Result<(), String> {
     if !RUN_KEYS.iter().any(|k| b.attrs.contains_key(*k)) {
         return Ok(());
     }
-    let mut lim = mdle_server::Config::default().limits;
-    lim.deadline = Some(std::time::Instant::now() + std::time::Duration::from_secs(60));
-    let ex = executor::run(
-        m,
-        &lim,
-        &executor::Control::new(),
-        &mut executor::NoObserver,
-    );
+    let mut caps = mdle_server::Config::default().caps;
+    caps.deadline = Some(std::time::Instant::now() + std::time::Duration::from_secs(60));
+    let ex = mission::simulate(m, RunOptions::default().with_caps(caps));
     let mut errs = Vec::new();
     if let Some(o) = b.attr("outcome") {
         let got = ex.outcome.map(|o| wire_name(&o)).unwrap_or_default();
@@ -367,6 +364,7 @@ fn check_run(b: &Block, m: &document::Mission) -> Result<(), String> {
     if let Some(want) = b.attr("decisions") {
         let mut seen = HashSet::new();
         let got: Vec<String> = bank::decide(m, &ex)
+            .expect("bank rule")
             .iter()
             .map(|d| match &d.candidate {
                 Some(c) if !seen.insert(c.key.clone()) => "duplicate".to_string(),

@@ -186,7 +186,7 @@ fn a_second_mission_in_the_same_world_is_cheaper_in_theta() {
         "the successful plan is kept"
     );
     let resolved = Resolved {
-        world_memory: Some(memory),
+        world_memory: Some(serde_json::from_value(memory).expect("a world memory")),
         ..Default::default()
     };
     let (m, second) = run(&doc, &resolved);

@@ -1,4 +1,4 @@
-//! Invariants of the executor (SPEC §5) as property tests, and an independent
+//! Invariants of the executor (docs/semantics.md) as property tests, and an independent
 //! check of the integrator against closed forms.
 
 mod common;

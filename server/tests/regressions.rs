@@ -213,3 +213,72 @@ fn a_replay_continues_the_samples_of_its_source() {
         rx.final_state
     );
 }
+
+#[test]
+fn a_mission_that_ends_zeno_promotes_nothing() {
+    // Outward inside the unit circle, inward outside: chattering on the circle.
+    let doc = point(
+        json!([{"name": "out", "u": ["x", "y"], "xi": "x^2 + y^2 < 1", "t": 1},
+               {"name": "in", "u": ["-x", "-y"], "xi": "x^2 + y^2 >= 1", "t": 1}]),
+        json!([{"name": "p", "behaviors": [
+            {"name": "first", "atoms": [{"atom": "out", "beta": 0.1}]},
+            {"name": "b", "repeat": true, "t": 50,
+             "atoms": [{"atom": "out", "beta": 50}, {"atom": "in", "beta": 50}]}]}]),
+        json!({"start": [0.5, 0], "dt": 0.001}),
+    );
+    let (m, ex) = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::Zeno), "{:?}", ex.message);
+    let d = bank::decide(&m, &ex).expect("bank rule");
+    assert!(!d.is_empty(), "the behavior that finished is judged");
+    assert!(
+        d.iter()
+            .all(|d| d.reason == DecisionReason::Zeno && d.candidate.is_none()),
+        "{d:?}"
+    );
+}
+
+#[test]
+fn a_bank_entry_reports_the_distance_its_source_travelled() {
+    // East for 2 s then north for 1 s at unit speed: 3 units of path, 2.236 of displacement.
+    let doc = point(
+        json!([{"name": "east", "u": [1, 0], "t": 1}, {"name": "north", "u": [0, 1], "t": 1}]),
+        json!([{"name": "p", "behaviors": [{"name": "l", "atoms": [
+            {"atom": "east", "beta": 2}, {"atom": "north", "beta": 1}]}]}]),
+        json!({"dt": 0.01}),
+    );
+    let (m, ex) = run(&doc);
+    let d = bank::decide(&m, &ex).expect("bank rule");
+    let beh = d
+        .iter()
+        .find(|d| d.kind == EntryKind::Behavior)
+        .and_then(|d| d.candidate.as_ref())
+        .expect("promoted");
+    assert!(
+        (beh.performance.distance - 3.0).abs() < 1e-9,
+        "{:?}",
+        beh.performance
+    );
+    assert!((ex.performance.distance - 3.0).abs() < 1e-9);
+}
+
+#[test]
+fn a_planner_mission_without_its_report_is_a_bank_error_not_an_empty_promotion() {
+    let doc = mission(json!({
+        "name": "pnmr", "world": {"name": "w"},
+        "robot": {"model": "unicycle", "radius": 0.5,
+                  "sensors": [{"name": "sonar", "type": "ring", "count": 16, "max_range": 8}]},
+        "start": [0, 0, 0], "goal": {"x": 5, "y": 0, "radius": 1},
+        "planner": {"kind": "pnmr"}, "dt": 0.01, "max_time": 100
+    }));
+    let (m, mut ex) = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached));
+    assert!(!bank::decide(&m, &ex).expect("bank rule").is_empty());
+    ex.planner = None;
+    assert!(bank::decide(&m, &ex).is_err());
+    // A report whose partial plans do not compile is an error too.
+    let (_, mut ex) = run(&doc);
+    if let Some(r) = ex.planner.as_mut() {
+        r.atoms.clear();
+    }
+    assert!(bank::decide(&m, &ex).is_err());
+}

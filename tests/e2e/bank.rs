@@ -262,6 +262,20 @@ async fn replaying_an_entry_ends_where_its_source_ended() {
         "{:?}",
         r.final_state
     );
+    // Regression: the entry's distance is what its source travelled (forward
+    // at 5 units/s for 38 s), not 0; and a document's use counts in
+    // times_used, once per mission.
+    assert!(
+        (forward38.performance.distance - 190.0).abs() < 1e-6,
+        "{:?}",
+        forward38.performance
+    );
+    assert_eq!(forward38.times_used, 0);
+    let used = app.client.bank_entry(forward38.id).await.unwrap();
+    assert_eq!(
+        used.times_used, 1,
+        "one mission named it with {{\"bank\": id}}"
+    );
     // Replay with an unknown world id is a 422, an unknown entry a 404.
     let e = app
         .client

@@ -453,3 +453,37 @@ async fn concurrent_submissions_each_get_their_own_row() {
     }
     crate::helpers::remove_db(&path);
 }
+
+/// The paper's Γ2 with its range sensor continuous (no `rate`) chatters at the
+/// wall: over HTTP it ends `zeno` at once, with a small stored result, a
+/// message naming the chattering atoms, and nothing promoted.
+#[tokio::test]
+async fn the_continuous_gamma2_ends_zeno_over_http_with_a_small_result() {
+    let app = TestApp::spawn().await;
+    let mut v = crate::helpers::example_json("wander-gamma2.json");
+    v["robot"]["sensors"][0]
+        .as_object_mut()
+        .unwrap()
+        .remove("rate");
+    let doc: mdle_wire::doc::MissionDoc = serde_json::from_value(v).unwrap();
+    let r = app
+        .client
+        .submit(&doc, true, None)
+        .await
+        .unwrap()
+        .finished()
+        .expect("it ends within the wait");
+    assert_eq!(r.outcome, Some(Outcome::Zeno), "{:?}", r.message);
+    let msg = r.message.clone().unwrap_or_default();
+    assert!(
+        msg.contains("forward") && msg.contains("turn_while_blocked") && msg.contains("t = 3.8"),
+        "{msg}"
+    );
+    assert!(r.events.len() < 2000, "{} events stored", r.events.len());
+    assert!(r.promoted.is_empty());
+    assert!(r
+        .bank_log
+        .iter()
+        .all(|d| d.reason == mdle_wire::doc::DecisionReason::Zeno));
+    app.stop().await;
+}

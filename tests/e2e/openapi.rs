@@ -161,3 +161,92 @@ async fn every_documented_route_is_served_and_the_file_is_served() {
     }
     app.stop().await;
 }
+
+/// `1234567` → `1 234 567`, the way the file writes large numbers in prose.
+fn spaced(n: u64) -> String {
+    let s = n.to_string();
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i).is_multiple_of(3) {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// Every limit `openapi.yaml` states is the one the code enforces
+/// (`mdle_wire::limits`, the one home of limits).
+#[test]
+fn the_spec_states_the_limits_of_the_code() {
+    use mdle_wire::limits::*;
+    let spec = Spec::load();
+    let doc = &spec.doc;
+    let num = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let schemas = &doc["components"]["schemas"];
+    let m = &schemas["Mission"]["properties"];
+    assert_eq!(num(&m["dt"]["minimum"]), MIN_DT);
+    assert_eq!(num(&m["dt"]["maximum"]), MAX_DT);
+    assert_eq!(num(&m["max_time"]["maximum"]), MAX_TIME);
+    assert_eq!(num(&m["max_time"]["default"]), DEFAULT_MAX_TIME);
+    assert_eq!(m["start"]["maxItems"], MAX_STATE);
+    let caps = m["max_time"]["description"].as_str().unwrap_or_default();
+    for text in [
+        format!("{} s", spaced(MAX_TIME as u64)),
+        format!("{} steps", spaced(MAX_STEPS)),
+        format!("{} trajectory samples", spaced(MAX_SAMPLES as u64)),
+        format!("{} events", spaced(MAX_EVENTS as u64)),
+        format!("{DEFAULT_MISSION_DEADLINE_S} s of wall-clock"),
+    ] {
+        assert!(
+            caps.contains(&text),
+            "max_time's description lacks `{text}`: {caps}"
+        );
+    }
+    let info = doc["info"]["description"].as_str().unwrap_or_default();
+    for text in [
+        format!("{} MiB", BODY_LIMIT >> 20),
+        format!("±{MAX_ABS_NUMBER:e}"),
+        format!("{MAX_STRING} bytes"),
+        format!("{} items", spaced(MAX_ITEMS as u64)),
+    ] {
+        assert!(info.contains(&text), "info lacks `{text}`: {info}");
+    }
+    assert_eq!(
+        schemas["Sensor"]["oneOf"][1]["properties"]["count"]["maximum"],
+        MAX_RING_COUNT
+    );
+    // Every page size, every number bound and every long array.
+    let mut pages = 0;
+    let mut stack = vec![doc];
+    while let Some(v) = stack.pop() {
+        match v {
+            serde_json::Value::Object(o) => {
+                if o.get("name").and_then(|n| n.as_str()) == Some("limit")
+                    && o.get("in").and_then(|n| n.as_str()) == Some("query")
+                {
+                    pages += 1;
+                    assert_eq!(o["schema"]["maximum"], MAX_PAGE, "{v}");
+                    let d = o["description"].as_str().unwrap_or_default();
+                    assert!(d.contains(&format!("default {DEFAULT_PAGE}")), "{d}");
+                }
+                if let Some(x) = o.get("maximum").and_then(|x| x.as_f64()) {
+                    assert!(x < 1e8 || x == MAX_ABS_NUMBER, "a number bound {x} in {v}");
+                }
+                if let Some(n) = o.get("maxItems").and_then(|x| x.as_u64()) {
+                    assert!(
+                        n <= 64 || n == MAX_ITEMS as u64,
+                        "an array bound {n} in {v}"
+                    );
+                }
+                if let Some(n) = o.get("maxLength").and_then(|x| x.as_u64()) {
+                    assert!(n <= MAX_STRING as u64, "a string bound {n} in {v}");
+                }
+                stack.extend(o.values());
+            }
+            serde_json::Value::Array(a) => stack.extend(a),
+            _ => {}
+        }
+    }
+    assert!(pages >= 4, "the listings' `limit` parameters were found");
+}

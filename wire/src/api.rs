@@ -1,4 +1,4 @@
-//! HTTP-level wire types of the MDLe behavior bank (SPEC §8): the error body,
+//! HTTP-level wire types of the MDLe behavior bank (docs/http.md): the error body,
 //! the list envelope, mission records and results, bank entries and the bank
 //! log, stored alphabets and worlds. Shared by the server and the client; the
 //! documents themselves are in [`crate::doc`].
@@ -116,7 +116,7 @@ pub struct MissionRecord {
     pub finished_at: Option<String>,
 }
 
-/// A mission with everything it produced (SPEC §7).
+/// A mission with everything it produced (docs/mission.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MissionResult {
     /// Id.
@@ -159,7 +159,7 @@ pub struct MissionResult {
     pub finished_at: Option<String>,
 }
 
-/// A bank entry (SPEC §6).
+/// A bank entry (docs/bank.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BankEntry {
     /// Id, usable as `{"bank": id}` in a plan.

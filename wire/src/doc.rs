@@ -1,4 +1,4 @@
-//! The JSON vocabulary of SPEC.md, shared by the server and the client.
+//! The JSON vocabulary of the mission documents (docs/mission.md), shared by the server and the client.
 //!
 //! Input documents reject unknown fields (`deny_unknown_fields`) so that a typo
 //! such as `alpah` is a validation error instead of a silently ignored key.
@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// An expression as written in a document: a string such as `"range > 10"`, or a
-/// JSON number or boolean, accepted wherever a numeric expression is (SPEC §1).
+/// JSON number or boolean, accepted wherever a numeric expression is (docs/expressions.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum ExprSrc {
@@ -53,7 +53,7 @@ impl From<f64> for ExprSrc {
 }
 
 // ---------------------------------------------------------------------------
-// Worlds and robots (SPEC §3)
+// Worlds and robots (docs/mission.md)
 // ---------------------------------------------------------------------------
 
 /// A world: a named set of static obstacles.
@@ -95,7 +95,7 @@ pub enum ObstacleDoc {
     },
 }
 
-/// A kinetic state machine (SPEC §2): a built-in name or a custom
+/// A kinetic state machine (docs/mission.md): a built-in name or a custom
 /// control-affine model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -135,7 +135,7 @@ pub struct RobotDoc {
     pub sensors: Vec<SensorDoc>,
 }
 
-/// A limited-range sensor (SPEC §3).
+/// A limited-range sensor (docs/mission.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
 pub enum SensorDoc {
@@ -189,7 +189,7 @@ impl SensorDoc {
 }
 
 // ---------------------------------------------------------------------------
-// The language (SPEC §4)
+// The language (docs/mission.md)
 // ---------------------------------------------------------------------------
 
 /// An atom σ = (U, ξ^a, T^a) (§6.2).
@@ -463,7 +463,7 @@ impl Serialize for Signals {
 }
 
 // ---------------------------------------------------------------------------
-// Missions (SPEC §7)
+// Missions (docs/mission.md)
 // ---------------------------------------------------------------------------
 
 /// A scheduled change of the control interrupt vector (§6.3).
@@ -567,7 +567,7 @@ fn default_max_time() -> f64 {
     10_000.0
 }
 
-/// A mission document (SPEC §7).
+/// A mission document (docs/mission.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MissionDoc {
@@ -635,7 +635,7 @@ pub struct MissionDoc {
 }
 
 // ---------------------------------------------------------------------------
-// Results (SPEC §5, §7)
+// Results (docs/semantics.md, docs/mission.md)
 // ---------------------------------------------------------------------------
 
 /// Kind of an executed node.
@@ -676,7 +676,7 @@ pub enum Reason {
     MaxTime,
 }
 
-/// One executed node (SPEC §5).
+/// One executed node (docs/semantics.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Event {
     /// Atom, behavior or partial plan.
@@ -771,7 +771,7 @@ pub struct Effect {
 }
 
 // ---------------------------------------------------------------------------
-// The behavior bank (SPEC §6)
+// The behavior bank (docs/bank.md)
 // ---------------------------------------------------------------------------
 
 /// Kind of a bank entry.
@@ -828,6 +828,10 @@ pub enum DecisionReason {
     Inhibited,
     /// The mission had a collision: nothing is promoted.
     Collision,
+    /// The mission ended `zeno` (endless chattering): nothing is promoted.
+    Zeno,
+    /// The mission ended `error` (a cap or an engine fault): nothing is promoted.
+    Error,
     /// Did not run to its end (cut by its parent's timer or by the mission's end).
     NotFinished,
     /// A partial plan with a goal that it did not reach.

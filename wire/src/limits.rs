@@ -20,8 +20,12 @@ pub const MAX_OBSTACLES: usize = 100_000;
 pub const MAX_RING_COUNT: usize = 360;
 /// Longest expression source, bytes.
 pub const MAX_EXPR_LEN: usize = 10_000;
-/// Deepest nesting of an expression.
+/// Deepest nesting of an expression (each parenthesised group, call, unary
+/// operator and exponent counts one level).
 pub const MAX_EXPR_DEPTH: usize = 64;
+/// Largest timer T (of an atom, behavior or partial plan), β, τ, sample
+/// interval, start time or scheduled CIV instant, s.
+pub const MAX_TIMER: f64 = 1e6;
 
 // ----- one simulation ------------------------------------------------------
 

@@ -216,6 +216,8 @@ mod tests {
             D::Level2Interrupt,
             D::Inhibited,
             D::Collision,
+            D::Zeno,
+            D::Error,
             D::NotFinished,
             D::GoalMissed,
             D::Empty,

@@ -1,4 +1,4 @@
-//! The behavior bank's emergent-behavior rule (§6.3, SPEC §6): which executed
+//! The behavior bank's emergent-behavior rule (§6.3, docs/bank.md): which executed
 //! behaviors and partial plans are promoted, and their cleaned-up versions.
 //!
 //! "If a behavior successfully completes its tasks receiving only zero level
@@ -104,7 +104,22 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
         return Ok(Vec::new());
     }
     let plan = executed_plan(mission, execution)?;
-    let collision = execution.outcome == Some(Outcome::Collision);
+    // A mission that collided, chattered or failed promotes nothing.
+    let refusal = match execution.outcome {
+        Some(Outcome::Collision) => Some((
+            DecisionReason::Collision,
+            "the mission had a collision: nothing it did is promoted",
+        )),
+        Some(Outcome::Zeno) => Some((
+            DecisionReason::Zeno,
+            "the mission ended zeno (endless chattering): nothing it did is promoted",
+        )),
+        Some(Outcome::Error) => Some((
+            DecisionReason::Error,
+            "the mission ended with an error: nothing it did is promoted",
+        )),
+        _ => None,
+    };
     let events = &execution.events;
     let mut out = Vec::new();
     for (i, e) in events.iter().enumerate() {
@@ -121,9 +136,9 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
             message: String::new(),
             candidate: None,
         };
-        if collision {
-            d.reason = DecisionReason::Collision;
-            d.message = "the mission had a collision: nothing it did is promoted".into();
+        if let Some((reason, message)) = refusal {
+            d.reason = reason;
+            d.message = message.into();
             out.push(d);
             continue;
         }

@@ -1,5 +1,5 @@
 //! The expression language of interrupts ξ, control laws U, signals and model
-//! vector fields (SPEC §1).
+//! vector fields (docs/expressions.md).
 //!
 //! An expression string is parsed once against a [`Scope`] (identifier → slot
 //! table), constant-folded, and compiled into a tree of specialised closures.
@@ -38,13 +38,9 @@ use std::f64::consts::{E, PI};
 use std::fmt;
 use std::sync::Arc;
 
-/// Longest accepted expression source, in characters.
-pub const MAX_SOURCE_LEN: usize = 10_000;
-
-/// Deepest accepted nesting; each parenthesised group, function call, unary
-/// operator and exponent counts one level. Bounds the parser's and the
-/// evaluator's recursion.
-pub const MAX_DEPTH: usize = 64;
+/// Longest accepted expression source and deepest nesting (bounds the
+/// parser's and the evaluator's recursion).
+pub use mdle_wire::limits::{MAX_EXPR_DEPTH as MAX_DEPTH, MAX_EXPR_LEN as MAX_SOURCE_LEN};
 
 /// Chains of one left-associative operator longer than this are evaluated by
 /// one looping closure instead of nested ones (bounds evaluation recursion).

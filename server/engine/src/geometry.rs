@@ -1,5 +1,5 @@
 //! Worlds of obstacles and the geometric queries the sensors and the executor
-//! need (SPEC §3): ray casts, distances to the nearest boundary, disk
+//! need (docs/mission.md): ray casts, distances to the nearest boundary, disk
 //! collisions and first contact along a motion segment.
 //!
 //! Obstacles are segments (walls), solid circles and solid simple polygons

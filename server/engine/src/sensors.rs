@@ -1,5 +1,5 @@
 //! Limited-range sensors read at a pose (x, y, θ) against a world's
-//! obstacles (SPEC §3).
+//! obstacles (docs/mission.md).
 //!
 //! - `range`: one ray at `angle` from the heading; the distance from the
 //!   robot's centre to the first obstacle boundary it hits, or `max_range`

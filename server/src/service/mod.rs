@@ -1,4 +1,4 @@
-//! The HTTP service (SPEC §8): configuration, the router with its tower layers,
+//! The HTTP service (docs/http.md): configuration, the router with its tower layers,
 //! and [`launch`], which serves on a given listener until a shutdown future
 //! resolves (tests bind `127.0.0.1:0`).
 

@@ -1,4 +1,4 @@
-//! The handlers of SPEC §8. They parse, call the store and the runner, and answer;
+//! The handlers of docs/http.md. They parse, call the store and the runner, and answer;
 //! no SQL here, no simulation on the async threads.
 
 use super::error::ApiError;

@@ -322,7 +322,7 @@ fn finish_of(
     };
     let report = execution.planner.as_ref();
     let world_memory = match (doc.world_id, report.and_then(|p| p.world_memory.as_ref())) {
-        (Some(w), Some(m)) => serde_json::to_value(m).ok().map(|m| (w, m)),
+        (Some(w), Some(m)) => Some((w, m.clone())),
         _ => None,
     };
     let mut bank_used: Vec<i64> = bank_refs(doc).into_iter().map(|(_, id)| id).collect();

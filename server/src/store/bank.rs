@@ -1,4 +1,4 @@
-//! Reading the behavior bank (SPEC §6): its entries, deduplicated by canonical
+//! Reading the behavior bank (docs/bank.md): its entries, deduplicated by canonical
 //! key, and the bank log of every decision of the emergent-behavior rule (both
 //! written by [`super::decisions`]).
 

@@ -107,7 +107,7 @@ pub struct Finish {
     /// Decisions of the bank rule to apply (empty with bank mode `off`).
     pub decisions: Vec<Decision>,
     /// New planner memory of the mission's stored world.
-    pub world_memory: Option<(i64, serde_json::Value)>,
+    pub world_memory: Option<(i64, mdle_wire::planner::WorldMemory)>,
     /// Bank entries a planner drew on (their `times_used` goes up).
     pub bank_used: Vec<i64>,
 }

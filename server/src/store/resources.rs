@@ -5,6 +5,7 @@ use super::error::{Result, StoreError};
 use super::Store;
 use mdle_wire::api::{Page, StoredAlphabet, StoredWorld};
 use mdle_wire::doc::{AlphabetDoc, WorldDoc};
+use mdle_wire::planner::WorldMemory;
 use sqlx::Row;
 
 #[derive(sqlx::FromRow)]
@@ -77,7 +78,7 @@ impl Store {
     }
 
     /// What planner missions learned in a stored world (§6.5.3), if anything.
-    pub async fn world_memory(&self, world_id: i64) -> Result<Option<serde_json::Value>> {
+    pub async fn world_memory(&self, world_id: i64) -> Result<Option<WorldMemory>> {
         let row = sqlx::query("SELECT memory FROM world_memory WHERE world_id = ?")
             .bind(world_id)
             .fetch_optional(&self.reader)

@@ -3,7 +3,7 @@
 
 use super::robot::build_model;
 use super::scope::is_identifier;
-use super::{finish, Errors, Resolved, ValidationErrors, MAX_MISSION_TIME};
+use super::{finish, Errors, Resolved, ValidationErrors, MAX_TIMER};
 use crate::expr::{Expr, Scope};
 use crate::language::{Alphabet, Atom};
 use mdle_wire::doc::{AlphabetDoc, AtomDoc, ExprSrc, MissionDoc};
@@ -96,7 +96,7 @@ pub(super) fn build_atoms(
                 ),
             );
         }
-        errs.range(&format!("{p}.t"), a.t, 0.0, MAX_MISSION_TIME, true);
+        errs.range(&format!("{p}.t"), a.t, 0.0, MAX_TIMER, true);
         let u: Vec<Option<Expr>> =
             a.u.iter()
                 .enumerate()

@@ -2,7 +2,7 @@
 //! enable a behavior of the plan at given mission times.
 
 use super::plan::Planned;
-use super::{CivChange, Errors, MAX_MISSION_TIME};
+use super::{CivChange, Errors, MAX_TIMER};
 use mdle_wire::doc::MissionDoc;
 
 /// The scheduled CIV changes, sorted by time. Each names a behavior of the
@@ -14,13 +14,7 @@ pub(super) fn civ(errs: &mut Errors, doc: &MissionDoc, planned: &Planned) -> Vec
             errs.push(format!("civ[{i}].at"), "a scheduled change needs `at`");
             continue;
         };
-        errs.range(
-            &format!("civ[{i}].at"),
-            at,
-            -MAX_MISSION_TIME,
-            MAX_MISSION_TIME,
-            false,
-        );
+        errs.range(&format!("civ[{i}].at"), at, -MAX_TIMER, MAX_TIMER, false);
         if planned.planner.is_none()
             && !planned
                 .plan

@@ -3,7 +3,7 @@
 //! integration steps they imply. Every run is bounded.
 
 use super::plan::Planned;
-use super::{Errors, MAX_MISSION_TIME, MAX_STEPS};
+use super::{Errors, MAX_DT, MAX_STEPS, MAX_TIME, MAX_TIMER, MIN_DT};
 use mdle_wire::doc::MissionDoc;
 
 /// The times the document leaves to defaults, resolved.
@@ -18,20 +18,14 @@ pub(super) struct Horizon {
 /// of the plan's timers if shorter) that needs more than [`MAX_STEPS`]
 /// integration steps.
 pub(super) fn horizon(errs: &mut Errors, doc: &MissionDoc, planned: &Planned) -> Horizon {
-    errs.range("tau", doc.tau, 0.0, MAX_MISSION_TIME, false);
-    errs.range("dt", doc.dt, 0.0, 1.0, true);
-    errs.range("max_time", doc.max_time, 0.0, MAX_MISSION_TIME, true);
+    errs.range("tau", doc.tau, 0.0, MAX_TIMER, false);
+    errs.range("dt", doc.dt, MIN_DT, MAX_DT, false);
+    errs.range("max_time", doc.max_time, 0.0, MAX_TIME, true);
     if let Some(s) = doc.sample_interval {
-        errs.range("sample_interval", s, 0.0, MAX_MISSION_TIME, true);
+        errs.range("sample_interval", s, 0.0, MAX_TIMER, true);
     }
     let start_time = doc.start_time.unwrap_or(0.0);
-    errs.range(
-        "start_time",
-        start_time,
-        -MAX_MISSION_TIME,
-        MAX_MISSION_TIME,
-        false,
-    );
+    errs.range("start_time", start_time, -MAX_TIMER, MAX_TIMER, false);
     let plan_horizon: f64 = if planned.planner.is_some() {
         f64::INFINITY
     } else {

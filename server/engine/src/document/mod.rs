@@ -36,17 +36,9 @@ use serde::Serialize;
 use std::collections::HashMap;
 use std::sync::Arc;
 
-/// Largest magnitude accepted for coordinates and similar numbers.
-pub const MAX_COORD: f64 = 1e7;
-/// Cap on a mission's `max_time`, s.
-pub const MAX_MISSION_TIME: f64 = 1e6;
-/// Cap on obstacles in a world.
-pub const MAX_OBSTACLES: usize = 100_000;
-/// Cap on rays of a ring sensor.
-pub const MAX_RING_COUNT: usize = 360;
-/// Cap on the integration steps a mission may need (its horizon over `dt`):
-/// a mission that would hit the executor's step cap is refused up front.
-pub const MAX_STEPS: u64 = 20_000_000;
+pub use mdle_wire::limits::{
+    MAX_COORD, MAX_DT, MAX_OBSTACLES, MAX_RING_COUNT, MAX_STEPS, MAX_TIME, MAX_TIMER, MIN_DT,
+};
 
 /// One problem in a document: where and what.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -97,7 +89,7 @@ pub struct Resolved {
     pub bank: HashMap<i64, BankBody>,
     /// What earlier planner missions learned in the stored world (§6.5.3), opaque
     /// to the caller: the value an earlier execution left in `planner.world_memory`.
-    pub world_memory: Option<serde_json::Value>,
+    pub world_memory: Option<mdle_wire::planner::WorldMemory>,
     /// Bank entries a planner may draw on (same model), best Θ first.
     pub bank_pool: Vec<PoolEntry>,
 }

@@ -4,7 +4,7 @@
 //! (PNMR, §6.5).
 
 use super::scope::{goal, Scoped};
-use super::{alphabet::build_atoms, Errors, Planner, Resolved, MAX_COORD, MAX_MISSION_TIME};
+use super::{alphabet::build_atoms, Errors, Planner, Resolved, MAX_COORD, MAX_TIMER};
 use crate::expr::{Expr, Scope};
 use crate::language::{Alphabet, Atom, Behavior, PartialPlan, ScaledAtom};
 use crate::model::Model;
@@ -277,7 +277,7 @@ impl Lang<'_> {
             }
         }
         let beta = d.beta.unwrap_or(1.0);
-        ok &= errs.range(&format!("{p}.beta"), beta, 0.0, MAX_MISSION_TIME, true);
+        ok &= errs.range(&format!("{p}.beta"), beta, 0.0, MAX_TIMER, true);
         ok.then(|| ScaledAtom {
             atom: atom.clone(),
             alpha,
@@ -406,7 +406,7 @@ fn timer(
 ) -> Option<(f64, bool)> {
     match t {
         Some(t) => errs
-            .range(&format!("{p}.t"), t, 0.0, MAX_MISSION_TIME, true)
+            .range(&format!("{p}.t"), t, 0.0, MAX_TIMER, true)
             .then_some((t, true)),
         None if repeat => {
             errs.push(

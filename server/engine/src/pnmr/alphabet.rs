@@ -1,4 +1,4 @@
-//! The PNMR alphabet (§6.5, SPEC §7): `move`, its reversed twin `move_back`
+//! The PNMR alphabet (§6.5, docs/planners.md): `move`, its reversed twin `move_back`
 //! and `turn`, every moving atom guarded by the collision interrupt ξ_nc of
 //! eq. (11), and the partial plans built from them (turn-move, move, and the
 //! reversal of Remark 6.5.2).

@@ -19,12 +19,6 @@ pub const MAX_LINKS: usize = 400;
 /// Most successful plans kept per world (the latest win).
 pub const MAX_PLANS: usize = 2;
 
-/// Reads a stored memory; anything unreadable is ignored (an empty memory).
-pub fn from_value(v: Option<&serde_json::Value>) -> WorldMemory {
-    v.and_then(|v| serde_json::from_value(v.clone()).ok())
-        .unwrap_or_default()
-}
-
 /// The planner's reading and update of a [`WorldMemory`] (§6.5.3).
 pub trait Remember {
     /// The disks, as [`Disk`]s.

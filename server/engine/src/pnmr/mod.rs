@@ -276,7 +276,7 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         Ok(a) => a,
         Err(e) => return refused(sim, e),
     };
-    let memory = memory::from_value(m.resolved.world_memory.as_ref());
+    let memory = m.resolved.world_memory.clone().unwrap_or_default();
     let mut pl = Planner {
         prm,
         ring,
