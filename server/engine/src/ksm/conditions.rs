@@ -56,6 +56,34 @@ const TABLE: [(Row, bool); 12] = [
     (Row::AtomTimer, false),
 ];
 
+/// The rows of [`TABLE`] with the given `located` flag, in table order
+/// (computed at compile time, so the hot loop walks a short array).
+const fn select<const N: usize>(located: bool) -> [Row; N] {
+    let mut out = [Row::Pending; N];
+    let (mut i, mut n) = (0, 0);
+    while i < TABLE.len() {
+        if TABLE[i].1 == located {
+            out[n] = TABLE[i].0;
+            n += 1;
+        }
+        i += 1;
+    }
+    assert!(n == N, "the row count of a selection");
+    out
+}
+
+const ALL: [Row; 12] = {
+    let mut out = [Row::Pending; 12];
+    let mut i = 0;
+    while i < TABLE.len() {
+        out[i] = TABLE[i].0;
+        i += 1;
+    }
+    out
+};
+const LOCATED: [Row; 6] = select(true);
+const LANDED: [Row; 6] = select(false);
+
 /// Which rows to consult.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Rows {
@@ -70,25 +98,24 @@ pub(super) enum Rows {
 impl Ksm<'_> {
     /// The first failing condition of `rows`, by precedence. `chord_from` is
     /// the start of the step's chord, for collisions and goals crossed inside it.
+    #[inline(always)]
     pub(super) fn first_failing(
         &self,
         f: &Frames,
         chord_from: Option<Point>,
         rows: Rows,
     ) -> Option<Stop> {
-        for (row, located) in TABLE {
-            let wanted = match rows {
-                Rows::All => true,
-                Rows::Located => located,
-                Rows::Landed => !located,
-            };
-            if wanted && self.fails(row, f, chord_from) {
-                return Some(self.stop_of(row));
-            }
-        }
-        None
+        let rows: &[Row] = match rows {
+            Rows::All => &ALL,
+            Rows::Located => &LOCATED,
+            Rows::Landed => &LANDED,
+        };
+        rows.iter()
+            .find(|row| self.fails(**row, f, chord_from))
+            .map(|row| self.stop_of(*row))
     }
 
+    #[inline(always)]
     fn fails(&self, row: Row, f: &Frames, chord_from: Option<Point>) -> bool {
         let env = &self.env;
         let pp_goal = || {
