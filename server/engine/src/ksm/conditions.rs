@@ -110,9 +110,12 @@ impl Ksm<'_> {
             Rows::Located => &LOCATED,
             Rows::Landed => &LANDED,
         };
-        rows.iter()
-            .find(|row| self.fails(**row, f, chord_from))
-            .map(|row| self.stop_of(*row))
+        for &row in rows {
+            if self.fails(row, f, chord_from) {
+                return Some(self.stop_of(row));
+            }
+        }
+        None
     }
 
     #[inline(always)]
