@@ -3,10 +3,12 @@
 //!
 //! - [`engine`]: the crate `mdle-engine`, pure (no HTTP, SQL or async): the language, execution, bank rule;
 //! - [`store`]: every SQL statement of the service;
-//! - [`service`]: the axum router, the mission workers and [`launch`].
+//! - [`service`]: the axum router, the mission workers and [`launch`];
+//! - [`web`]: the HTML pages served next to the API.
 
 pub mod service;
 pub mod store;
+pub mod web;
 
 pub use service::{launch, Config};
 

@@ -6,7 +6,7 @@ pub mod error;
 pub mod extract;
 pub mod limits;
 pub mod resolve;
-mod routes;
+pub(crate) mod routes;
 pub mod runner;
 
 use crate::engine::executor::Limits;
@@ -146,6 +146,9 @@ pub fn router(state: AppState) -> Router {
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(middleware::from_fn_with_state(state.clone(), auth))
         .layer(DefaultBodyLimit::max(extract::BODY_LIMIT))
+        // The web pages, outside the bearer-token layer: their forms carry the
+        // token in a field and are checked by `crate::web`.
+        .merge(crate::web::router())
         .with_state(state)
         .layer(
             ServiceBuilder::new()
@@ -198,7 +201,7 @@ async fn json_errors(response: Response) -> Response {
         .headers()
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.starts_with("application/json"));
+        .is_some_and(|v| v.starts_with("application/json") || v.starts_with("text/html"));
     if status.as_u16() < 400 || is_json {
         return response;
     }

@@ -294,6 +294,22 @@ async fn submit(
     }
 }
 
+/// Validates, stores and queues a mission document from a web page; its id.
+pub(crate) async fn queue(s: &AppState, doc: MissionDoc, size: Option<usize>) -> ApiResult<i64> {
+    validate(s, &doc, size).await?;
+    let permit = s.runner.reserve().ok_or_else(|| ApiError::Unavailable {
+        code: "queue_full",
+        message: format!(
+            "the mission queue is full ({} waiting); retry later",
+            s.runner.config.queue_capacity
+        ),
+        retry_after: 1,
+    })?;
+    let (row, _) = s.store.insert_mission(&doc, None).await?;
+    drop(s.runner.enqueue(permit, row.id));
+    Ok(row.id)
+}
+
 /// A retry with a known idempotency key: the first submission.
 async fn replayed(
     s: &AppState,
@@ -509,6 +525,13 @@ pub async fn cancel_mission(
     AppPath(id): AppPath<i64>,
 ) -> ApiResult<Response> {
     let id = check_id(id)?;
+    cancel(&s, id).await?;
+    let row = s.store.mission(id).await?;
+    Ok((StatusCode::ACCEPTED, Json(row.record()?)).into_response())
+}
+
+/// Cancels a queued or running mission (409 when it has ended).
+pub(crate) async fn cancel(s: &AppState, id: i64) -> ApiResult<()> {
     let row = s.store.mission(id).await?;
     let status = row.status()?;
     if status.is_final() {
@@ -522,8 +545,7 @@ pub async fn cancel_mission(
     } else if let Some(live) = s.runner.live(id) {
         live.control.cancel();
     }
-    let row = s.store.mission(id).await?;
-    Ok((StatusCode::ACCEPTED, Json(row.record()?)).into_response())
+    Ok(())
 }
 
 fn svg_response(body: String) -> Response {
@@ -531,7 +553,7 @@ fn svg_response(body: String) -> Response {
 }
 
 /// The world a mission ran in (inline or stored; empty if neither).
-async fn world_of(s: &AppState, doc: &MissionDoc) -> ApiResult<WorldDoc> {
+pub(crate) async fn world_of(s: &AppState, doc: &MissionDoc) -> ApiResult<WorldDoc> {
     if let Some(w) = &doc.world {
         return Ok(w.clone());
     }
@@ -545,15 +567,10 @@ async fn world_of(s: &AppState, doc: &MissionDoc) -> ApiResult<WorldDoc> {
     })
 }
 
-async fn render(
-    world: WorldDoc,
-    execution: Execution,
-    goal: Option<GoalDoc>,
-) -> ApiResult<Response> {
-    let body = tokio::task::spawn_blocking(move || svg::render(&world, &execution, goal.as_ref()))
+async fn render(world: WorldDoc, execution: Execution, goal: Option<GoalDoc>) -> ApiResult<String> {
+    tokio::task::spawn_blocking(move || svg::render(&world, &execution, goal.as_ref()))
         .await
-        .map_err(|e| ApiError::Internal(format!("rendering failed: {e}")))?;
-    Ok(svg_response(body))
+        .map_err(|e| ApiError::Internal(format!("rendering failed: {e}")))
 }
 
 /// `GET /v1/missions/{id}/trajectory.svg`.
@@ -561,10 +578,14 @@ pub async fn mission_svg(
     State(s): State<AppState>,
     AppPath(id): AppPath<i64>,
 ) -> ApiResult<Response> {
-    let id = check_id(id)?;
+    Ok(svg_response(mission_picture(&s, check_id(id)?).await?))
+}
+
+/// The picture of mission `id` (empty path while it has not ended).
+pub(crate) async fn mission_picture(s: &AppState, id: i64) -> ApiResult<String> {
     let row = s.store.mission(id).await?;
     let doc = row.doc()?;
-    let world = world_of(&s, &doc).await?;
+    let world = world_of(s, &doc).await?;
     let execution = s.store.mission_execution(id).await?.unwrap_or_default();
     render(world, execution, doc.goal).await
 }
@@ -607,10 +628,7 @@ pub async fn replay_bank(
             "give either `world` or `world_id`, not both",
         ));
     }
-    let entry = s.store.bank_entry(id).await?;
-    let source = s.store.mission(entry.source_mission).await?.doc()?;
-    let start = req.start.unwrap_or_else(|| entry.start_state.clone());
-    let mut doc = bank::replay_document(&source, &entry.body, start, entry.start_time);
+    let mut doc = replay_doc(&s, id, req.start).await?;
     if let Some(w) = req.world {
         doc.world = Some(w);
         doc.world_id = None;
@@ -622,13 +640,33 @@ pub async fn replay_bank(
     submit(&s, doc, None, None, q.wait).await
 }
 
+/// The replay of bank entry `id` (from `start`, by default its source's start
+/// state), in its source's world, with bank mode `off`.
+pub(crate) async fn replay_doc(
+    s: &AppState,
+    id: i64,
+    start: Option<Vec<f64>>,
+) -> ApiResult<MissionDoc> {
+    let entry = s.store.bank_entry(id).await?;
+    let source = s.store.mission(entry.source_mission).await?.doc()?;
+    let start = start.unwrap_or_else(|| entry.start_state.clone());
+    let mut doc = bank::replay_document(&source, &entry.body, start, entry.start_time);
+    doc.bank = BankMode::Off;
+    Ok(doc)
+}
+
 /// `GET /v1/bank/{id}/trajectory.svg`: the source execution between the entry's
 /// start and end.
 pub async fn bank_svg(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> ApiResult<Response> {
-    let entry = s.store.bank_entry(check_id(id)?).await?;
+    Ok(svg_response(bank_picture(&s, check_id(id)?).await?))
+}
+
+/// The picture of bank entry `id`: its source execution between its start and end.
+pub(crate) async fn bank_picture(s: &AppState, id: i64) -> ApiResult<String> {
+    let entry = s.store.bank_entry(id).await?;
     let row = s.store.mission(entry.source_mission).await?;
     let doc = row.doc()?;
-    let world = world_of(&s, &doc).await?;
+    let world = world_of(s, &doc).await?;
     let mut e = s
         .store
         .mission_execution(entry.source_mission)

@@ -1,0 +1,98 @@
+// MDLe bank pages: the little JavaScript there is. Browsing works without it;
+// it keeps the API token for this tab (sessionStorage), reads uploaded files
+// into the submit form, and follows running missions over Server-Sent Events.
+"use strict";
+(function () {
+  var KEY = "mdle-token";
+
+  // Token fields: pre-filled from this tab's storage, saved when a form is sent.
+  function tokens() {
+    var saved = sessionStorage.getItem(KEY) || "";
+    document.querySelectorAll("input[name=token]").forEach(function (input) {
+      if (!input.value) input.value = saved;
+      if (input.form) {
+        input.form.addEventListener("submit", function () {
+          if (input.value) sessionStorage.setItem(KEY, input.value);
+        });
+      }
+    });
+  }
+
+  // Submit page: a chosen file fills the text area.
+  function upload() {
+    var file = document.getElementById("file");
+    var text = document.getElementById("document");
+    if (!file || !text) return;
+    file.addEventListener("change", function () {
+      var f = file.files && file.files[0];
+      if (!f) return;
+      f.text().then(function (t) { text.value = t; });
+    });
+  }
+
+  function fmt(v) {
+    return (Math.round(v * 100) / 100).toString();
+  }
+
+  // Follows one mission: `el` is any element with data-live="ID"; inside it,
+  // [data-field=...] elements are updated.
+  function follow(el, reload) {
+    var id = el.getAttribute("data-live");
+    var src = new EventSource("/v1/missions/" + id + "/events");
+    function field(name) { return el.querySelector("[data-field=" + name + "]"); }
+    function set(name, text) { var f = field(name); if (f) f.textContent = text; }
+    src.addEventListener("status", function (e) {
+      var s = JSON.parse(e.data).status;
+      var f = field("status");
+      if (f) { f.textContent = s; f.className = "status status-" + s; }
+    });
+    src.addEventListener("progress", function (e) {
+      var p = JSON.parse(e.data);
+      var bar = field("progress");
+      if (bar) { bar.max = p.max_time; bar.value = p.time; }
+      set("time", "t = " + fmt(p.time) + " / " + fmt(p.max_time) + " s");
+      el.setAttribute("data-updates", String(Number(el.getAttribute("data-updates") || 0) + 1));
+    });
+    src.addEventListener("node", function (e) {
+      var n = JSON.parse(e.data);
+      if (n.kind === "atom") set("atom", n.name);
+      var list = field("events");
+      if (list) {
+        var li = document.createElement("li");
+        li.textContent = n.kind + " " + n.name + ": " + n.reason +
+          (n.level === null || n.level === undefined ? "" : " (level " + n.level + ")") +
+          " at t = " + fmt(n.end);
+        list.appendChild(li);
+        while (list.children.length > 50) list.removeChild(list.firstChild);
+      }
+    });
+    src.addEventListener("result", function (e) {
+      var r = JSON.parse(e.data);
+      var f = field("status");
+      if (f) { f.textContent = r.status; f.className = "status status-" + r.status; }
+      set("outcome", r.outcome || "");
+      var bar = field("progress");
+      if (bar && r.final_time !== undefined) { bar.value = bar.max ? Math.min(r.final_time, bar.max) : 1; }
+      set("time", "ended at t = " + fmt(r.final_time) + " s");
+      el.setAttribute("data-ended", r.status);
+    });
+    src.addEventListener("end", function () {
+      src.close();
+      if (reload) window.location.reload();
+    });
+    src.onerror = function () { if (src.readyState === EventSource.CLOSED) el.setAttribute("data-stream", "closed"); };
+  }
+
+  function live() {
+    // Browsers allow six connections per server over HTTP/1.1: follow at most
+    // four missions at once, leaving room for the page's own requests.
+    var els = Array.prototype.slice.call(document.querySelectorAll("[data-live]"), 0, 4);
+    els.forEach(function (el) { follow(el, el.hasAttribute("data-reload")); });
+  }
+
+  document.addEventListener("DOMContentLoaded", function () {
+    tokens();
+    upload();
+    live();
+  });
+})();
