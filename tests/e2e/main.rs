@@ -8,3 +8,5 @@ mod missions;
 mod openapi;
 mod restart;
 mod schema;
+mod web;
+mod webdriver;

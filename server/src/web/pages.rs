@@ -276,8 +276,9 @@ pub async fn entry(
     let running_replay = replay.as_ref().is_some_and(|r| !r.status.is_final());
     let title = format!("Bank entry {}: {}", e.id, e.name);
     let body = html! {
-        @if running_replay {
-            meta http-equiv="refresh" content="1";
+        @if let (true, Some(m)) = (running_replay, q.replay) {
+            // Without JavaScript: look again in a second (the script follows it over SSE).
+            meta http-equiv="refresh" content=(format!("1; url=/bank/{id}?replay={m}"));
         }
         h1 { (title) }
         div.two {
@@ -340,7 +341,7 @@ pub async fn entry(
                                 }
                             }
                         } @else {
-                            p { "Replay mission " (r.id) " is " (r.status.as_str()) "…" }
+                            p data-live=(r.id) data-reload { "Replay mission " (r.id) " is " span data-field="status" { (r.status.as_str()) } "…" }
                         }
                     }
                 }
@@ -382,7 +383,7 @@ pub async fn replay(
     let id = parse_id(&raw)?;
     let doc = routes::replay_doc(&s, id, None).await?;
     let mission = routes::queue(&s, doc, None).await?;
-    Ok(Redirect::to(&format!("/bank/{id}?replay={mission}#replay-result")).into_response())
+    Ok(Redirect::to(&format!("/bank/{id}?replay={mission}")).into_response())
 }
 
 // ---------------------------------------------------------------------------
@@ -509,12 +510,12 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 dt { "JSON" } dd { a href=(format!("/v1/missions/{}", r.id)) { "/v1/missions/" (r.id) } }
             }
             @if live {
-                h2 { "Live events" }
-                ol data-field="events" aria-live="polite" {}
-                form method="post" action=(format!("/missions/{}/cancel", r.id)) {
+                form.actions method="post" action=(format!("/missions/{}/cancel", r.id)) {
                     (token_field(&s, "cancel-token"))
                     button.danger #cancel type="submit" { "Cancel mission" }
                 }
+                h2 { "Live events" }
+                ol.live-events data-field="events" aria-live="polite" {}
             }
         }
         div.two {
@@ -530,11 +531,11 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 @if plan.is_empty() {
                     p.muted { "No written plan (a planner generates the partial plans)." }
                 } @else {
-                    pre.notation { @for line in &plan { (line) "\n" } }
+                    pre.notation #plan { @for line in &plan { (line) "\n" } }
                 }
                 @if !r.promoted.is_empty() {
                     h2 { "Promoted into the bank" }
-                    ul { @for e in &r.promoted { li { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } " (Θ " (num(e.performance.theta)) ")" } } }
+                    ul.promoted { @for e in &r.promoted { li { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } " (Θ " (num(e.performance.theta)) ")" } } }
                 }
             }
         }
