@@ -36,7 +36,158 @@ pub fn render(world: &WorldDoc, execution: &Execution, goal: Option<&GoalDoc>) -
     if degenerate(world, execution, goal, &disks) {
         return time_plot(execution);
     }
-    plane(world, execution, goal, &disks)
+    plane(world, execution, goal, &disks, false)
+}
+
+/// Like [`render`], framed on the path (a bank entry's piece of its source
+/// mission): the world around it is clipped, with a margin of a quarter of the
+/// path's extent (at least 5 % of the world's).
+pub fn render_focused(world: &WorldDoc, execution: &Execution, goal: Option<&GoalDoc>) -> String {
+    let disks = disks(execution);
+    if degenerate(world, execution, goal, &disks) {
+        return time_plot(execution);
+    }
+    plane(world, execution, goal, &disks, true)
+}
+
+/// A small picture for lists (160 × 120): the path framed on itself, the
+/// obstacles around it, start and end; no axes, legend or labels. A path
+/// without extent in the plane (in an empty world) is drawn as x against time.
+pub fn thumbnail(world: &WorldDoc, execution: &Execution) -> String {
+    const TW: f64 = 160.0;
+    const TH: f64 = 120.0;
+    const M: f64 = 8.0;
+    let time = degenerate(world, execution, None, &disks(execution));
+    let pts: Vec<(f64, f64)> = execution
+        .trajectory
+        .iter()
+        .filter(|r| r.iter().all(|v| v.is_finite()))
+        .map(|r| if time { (r[0], r[1]) } else { (r[1], r[2]) })
+        .collect();
+    let mut s = format!(
+        r##"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {TW} {TH}" width="{TW}" height="{TH}"><rect width="100%" height="100%" fill="#fff"/>"##
+    );
+    if pts.is_empty() {
+        s.push_str("</svg>\n");
+        return s;
+    }
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for (x, y) in &pts {
+        x0 = x0.min(*x);
+        y0 = y0.min(*y);
+        x1 = x1.max(*x);
+        y1 = y1.max(*y);
+    }
+    let span = (x1 - x0).max(y1 - y0).max(1e-6);
+    let m = if time {
+        0.05 * span
+    } else {
+        0.25 * span.max(1.0)
+    };
+    let (x0, y0, x1, y1) = (x0 - m, y0 - m, x1 + m, y1 + m);
+    let (kx, ky) = ((TW - 2.0 * M) / (x1 - x0), (TH - 2.0 * M) / (y1 - y0));
+    let (kx, ky) = if time {
+        (kx, ky)
+    } else {
+        (kx.min(ky), kx.min(ky))
+    };
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let px = |x: f64| TW / 2.0 + (x - cx) * kx;
+    let py = |y: f64| TH / 2.0 - (y - cy) * ky;
+    if !time {
+        for o in &world.obstacles {
+            match o {
+                ObstacleDoc::Segment { from, to } => {
+                    let _ = write!(
+                        s,
+                        r##"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#555" stroke-width="2"/>"##,
+                        px(from[0]),
+                        py(from[1]),
+                        px(to[0]),
+                        py(to[1])
+                    );
+                }
+                ObstacleDoc::Circle { center, radius } => {
+                    let _ = write!(
+                        s,
+                        r##"<circle cx="{:.1}" cy="{:.1}" r="{:.1}" fill="#bbb"/>"##,
+                        px(center[0]),
+                        py(center[1]),
+                        radius * kx
+                    );
+                }
+                ObstacleDoc::Polygon { points } => {
+                    let p: Vec<String> = points
+                        .iter()
+                        .map(|p| format!("{:.1},{:.1}", px(p[0]), py(p[1])))
+                        .collect();
+                    let _ = write!(s, r##"<polygon points="{}" fill="#bbb"/>"##, p.join(" "));
+                }
+            }
+        }
+    }
+    let mut d = String::new();
+    let mut last = (f64::NAN, f64::NAN);
+    for (i, (x, y)) in pts.iter().enumerate() {
+        let p = (px(*x), py(*y));
+        if i == 0 || (p.0 - last.0).hypot(p.1 - last.1) >= 1.0 {
+            let _ = write!(
+                d,
+                "{}{:.1},{:.1}",
+                if d.is_empty() { "" } else { " " },
+                p.0,
+                p.1
+            );
+            last = p;
+        }
+    }
+    // Heading ticks where the heading turned by 30° (a turn in place is a fan).
+    if !time {
+        let mut ticks = String::new();
+        let mut last: Option<f64> = None;
+        for r in execution
+            .trajectory
+            .iter()
+            .filter(|r| r.iter().all(|v| v.is_finite()))
+        {
+            if r[3] != 0.0
+                && last.is_none_or(|t| angle_diff(r[3], t) >= PI / 6.0)
+                && ticks.len() < 4000
+            {
+                let (sn, c) = r[3].sin_cos();
+                let _ = write!(
+                    ticks,
+                    "M{:.1} {:.1}l{:.1} {:.1}",
+                    px(r[1]),
+                    py(r[2]),
+                    14.0 * c,
+                    -14.0 * sn
+                );
+                last = Some(r[3]);
+            }
+        }
+        if !ticks.is_empty() {
+            let _ = write!(
+                s,
+                r##"<path d="{ticks}" stroke="#0b3d91" stroke-width="1.5" fill="none"/>"##
+            );
+        }
+    }
+    let (a, b) = (pts[0], pts[pts.len() - 1]);
+    let _ = writeln!(
+        s,
+        r##"<polyline points="{d}" fill="none" stroke="{PATH}" stroke-width="2"/><circle cx="{:.1}" cy="{:.1}" r="4" fill="{START}"/><circle cx="{:.1}" cy="{:.1}" r="3.5" fill="{END}"/></svg>"##,
+        px(a.0),
+        py(a.1),
+        px(b.0),
+        py(b.1)
+    );
+    s
 }
 
 /// Whether the path has no extent in x or in y and nothing else is drawn in the plane.
@@ -266,8 +417,10 @@ fn plane(
     execution: &Execution,
     goal: Option<&GoalDoc>,
     disks: &[(f64, f64, f64)],
+    focused: bool,
 ) -> String {
     let mut pts: Vec<(f64, f64)> = execution.trajectory.iter().map(|r| (r[1], r[2])).collect();
+    let path_len = pts.len();
     if let Some(g) = goal {
         pts.push((g.x - g.radius, g.y - g.radius));
         pts.push((g.x + g.radius, g.y + g.radius));
@@ -303,6 +456,30 @@ fn plane(
     }
     if !x0.is_finite() {
         (x0, y0, x1, y1) = (-1.0, -1.0, 1.0, 1.0);
+    }
+    if focused && path_len > 0 {
+        let world_span = (x1 - x0).max(y1 - y0);
+        let (mut a0, mut b0, mut a1, mut b1) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (x, y) in pts[..path_len]
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+        {
+            a0 = a0.min(*x);
+            b0 = b0.min(*y);
+            a1 = a1.max(*x);
+            b1 = b1.max(*y);
+        }
+        if a0.is_finite() {
+            let m = (0.25 * (a1 - a0).max(b1 - b0))
+                .max(0.05 * world_span)
+                .max(1e-3);
+            (x0, y0, x1, y1) = (a0 - m, b0 - m, a1 + m, b1 + m);
+        }
     }
     // At least a unit square, then 5 % of padding around.
     let span = (x1 - x0).max(y1 - y0).max(1e-6);

@@ -100,13 +100,18 @@ pub async fn openapi() -> impl IntoResponse {
     ([(header::CONTENT_TYPE, "application/yaml")], OPENAPI)
 }
 
-/// Fallback: no such route.
-pub async fn no_route(req: axum::extract::Request) -> ApiError {
-    ApiError::NoRoute(format!(
-        "no route for {} {}",
-        req.method(),
-        req.uri().path()
-    ))
+/// Fallback: no such route (a web page saying so when a browser asks outside `/v1`).
+pub async fn no_route(req: axum::extract::Request) -> Response {
+    let browser = req
+        .headers()
+        .get(header::ACCEPT)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.contains("text/html"));
+    let path = req.uri().path();
+    if browser && !path.starts_with("/v1/") {
+        return crate::web::not_found_page(path);
+    }
+    ApiError::NoRoute(format!("no route for {} {}", req.method(), path)).into_response()
 }
 
 /// Fallback: the route exists, not with this method.
@@ -658,11 +663,12 @@ pub(crate) async fn replay_doc(
 /// `GET /v1/bank/{id}/trajectory.svg`: the source execution between the entry's
 /// start and end.
 pub async fn bank_svg(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> ApiResult<Response> {
-    Ok(svg_response(bank_picture(&s, check_id(id)?).await?))
+    Ok(svg_response(bank_picture(&s, check_id(id)?, false).await?))
 }
 
-/// The picture of bank entry `id`: its source execution between its start and end.
-pub(crate) async fn bank_picture(s: &AppState, id: i64) -> ApiResult<String> {
+/// The picture of bank entry `id`: its source execution between its start and
+/// end, framed on it (`thumb`: the small picture of the lists).
+pub(crate) async fn bank_picture(s: &AppState, id: i64, thumb: bool) -> ApiResult<String> {
     let entry = s.store.bank_entry(id).await?;
     let row = s.store.mission(entry.source_mission).await?;
     let doc = row.doc()?;
@@ -683,5 +689,13 @@ pub(crate) async fn bank_picture(s: &AppState, id: i64) -> ApiResult<String> {
         .retain(|ev| ev.start >= t0 - eps && ev.end <= t1 + eps);
     e.final_state = entry.end_state.clone();
     e.final_time = t1;
-    render(world, e, doc.goal).await
+    tokio::task::spawn_blocking(move || {
+        if thumb {
+            svg::thumbnail(&world, &e)
+        } else {
+            svg::render_focused(&world, &e, doc.goal.as_ref())
+        }
+    })
+    .await
+    .map_err(|e| ApiError::Internal(format!("rendering failed: {e}")))
 }

@@ -31,6 +31,7 @@ pub const PAGES: &[(&str, &str)] = &[
     ("GET", "/"),
     ("GET", "/bank"),
     ("GET", "/bank/{id}"),
+    ("GET", "/bank/{id}/thumbnail.svg"),
     ("POST", "/bank/{id}/replay"),
     ("GET", "/missions"),
     ("GET", "/missions/{id}"),
@@ -52,6 +53,7 @@ pub fn router() -> Router<AppState> {
         .route("/", get(pages::bank))
         .route("/bank", get(pages::bank))
         .route("/bank/{id}", get(pages::entry))
+        .route("/bank/{id}/thumbnail.svg", get(pages::thumbnail))
         .route("/bank/{id}/replay", post(pages::replay))
         .route("/missions", get(pages::missions))
         .route("/missions/{id}", get(pages::mission))
@@ -212,6 +214,11 @@ impl IntoResponse for PageError {
             ),
         )
     }
+}
+
+/// The 404 page of a path outside `/v1` asked for by a browser.
+pub fn not_found_page(path: &str) -> Response {
+    PageError::not_found(format!("no page at {path}")).into_response()
 }
 
 pub(crate) type PageResult = Result<Response, PageError>;

@@ -191,7 +191,7 @@ pub async fn bank(State(s): State<AppState>, Query(q): Query<BankPageQuery>) -> 
             p #empty { "No entries match." }
         } @else {
             div.scroll {
-                table #bank-table {
+                table.cards #bank-table {
                     caption.muted { "Bank entries (this page: " (result.items.len()) ")" }
                     thead { tr {
                         th scope="col" { "Picture" }
@@ -230,20 +230,35 @@ pub async fn bank(State(s): State<AppState>, Query(q): Query<BankPageQuery>) -> 
 fn bank_row(e: &BankEntry) -> Markup {
     html! {
         tr data-entry=(e.id) {
-            td { a href=(format!("/bank/{}", e.id)) tabindex="-1" {
-                img.thumb src=(format!("/v1/bank/{}/trajectory.svg", e.id)) alt=(format!("trajectory of entry {}", e.id)) loading="lazy" width="96" height="72";
+            td data-label="Picture" { a href=(format!("/bank/{}", e.id)) tabindex="-1" {
+                img.thumb src=(format!("/bank/{}/thumbnail.svg", e.id)) alt=(format!("trajectory of entry {}", e.id)) loading="lazy" width="96" height="72";
             } }
-            td { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } }
-            td { (kind_name(e.kind)) }
-            td { (e.model) }
-            td.num data-theta=(e.performance.theta) { (num(e.performance.theta)) }
-            td.num { (num(e.performance.duration)) }
-            td.num { "(" (num(e.effect.dx)) ", " (num(e.effect.dy)) ", " (num(e.effect.dtheta)) ")" }
-            td.num { (e.times_seen) }
-            td.num { (e.times_used) }
-            td { (e.created_at) }
+            td data-label="Entry" { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } }
+            td data-label="Kind" { (kind_name(e.kind)) }
+            td data-label="Model" { (e.model) }
+            td.num data-label="Θ" data-theta=(e.performance.theta) { (num(e.performance.theta)) }
+            td.num data-label="Duration (s)" { (num(e.performance.duration)) }
+            td.num data-label="Effect" { "(" (num(e.effect.dx)) ", " (num(e.effect.dy)) ", " (num(e.effect.dtheta)) ")" }
+            td.num data-label="Seen" { (e.times_seen) }
+            td.num data-label="Used" { (e.times_used) }
+            td data-label="Created" { (e.created_at) }
         }
     }
+}
+
+/// `GET /bank/{id}/thumbnail.svg`: the small picture of the bank list.
+pub async fn thumbnail(State(s): State<AppState>, Path(raw): Path<String>) -> PageResult {
+    let id = parse_id(&raw)?;
+    let svg = routes::bank_picture(&s, id, true).await?;
+    Ok((
+        [
+            (axum::http::header::CONTENT_TYPE, "image/svg+xml"),
+            // Entries do not change.
+            (axum::http::header::CACHE_CONTROL, "public, max-age=3600"),
+        ],
+        svg,
+    )
+        .into_response())
 }
 
 /// `?replay=` on an entry page: the replay mission to compare with.
@@ -260,7 +275,7 @@ pub async fn entry(
 ) -> PageResult {
     let id = parse_id(&raw)?;
     let e = s.store.bank_entry(id).await?;
-    let picture = routes::bank_picture(&s, id).await?;
+    let picture = routes::bank_picture(&s, id, false).await?;
     let log: Vec<_> = s
         .store
         .bank_log(e.source_mission)
@@ -425,7 +440,7 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
         @if list.items.is_empty() {
             p { "No missions yet. " a href="/submit" { "Submit one." } }
         } @else {
-            div.scroll { table #missions-table {
+            div.scroll { table.cards #missions-table {
                 caption.muted { "Newest first; running missions update live (with JavaScript)." }
                 thead { tr {
                     th scope="col" { "Mission" } th scope="col" { "Status" } th scope="col" { "Outcome" }
@@ -435,10 +450,10 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
                 tbody { @for m in &list.items {
                     @let live = !m.status.is_final();
                     tr data-mission=(m.id) data-live=[live.then_some(m.id)] {
-                        td { a href=(format!("/missions/{}", m.id)) { "#" (m.id) " " (m.name) } }
-                        td { (status_badge(m.status)) }
-                        td data-field="outcome" { (m.outcome.map(|o| json_name(&o)).unwrap_or_default()) }
-                        td {
+                        td data-label="Mission" { a href=(format!("/missions/{}", m.id)) { "#" (m.id) " " (m.name) } }
+                        td data-label="Status" { (status_badge(m.status)) }
+                        td data-label="Outcome" data-field="outcome" { (m.outcome.map(|o| json_name(&o)).unwrap_or_default()) }
+                        td data-label="Progress" {
                             @if live {
                                 progress data-field="progress" aria-label=(format!("progress of mission {}", m.id)) {}
                                 " " span data-field="time" {}
@@ -446,9 +461,9 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
                                 span.muted { "ended" }
                             }
                         }
-                        td data-field="atom" {}
-                        td.num { (m.performance.as_ref().map(|p| num(p.theta)).unwrap_or_default()) }
-                        td { (m.created_at) }
+                        td data-label="Last atom" data-field="atom" {}
+                        td.num data-label="Θ" { (m.performance.as_ref().map(|p| num(p.theta)).unwrap_or_default()) }
+                        td data-label="Created" { (m.created_at) }
                     }
                 } }
             } }
@@ -503,7 +518,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                     dt { "T, |Γ|, τ, switches" } dd { (num(p.duration)) " s, " (p.length) ", " (num(p.tau)) ", " (p.switches) }
                     dt { "Distance" } dd { (num(p.distance)) }
                 }
-                dt { "Final state" } dd { (vector(&r.final_state)) }
+                @if !live { dt { "Final state" } dd { (vector(&r.final_state)) } }
                 dt { "World" } dd { @if let Some(w) = r.world_id { a href=(format!("/worlds/{w}")) { "world " (w) } } @else { "inline" } }
                 dt { "Alphabet" } dd { @if let Some(a) = r.alphabet_id { a href=(format!("/alphabets/{a}")) { "alphabet " (a) } } @else { "inline" } }
                 dt { "Created" } dd { (r.created_at) }
@@ -514,8 +529,8 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                     (token_field(&s, "cancel-token"))
                     button.danger #cancel type="submit" { "Cancel mission" }
                 }
-                h2 { "Live events" }
-                ol.live-events data-field="events" aria-live="polite" {}
+                h2 { "Live events (newest first)" }
+                ul.live-events data-field="events" aria-live="polite" {}
             }
         }
         div.two {

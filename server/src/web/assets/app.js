@@ -62,8 +62,8 @@
         li.textContent = n.kind + " " + n.name + ": " + n.reason +
           (n.level === null || n.level === undefined ? "" : " (level " + n.level + ")") +
           " at t = " + fmt(n.end);
-        list.appendChild(li);
-        while (list.children.length > 50) list.removeChild(list.firstChild);
+        list.insertBefore(li, list.firstChild);
+        while (list.children.length > 50) list.removeChild(list.lastChild);
       }
     });
     src.addEventListener("result", function (e) {
