@@ -286,11 +286,20 @@ async fn web_mission_page_updates_live_and_cancel_ends_it() {
         .text("#live [data-field=time]")
         .await
         .contains("/ 15000 s"));
+    assert_eq!(
+        b.js(
+            "const r = document.querySelector('#picture .live-robot'); return r !== null && r.getAttribute('cx') !== null;",
+            json!([])
+        )
+        .await,
+        json!(true),
+        "the robot is drawn live on the picture"
+    );
     both_widths(&b, "mission-running").await;
 
     b.click_and_load("#cancel").await;
     b.wait_until(
-        "return document.querySelector('[data-field=status]').textContent === 'cancelled';",
+        "return document.readyState === 'complete' && document.querySelector('#live:not([data-live]) [data-field=status]')?.textContent === 'cancelled';",
         WAIT,
         "the mission to be cancelled",
     )
@@ -397,10 +406,11 @@ async fn web_submit_shows_field_errors_and_accepts_a_good_document() {
     )
     .await;
     b.click_and_load("#submit").await;
+    // The new mission's page, once it has ended (a live page reloads itself at the end).
     b.wait_until(
-        "return /\\/missions\\/\\d+$/.test(location.pathname);",
+        "return /\\/missions\\/\\d+$/.test(location.pathname) && document.readyState === 'complete' && document.querySelector('#live:not([data-live])') !== null;",
         WAIT,
-        "the new mission's page",
+        "the new mission's page, ended",
     )
     .await;
 
@@ -469,10 +479,11 @@ async fn web_writes_need_the_token_when_one_is_configured() {
     .await;
     b.type_into("#submit-token", "s3cret").await;
     b.click_and_load("#submit").await;
+    // The new mission's page, once it has ended (a live page reloads itself at the end).
     b.wait_until(
-        "return /\\/missions\\/\\d+$/.test(location.pathname);",
+        "return /\\/missions\\/\\d+$/.test(location.pathname) && document.readyState === 'complete' && document.querySelector('#live:not([data-live])') !== null;",
         WAIT,
-        "the new mission's page",
+        "the new mission's page, ended",
     )
     .await;
     assert_eq!(

@@ -509,6 +509,7 @@ fn plane(
     let (px, py) = (|x: f64| ax.px(x), |y: f64| ay.px(y));
 
     let mut body = String::new();
+    let mut heading = String::new();
     axes(
         &mut body,
         ax,
@@ -520,7 +521,9 @@ fn plane(
     );
     let _ = write!(
         body,
-        r#"<svg x="{LEFT}" y="{TOP}" width="{pw:.1}" height="{ph:.1}" viewBox="{LEFT} {TOP} {pw:.1} {ph:.1}" overflow="hidden">"#
+        // `data-map`: world to pixels (x0 px0 kx y0 py0 ky), for live drawing by the pages.
+        r#"<svg class="plot" x="{LEFT}" y="{TOP}" width="{pw:.1}" height="{ph:.1}" viewBox="{LEFT} {TOP} {pw:.1} {ph:.1}" overflow="hidden" data-map="{} {} {} {} {} {}">"#,
+        ax.d0, ax.p0, ax.k, ay.d0, ay.p0, ay.k
     );
     let mut legend = Legend::new();
     // Obstacles.
@@ -650,16 +653,16 @@ fn plane(
                         "M{:.1} {:.1}l{:.1} {:.1}",
                         p.0,
                         p.1,
-                        9.0 * c,
-                        -9.0 * s
+                        14.0 * c,
+                        -14.0 * s
                     );
                     last = Some((p, th));
                     n += 1;
                 }
             }
-            let _ = write!(
-                body,
-                r##"<path class="heading" d="{ticks}" stroke="#0b3d91" stroke-width="1.2" fill="none"/>"##
+            // Drawn last, over the start and end dots (a turn in place is a fan there).
+            heading = format!(
+                r##"<path class="heading" d="{ticks}" stroke="#0b3d91" stroke-width="1.4" fill="none" stroke-linecap="round"/>"##
             );
             legend.add(
                 r##"<path d="M-6 4l10 -8" stroke="#0b3d91" stroke-width="1.2"/>"##.into(),
@@ -710,6 +713,7 @@ fn plane(
         legend.add(format!(r#"<circle r="5" fill="{START}"/>"#), "start");
         legend.add(format!(r#"<circle r="5" fill="{END}"/>"#), "end");
     }
+    body.push_str(&heading);
     body.push_str("</svg>");
     let mut legend_svg = String::new();
     let lh = legend.draw(&mut legend_svg, TOP + ph + BOTTOM);

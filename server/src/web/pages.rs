@@ -536,9 +536,9 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
         div.two {
             section aria-labelledby="picture-h" {
                 h2 #picture-h { "Trajectory" }
-                figure.picture #picture {
+                figure.picture #picture data-pose=[live.then_some(pose_indices(&r.document)).flatten()] {
                     (inline_svg(&picture))
-                    @if live { figcaption { "The path is drawn when the mission has ended." } }
+                    @if live { figcaption { "While it runs, the robot's position is drawn live (with JavaScript); the full picture comes when the mission has ended." } }
                 }
             }
             section aria-labelledby="plan-h" {
@@ -593,6 +593,16 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
         StatusCode::OK,
         layout(Section::Missions, &title, body),
     ))
+}
+
+/// Where the pose sits in the state of the built-in models (`"x y θ"`), for the
+/// live drawing of a running mission; none for custom models.
+fn pose_indices(doc: &MissionDoc) -> Option<&'static str> {
+    match &doc.robot.model {
+        ModelDoc::Named(n) if n == "unicycle" => Some("0 1 2"),
+        ModelDoc::Named(n) if n == "point2d" => Some("0 1"),
+        _ => None,
+    }
 }
 
 /// `POST /missions/{id}/cancel` (form).

@@ -36,7 +36,7 @@
 
   // Follows one mission: `el` is any element with data-live="ID"; inside it,
   // [data-field=...] elements are updated.
-  function follow(el, reload) {
+  function follow(el, reload, draw) {
     var id = el.getAttribute("data-live");
     var src = new EventSource("/v1/missions/" + id + "/events");
     function field(name) { return el.querySelector("[data-field=" + name + "]"); }
@@ -51,6 +51,7 @@
       var bar = field("progress");
       if (bar) { bar.max = p.max_time; bar.value = p.time; }
       set("time", "t = " + fmt(p.time) + " / " + fmt(p.max_time) + " s");
+      if (draw) draw(p.state);
       el.setAttribute("data-updates", String(Number(el.getAttribute("data-updates") || 0) + 1));
     });
     src.addEventListener("node", function (e) {
@@ -83,11 +84,59 @@
     src.onerror = function () { if (src.readyState === EventSource.CLOSED) el.setAttribute("data-stream", "closed"); };
   }
 
+  // The running mission's position on its picture: a growing path, the robot
+  // and its heading (the picture's plot carries its world-to-pixel map).
+  function livePicture() {
+    var fig = document.querySelector("#picture[data-pose]");
+    var plot = fig && fig.querySelector("svg.plot[data-map]");
+    if (!plot) return null;
+    var m = plot.getAttribute("data-map").split(" ").map(Number);
+    var pose = fig.getAttribute("data-pose").split(" ").map(Number);
+    var NS = "http://www.w3.org/2000/svg";
+    var line = document.createElementNS(NS, "polyline");
+    line.setAttribute("class", "live-path");
+    line.setAttribute("fill", "none");
+    line.setAttribute("stroke", "#1f6feb");
+    line.setAttribute("stroke-width", "1.6");
+    var robot = document.createElementNS(NS, "circle");
+    robot.setAttribute("r", "6");
+    robot.setAttribute("fill", "#f4a261");
+    robot.setAttribute("class", "live-robot");
+    var head = document.createElementNS(NS, "line");
+    head.setAttribute("stroke", "#0b3d91");
+    head.setAttribute("stroke-width", "2");
+    plot.appendChild(line);
+    plot.appendChild(robot);
+    plot.appendChild(head);
+    var points = [], last = null;
+    return function (state) {
+      var x = m[1] + (state[pose[0]] - m[0]) * m[2];
+      var y = m[4] + (state[pose[1]] - m[3]) * m[5];
+      if (!isFinite(x) || !isFinite(y)) return;
+      if (!last || Math.hypot(x - last[0], y - last[1]) >= 1) {
+        points.push(x.toFixed(1) + "," + y.toFixed(1));
+        if (points.length > 5000) points.shift();
+        line.setAttribute("points", points.join(" "));
+        last = [x, y];
+      }
+      robot.setAttribute("cx", x.toFixed(1));
+      robot.setAttribute("cy", y.toFixed(1));
+      var th = pose.length > 2 ? state[pose[2]] : null;
+      if (th !== null && isFinite(th)) {
+        head.setAttribute("x1", x.toFixed(1));
+        head.setAttribute("y1", y.toFixed(1));
+        head.setAttribute("x2", (x + 16 * Math.cos(th)).toFixed(1));
+        head.setAttribute("y2", (y - 16 * Math.sin(th)).toFixed(1));
+      }
+    };
+  }
+
   function live() {
     // Browsers allow six connections per server over HTTP/1.1: follow at most
     // four missions at once, leaving room for the page's own requests.
     var els = Array.prototype.slice.call(document.querySelectorAll("[data-live]"), 0, 4);
-    els.forEach(function (el) { follow(el, el.hasAttribute("data-reload")); });
+    var draw = document.getElementById("live") ? livePicture() : null;
+    els.forEach(function (el) { follow(el, el.hasAttribute("data-reload"), el.id === "live" ? draw : null); });
   }
 
   document.addEventListener("DOMContentLoaded", function () {
