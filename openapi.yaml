@@ -6,7 +6,8 @@ info:
   description: 'Runs MDLe programs (Manikonda, Krishnaprasad, Hendler) as simulated missions and keeps the behaviors that
     worked (SPEC.md §6-8). Errors are `{"error": {"code", "message", "details"}}`; lists are `{"items", "next"}`. Request
     bodies are limited to 4 MiB; every number of an input document to ±1e9, strings to 4096 bytes, arrays to 10 000 items.
-    With MDLE_TOKEN set, writes need `Authorization: Bearer <token>`.'
+    With MDLE_TOKEN set, writes need `Authorization: Bearer <token>`. The same server also serves HTML pages for people
+    at `/` (bank, missions, worlds, alphabets, submit); they are not part of this API.'
 servers:
 - url: http://127.0.0.1:8080
 paths:
@@ -870,7 +871,9 @@ paths:
       summary: Picture of a mission
       responses:
         '200':
-          description: An SVG picture.
+          description: 'An SVG picture (800 px wide): axes with ticks in world units, a legend, start, end and goal labelled,
+            heading ticks along the path, interrupt points coloured by level, obstacles and PNMR disks; a path with no
+            extent in the plane in an empty world is plotted as state against time.'
           content:
             image/svg+xml:
               schema:
@@ -1271,7 +1274,8 @@ paths:
       summary: Picture of a bank entry's source execution
       responses:
         '200':
-          description: An SVG picture.
+          description: 'An SVG picture of the source execution between the entry''s start and end, framed on it (same
+            drawing as the mission picture).'
           content:
             image/svg+xml:
               schema:

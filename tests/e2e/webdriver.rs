@@ -284,6 +284,13 @@ impl Browser {
             json!({ "width": width, "height": h + 100 }),
         )
         .await;
+        // Lazy images below the first screen load once the window is tall enough.
+        self.wait_until(
+            "return Array.from(document.images).every(i => i.complete);",
+            Duration::from_secs(10),
+            "the page's images",
+        )
+        .await;
         let b64 = self.call("GET", &self.s("/screenshot"), Value::Null).await;
         let png = base64_decode(b64.as_str().expect("screenshot"));
         let dir = artifacts_dir();
