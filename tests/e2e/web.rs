@@ -515,3 +515,72 @@ async fn web_writes_need_the_token_when_one_is_configured() {
     assert_eq!(r.status(), 403);
     app.stop().await;
 }
+
+#[tokio::test]
+async fn web_browsing_and_forms_work_without_javascript() {
+    let _serial = SERIAL.lock().await;
+    let Some(b) = Browser::start_without_js().await else {
+        return;
+    };
+    let app = TestApp::spawn().await;
+    let base = app.client.base().to_string();
+    gamma1(&app).await;
+
+    b.goto(&format!("{base}/")).await;
+    assert!(b.element_text("#bank-table").await.contains("gamma1"));
+    b.type_into("input[name=model]", "unicycle").await;
+    b.click("form.filters button[type=submit]").await;
+    b.wait_for_url(|u| u.contains("model=unicycle"), WAIT, "the filtered bank")
+        .await;
+    assert!(b.element_text("#bank-table").await.contains("unicycle"));
+
+    b.goto(&format!("{base}/bank/1")).await;
+    assert!(b.element_text("#notation").await.contains("forward = ("));
+
+    // A submission by form, then the mission's page refreshes itself until it ends.
+    b.goto(&format!("{base}/submit")).await;
+    let doc = serde_json::to_value(small_mission()).unwrap().to_string();
+    b.type_into("#document", &doc).await;
+    b.click("#submit").await;
+    b.wait_for_url(|u| u.contains("/missions/"), WAIT, "the new mission's page")
+        .await;
+    let until = tokio::time::Instant::now() + WAIT;
+    loop {
+        let status = b.element_text_or_empty("[data-field=status]").await;
+        if status == "succeeded" {
+            break;
+        }
+        assert!(
+            tokio::time::Instant::now() < until,
+            "the page still shows {status:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+
+    // A long mission: no script follows it (JavaScript is off), Cancel is a plain form.
+    let id = app
+        .client
+        .submit(&long_mission(15_000.0), false, None)
+        .await
+        .unwrap()
+        .id();
+    app.wait_running(id).await;
+    b.goto(&format!("{base}/missions/{id}")).await;
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    assert_eq!(
+        b.attribute("#live", "data-updates").await,
+        serde_json::Value::Null,
+        "no script ran"
+    );
+    b.click("#cancel").await;
+    let until = tokio::time::Instant::now() + WAIT;
+    loop {
+        if b.element_text_or_empty("[data-field=status]").await == "cancelled" {
+            break;
+        }
+        assert!(tokio::time::Instant::now() < until, "not cancelled");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    b.close().await;
+    app.stop().await;
+}

@@ -61,6 +61,16 @@ impl Browser {
     /// Starts chromedriver on a free loopback port and a headless session with a
     /// fresh profile; `None` when there is no browser outside CI.
     pub async fn start() -> Option<Browser> {
+        Browser::launch(true).await
+    }
+
+    /// Like [`Browser::start`], with JavaScript turned off in the pages
+    /// (WebDriver's own element commands still work).
+    pub async fn start_without_js() -> Option<Browser> {
+        Browser::launch(false).await
+    }
+
+    async fn launch(javascript: bool) -> Option<Browser> {
         let chromium = chromium_binary();
         let driver = which(&["chromedriver"]);
         let (Some(chromium), Some(driver)) = (chromium, driver) else {
@@ -110,17 +120,27 @@ impl Browser {
             .as_nanos();
         let profile =
             std::env::temp_dir().join(format!("mdle-chromium-{}-{n}", std::process::id()));
+        let mut args = vec![
+            "--headless".to_string(),
+            "--no-sandbox".into(),
+            "--disable-gpu".into(),
+            "--no-first-run".into(),
+            "--disable-background-networking".into(),
+            "--disable-component-update".into(),
+            "--disable-sync".into(),
+            "--disable-dev-shm-usage".into(),
+            "--hide-scrollbars".into(),
+            format!("--user-data-dir={}", profile.display()),
+            "--window-size=1280,900".into(),
+        ];
+        if !javascript {
+            args.push("--blink-settings=scriptEnabled=false".into());
+        }
         let caps = json!({"capabilities": {"alwaysMatch": {
             "browserName": "chrome",
             "goog:chromeOptions": {
                 "binary": chromium.display().to_string(),
-                "args": [
-                    "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-                    "--disable-background-networking", "--disable-component-update",
-                    "--disable-sync", "--disable-dev-shm-usage", "--hide-scrollbars",
-                    format!("--user-data-dir={}", profile.display()),
-                    "--window-size=1280,900",
-                ]
+                "args": args,
             }
         }}});
         let mut browser = Browser {
@@ -230,6 +250,71 @@ impl Browser {
             json!({ "text": text }),
         )
         .await;
+    }
+
+    /// The rendered text of the first element matching `css` (WebDriver's
+    /// own command: works with JavaScript off).
+    pub async fn element_text(&self, css: &str) -> String {
+        let e = self.find(css).await;
+        self.call("GET", &self.s(&format!("/element/{e}/text")), Value::Null)
+            .await
+            .as_str()
+            .unwrap_or_default()
+            .to_string()
+    }
+
+    /// An attribute of the first element matching `css` (WebDriver's own command).
+    pub async fn attribute(&self, css: &str, name: &str) -> Value {
+        let e = self.find(css).await;
+        self.call(
+            "GET",
+            &self.s(&format!("/element/{e}/attribute/{name}")),
+            Value::Null,
+        )
+        .await
+    }
+
+    /// Like [`Browser::element_text`], empty when there is no such element
+    /// (e.g. while the page reloads).
+    pub async fn element_text_or_empty(&self, css: &str) -> String {
+        let url = format!("{}{}", self.base, self.s("/element"));
+        let v: Value = match self
+            .http
+            .post(url)
+            .json(&json!({ "using": "css selector", "value": css }))
+            .send()
+            .await
+        {
+            Ok(r) => r.json().await.unwrap_or(Value::Null),
+            Err(_) => return String::new(),
+        };
+        let Some(e) = v["value"][ELEMENT].as_str() else {
+            return String::new();
+        };
+        let url = format!("{}{}", self.base, self.s(&format!("/element/{e}/text")));
+        match self.http.get(url).send().await {
+            Ok(r) => r.json::<Value>().await.unwrap_or(Value::Null)["value"]
+                .as_str()
+                .unwrap_or_default()
+                .to_string(),
+            Err(_) => String::new(),
+        }
+    }
+
+    /// Polls the URL every 50 ms until `pred` holds; panics after `within`.
+    pub async fn wait_for_url(&self, pred: impl Fn(&str) -> bool, within: Duration, what: &str) {
+        let until = tokio::time::Instant::now() + within;
+        loop {
+            let url = self.url().await;
+            if pred(&url) {
+                return;
+            }
+            assert!(
+                tokio::time::Instant::now() < until,
+                "waited {within:?} for {what}, at {url}"
+            );
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
     }
 
     /// The text of the first element matching `css` (empty when there is none).

@@ -500,6 +500,10 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
     let title = format!("Mission {}: {}", r.id, r.name);
     let doc_json = serde_json::to_string_pretty(&r.document).unwrap_or_default();
     let body = html! {
+        @if live {
+            // Without JavaScript the page looks again every two seconds.
+            noscript { meta http-equiv="refresh" content="2"; }
+        }
         h1 { (title) }
         div.card #live data-live=[live.then_some(r.id)] data-reload[live] {
             dl.facts {
