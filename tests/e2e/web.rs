@@ -361,6 +361,17 @@ async fn web_missions_page_follows_two_running_missions() {
         app.client.cancel(*id).await.unwrap();
         app.wait_final(*id, WAIT).await;
     }
+    // Their ends reach the page too.
+    for id in &ids {
+        b.wait_until(
+            &format!(
+                "const r = document.querySelector('tr[data-mission=\"{id}\"]'); return r.dataset.ended === 'cancelled' && r.querySelector('[data-field=status]').textContent === 'cancelled';"
+            ),
+            WAIT,
+            &format!("mission {id} shown cancelled on the missions page"),
+        )
+        .await;
+    }
     b.close().await;
     app.stop().await;
 }

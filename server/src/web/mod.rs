@@ -9,6 +9,7 @@
 //! else `Sec-Fetch-Site`) and, when a token is configured, to carry it in its
 //! `token` field (the script keeps it in the tab's sessionStorage).
 
+mod live;
 mod pages;
 mod timeline;
 
@@ -34,6 +35,7 @@ pub const PAGES: &[(&str, &str)] = &[
     ("GET", "/bank/{id}/thumbnail.svg"),
     ("POST", "/bank/{id}/replay"),
     ("GET", "/missions"),
+    ("GET", "/missions/live"),
     ("GET", "/missions/{id}"),
     ("POST", "/missions/{id}/cancel"),
     ("GET", "/worlds"),
@@ -56,6 +58,7 @@ pub fn router() -> Router<AppState> {
         .route("/bank/{id}/thumbnail.svg", get(pages::thumbnail))
         .route("/bank/{id}/replay", post(pages::replay))
         .route("/missions", get(pages::missions))
+        .route("/missions/live", get(live::missions))
         .route("/missions/{id}", get(pages::mission))
         .route("/missions/{id}/cancel", post(pages::cancel))
         .route("/worlds", get(pages::worlds))

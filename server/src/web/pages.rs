@@ -813,6 +813,17 @@ pub async fn submit(
     Form(f): Form<SubmitForm>,
 ) -> PageResult {
     check_write(&s, &headers, f.token.as_deref())?;
+    let limit = crate::service::extract::BODY_LIMIT;
+    if f.document.len() > limit {
+        return Ok(page(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            submit_page(
+                &s,
+                "",
+                Some((&format!("the document is larger than {limit} bytes"), &[])),
+            ),
+        ));
+    }
     let result = match parse_json::<MissionDoc>(f.document.as_bytes()) {
         Ok(doc) => routes::queue(&s, doc, Some(f.document.len())).await,
         Err(e) => Err(e),

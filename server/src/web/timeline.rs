@@ -10,6 +10,8 @@ const LEFT: f64 = 90.0;
 const RIGHT: f64 = 20.0;
 const LANE: f64 = 34.0;
 const TOP: f64 = 10.0;
+/// At most this many bars (the page stays small for missions of 50 000 events).
+const MAX_BARS: usize = 3000;
 
 /// The colour of a reason (interrupts by level as in the trajectory pictures).
 pub fn color(reason: Reason, level: Option<u8>) -> &'static str {
@@ -54,7 +56,7 @@ pub fn render(events: &[Event], horizon: f64) -> String {
         .fold(horizon, f64::max)
         .max(t0 + 1e-9);
     let lanes = ["level 0", "level 1", "level 2", "no level"];
-    let h = TOP + LANE * lanes.len() as f64 + 30.0;
+    let h = TOP + LANE * lanes.len() as f64 + 46.0;
     let x = |t: f64| LEFT + (t - t0) / (t1 - t0) * (W - LEFT - RIGHT);
     let mut s = String::new();
     let _ = write!(
@@ -99,7 +101,22 @@ pub fn render(events: &[Event], horizon: f64) -> String {
         axis_y + 28.0
     );
     // Nodes: atoms thin on top, behaviors and partial plans thicker below them.
+    // A very long mission: its behaviors and partial plans, and the first atoms.
+    let mut atoms_left = MAX_BARS.saturating_sub(
+        events
+            .iter()
+            .filter(|e| e.kind != mdle_wire::doc::NodeKind::Atom)
+            .count(),
+    );
+    let mut cut = 0;
     for e in events {
+        if e.kind == mdle_wire::doc::NodeKind::Atom {
+            if atoms_left == 0 {
+                cut += 1;
+                continue;
+            }
+            atoms_left -= 1;
+        }
         let lane = match e.level {
             Some(l @ 0..=2) => l as usize,
             _ => 3,
@@ -125,6 +142,13 @@ pub fn render(events: &[Event], horizon: f64) -> String {
             reason_name(e.reason),
             super::num(e.end),
             e.level.map(|l| format!(", level {l}")).unwrap_or_default()
+        );
+    }
+    if cut > 0 {
+        let _ = write!(
+            s,
+            r##"<text x="{LEFT}" y="{}">{cut} later atoms not drawn (see the table)</text>"##,
+            h - 4.0
         );
     }
     s.push_str("</svg>");

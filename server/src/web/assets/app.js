@@ -131,10 +131,47 @@
     };
   }
 
+  // The missions table: every running row over one stream (/missions/live).
+  function followRows(rows) {
+    if (!rows.length) return;
+    var byId = {};
+    rows.forEach(function (r) { byId[r.getAttribute("data-live")] = r; });
+    var src = new EventSource("/missions/live?ids=" + Object.keys(byId).join(","));
+    function row(e) { var d = JSON.parse(e.data); return [byId[String(d.id)], d]; }
+    function set(el, name, text) { var f = el.querySelector("[data-field=" + name + "]"); if (f) f.textContent = text; }
+    src.addEventListener("progress", function (e) {
+      var x = row(e), el = x[0], p = x[1];
+      if (!el) return;
+      var bar = el.querySelector("[data-field=progress]");
+      if (bar) { bar.max = p.max_time; bar.value = p.time; }
+      set(el, "time", "t = " + fmt(p.time) + " / " + fmt(p.max_time) + " s");
+      el.setAttribute("data-updates", String(Number(el.getAttribute("data-updates") || 0) + 1));
+    });
+    src.addEventListener("node", function (e) {
+      var x = row(e);
+      if (x[0] && x[1].kind === "atom") set(x[0], "atom", x[1].name);
+    });
+    function status(el, st) {
+      var f = el.querySelector("[data-field=status]");
+      if (f && st) { f.textContent = st; f.className = "status status-" + st; }
+    }
+    src.addEventListener("status", function (e) { var x = row(e); if (x[0]) status(x[0], x[1].status); });
+    src.addEventListener("finished", function (e) {
+      var x = row(e), el = x[0], d = x[1];
+      if (!el) return;
+      status(el, d.status);
+      set(el, "outcome", d.outcome || "");
+      set(el, "time", "ended");
+      el.setAttribute("data-ended", d.status || "");
+    });
+    src.addEventListener("end", function () { src.close(); });
+  }
+
   function live() {
+    followRows(Array.prototype.slice.call(document.querySelectorAll("tr[data-live]")));
     // Browsers allow six connections per server over HTTP/1.1: follow at most
-    // four missions at once, leaving room for the page's own requests.
-    var els = Array.prototype.slice.call(document.querySelectorAll("[data-live]"), 0, 4);
+    // four missions one by one, leaving room for the page's own requests.
+    var els = Array.prototype.slice.call(document.querySelectorAll("[data-live]:not(tr)"), 0, 4);
     var draw = document.getElementById("live") ? livePicture() : null;
     els.forEach(function (el) { follow(el, el.hasAttribute("data-reload"), el.id === "live" ? draw : null); });
   }
