@@ -225,6 +225,15 @@ async fn web_entry_page_shows_notation_svg_with_axes_and_replays() {
         .map(|v| v.parse::<f64>().unwrap().abs())
         .fold(0.0, f64::max);
     assert!(worst < 1e-3, "a replay ends where its source ended: {diff}");
+    assert_eq!(
+        b.js(
+            "return document.querySelector('#picture svg .marked') !== null;",
+            json!([])
+        )
+        .await,
+        json!(true),
+        "the replay's end is marked on the picture"
+    );
     both_widths(&b, "entry").await;
 
     b.goto(&format!("{base}/bank/{}", plan.id)).await;

@@ -327,3 +327,54 @@ pub(crate) fn inline_svg(svg: &str) -> Markup {
         .unwrap_or(svg);
     PreEscaped(svg.to_string())
 }
+
+/// Marks a pose on a picture drawn by `svg::render*` (in its plot, through the
+/// world-to-pixel map the plot carries): a ring, a heading line and a label.
+/// Pictures without a plane plot are returned unchanged.
+pub(crate) fn mark_pose(
+    svg: &str,
+    pose: (f64, f64, Option<f64>),
+    label: &str,
+    color: &str,
+) -> String {
+    let Some(start) = svg.find(r#"class="plot""#) else {
+        return svg.to_string();
+    };
+    let Some(map) = svg[start..]
+        .split("data-map=\"")
+        .nth(1)
+        .and_then(|r| r.split('"').next())
+    else {
+        return svg.to_string();
+    };
+    let m: Vec<f64> = map.split(' ').filter_map(|v| v.parse().ok()).collect();
+    let Some(end) = svg[start..].find("</svg>").map(|i| start + i) else {
+        return svg.to_string();
+    };
+    if m.len() != 6 || !(pose.0.is_finite() && pose.1.is_finite()) {
+        return svg.to_string();
+    }
+    let x = m[1] + (pose.0 - m[0]) * m[2];
+    let y = m[4] + (pose.1 - m[3]) * m[5];
+    let mut mark = format!(
+        r#"<g class="marked"><circle cx="{x:.1}" cy="{y:.1}" r="9" fill="none" stroke="{color}" stroke-width="2.5"/>"#
+    );
+    if let Some(th) = pose.2.filter(|t| t.is_finite()) {
+        mark.push_str(&format!(
+            r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="2.5"/>"#,
+            x + 20.0 * th.cos(),
+            y - 20.0 * th.sin()
+        ));
+    }
+    let label = label.replace('&', "&amp;").replace('<', "&lt;");
+    mark.push_str(&format!(
+        r#"<text x="{:.1}" y="{:.1}" fill="{color}" font-weight="600" text-anchor="end">{label}</text></g>"#,
+        x - 12.0,
+        y - 12.0
+    ));
+    let mut out = String::with_capacity(svg.len() + mark.len());
+    out.push_str(&svg[..end]);
+    out.push_str(&mark);
+    out.push_str(&svg[end..]);
+    out
+}

@@ -289,6 +289,22 @@ pub async fn entry(
         _ => None,
     };
     let running_replay = replay.as_ref().is_some_and(|r| !r.status.is_final());
+    // The replay's end pose on the picture (unicycle and point2d poses).
+    let picture = match (&replay, pose_indices_of(&e.model)) {
+        (Some(r), Some((ix, iy, it))) if r.status.is_final() => {
+            let f = &r.final_state;
+            match (f.get(ix), f.get(iy)) {
+                (Some(x), Some(y)) => super::mark_pose(
+                    &picture,
+                    (*x, *y, it.and_then(|i| f.get(i).copied())),
+                    "replay end",
+                    "#e76f00",
+                ),
+                _ => picture,
+            }
+        }
+        _ => picture,
+    };
     let title = format!("Bank entry {}: {}", e.id, e.name);
     let body = html! {
         @if let (true, Some(m)) = (running_replay, q.replay) {
@@ -311,7 +327,10 @@ pub async fn entry(
                 h2 #picture-h { "Trajectory" }
                 figure.picture #picture {
                     (inline_svg(&picture))
-                    figcaption { "The source mission between the entry's start (t = " (num(e.start_time)) " s) and end." }
+                    figcaption {
+                        "The source mission between the entry's start (t = " (num(e.start_time)) " s) and end."
+                        @if replay.as_ref().is_some_and(|r| r.status.is_final()) { " The orange ring is where the replay ended." }
+                    }
                 }
             }
             section aria-labelledby="facts-h" {
@@ -597,6 +616,15 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
         StatusCode::OK,
         layout(Section::Missions, &title, body),
     ))
+}
+
+/// The pose's indices in the state of a built-in model (x, y, θ).
+fn pose_indices_of(model: &str) -> Option<(usize, usize, Option<usize>)> {
+    match model {
+        "unicycle" => Some((0, 1, Some(2))),
+        "point2d" => Some((0, 1, None)),
+        _ => None,
+    }
 }
 
 /// Where the pose sits in the state of the built-in models (`"x y θ"`), for the
