@@ -16,9 +16,38 @@ static SERIAL: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 const WAIT: Duration = Duration::from_secs(30);
 
+/// Screenshots at 1280 and 400 px, and the basics of accessibility: a language,
+/// one h1, a label on every control, text on every image, nothing wider than
+/// the window at 400 px.
 async fn both_widths(b: &Browser, name: &str) {
+    let problems = b
+        .js(
+            r#"const out = [];
+            if (!document.documentElement.lang) out.push('no lang');
+            if (document.querySelectorAll('h1').length !== 1) out.push('not one h1');
+            document.querySelectorAll('input:not([type=hidden]), select, textarea, progress').forEach(c => {
+              if (!(c.labels && c.labels.length) && !c.getAttribute('aria-label')) out.push('unlabelled ' + c.outerHTML.slice(0, 80));
+            });
+            document.querySelectorAll('img').forEach(i => { if (!i.alt) out.push('image without alt ' + i.src); });
+            document.querySelectorAll('button, a').forEach(c => { if (!c.textContent.trim() && !c.querySelector('img[alt]')) out.push('empty ' + c.outerHTML.slice(0, 80)); });
+            return out;"#,
+            json!([]),
+        )
+        .await;
+    assert_eq!(problems, json!([]), "{name}: accessibility basics");
     b.screenshot(name, 1280).await;
     b.screenshot(name, 400).await;
+    b.call_window(400).await;
+    let wide = b
+        .js("return document.documentElement.scrollWidth;", json!([]))
+        .await
+        .as_u64()
+        .unwrap_or(0);
+    b.call_window(1280).await;
+    assert!(
+        wide <= 400,
+        "{name}: the page is {wide} px wide in a 400 px window"
+    );
 }
 
 async fn gamma1(app: &TestApp) {

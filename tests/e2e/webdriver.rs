@@ -346,6 +346,16 @@ impl Browser {
         }
     }
 
+    /// Sets the window's width (900 px high).
+    pub async fn call_window(&self, width: u32) {
+        self.call(
+            "POST",
+            &self.s("/window/rect"),
+            json!({ "width": width, "height": 900 }),
+        )
+        .await;
+    }
+
     /// Saves a PNG of the whole page at `width` CSS pixels to `target/web-screenshots/{name}-{width}.png`.
     pub async fn screenshot(&self, name: &str, width: u32) -> PathBuf {
         self.call(
