@@ -579,6 +579,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
         }
         section.timeline aria-labelledby="tl-h" {
             h2 #tl-h { "Event timeline" }
+            p.muted { "One lane per level of the stop; in each lane atoms on top, behaviors below them, partial plans at the bottom. Hover a bar for its name and reason; the table lists them all." }
             (inline_svg(&tl))
             details {
                 summary { "Every event (" (r.events.len()) ")" }

@@ -56,7 +56,7 @@ pub fn render(events: &[Event], horizon: f64) -> String {
         .fold(horizon, f64::max)
         .max(t0 + 1e-9);
     let lanes = ["level 0", "level 1", "level 2", "no level"];
-    let h = TOP + LANE * lanes.len() as f64 + 46.0;
+    let h = TOP + LANE * lanes.len() as f64 + 70.0;
     let x = |t: f64| LEFT + (t - t0) / (t1 - t0) * (W - LEFT - RIGHT);
     let mut s = String::new();
     let _ = write!(
@@ -97,8 +97,8 @@ pub fn render(events: &[Event], horizon: f64) -> String {
     let _ = write!(
         s,
         r##"<text x="{}" y="{}" text-anchor="end">t (s)</text>"##,
-        W - RIGHT,
-        axis_y + 28.0
+        LEFT - 12.0,
+        axis_y + 18.0
     );
     // Nodes: atoms thin on top, behaviors and partial plans thicker below them.
     // A very long mission: its behaviors and partial plans, and the first atoms.
@@ -144,6 +144,30 @@ pub fn render(events: &[Event], horizon: f64) -> String {
             e.level.map(|l| format!(", level {l}")).unwrap_or_default()
         );
     }
+    // Legend: colours by reason; in each lane atoms on top, then behaviors, then partial plans.
+    let items = [
+        ("#e76f00", "level-0 interrupt"),
+        ("#d62828", "level-1 interrupt"),
+        ("#7b2cbf", "level-2 interrupt"),
+        ("#1f6feb", "timer"),
+        ("#2a9d8f", "goal"),
+        ("#000000", "collision"),
+        ("#8c959f", "other (completed, parent, …)"),
+    ];
+    let ly = axis_y + 40.0;
+    let mut lx = LEFT;
+    s.push_str(r#"<g class="legend">"#);
+    for (c, t) in items {
+        let _ = write!(
+            s,
+            r##"<rect x="{lx:.1}" y="{}" width="12" height="10" fill="{c}"/><text x="{:.1}" y="{}">{t}</text>"##,
+            ly - 9.0,
+            lx + 16.0,
+            ly
+        );
+        lx += 26.0 + 6.6 * t.chars().count() as f64;
+    }
+    s.push_str("</g>");
     if cut > 0 {
         let _ = write!(
             s,
