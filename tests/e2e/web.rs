@@ -633,3 +633,81 @@ async fn web_browsing_and_forms_work_without_javascript() {
     b.close().await;
     app.stop().await;
 }
+
+/// Without a browser: every page route answers, with the right content type;
+/// none of them is part of the JSON API's contract.
+#[tokio::test]
+async fn web_every_page_route_answers_and_none_is_in_the_api_contract() {
+    let app = TestApp::spawn().await;
+    let base = app.client.base().to_string();
+    gamma1(&app).await;
+    let world = example("pnmr-field.json").world.unwrap();
+    let w = app.client.create_world(&world).await.unwrap();
+    let a = app
+        .client
+        .create_alphabet(&example("wander-gamma1.json").alphabet.unwrap())
+        .await
+        .unwrap();
+    let spec =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi.yaml")).unwrap();
+    let http = reqwest::Client::new();
+    for (method, path) in mdle_server::web::PAGES {
+        assert!(
+            !spec.contains(&format!("\n  {path}:")),
+            "{path} is a page, not an API path"
+        );
+        if *method != "GET" {
+            continue;
+        }
+        let id = if path.starts_with("/worlds") {
+            w.id
+        } else if path.starts_with("/alphabets") {
+            a.id
+        } else {
+            1
+        };
+        let url = format!("{base}{}", path.replace("{id}", &id.to_string()));
+        let r = http.get(&url).send().await.unwrap();
+        assert_eq!(r.status(), 200, "{url}");
+        let ct = r.headers()["content-type"].to_str().unwrap().to_string();
+        let want = if path.ends_with(".css") {
+            "text/css"
+        } else if path.ends_with(".js") {
+            "text/javascript"
+        } else if path.ends_with(".svg") {
+            "image/svg+xml"
+        } else if path.ends_with("/live") {
+            "text/event-stream"
+        } else {
+            "text/html"
+        };
+        assert!(ct.starts_with(want), "{url}: {ct}");
+    }
+    // A browser asking for a missing page gets a page; the API keeps its JSON errors.
+    let r = http
+        .get(format!("{base}/nowhere"))
+        .header("Accept", "text/html")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 404);
+    assert!(r.headers()["content-type"]
+        .to_str()
+        .unwrap()
+        .starts_with("text/html"));
+    let r = http
+        .get(format!("{base}/v1/nowhere"))
+        .header("Accept", "text/html")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 404);
+    assert!(r.headers()["content-type"]
+        .to_str()
+        .unwrap()
+        .starts_with("application/json"));
+    let r = http.get(format!("{base}/bank/999")).send().await.unwrap();
+    assert_eq!(r.status(), 404);
+    assert!(r.text().await.unwrap().contains("not found"));
+    app.stop().await;
+}
