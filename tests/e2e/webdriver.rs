@@ -6,6 +6,7 @@
 //! missing browser is a failure.
 
 use serde_json::{json, Value};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
@@ -55,6 +56,8 @@ pub struct Browser {
     session: String,
     driver: Child,
     profile: PathBuf,
+    /// Whether the processes were already ended (never signal a reaped group id).
+    ended: bool,
 }
 
 impl Browser {
@@ -88,11 +91,13 @@ impl Browser {
             let l = std::net::TcpListener::bind("127.0.0.1:0").expect("free port");
             l.local_addr().unwrap().port()
         };
+        // Its own process group: the browser and its helpers are ended with it.
         let child = Command::new(&driver)
             .arg(format!("--port={port}"))
             .arg("--allowed-ips=127.0.0.1")
             .stdout(Stdio::null())
             .stderr(Stdio::null())
+            .process_group(0)
             .spawn()
             .expect("chromedriver starts");
         let http = reqwest::Client::builder()
@@ -149,6 +154,7 @@ impl Browser {
             session: String::new(),
             driver: child,
             profile,
+            ended: false,
         };
         let v = browser.call("POST", "/session", caps).await;
         browser.session = v["sessionId"]
@@ -408,17 +414,30 @@ impl Browser {
             .delete(format!("{}/session/{}", self.base, self.session))
             .send()
             .await;
+        self.end_processes();
+        let _ = std::fs::remove_dir_all(&self.profile);
+    }
+
+    /// Ends chromedriver's process group (chromedriver, the browser, its helpers:
+    /// some outlive the session otherwise), then reaps chromedriver.
+    fn end_processes(&mut self) {
+        if std::mem::replace(&mut self.ended, true) {
+            return;
+        }
+        let group = format!("-{}", self.driver.id());
+        let _ = Command::new("kill")
+            .args(["-KILL", "--", &group])
+            .stderr(Stdio::null())
+            .status();
         let _ = self.driver.kill();
         let _ = self.driver.wait();
-        let _ = std::fs::remove_dir_all(&self.profile);
     }
 }
 
 impl Drop for Browser {
     fn drop(&mut self) {
-        // A failed test: at least stop chromedriver (which ends its browser).
-        let _ = self.driver.kill();
-        let _ = self.driver.wait();
+        // Also after a failed test.
+        self.end_processes();
     }
 }
 
