@@ -360,16 +360,18 @@ impl Browser {
             json!({ "width": width, "height": 900 }),
         )
         .await;
+        // The page is laid out again at the new width before anything is measured.
+        self.wait_until(
+            &format!("return window.innerWidth === {width};"),
+            Duration::from_secs(10),
+            &format!("a window {width} px wide"),
+        )
+        .await;
     }
 
     /// Saves a PNG of the whole page at `width` CSS pixels to `target/web-screenshots/{name}-{width}.png`.
     pub async fn screenshot(&self, name: &str, width: u32) -> PathBuf {
-        self.call(
-            "POST",
-            &self.s("/window/rect"),
-            json!({ "width": width, "height": 900 }),
-        )
-        .await;
+        self.call_window(width).await;
         let h = self
             .js(
                 "return Math.max(document.documentElement.scrollHeight, document.body.scrollHeight);",
@@ -398,12 +400,7 @@ impl Browser {
         std::fs::create_dir_all(&dir).expect("screenshot folder");
         let path = dir.join(format!("{name}-{width}.png"));
         std::fs::write(&path, png).expect("write screenshot");
-        self.call(
-            "POST",
-            &self.s("/window/rect"),
-            json!({ "width": 1280, "height": 900 }),
-        )
-        .await;
+        self.call_window(1280).await;
         path
     }
 

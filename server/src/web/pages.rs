@@ -284,8 +284,9 @@ pub async fn entry(
         .filter(|r| r.entry_id == Some(id))
         .collect();
     let json = serde_json::to_string_pretty(&e.body).unwrap_or_default();
+    // A replay that does not exist (a stale link) is simply not shown.
     let replay = match q.replay {
-        Some(m) if m >= 1 => Some(s.store.mission_result(m).await?),
+        Some(m) if m >= 1 => s.store.mission_result(m).await.ok(),
         _ => None,
     };
     let running_replay = replay.as_ref().is_some_and(|r| !r.status.is_final());
@@ -309,7 +310,7 @@ pub async fn entry(
     let body = html! {
         @if let (true, Some(m)) = (running_replay, q.replay) {
             // Without JavaScript: look again in a second (the script follows it over SSE).
-            meta http-equiv="refresh" content=(format!("1; url=/bank/{id}?replay={m}"));
+            noscript { meta http-equiv="refresh" content=(format!("1; url=/bank/{id}?replay={m}")); }
         }
         h1 { (title) }
         div.two {
