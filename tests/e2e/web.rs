@@ -269,7 +269,8 @@ async fn web_entry_page_shows_notation_svg_with_axes_and_replays() {
     let notation = b.text("#notation").await;
     assert!(notation.contains("gamma1 = ("), "{notation}");
     assert!(
-        notation.contains("forward = ((forward, (5, 0), 38), true, 38)"),
+        notation.contains("gamma1 = (forward_1 turn_1 forward_2")
+            && notation.contains("forward_1 = ((forward, (5, 0), 38), true, 38)"),
         "behaviors with their timers, scaled atoms with α and β: {notation}"
     );
     // The source mission's written plan repeats its word: starred.

@@ -8,7 +8,10 @@
 //!   `pi = (((approach, (0.5, 0.5), 1) (retreat, (0.5, 0.5), 1))*, true, 60)`;
 //! - a partial plan Γ = (π1 π2 …, ξ^p, T^p), starred when it repeats, with its
 //!   goal disk when it has one;
-//! - a bank reference as `bank#12`.
+//! - a bank reference as `bank#12`;
+//! - behaviors written out under their partial plan; a name that occurs more
+//!   than once in one plan is written `name_1`, `name_2`, … (cleaned bank
+//!   entries unroll repetitions into such words).
 //!
 //! Absent ξ prints as `true`; an absent timer as `∞` for partial plans and as
 //! `Σ` (the sum of the children's timers, SPEC's default) for behaviors.
@@ -113,9 +116,38 @@ pub fn behavior_item(item: &BehaviorItem) -> String {
     }
 }
 
+/// The names the behaviors of a partial plan are written with: their own, or
+/// `name_k` (k-th of that name) when a name occurs more than once, so that each
+/// written-out definition names one behavior.
+fn behavior_labels(p: &PartialPlanDoc) -> Vec<String> {
+    let name = |b: &BehaviorItem| match b {
+        BehaviorItem::Behavior(b) => Some(b.name.clone()),
+        _ => None,
+    };
+    let mut seen = std::collections::HashMap::<String, usize>::new();
+    let mut total = std::collections::HashMap::<String, usize>::new();
+    for b in &p.behaviors {
+        if let Some(n) = name(b) {
+            *total.entry(n).or_default() += 1;
+        }
+    }
+    p.behaviors
+        .iter()
+        .map(|b| match name(b) {
+            Some(n) if total[&n] > 1 => {
+                let k = seen.entry(n.clone()).or_default();
+                *k += 1;
+                format!("{n}_{k}")
+            }
+            Some(n) => n,
+            None => behavior_item(b),
+        })
+        .collect()
+}
+
 /// Γ = (π1 π2 …, ξ^p, T^p).
 pub fn partial_plan(p: &PartialPlanDoc) -> String {
-    let word: Vec<String> = p.behaviors.iter().map(behavior_item).collect();
+    let word = behavior_labels(p);
     let mut s = format!(
         "{} = ({}, {}, {})",
         p.name,
@@ -137,9 +169,11 @@ pub fn partial_plan(p: &PartialPlanDoc) -> String {
 /// A partial plan and, under it, each of its written-out behaviors.
 pub fn partial_plan_lines(p: &PartialPlanDoc) -> Vec<String> {
     let mut out = vec![partial_plan(p)];
-    for b in &p.behaviors {
+    for (b, label) in p.behaviors.iter().zip(behavior_labels(p)) {
         if let BehaviorItem::Behavior(b) = b {
-            out.push(format!("  {}", behavior(b)));
+            let written = behavior(b);
+            let rest = written.strip_prefix(b.name.as_str()).unwrap_or(&written);
+            out.push(format!("  {label}{rest}"));
         }
     }
     out
@@ -226,6 +260,17 @@ mod tests {
             repeat: false,
             goal: None,
         };
+        let twice = PartialPlanDoc {
+            name: "g".into(),
+            behaviors: vec![p.behaviors[0].clone(), p.behaviors[0].clone()],
+            ..p.clone()
+        };
+        let l = partial_plan_lines(&twice);
+        assert_eq!(l[0], "g = (pi_1 pi_2, t < 5, ∞)");
+        assert!(
+            l[1].starts_with("  pi_1 = (") && l[2].starts_with("  pi_2 = ("),
+            "{l:?}"
+        );
         let lines = partial_plan_lines(&p);
         assert_eq!(lines[0], "respond = (pi (turn, 1, 0.5) bank#3, t < 5, ∞)");
         assert!(lines[1].starts_with("  pi = "));
