@@ -7,6 +7,7 @@
 //! - [`limits`]: every limit of the contract;
 //! - the text names of the unit enums (`as_str`, `parse` of [`api::MissionStatus`],
 //!   [`doc::Outcome`], [`doc::EntryKind`], [`doc::DecisionReason`]), serde's own.
+//! - [`notation`]: programs printed in the paper's notation.
 //!
 //! Both the server (`mdle-server`) and the client (`mdle-client`) use these types,
 //! so the engine links no HTTP client and no CLI parser. The reference for every
@@ -16,4 +17,5 @@ pub mod api;
 pub mod doc;
 pub mod limits;
 mod names;
+pub mod notation;
 pub mod planner;
