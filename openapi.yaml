@@ -719,7 +719,7 @@ paths:
       summary: Server-Sent Events of a mission
       responses:
         '200':
-          description: '`status`, `progress` ({time, state, max_time}) and `node` (an Event) events while it runs, then `result`
+          description: '`status`, `progress` ({time, state, max_time, atom: the atom running now}) and `node` (an Event) events while it runs, then `result`
             (a MissionResult) and `end`; an ended mission replays its stored events.'
           content:
             text/event-stream:

@@ -487,3 +487,29 @@ async fn the_continuous_gamma2_ends_zeno_over_http_with_a_small_result() {
         .all(|d| d.reason == mdle_wire::doc::DecisionReason::Zeno));
     app.stop().await;
 }
+
+/// Progress events name the atom running now (the web pages show it).
+#[tokio::test]
+async fn progress_events_name_the_running_atom() {
+    let app = TestApp::spawn().await;
+    let sub = app
+        .client
+        .submit(&long_mission(100_000.0), false, None)
+        .await
+        .unwrap();
+    app.wait_running(sub.id()).await;
+    let mut events = app.client.events(sub.id()).await.unwrap();
+    let mut atom = None;
+    while let Some(ev) = tokio::time::timeout(Duration::from_secs(30), events.next())
+        .await
+        .expect("event stream stalled")
+    {
+        if let MissionEvent::Progress(p) = ev.unwrap() {
+            atom = Some(p.atom);
+            break;
+        }
+    }
+    assert_eq!(atom.as_deref(), Some("turn"));
+    app.client.cancel(sub.id()).await.unwrap();
+    app.stop().await;
+}

@@ -321,6 +321,9 @@ pub struct Progress {
     pub state: Vec<f64>,
     /// The mission's `max_time`, s (for a progress bar).
     pub max_time: f64,
+    /// The atom running now.
+    #[serde(default)]
+    pub atom: String,
 }
 
 /// Data of the `status` Server-Sent Event.

@@ -355,13 +355,14 @@ impl Observer for LiveObserver {
         }
     }
 
-    fn on_progress(&mut self, time: f64, state: &[f64]) {
+    fn on_progress(&mut self, time: f64, state: &[f64], atom: &str) {
         if self.tx.receiver_count() > 0 && self.last.elapsed() >= Duration::from_millis(100) {
             self.last = Instant::now();
             let _ = self.tx.send(LiveMsg::Progress(Progress {
                 time,
                 state: state.to_vec(),
                 max_time: self.max_time,
+                atom: atom.to_string(),
             }));
         }
     }

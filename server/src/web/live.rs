@@ -63,7 +63,7 @@ fn one(s: AppState, id: i64) -> BoxStream<'static, SseEvent> {
             let ev = match msg {
                 LiveMsg::Progress(p) => event(
                     "progress",
-                    json!({"id": id, "time": p.time, "max_time": p.max_time}),
+                    json!({"id": id, "time": p.time, "max_time": p.max_time, "atom": p.atom}),
                 ),
                 LiveMsg::Node(e) => event(
                     "node",

@@ -464,7 +464,7 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
                 caption.muted { "Newest first; running missions update live (with JavaScript)." }
                 thead { tr {
                     th scope="col" { "Mission" } th scope="col" { "Status" } th scope="col" { "Outcome" }
-                    th scope="col" { "Progress" } th scope="col" { "Last atom" }
+                    th scope="col" { "Progress" } th scope="col" { "Atom" }
                     th.num scope="col" { "Θ" } th scope="col" { "Created" }
                 } }
                 tbody { @for m in &list.items {
@@ -481,7 +481,7 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
                                 span.muted { "ended" }
                             }
                         }
-                        td data-label="Last atom" data-field="atom" {}
+                        td data-label="Atom" data-field="atom" {}
                         td.num data-label="Θ" { (m.performance.as_ref().map(|p| num(p.theta)).unwrap_or_default()) }
                         td data-label="Created" { (m.created_at) }
                     }
@@ -535,7 +535,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                     " " span data-field="time" { @if live { "waiting for progress…" } @else { "ended at t = " (num(r.final_time)) " s of " (num(horizon)) } }
                 }
                 @if live {
-                    dt { "Last atom" } dd data-field="atom" { "—" }
+                    dt { "Atom" } dd data-field="atom" { "—" }
                 }
                 @if let Some(p) = &r.performance {
                     dt { "Θ" } dd { (num(p.theta)) }

@@ -78,8 +78,9 @@ impl Control {
 pub trait Observer {
     /// A node ended.
     fn on_event(&mut self, _event: &Event) {}
-    /// Simulated time advanced (called every few hundred steps).
-    fn on_progress(&mut self, _time: f64, _state: &[f64]) {}
+    /// Simulated time advanced (called every few hundred steps), with the
+    /// state and the name of the atom running now.
+    fn on_progress(&mut self, _time: f64, _state: &[f64], _atom: &str) {}
 }
 
 /// An observer that ignores everything.

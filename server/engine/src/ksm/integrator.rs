@@ -162,7 +162,7 @@ impl Ksm<'_> {
             }
             if self.polls.is_multiple_of(PROGRESS_EVERY) {
                 let (t, st) = (self.time, self.env[..n].to_vec());
-                self.observer.on_progress(t, &st);
+                self.observer.on_progress(t, &st, &a.sa.atom.name);
             }
             if let Some(p) = &self.pending {
                 return p.clone();

@@ -51,6 +51,7 @@
       var bar = field("progress");
       if (bar) { bar.max = p.max_time; bar.value = p.time; }
       set("time", "t = " + fmt(p.time) + " / " + fmt(p.max_time) + " s");
+      if (p.atom) set("atom", p.atom);
       if (draw) draw(p.state);
       el.setAttribute("data-updates", String(Number(el.getAttribute("data-updates") || 0) + 1));
     });
@@ -145,6 +146,7 @@
       var bar = el.querySelector("[data-field=progress]");
       if (bar) { bar.max = p.max_time; bar.value = p.time; }
       set(el, "time", "t = " + fmt(p.time) + " / " + fmt(p.max_time) + " s");
+      if (p.atom) set(el, "atom", p.atom);
       el.setAttribute("data-updates", String(Number(el.getAttribute("data-updates") || 0) + 1));
     });
     src.addEventListener("node", function (e) {
