@@ -533,6 +533,9 @@ fn oracle(f: &Field, world: &Obstacles, c: f64) -> Option<f64> {
 }
 
 fn mission_doc(f: &Field, name: String) -> MissionDoc {
+    let max_plans: Option<usize> = std::env::var("PNMR_MAX_PLANS")
+        .ok()
+        .and_then(|v| v.parse().ok());
     let doc = serde_json::json!({
         "name": name,
         "world": {"name": "bench-field", "obstacles": []},
@@ -545,6 +548,9 @@ fn mission_doc(f: &Field, name: String) -> MissionDoc {
         "max_time": 6000
     });
     let mut m: MissionDoc = serde_json::from_value(doc).expect("benchmark mission");
+    if let (Some(n), Some(mdle_wire::doc::PlannerDoc::Pnmr(p))) = (max_plans, &mut m.planner) {
+        p.max_partial_plans = Some(n);
+    }
     m.world = Some(WorldDoc {
         name: "bench-field".into(),
         description: None,
@@ -628,13 +634,16 @@ fn main() {
     let only = arg(&args, "--class");
     let verbose = args.iter().any(|a| a == "--verbose");
     let dump = arg(&args, "--dump");
+    let inspect = arg(&args, "--inspect");
     let svg_dir = arg(&args, "--svg-dir").unwrap_or_else(|| "target/pnmr-bench".into());
     let _ = std::fs::create_dir_all(&svg_dir);
-    println!(
+    if dump.is_none() && inspect.is_none() {
+        println!(
         "PNMR field benchmark, seed {seed}: unicycle r = {RADIUS}, 16-ray sonar range {RANGE}, no proximity sensor, goal radius {GOAL_RADIUS}; oracle clearance {CLEARANCE} m"
     );
-    println!("| class | fields | reached | collisions | length / oracle, median / p90 | 2nd mission: median / p90 | Θ2/Θ1 mean | wall ms, 1st: mean / max |");
-    println!("|---|---|---|---|---|---|---|---|");
+        println!("| class | fields | reached | collisions | length / oracle, median / p90 | 2nd mission: median / p90 | Θ2/Θ1 mean | wall ms, 1st: mean / max |");
+        println!("|---|---|---|---|---|---|---|---|");
+    }
     let mut notes = Vec::new();
     for (ci, class) in CLASSES.iter().enumerate() {
         if only.as_deref().is_some_and(|c| c != *class) {
@@ -665,6 +674,33 @@ fn main() {
                 }
                 k += 1;
                 continue;
+            }
+            if let Some(d) = &inspect {
+                if *d != format!("{class}:{k}") {
+                    k += 1;
+                    continue;
+                }
+                let r = run(&doc, None);
+                println!(
+                    "{:?} {:?} len {:.1} oracle {shortest:.1}",
+                    r.outcome, r.message, r.distance
+                );
+                for i in &r
+                    .execution
+                    .planner
+                    .as_ref()
+                    .expect("report")
+                    .partial_plans_info
+                {
+                    println!(
+                        "p{} {:?} {:?} [{:.2},{:.2},{:.2}] -> [{:.2},{:.2},{:.2}] {:?} {:?} side {:?} cp {:?}",
+                        i.p, i.mode, i.chosen, i.start[0], i.start[1], i.start[2], i.end[0], i.end[1], i.end[2], i.reason, i.level, i.side, i.control_point
+                    );
+                }
+                let m = document::prepare(&doc, &Resolved::default()).expect("valid mission");
+                let svg = mdle_engine::svg::render(&m.world_doc, &r.execution, m.doc.goal.as_ref());
+                let _ = std::fs::write(format!("{svg_dir}/inspect.svg"), svg);
+                return;
             }
             let r1 = run(&doc, None);
             walls.push(r1.wall_ms);
@@ -715,7 +751,7 @@ fn main() {
             });
             k += 1;
         }
-        if dump.is_some() {
+        if dump.is_some() || inspect.is_some() {
             continue;
         }
         // The three worst: not reached first, then the longest relative path.

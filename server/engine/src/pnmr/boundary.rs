@@ -48,7 +48,48 @@ impl Planner<'_> {
                     TraceEnd::Over => return Episode::Over,
                     TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
                     TraceEnd::Loop => {
-                        // Bug1's rule: go round again to the point nearest the goal and leave there.
+                        // Bug1: a closed trace proves the goal unreachable only
+                        // when the traced boundary separates robot and goal.
+                        if self.loop_separates_goal() && self.offset > self.prm.tight_offset() {
+                            // Closer to the boundary, the trace passes narrower gaps.
+                            self.offset = self.prm.tight_offset();
+                            // f_s: long enough to go round the loop once more.
+                            let n = self.loop_path.len();
+                            let round: f64 = (0..n)
+                                .map(|i| (self.loop_path[(i + 1) % n] - self.loop_path[i]).norm())
+                                .sum();
+                            let end = self.trace_direction(
+                                sim,
+                                side,
+                                (x_init, d_hit, f_s.max(round)),
+                                None,
+                            );
+                            let separates = end == TraceEnd::Loop && self.loop_separates_goal();
+                            self.offset = self.prm.trace_offset();
+                            match end {
+                                TraceEnd::Leave => return Episode::Left,
+                                TraceEnd::Over => return Episode::Over,
+                                TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
+                                _ => {}
+                            }
+                            if !separates {
+                                // Not closed this close: the tight trace went
+                                // elsewhere (a gap the usual offset did not
+                                // pass); the reactive planner carries on
+                                // from where it ended.
+                                return Episode::Left;
+                            }
+                        }
+                        if self.loop_separates_goal() {
+                            return Episode::GaveUp(format!(
+                                "goal unreachable: the boundary traced from ({:.2}, {:.2}) closes on itself, also at the tight offset {:.2}, and separates the robot from the goal{}",
+                                x_init.x, x_init.y, self.prm.tight_offset(), self.nearest_note()
+                            ));
+                        }
+                        // Otherwise, at the loop's point nearest the goal, the
+                        // goal lies off the traced boundary: go round again to
+                        // it and leave there (what blocks the way next is
+                        // another boundary, a new hit point).
                         let best = self.loop_best.1;
                         match self.trace_direction(sim, side, (x_init, d_hit, f_s), Some(best)) {
                             TraceEnd::Leave => return Episode::Left,
@@ -56,10 +97,12 @@ impl Planner<'_> {
                             TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
                             _ => {}
                         }
-                        return Episode::GaveUp(format!(
-                            "goal unreachable: the boundary traced from ({:.2}, {:.2}) closes on itself without a point from which the goal is clear",
-                            x_init.x, x_init.y
-                        ));
+                        // No room toward the goal there: the reactive planner
+                        // starts a new episode from this nearer point.
+                        let (x, y, _) = sim.pose();
+                        if (self.goal - Point::new(x, y)).norm() < d_hit - 0.25 {
+                            return Episode::Left;
+                        }
                     }
                     TraceEnd::Exceeded | TraceEnd::Blocked => {
                         if !self.retrace(sim, from, start_pose) {
@@ -81,18 +124,78 @@ impl Planner<'_> {
             f_s *= self.prm.trace_growth;
         }
         Episode::GaveUp(format!(
-            "no path found: boundary tracing from ({:.2}, {:.2}) failed in both directions up to f_s = {:.1}",
+            "no path found: boundary tracing from ({:.2}, {:.2}) failed in both directions up to f_s = {:.1}{}",
             x_init.x,
             x_init.y,
-            f_s / self.prm.trace_growth
+            f_s / self.prm.trace_growth,
+            self.nearest_note()
         ))
     }
 
     pub(super) fn cap_message(&self) -> String {
         format!(
-            "the bound of {} partial plans was reached before the goal",
-            self.prm.max_partial_plans
+            "the bound of {} partial plans was reached before the goal{}",
+            self.prm.max_partial_plans,
+            self.nearest_note()
         )
+    }
+
+    /// "; nearest approach D m from the goal at (x, y)", for give-ups.
+    pub(super) fn nearest_note(&self) -> String {
+        if self.best_goal_distance.is_finite() && self.best_at.x.is_finite() {
+            format!(
+                "; nearest approach {:.2} m from the goal, at ({:.2}, {:.2})",
+                self.best_goal_distance, self.best_at.x, self.best_at.y
+            )
+        } else {
+            String::new()
+        }
+    }
+
+    /// Whether the closed trace just completed separates the robot from the
+    /// goal (Bug1's "goal unreachable"): the loop of the robot's centres
+    /// either holds the traced boundary and the goal (the goal lies inside
+    /// an obstacle or an enclosure of it) or holds neither (the robot is
+    /// enclosed). Decided by winding numbers; a loop that holds the boundary
+    /// but not the goal only went round an obstacle beside the way.
+    pub(super) fn loop_separates_goal(&self) -> bool {
+        let (poly, wall) = (&self.loop_path, &self.loop_wall);
+        if poly.len() < 3 || wall.len() != poly.len() {
+            return false;
+        }
+        let inside = |q: Point| trace::winding(poly, q) != 0;
+        let n = poly.len();
+        let walls_in = wall.iter().filter(|w| inside(**w)).count();
+        let obstacle_inside = 2 * walls_in > n;
+        // A circumnavigation keeps the boundary near and on one side, and
+        // goes round the way that side implies (boundary on the left: round
+        // an obstacle counter-clockwise, round an enclosure clockwise). A
+        // loop that does not (the trace lost the boundary and circled in
+        // free space, e.g. inside a pocket) proves nothing.
+        let area: f64 = (0..n)
+            .map(|i| {
+                let (a, b) = (poly[i], poly[(i + 1) % n]);
+                a.x * b.y - b.x * a.y
+            })
+            .sum();
+        let mut left = 0usize;
+        let mut near = 0usize;
+        for i in 0..n {
+            let m = poly[(i + 1) % n] - poly[i];
+            let w = wall[i] - poly[i];
+            if m.x * w.y - m.y * w.x > 0.0 {
+                left += 1;
+            }
+            if w.norm() <= self.offset + 1.5 {
+                near += 1;
+            }
+        }
+        let wall_left = 2 * left > n;
+        let consistent = obstacle_inside == (wall_left == (area > 0.0));
+        if !consistent || 10 * near < 9 * n {
+            return false;
+        }
+        inside(self.goal) == obstacle_inside
     }
 
     /// Traces the boundary on `side` until a leave point, f ≥ f_s, a block, a
@@ -109,14 +212,19 @@ impl Planner<'_> {
         (x_init, d_hit, f_s): (Point, f64, f64),
         to_best: Option<usize>,
     ) -> TraceEnd {
-        let d_w = self.prm.trace_offset();
+        let d_w = self.offset;
         let step = d_w.min(self.ring.max_range / 3.0);
         let max_steps = match to_best {
             Some(n) => n + 1,
             None => (8.0 * f_s / step).ceil() as usize + 16,
         };
         let mut went_far = false;
+        let mut stuck = 0usize;
         self.loop_best = (f64::INFINITY, 0);
+        if to_best.is_none() {
+            self.loop_path.clear();
+            self.loop_wall.clear();
+        }
         for i in 0..max_steps {
             if sim.is_over() {
                 return TraceEnd::Over;
@@ -133,12 +241,27 @@ impl Planner<'_> {
             if dg < self.loop_best.0 {
                 self.loop_best = (dg, i);
             }
+            if to_best.is_none() {
+                self.loop_path.push(x);
+                if let Some(w) = scan
+                    .hits()
+                    .map(|h| h.1)
+                    .min_by(|a, b| (a - x).norm().total_cmp(&(b - x).norm()))
+                {
+                    self.loop_wall.push(w);
+                }
+            }
             let (leave_reach, may_leave) = match to_best {
                 None => (
                     dg.min(2.0 * d_w + self.prm.critical_radius),
                     i > 0 && dg < d_hit - 0.25,
                 ),
-                Some(n) => (dg.min(d_w + 1.0), i == n),
+                // At the loop's point nearest the goal, any room toward it will do.
+                Some(n) => (
+                    dg.min(d_w + 1.0)
+                        .min((clear - self.prm.clearance()).max(0.25)),
+                    i == n,
+                ),
             };
             let len = dg
                 .min(clear - self.prm.clearance())
@@ -229,6 +352,17 @@ impl Planner<'_> {
                 None => return TraceEnd::Over,
                 Some(e) if e.mission_over => return TraceEnd::Over,
                 Some(_) => {}
+            }
+            // ξ_nc cut the move where it began: this side is blocked here
+            // (trying again would only chatter).
+            let (nx, ny, _) = sim.pose();
+            if (Point::new(nx, ny) - x).norm() < 0.02 {
+                stuck += 1;
+                if stuck >= 2 {
+                    return TraceEnd::Blocked;
+                }
+            } else {
+                stuck = 0;
             }
         }
         TraceEnd::Exceeded

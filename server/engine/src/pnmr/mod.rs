@@ -133,6 +133,15 @@ impl Params {
         self.clearance() + self.critical_radius + 0.5
     }
 
+    /// The tight trace offset, radius + ε + 0.25: a closed trace at the usual
+    /// offset cannot pass gaps narrower than twice that offset, so before
+    /// "goal unreachable" the loop is traced again this close, which passes
+    /// every gap of at least 2 (radius + ε + 0.25) (2 m for a robot of
+    /// radius 0.5 and ε 0.25).
+    pub fn tight_offset(&self) -> f64 {
+        self.clearance() + 0.25
+    }
+
     fn report(&self) -> PnmrParams {
         PnmrParams {
             v_max: self.v_max,
@@ -208,6 +217,14 @@ struct Planner<'m> {
     gave_up: Option<String>,
     /// Goal distance and step index of the trace's point nearest the goal.
     loop_best: (f64, usize),
+    /// The robot's centres along the current trace direction, and the
+    /// boundary point nearest each (the Bug1 test of a closed loop).
+    loop_path: Vec<Point>,
+    loop_wall: Vec<Point>,
+    /// Where the robot came nearest the goal (for the give-up messages).
+    best_at: Point,
+    /// The trace offset in use (the usual one, or the tight one).
+    offset: f64,
     /// Straight moves the robot's centre made (world memory links).
     links: Vec<[f64; 4]>,
     /// Heading of the last free-mode scan.
@@ -296,6 +313,10 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         retrace_error: 0.0,
         gave_up: None,
         loop_best: (f64::INFINITY, 0),
+        loop_path: Vec::new(),
+        loop_wall: Vec::new(),
+        best_at: Point::new(f64::NAN, f64::NAN),
+        offset: 0.0,
         links: Vec::new(),
         last_heading: None,
         sweep_sign: 1.0,
@@ -303,6 +324,7 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         proximity,
         backoffs: 0,
     };
+    pl.offset = pl.prm.trace_offset();
     if pl.prm.learn && !memory.disks.is_empty() {
         pl.follow_memory(sim, &memory);
     }
@@ -505,6 +527,7 @@ impl Planner<'_> {
             let dg = (self.goal - x).norm();
             if dg < self.best_goal_distance - 0.25 {
                 self.best_goal_distance = dg;
+                self.best_at = x;
                 self.stall = 0;
             }
             let stuck = self.stall >= STALL_STEPS;

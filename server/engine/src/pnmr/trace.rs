@@ -96,6 +96,24 @@ pub fn path_clear(
         })
 }
 
+/// Winding number of the closed polygon `poly` around `q` (0: outside).
+pub fn winding(poly: &[Point], q: Point) -> i32 {
+    let n = poly.len();
+    let mut w = 0;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        let cross = (b.x - a.x) * (q.y - a.y) - (q.x - a.x) * (b.y - a.y);
+        if a.y <= q.y {
+            if b.y > q.y && cross > 0.0 {
+                w += 1;
+            }
+        } else if b.y <= q.y && cross < 0.0 {
+            w -= 1;
+        }
+    }
+    w
+}
+
 /// Distance between the segments a-b and c-d.
 pub fn segments_distance(a: Point, b: Point, c: Point, d: Point) -> f64 {
     let cross = |o: Point, p: Point, q: Point| (p - o).x * (q - o).y - (p - o).y * (q - o).x;
