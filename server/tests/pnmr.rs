@@ -316,10 +316,13 @@ fn a_field_with_no_path_ends_bounded_with_a_clear_outcome() {
     // A bounded give-up: the planner's plan ran out, the goal not reached.
     assert_eq!(ex.outcome, Some(Outcome::Completed), "{:?}", ex.message);
     let msg = ex.message.clone().unwrap_or_default();
+    // Bug1's sense: the closed trace holds the box and the goal, also when
+    // traced again at the tight offset.
     assert!(
-        msg.contains("unreachable") || msg.contains("no path") || msg.contains("cycle"),
+        msg.starts_with("goal unreachable") && msg.contains("separates the robot from the goal"),
         "a clear message: {msg}"
     );
+    assert!(msg.contains("tight offset 1.00"), "{msg}");
     assert_eq!(report(&ex)["message"], json!(msg));
     assert!(ex.final_time < 3000.0, "ended before max_time");
     assert!(report(&ex)["partial_plans"].as_array().unwrap().len() <= 400);
@@ -368,4 +371,70 @@ fn a_thin_wall_between_two_rays_is_caught_by_the_proximity_floor_of_xi_nc() {
         assert!(!m.world.disk_collides(c, m.radius), "collision at {r:?}");
     }
     assert_report_validates(&m, &ex);
+}
+
+/// A field of `server/tests/data/` (from `pnmr_bench --dump`).
+fn bench_field(name: &str) -> MissionDoc {
+    let path = format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+fn assert_no_collision(m: &Mission, ex: &Execution) {
+    for r in &ex.trajectory {
+        let c = mdle_server::engine::geometry::Point::new(r[1], r[2]);
+        assert!(!m.world.disk_collides(c, m.radius), "collision at {r:?}");
+    }
+}
+
+/// Three benchmark fields (60 x 30 m in a fence, 16-ray sonar of range 6) in
+/// which a passage at least 2 m wide leads to the goal (the benchmark's
+/// oracle), and which ended `completed` with a false "goal unreachable"
+/// before the Bug1 test of a closed trace: a small loop in a pocket, or round
+/// an obstacle beside the way, proves nothing. Each now reaches its goal.
+#[test]
+fn fields_once_given_up_as_unreachable_reach_their_goal() {
+    for name in [
+        "pnmr-u-open-toward-start.json",
+        "pnmr-nested-u.json",
+        "pnmr-baffles.json",
+    ] {
+        let (m, ex) = run(&bench_field(name), &Resolved::default());
+        assert_eq!(
+            ex.outcome,
+            Some(Outcome::GoalReached),
+            "{name}: {:?}",
+            ex.message
+        );
+        assert_no_collision(&m, &ex);
+        assert_report_validates(&m, &ex);
+    }
+}
+
+/// The U of `pnmr-u-open-toward-start.json` opens toward the start (its
+/// bottom at x = 37.2, its arms from x = 27.6 at y = 3.85 and y = 15.4) and
+/// the straight line to the goal runs into it: the robot goes in, and leaves
+/// by the mouth it came in by, before it gets round.
+#[test]
+fn a_robot_that_entered_a_u_leaves_the_way_it_came() {
+    let (m, ex) = run(
+        &bench_field("pnmr-u-open-toward-start.json"),
+        &Resolved::default(),
+    );
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
+    let inside = |r: &[f64]| r[1] > 29.0 && r[1] < 37.2 && r[2] > 3.85 && r[2] < 15.4;
+    let entered = ex
+        .trajectory
+        .iter()
+        .position(|r| inside(&r[..]))
+        .expect("the robot entered the U");
+    let left = ex.trajectory[entered..]
+        .iter()
+        .position(|r| !inside(&r[..]))
+        .map(|k| &ex.trajectory[entered + k])
+        .expect("the robot left the U");
+    // It left across the mouth side (x back below the arms' inner end), not
+    // through a wall.
+    assert!(left[1] <= 29.0 + 0.5, "left the U at {left:?}");
+    assert_no_collision(&m, &ex);
 }

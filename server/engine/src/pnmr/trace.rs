@@ -294,6 +294,22 @@ mod tests {
     }
 
     #[test]
+    fn winding_numbers_of_a_loop() {
+        // A counter-clockwise square, then the same square clockwise.
+        let sq = [
+            Point::new(0.0, 0.0),
+            Point::new(4.0, 0.0),
+            Point::new(4.0, 4.0),
+            Point::new(0.0, 4.0),
+        ];
+        assert_eq!(winding(&sq, Point::new(2.0, 2.0)), 1);
+        assert_eq!(winding(&sq, Point::new(5.0, 2.0)), 0);
+        let cw: Vec<Point> = sq.iter().rev().copied().collect();
+        assert_eq!(winding(&cw, Point::new(2.0, 2.0)), -1);
+        assert_eq!(winding(&cw, Point::new(-1.0, -1.0)), 0);
+    }
+
+    #[test]
     fn a_move_through_a_sampled_wall_is_not_clear() {
         let e = [(Point::new(1.0, -1.0), Point::new(1.0, 1.0))];
         assert!(!path_clear(
