@@ -37,7 +37,10 @@
 //! drawn as SVG under `--svg-dir` (default `target/pnmr-bench`).
 //!
 //! `--verbose` prints every field; `--dump CLASS:K` prints field K's mission
-//! document and exits.
+//! document and exits; `--inspect CLASS:K` runs field K alone, prints its
+//! partial plans and draws it as `inspect.svg` under `--svg-dir`. The
+//! environment variable `PNMR_MAX_PLANS` overrides the planner's
+//! `max_partial_plans` (default 600) in every mission.
 
 use mdle_engine::document::{self, Resolved};
 use mdle_engine::geometry::{Obstacles, Point, Shape};

@@ -24,6 +24,10 @@
 //! f = D(X_robot, X_init) against f_s, retracing by the past partial plans in
 //! reverse order with −α scaling (Remark 6.5.2), the other direction, then
 //! f_s ← α f_s; the hit points met en route (the world map) guard against cycles.
+//! A trace that closes on itself ends the mission "goal unreachable" only in
+//! Bug1's sense: the loop separates robot and goal, also when traced again
+//! at the tight offset ([`Params::tight_offset`]); otherwise the robot
+//! leaves the loop at its point nearest the goal (docs/planners.md).
 //! A stored world's memory ([`memory`], §6.5.3) gives later missions a plan
 //! built by the shortcut rules. Every loop is bounded: `max_partial_plans`,
 //! the mission's `max_time`, every atom's timer βT^a, the growth count of
