@@ -96,6 +96,24 @@ pub fn path_clear(
         })
 }
 
+/// Winding number of the closed polygon `poly` around `q` (0: outside).
+pub fn winding(poly: &[Point], q: Point) -> i32 {
+    let n = poly.len();
+    let mut w = 0;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        let cross = (b.x - a.x) * (q.y - a.y) - (q.x - a.x) * (b.y - a.y);
+        if a.y <= q.y {
+            if b.y > q.y && cross > 0.0 {
+                w += 1;
+            }
+        } else if b.y <= q.y && cross < 0.0 {
+            w -= 1;
+        }
+    }
+    w
+}
+
 /// Distance between the segments a-b and c-d.
 pub fn segments_distance(a: Point, b: Point, c: Point, d: Point) -> f64 {
     let cross = |o: Point, p: Point, q: Point| (p - o).x * (q - o).y - (p - o).y * (q - o).x;
@@ -273,6 +291,22 @@ mod tests {
         let wall = [(Point::new(3.0, -2.0), Point::new(3.0, 9.0))];
         let s = scan_of(&wall, (0.0, 0.0, 0.0), 16);
         assert_eq!(first_side(&s, Point::new(10.0, 0.0), 2.0), Side::Left);
+    }
+
+    #[test]
+    fn winding_numbers_of_a_loop() {
+        // A counter-clockwise square, then the same square clockwise.
+        let sq = [
+            Point::new(0.0, 0.0),
+            Point::new(4.0, 0.0),
+            Point::new(4.0, 4.0),
+            Point::new(0.0, 4.0),
+        ];
+        assert_eq!(winding(&sq, Point::new(2.0, 2.0)), 1);
+        assert_eq!(winding(&sq, Point::new(5.0, 2.0)), 0);
+        let cw: Vec<Point> = sq.iter().rev().copied().collect();
+        assert_eq!(winding(&cw, Point::new(2.0, 2.0)), -1);
+        assert_eq!(winding(&cw, Point::new(-1.0, -1.0)), 0);
     }
 
     #[test]
