@@ -552,3 +552,4 @@ mod tests {
         assert_eq!(p.next_event(), None);
     }
 }
+mod transfer;

@@ -16,4 +16,5 @@ pub mod api;
 pub mod doc;
 pub mod limits;
 mod names;
+pub mod notation;
 pub mod planner;

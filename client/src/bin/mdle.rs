@@ -21,6 +21,9 @@ macro_rules! println {
     }};
 }
 
+#[path = "../cli/notation.rs"]
+mod notation_cli;
+
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -54,9 +57,18 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Print a document in the other form: JSON as the paper's notation, a
+    /// `.mdle` file as JSON (docs/notation.md).
+    Fmt {
+        /// A mission, alphabet, world or bank body (`.json` or `.mdle`).
+        file: std::path::PathBuf,
+        /// The form to print, `json` or `mdle` (default: the other one).
+        #[arg(long)]
+        to: Option<String>,
+    },
     /// Submit a mission document and follow it to its end.
     Submit {
-        /// The mission (JSON).
+        /// The mission (JSON, or the notation in a `.mdle` file).
         file: std::path::PathBuf,
         /// Do not wait: print the queued mission and return.
         #[arg(long)]
@@ -114,6 +126,9 @@ enum BankCommand {
     Show {
         /// Bank entry id.
         id: i64,
+        /// Print the entry's program in the paper's notation (`Accept: text/x-mdle`).
+        #[arg(long)]
+        notation: bool,
     },
 }
 
@@ -153,9 +168,13 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             let text = std::fs::read_to_string(file).map_err(|e| {
                 mdle_client::client::Error::Decode(format!("cannot read {}: {e}", file.display()))
             })?;
-            let doc: MissionDoc = serde_json::from_str(&text).map_err(|e| {
-                mdle_client::client::Error::Decode(format!("{}: {e}", file.display()))
-            })?;
+            let doc: MissionDoc = if notation_cli::is_notation(file) {
+                notation_cli::read_mission(file).map_err(mdle_client::client::Error::Decode)?
+            } else {
+                serde_json::from_str(&text).map_err(|e| {
+                    mdle_client::client::Error::Decode(format!("{}: {e}", file.display()))
+                })?
+            };
             let sub = client
                 .submit(&doc, false, idempotency_key.as_deref())
                 .await?;
@@ -202,8 +221,26 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Fmt { file, to } => {
+            let to = match to.as_deref() {
+                None => None,
+                Some(t) => Some(notation_cli::Form::parse(t).ok_or_else(|| {
+                    mdle_client::client::Error::Decode(format!("unknown form {t} (json or mdle)"))
+                })?),
+            };
+            let out = notation_cli::fmt(file, to).map_err(mdle_client::client::Error::Decode)?;
+            print!("{out}");
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bank {
-            show: Some(BankCommand::Show { id }),
+            show: Some(BankCommand::Show { id, notation: true }),
+            ..
+        } => {
+            print!("{}", client.bank_entry_notation(*id).await?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bank {
+            show: Some(BankCommand::Show { id, .. }),
             ..
         } => {
             let e = client.bank_entry(*id).await?;

@@ -1,0 +1,39 @@
+//! Client methods for the paper's notation and for moving a bank between
+//! servers (docs/notation.md, docs/bank.md "Export and import").
+
+use super::{Client, Result, Submitted};
+use mdle_wire::notation::MEDIA_TYPE;
+use reqwest::Method;
+
+impl Client {
+    /// `GET /v1/bank/{id}` with `Accept: text/x-mdle`: the entry's program in the notation.
+    pub async fn bank_entry_notation(&self, id: i64) -> Result<String> {
+        self.text(
+            self.request(Method::GET, &format!("/v1/bank/{id}"))
+                .header(reqwest::header::ACCEPT, MEDIA_TYPE),
+        )
+        .await
+    }
+
+    /// `POST /v1/missions` with a body in the notation (`Content-Type: text/x-mdle`).
+    pub async fn submit_text(&self, text: &str, wait: bool) -> Result<Submitted> {
+        let mut r = self
+            .request(Method::POST, "/v1/missions")
+            .header(reqwest::header::CONTENT_TYPE, MEDIA_TYPE)
+            .body(text.to_string());
+        if wait {
+            r = r.query(&[("wait", "true")]);
+        }
+        self.submitted(r).await
+    }
+
+    /// `POST /v1/alphabets` with a body in the notation.
+    pub async fn create_alphabet_text(&self, text: &str) -> Result<mdle_wire::api::StoredAlphabet> {
+        self.json(
+            self.request(Method::POST, "/v1/alphabets")
+                .header(reqwest::header::CONTENT_TYPE, MEDIA_TYPE)
+                .body(text.to_string()),
+        )
+        .await
+    }
+}
