@@ -101,6 +101,10 @@ paths:
           application/json:
             schema:
               $ref: '#/components/schemas/Alphabet'
+          text/x-mdle:
+            schema:
+              type: string
+              description: The alphabet in the paper's notation (docs/notation.md).
       security:
       - bearer: []
       - {}
@@ -534,6 +538,10 @@ paths:
           application/json:
             schema:
               $ref: '#/components/schemas/Mission'
+          text/x-mdle:
+            schema:
+              type: string
+              description: The mission in the paper's notation (docs/notation.md); a syntax error is a 400 `malformed_mdle` with its line and column, validation errors are 422 with the field path as for JSON.
       security:
       - bearer: []
       - {}
@@ -1020,10 +1028,20 @@ paths:
     get:
       operationId: getBankEntry
       summary: One bank entry
+      description: "With `Accept: text/x-mdle`, the entry's body (its atoms, then its behavior or partial plan) in the paper's notation (docs/notation.md), headed by comment lines."
       responses:
         '200':
           description: OK
           content:
+            text/x-mdle:
+              schema:
+                type: string
+              example: |
+                # bank entry 1: behavior forward, model unicycle
+                atoms
+                  forward = ((1, 0), range > 10, 1)
+                behavior
+                  forward = ((forward, (5, 0), 38), _, 38)
             application/json:
               schema:
                 $ref: '#/components/schemas/BankEntry'

@@ -28,7 +28,7 @@ enum Command {
     Serve(ServeArgs),
     /// Run one mission document and print its execution as JSON.
     Run {
-        /// The mission document (JSON).
+        /// The mission document (JSON, or the paper's notation in a `.mdle` file).
         file: PathBuf,
         /// Also draw the trajectory to this SVG file.
         #[arg(long)]
@@ -132,17 +132,28 @@ fn run_file(file: &std::path::Path, svg_out: Option<&std::path::Path>) -> ExitCo
             return ExitCode::FAILURE;
         }
     };
-    let mut de = serde_json::Deserializer::from_str(&text);
-    let doc: MissionDoc = match serde_path_to_error::deserialize(&mut de) {
-        Ok(d) => d,
-        Err(e) => {
-            eprintln!(
-                "mdle-server: {}: {}: {}",
-                file.display(),
-                e.path(),
-                e.inner()
-            );
-            return ExitCode::FAILURE;
+    // `.mdle`: the paper's notation (docs/notation.md), into the same document.
+    let doc: MissionDoc = if file.extension().is_some_and(|e| e == "mdle") {
+        match mdle_wire::notation::parse_mission(&text) {
+            Ok(d) => d,
+            Err(e) => {
+                eprintln!("mdle-server: {}: {e}", file.display());
+                return ExitCode::FAILURE;
+            }
+        }
+    } else {
+        let mut de = serde_json::Deserializer::from_str(&text);
+        match serde_path_to_error::deserialize(&mut de) {
+            Ok(d) => d,
+            Err(e) => {
+                eprintln!(
+                    "mdle-server: {}: {}: {}",
+                    file.display(),
+                    e.path(),
+                    e.inner()
+                );
+                return ExitCode::FAILURE;
+            }
         }
     };
     let problems = bounds::check_mission(&doc);

@@ -29,14 +29,24 @@
 //! Any document tag may carry `error=STATUS` (400 or 422) and `path=P`: the
 //! block must then be refused with that status and, for a 422, a detail whose
 //! path is `P`.
+//!
+//! Blocks in the paper's notation (```` ```mdle TAG ```` , docs/notation.md)
+//! are parsed as the service parses a `text/x-mdle` body, printed and parsed
+//! again (the same document must come back), then checked as the JSON block
+//! of the same tag would be: `mission`, `patch` (sections added to a small
+//! mission in the notation, see [`mdle_patched`]), `alphabet`, `world`, and
+//! `body` (a bank entry's body). `error=400 at=LINE:COL` expects a syntax error
+//! at that place. Every JSON document block (`mission`, `patch`, `alphabet`,
+//! `world`, `entry`) must also survive JSON → notation → JSON.
 
 use mdle_server::engine::bounds as limits;
 use mdle_server::engine::expr::{Expr, Scope};
 use mdle_server::engine::mission::{self, RunOptions};
 use mdle_server::engine::{bank, document};
-use mdle_server::service::{error::ApiError, extract};
+use mdle_server::service::{error::ApiError, extract, notation as http_notation};
 use mdle_wire::api::{self, FieldError};
 use mdle_wire::doc::{self as wd, AlphabetDoc, MissionDoc, WorldDoc};
+use mdle_wire::notation;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use serde_json::value::RawValue;
@@ -84,6 +94,11 @@ fn docs_dir() -> PathBuf {
 
 /// Every JSON block of every `docs/*.md`, in file order.
 fn blocks() -> Vec<Block> {
+    blocks_of("json")
+}
+
+/// Every fenced block of language `lang` of every `docs/*.md`, in file order.
+fn blocks_of(lang: &str) -> Vec<Block> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(docs_dir())
         .expect("docs/ exists")
         .map(|e| e.expect("readable docs/").path())
@@ -101,7 +116,7 @@ fn blocks() -> Vec<Block> {
                 None => {
                     if let Some(info) = trimmed.strip_prefix("```") {
                         let mut it = info.split_whitespace();
-                        let json_block = it.next() == Some("json");
+                        let json_block = it.next() == Some(lang);
                         let mut words = Vec::new();
                         let mut attrs = BTreeMap::new();
                         for w in it {
@@ -689,4 +704,224 @@ fn every_doc_is_linked_from_the_index() {
             );
         }
     }
+}
+
+// ---------------------------------------------------------------------------
+// The paper's notation (docs/notation.md)
+// ---------------------------------------------------------------------------
+
+/// The small mission of an `mdle patch` block, section by section: a section
+/// is left out when the patch writes its own (`plan` also when it gives a
+/// `planner`, `alphabet` when it gives `alphabet_id`).
+fn mdle_patched(text: &str) -> String {
+    let writes = |kw: &str| {
+        text.lines().any(|l| {
+            let l = l.trim_start();
+            l.split_whitespace().next() == Some(kw)
+        })
+    };
+    let mut out = String::from("mission patched\n");
+    if !writes("world") && !writes("world_id") {
+        out.push_str("world empty\n");
+    }
+    if !writes("robot") {
+        out.push_str(
+            "robot unicycle radius 0\n  sensor range = range angle 0 max_range 100\n  sensor sonar = ring count 16 max_range 8\n",
+        );
+    }
+    if !writes("start") {
+        out.push_str("start (0, 0, 0)\n");
+    }
+    if !writes("alphabet") && !writes("alphabet_id") && !writes("Σ") {
+        if writes("planner") && text.contains("waypoints") {
+            out.push_str("alphabet steer over unicycle\n  move = ((1, 0), true, 1)\n  turn = ((0, 1), true, 1)\n");
+        } else if !writes("planner") {
+            out.push_str("alphabet base over unicycle\n  forward = ((1, 0), range > 10, 1)\n  turn = ((0, 1), true, 1)\n");
+        }
+    }
+    if !writes("plan") && !writes("Γ") && !writes("planner") {
+        out.push_str("plan\n  p = ((forward, _, _), _, _)\n");
+    }
+    out.push_str(text);
+    out
+}
+
+fn notation_refusal(e: notation::NotationError) -> Refusal {
+    refusal(http_notation::notation_error(e))
+}
+
+/// Parses, prints, parses again: the same document must come back.
+fn reread<T: PartialEq + std::fmt::Debug>(
+    doc: T,
+    print: impl Fn(&T) -> String,
+    parse: impl Fn(&str) -> Result<T, notation::NotationError>,
+) -> Result<T, String> {
+    let text = print(&doc);
+    let back = parse(&text).map_err(|e| format!("its printed form does not parse: {e}\n{text}"))?;
+    if back != doc {
+        return Err(format!("its printed form reads back differently:\n{text}"));
+    }
+    Ok(doc)
+}
+
+fn check_mdle(b: &Block, store: &Store) -> Result<(), String> {
+    let tag = b
+        .words
+        .first()
+        .ok_or("an mdle block needs a tag (```mdle mission, ```mdle alphabet, ...)")?;
+    for k in b.attrs.keys() {
+        if ![
+            "error",
+            "path",
+            "at",
+            "outcome",
+            "theta",
+            "duration",
+            "length",
+            "switches",
+            "events",
+            "decisions",
+        ]
+        .contains(&k.as_str())
+        {
+            return Err(format!("unknown attribute `{k}=`"));
+        }
+    }
+    // A syntax error expected at a place.
+    if let Some(at) = b.attr("at") {
+        let text = if tag == "patch" {
+            mdle_patched(&b.text)
+        } else {
+            b.text.clone()
+        };
+        let e = match notation::parse_any(&text) {
+            Ok(_) => return Err(format!("parsed, expected a syntax error at {at}")),
+            Err(e) => e,
+        };
+        if format!("{}:{}", e.line, e.column) != at {
+            return Err(format!(
+                "the error is at {}:{}, documented at {at}: {e}",
+                e.line, e.column
+            ));
+        }
+        return expect(b, Err::<(), _>(notation_refusal(e))).map(|_| ());
+    }
+    match tag.as_str() {
+        "mission" | "patch" => {
+            let text = if tag == "patch" {
+                mdle_patched(&b.text)
+            } else {
+                b.text.clone()
+            };
+            let parsed = notation::parse_mission(&text).map_err(notation_refusal);
+            let json = match parsed {
+                Ok(doc) => {
+                    let doc = reread(doc, notation::mission, notation::parse_mission)?;
+                    Ok(serde_json::to_string(&doc).unwrap())
+                }
+                Err(r) => Err(r),
+            };
+            let r = json.and_then(|j| validate_mission(&j, store));
+            if let Some((_, m)) = expect(b, r)? {
+                check_run(b, &m)?;
+            }
+            Ok(())
+        }
+        "alphabet" => {
+            let r = notation::parse_alphabet(&b.text)
+                .map_err(notation_refusal)
+                .and_then(|a| {
+                    reread(a, notation::alphabet, notation::parse_alphabet).map_err(|e| {
+                        (
+                            0,
+                            vec![FieldError {
+                                path: String::new(),
+                                message: e,
+                            }],
+                        )
+                    })
+                })
+                .and_then(|a| validate_alphabet(&serde_json::to_string(&a).unwrap()));
+            expect(b, r).map(|_| ())
+        }
+        "world" => {
+            let r = notation::parse_world(&b.text)
+                .map_err(notation_refusal)
+                .and_then(|w| validate_world(&serde_json::to_string(&w).unwrap()));
+            expect(b, r).map(|_| ())
+        }
+        "body" => {
+            let body = notation::parse_bank_body(&b.text).map_err(|e| e.to_string())?;
+            reread(body, notation::bank_body, notation::parse_bank_body).map(|_| ())
+        }
+        other => Err(format!("unknown tag `{other}`")),
+    }
+}
+
+#[test]
+fn every_notation_block_of_the_docs_holds() {
+    let blocks = blocks_of("mdle");
+    assert!(
+        blocks.len() >= 10,
+        "only {} mdle blocks found in docs/",
+        blocks.len()
+    );
+    let store = store_of(&blocks_of("json"));
+    let failures: Vec<String> = blocks
+        .iter()
+        .filter_map(|b| {
+            check_mdle(b, &store)
+                .err()
+                .map(|e| format!("{}: {e}", b.at))
+        })
+        .collect();
+    assert!(
+        failures.is_empty(),
+        "{} of {} blocks fail:\n{}",
+        failures.len(),
+        blocks.len(),
+        failures.join("\n")
+    );
+}
+
+/// JSON → notation → JSON gives the same document for every document of the docs.
+#[test]
+fn every_json_document_of_the_docs_round_trips_through_the_notation() {
+    let mut checked = 0;
+    let mut failures = Vec::new();
+    for b in blocks() {
+        let tag = b.words.first().map(String::as_str).unwrap_or("");
+        let r = match tag {
+            "mission" | "patch" => {
+                let text = if tag == "patch" {
+                    patched(&b.text).unwrap()
+                } else {
+                    b.text.clone()
+                };
+                match serde_json::from_str::<MissionDoc>(&text) {
+                    Ok(d) => reread(d, notation::mission, notation::parse_mission).map(|_| ()),
+                    Err(_) => continue,
+                }
+            }
+            "alphabet" => match serde_json::from_str::<AlphabetDoc>(&b.text) {
+                Ok(d) => reread(d, notation::alphabet, notation::parse_alphabet).map(|_| ()),
+                Err(_) => continue,
+            },
+            "world" => match serde_json::from_str::<WorldDoc>(&b.text) {
+                Ok(d) => reread(d, notation::world, notation::parse_world).map(|_| ()),
+                Err(_) => continue,
+            },
+            "entry" => match serde_json::from_str::<api::BankEntry>(&b.text) {
+                Ok(e) => reread(e.body, notation::bank_body, notation::parse_bank_body).map(|_| ()),
+                Err(_) => continue,
+            },
+            _ => continue,
+        };
+        checked += 1;
+        if let Err(e) = r {
+            failures.push(format!("{}: {e}", b.at));
+        }
+    }
+    assert!(checked >= 20, "only {checked} documents");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

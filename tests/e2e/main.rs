@@ -5,6 +5,7 @@ mod bad_inputs;
 mod bank;
 mod helpers;
 mod missions;
+mod notation;
 mod openapi;
 mod restart;
 mod schema;

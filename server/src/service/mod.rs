@@ -4,6 +4,7 @@
 
 pub mod error;
 pub mod extract;
+pub mod notation;
 pub mod resolve;
 mod routes;
 pub mod routing;

@@ -2,7 +2,7 @@
 //! no SQL here, no simulation on the async threads.
 
 use super::error::ApiError;
-use super::extract::{AppJson, AppPath, AppQuery, RawBody, SizedJson};
+use super::extract::{AppJson, AppPath, AppQuery, RawBody};
 use super::resolve::resolve;
 use super::runner::LiveMsg;
 use super::{AppState, OPENAPI};
@@ -119,7 +119,7 @@ pub async fn method_not_allowed() -> ApiError {
 /// `POST /v1/alphabets`.
 pub async fn create_alphabet(
     State(s): State<AppState>,
-    AppJson(doc): AppJson<AlphabetDoc>,
+    super::notation::SizedDoc(doc, _): super::notation::SizedDoc<AlphabetDoc>,
 ) -> ApiResult<Response> {
     let problems = bounds::check_alphabet(&doc);
     if !problems.is_empty() {
@@ -250,7 +250,7 @@ pub async fn submit_mission(
     State(s): State<AppState>,
     AppQuery(q): AppQuery<WaitQuery>,
     headers: HeaderMap,
-    SizedJson(doc, size): SizedJson<MissionDoc>,
+    super::notation::SizedDoc(doc, size): super::notation::SizedDoc<MissionDoc>,
 ) -> ApiResult<Response> {
     let key = idempotency_key(&headers)?;
     submit(&s, doc, Some(size), key, q.wait).await
@@ -584,8 +584,16 @@ pub async fn list_bank(
     Ok(json_bytes(s.store.bank_json(&q, limit).await?))
 }
 
-/// `GET /v1/bank/{id}`.
-pub async fn get_bank(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> ApiResult<Response> {
+/// `GET /v1/bank/{id}`; with `Accept: text/x-mdle`, its program in the notation.
+pub async fn get_bank(
+    State(s): State<AppState>,
+    AppPath(id): AppPath<i64>,
+    headers: HeaderMap,
+) -> ApiResult<Response> {
+    if super::notation::wants_notation(&headers) {
+        let entry = s.store.bank_entry(check_id(id)?).await?;
+        return Ok(super::notation::bank_entry_text(&entry));
+    }
     Ok(json_bytes(s.store.bank_entry_json(check_id(id)?).await?))
 }
 
