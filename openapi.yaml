@@ -1024,6 +1024,91 @@ paths:
           type: string
           maxLength: 200
           pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
+  /v1/bank/export:
+    get:
+      operationId: exportBank
+      summary: Export the bank as JSON Lines
+      description: "Streams the bank (the filters of `GET /v1/bank`) in id order, page by page: line 1 is `{\"format\": \"mdle-bank\", \"version\": 1, \"origin\": ID}` (`origin` is this store's identity), every further line one entry (`ExportEntry`) with what a replay needs elsewhere: its replay document (source world, robot, start, its atoms as the alphabet), the stored world and alphabet it refers to. See docs/bank.md, Export and import."
+      responses:
+        '200':
+          description: JSON Lines, one JSON object a line.
+          content:
+            application/x-ndjson:
+              schema:
+                type: string
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: kind
+        in: query
+        required: false
+        schema:
+          type: string
+          enum:
+          - behavior
+          - partial_plan
+      - name: model
+        in: query
+        required: false
+        schema:
+          type: string
+          maxLength: 200
+      - name: alphabet_id
+        in: query
+        required: false
+        schema:
+          type: integer
+          format: int64
+      - name: world_id
+        in: query
+        required: false
+        schema:
+          type: integer
+          format: int64
+  /v1/bank/import:
+    post:
+      operationId: importBank
+      summary: Import an export of the bank
+      description: "Reads a stream written by `GET /v1/bank/export` line by line (lines of at most 4 MiB, at most 1 000 000 lines; the request body limit does not apply). A missing or unknown header line is a 400 and nothing is stored. Every entry line is checked like any document (its shape, its stored world and alphabet, its replay document) and merged by canonical key: a new key is stored with its counts; a known key gains the `times_seen` not yet counted from that origin and takes the imported execution when its Θ is lower; stored worlds and alphabets are matched by content. The import is per line, not all-or-nothing: a refused line is reported with its number (at most 1000 listed, all counted) and changes nothing, the other lines are stored. Importing the same export twice changes nothing the second time."
+      responses:
+        '200':
+          description: What the import did.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ImportReport'
+              example:
+                version: 1
+                lines: 3
+                inserted: 1
+                merged: 1
+                unchanged: 0
+                failed: 1
+                errors:
+                - line: 4
+                  path: replay.dt
+                  message: must be within [1e-6, 1] s
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      requestBody:
+        required: true
+        content:
+          application/x-ndjson:
+            schema:
+              type: string
+      security:
+      - bearer: []
+      - {}
   /v1/bank/{id}:
     get:
       operationId: getBankEntry
@@ -1316,6 +1401,38 @@ components:
       type: http
       scheme: bearer
   schemas:
+    ImportReport:
+      type: object
+      required: [version, lines, inserted, merged, unchanged, failed, errors]
+      properties:
+        version:
+          type: integer
+        lines:
+          type: integer
+          description: Entry lines read (the header and blank lines not counted).
+        inserted:
+          type: integer
+        merged:
+          type: integer
+        unchanged:
+          type: integer
+        failed:
+          type: integer
+        errors:
+          type: array
+          items:
+            $ref: '#/components/schemas/ImportError'
+    ImportError:
+      type: object
+      required: [line, message]
+      properties:
+        line:
+          type: integer
+          description: 1-based line number (the header is line 1).
+        path:
+          type: string
+        message:
+          type: string
     Num:
       type: number
       minimum: -1000000000.0

@@ -487,6 +487,9 @@ fn fragment(ty: &str, text: &str) -> Result<(), String> {
         "health" => typed::<api::Health>(text),
         "progress" => typed::<api::Progress>(text),
         "page" => typed::<api::Page<Value>>(text),
+        "export_header" => typed::<mdle_wire::transfer::ExportHeader>(text),
+        "export_entry" => typed::<mdle_wire::transfer::ExportEntry>(text),
+        "import_report" => typed::<mdle_wire::transfer::ImportReport>(text),
         other => Err(format!("unknown fragment type `{other}`")),
     }
 }

@@ -9,3 +9,4 @@ mod notation;
 mod openapi;
 mod restart;
 mod schema;
+mod transfer;

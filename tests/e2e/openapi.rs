@@ -216,6 +216,19 @@ fn the_spec_states_the_limits_of_the_code() {
         schemas["Sensor"]["oneOf"][1]["properties"]["count"]["maximum"],
         MAX_RING_COUNT
     );
+    let import = doc["paths"]["/v1/bank/import"]["post"]["description"]
+        .as_str()
+        .unwrap_or_default();
+    for text in [
+        format!("lines of at most {} MiB", MAX_IMPORT_LINE >> 20),
+        format!("at most {} lines", spaced(MAX_IMPORT_LINES as u64)),
+        format!("at most {MAX_IMPORT_ERRORS_LISTED} listed"),
+    ] {
+        assert!(
+            import.contains(&text),
+            "the import's description lacks `{text}`: {import}"
+        );
+    }
     // Every page size, every number bound and every long array.
     let mut pages = 0;
     let mut stack = vec![doc];

@@ -18,3 +18,4 @@ pub mod limits;
 mod names;
 pub mod notation;
 pub mod planner;
+pub mod transfer;

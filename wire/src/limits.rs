@@ -55,3 +55,12 @@ pub const BODY_LIMIT: usize = 4 * 1024 * 1024;
 pub const DEFAULT_PAGE: u32 = 50;
 /// Largest `limit` of a listing.
 pub const MAX_PAGE: u32 = 500;
+
+// ----- bank export and import (docs/bank.md) -------------------------------
+
+/// Longest line of a bank import (one entry), bytes.
+pub const MAX_IMPORT_LINE: usize = BODY_LIMIT;
+/// Most lines of one bank import (the header included).
+pub const MAX_IMPORT_LINES: usize = 1_000_000;
+/// Most refused lines an import report lists (all are counted).
+pub const MAX_IMPORT_ERRORS_LISTED: usize = 1000;

@@ -23,6 +23,8 @@ macro_rules! println {
 
 #[path = "../cli/notation.rs"]
 mod notation_cli;
+#[path = "../cli/transfer.rs"]
+mod transfer_cli;
 
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
@@ -130,6 +132,26 @@ enum BankCommand {
         #[arg(long)]
         notation: bool,
     },
+    /// Write the bank (filtered as `mdle bank`) to stdout as JSON Lines.
+    Export {
+        /// `behavior` or `partial_plan`.
+        #[arg(long)]
+        kind: Option<String>,
+        /// Model name (e.g. `unicycle`).
+        #[arg(long)]
+        model: Option<String>,
+        /// Only entries whose source used this stored alphabet.
+        #[arg(long)]
+        alphabet_id: Option<i64>,
+        /// Only entries whose source ran in this stored world.
+        #[arg(long)]
+        world_id: Option<i64>,
+    },
+    /// Import a file written by `mdle bank export` (merged by canonical key).
+    Import {
+        /// The JSON Lines file.
+        file: std::path::PathBuf,
+    },
 }
 
 #[tokio::main]
@@ -231,6 +253,49 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             let out = notation_cli::fmt(file, to).map_err(mdle_client::client::Error::Decode)?;
             print!("{out}");
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Bank {
+            show:
+                Some(BankCommand::Export {
+                    kind,
+                    model,
+                    alphabet_id,
+                    world_id,
+                }),
+            ..
+        } => {
+            let kind = match kind.as_deref() {
+                None => None,
+                Some(k) => Some(EntryKind::parse(k).ok_or_else(|| {
+                    mdle_client::client::Error::Decode(format!(
+                        "unknown kind {k} (behavior or partial_plan)"
+                    ))
+                })?),
+            };
+            let q = mdle_wire::transfer::ExportQuery {
+                kind,
+                model: model.clone(),
+                alphabet_id: *alphabet_id,
+                world_id: *world_id,
+            };
+            transfer_cli::export(client, &q).await?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bank {
+            show: Some(BankCommand::Import { file }),
+            ..
+        } => {
+            let r = transfer_cli::import(client, file, cli.json).await?;
+            if cli.json {
+                println!("{}", to_pretty(&r));
+            } else {
+                transfer_cli::print_report(&r);
+            }
+            Ok(if r.failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
         }
         Command::Bank {
             show: Some(BankCommand::Show { id, notation: true }),

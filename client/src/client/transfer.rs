@@ -37,3 +37,38 @@ impl Client {
         .await
     }
 }
+
+impl Client {
+    /// `GET /v1/bank/export`: the bank as JSON Lines, chunk by chunk as the
+    /// server streams it (never the whole bank in memory).
+    pub async fn bank_export(
+        &self,
+        query: &mdle_wire::transfer::ExportQuery,
+    ) -> Result<futures::stream::BoxStream<'static, Result<Vec<u8>>>> {
+        use futures::StreamExt;
+        let resp = self
+            .send(self.request(Method::GET, "/v1/bank/export").query(query))
+            .await?;
+        Ok(resp
+            .bytes_stream()
+            .map(|c| c.map(|b| b.to_vec()).map_err(super::Error::from))
+            .boxed())
+    }
+
+    /// `POST /v1/bank/import` of a JSON Lines stream (as `bank_export` writes
+    /// it), sent as it is read; the server answers once every line is applied.
+    pub async fn bank_import<S>(&self, body: S) -> Result<mdle_wire::transfer::ImportReport>
+    where
+        S: futures::Stream<Item = std::io::Result<Vec<u8>>> + Send + Sync + 'static,
+    {
+        self.json(
+            self.request(Method::POST, "/v1/bank/import")
+                .header(
+                    reqwest::header::CONTENT_TYPE,
+                    mdle_wire::transfer::MEDIA_TYPE,
+                )
+                .body(reqwest::Body::wrap_stream(body)),
+        )
+        .await
+    }
+}

@@ -9,6 +9,7 @@ pub mod resolve;
 mod routes;
 pub mod routing;
 pub mod runner;
+mod transfer;
 
 use crate::engine::ksm::Caps;
 use crate::store::{Store, StoreError};
@@ -102,6 +103,8 @@ pub fn api() -> Routes<AppState> {
         .post("/v1/missions/{id}/cancel", routes::cancel_mission)
         .get("/v1/missions/{id}/trajectory.svg", routes::mission_svg)
         .get("/v1/bank", routes::list_bank)
+        .get("/v1/bank/export", transfer::export_bank)
+        .post("/v1/bank/import", transfer::import_bank)
         .get("/v1/bank/{id}", routes::get_bank)
         .post("/v1/bank/{id}/replay", routes::replay_bank)
         .get("/v1/bank/{id}/trajectory.svg", routes::bank_svg)

@@ -34,10 +34,12 @@ mod decisions;
 mod error;
 mod missions;
 mod resources;
+mod transfer;
 
 pub use decisions::AppliedDecision;
 pub use error::{Result, StoreError};
 pub use missions::{Finish, MissionRow};
+pub use transfer::{push_error, ImportCache};
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::SqlitePool;

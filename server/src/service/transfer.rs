@@ -1,0 +1,458 @@
+//! Export and import of the behavior bank (docs/bank.md, "Export and import"):
+//! `GET /v1/bank/export` streams the bank as JSON Lines page by page (never the
+//! whole bank in memory); `POST /v1/bank/import` reads such a stream line by
+//! line, validates each entry like any document and merges it by canonical key.
+
+use super::error::ApiError;
+use super::extract::AppQuery;
+use super::AppState;
+use crate::engine::{bank, bounds, document};
+use crate::store::{push_error, ImportCache};
+use axum::body::{Body, Bytes};
+use axum::extract::State;
+use axum::http::{header, HeaderValue};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use futures::stream::{self, StreamExt};
+use mdle_wire::api::{BankEntry, FieldError};
+use mdle_wire::doc::{AlphabetDoc, EntryKind, MissionDoc, WorldDoc};
+use mdle_wire::limits::{MAX_IMPORT_LINE, MAX_IMPORT_LINES};
+use mdle_wire::transfer::{
+    ExportEntry, ExportHeader, ExportQuery, ImportError, ImportReport, FORMAT, MEDIA_TYPE, VERSION,
+};
+use std::collections::{HashMap, HashSet};
+
+type ApiResult<T> = Result<T, ApiError>;
+
+/// Entries read per page of an export.
+const EXPORT_PAGE: u32 = 200;
+/// Lines validated and stored together (one transaction, one savepoint each).
+const IMPORT_BATCH: usize = 500;
+/// Stored worlds and alphabets kept while exporting, at most.
+const EXPORT_CACHE: usize = 256;
+
+fn line(v: &impl serde::Serialize) -> Bytes {
+    let mut out = serde_json::to_vec(v).unwrap_or_else(|_| b"null".to_vec());
+    out.push(b'\n');
+    Bytes::from(out)
+}
+
+/// What the export stream carries from one page to the next.
+struct ExportState {
+    s: AppState,
+    q: ExportQuery,
+    after: i64,
+    done: bool,
+    worlds: HashMap<i64, WorldDoc>,
+    alphabets: HashMap<i64, AlphabetDoc>,
+}
+
+impl ExportState {
+    async fn world(&mut self, id: i64) -> ApiResult<WorldDoc> {
+        if let Some(w) = self.worlds.get(&id) {
+            return Ok(w.clone());
+        }
+        let w = self.s.store.world(id).await?.document;
+        if self.worlds.len() >= EXPORT_CACHE {
+            self.worlds.clear();
+        }
+        self.worlds.insert(id, w.clone());
+        Ok(w)
+    }
+
+    async fn alphabet(&mut self, id: i64) -> ApiResult<AlphabetDoc> {
+        if let Some(a) = self.alphabets.get(&id) {
+            return Ok(a.clone());
+        }
+        let a = self.s.store.alphabet(id).await?.document;
+        if self.alphabets.len() >= EXPORT_CACHE {
+            self.alphabets.clear();
+        }
+        self.alphabets.insert(id, a.clone());
+        Ok(a)
+    }
+
+    /// One entry with what a replay needs elsewhere.
+    async fn entry(&mut self, e: BankEntry, source: MissionDoc) -> ApiResult<ExportEntry> {
+        let replay = bank::replay_document(&source, &e.body, e.start_state.clone(), e.start_time);
+        let world = match replay.world_id {
+            Some(id) => Some(self.world(id).await?),
+            None => None,
+        };
+        let alphabet = match e.alphabet_id {
+            Some(id) => Some(self.alphabet(id).await?),
+            None => None,
+        };
+        Ok(ExportEntry {
+            origin_id: e.id,
+            kind: e.kind,
+            name: e.name,
+            key: e.key,
+            model: e.model,
+            body: e.body,
+            performance: e.performance,
+            effect: e.effect,
+            interrupts: e.interrupts,
+            start_state: e.start_state,
+            start_time: e.start_time,
+            end_state: e.end_state,
+            times_seen: e.times_seen,
+            times_used: e.times_used,
+            created_at: e.created_at,
+            replay,
+            world,
+            alphabet,
+        })
+    }
+
+    /// The next page of lines, `None` at the end.
+    async fn next_page(mut self) -> Option<(Result<Bytes, std::io::Error>, ExportState)> {
+        if self.done {
+            return None;
+        }
+        let page = match self
+            .s
+            .store
+            .export_page(&self.q, self.after, EXPORT_PAGE)
+            .await
+        {
+            Ok(p) => p,
+            Err(e) => {
+                self.done = true;
+                return Some((Err(std::io::Error::other(e.to_string())), self));
+            }
+        };
+        if (page.len() as u32) < EXPORT_PAGE {
+            self.done = true;
+        }
+        if page.is_empty() {
+            return None;
+        }
+        let mut out = Vec::with_capacity(page.len() * 2048);
+        for (e, source) in page {
+            self.after = e.id;
+            match self.entry(e, source).await {
+                Ok(x) => out.extend_from_slice(&line(&x)),
+                Err(e) => {
+                    self.done = true;
+                    return Some((Err(std::io::Error::other(e.to_string())), self));
+                }
+            }
+        }
+        Some((Ok(Bytes::from(out)), self))
+    }
+}
+
+/// `GET /v1/bank/export`: a header line, then one line per entry in id order.
+pub async fn export_bank(
+    State(s): State<AppState>,
+    AppQuery(q): AppQuery<ExportQuery>,
+) -> ApiResult<Response> {
+    if q.model.as_ref().is_some_and(|m| m.len() > 200) {
+        return Err(ApiError::bad_request("invalid_query", "model too long"));
+    }
+    let header_line = line(&ExportHeader {
+        format: FORMAT.into(),
+        version: VERSION,
+        origin: s.store.identity().await?,
+    });
+    let state = ExportState {
+        s,
+        q,
+        after: 0,
+        done: false,
+        worlds: HashMap::new(),
+        alphabets: HashMap::new(),
+    };
+    let body = stream::once(async move { Ok::<_, std::io::Error>(header_line) })
+        .chain(stream::unfold(state, ExportState::next_page));
+    let ct = HeaderValue::from_static(MEDIA_TYPE);
+    Ok(([(header::CONTENT_TYPE, ct)], Body::from_stream(body)).into_response())
+}
+
+fn line_error(line: usize, prefix: &str, errs: Vec<FieldError>) -> ImportError {
+    let first = errs.first();
+    ImportError {
+        line,
+        path: first.map(|f| {
+            if f.path.is_empty() {
+                prefix.to_string()
+            } else if f.path.starts_with('[') {
+                format!("{prefix}{}", f.path)
+            } else {
+                format!("{prefix}.{}", f.path)
+            }
+        }),
+        message: errs
+            .iter()
+            .map(|f| f.message.clone())
+            .collect::<Vec<_>>()
+            .join("; "),
+    }
+}
+
+fn fields(e: document::ValidationErrors) -> Vec<FieldError> {
+    e.0.into_iter()
+        .map(|v| FieldError {
+            path: v.path,
+            message: v.message,
+        })
+        .collect()
+}
+
+/// Checks one entry line as the service checks any document: its shape (with
+/// the field path), its stored world and alphabet, and its replay document
+/// (limits, then `document::prepare`, which compiles the entry's program).
+/// `worlds` remembers the worlds already found valid in this import.
+fn validate_line(
+    line: usize,
+    text: &str,
+    worlds: &mut HashSet<String>,
+) -> Result<ExportEntry, ImportError> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    let e: ExportEntry = serde_path_to_error::deserialize(&mut de).map_err(|err| ImportError {
+        line,
+        path: Some(err.path().to_string()).filter(|p| p != "." && p != "?"),
+        message: err.inner().to_string(),
+    })?;
+    let one = |path: &str, message: &str| ImportError {
+        line,
+        path: Some(path.into()),
+        message: message.into(),
+    };
+    match e.kind {
+        EntryKind::Behavior if e.body.behavior.is_none() || e.body.partial_plan.is_some() => {
+            return Err(one("body", "a behavior entry's body holds one `behavior`"));
+        }
+        EntryKind::PartialPlan if e.body.partial_plan.is_none() || e.body.behavior.is_some() => {
+            return Err(one(
+                "body",
+                "a partial-plan entry's body holds one `partial_plan`",
+            ));
+        }
+        _ => {}
+    }
+    if !e.key.starts_with(&format!("{}|", e.kind.as_str())) || e.key.len() > 64 * 1024 {
+        return Err(one(
+            "key",
+            "not a canonical key of this kind (docs/bank.md)",
+        ));
+    }
+    if e.times_seen < 0 || e.times_used < 0 {
+        return Err(one("times_seen", "counts are not negative"));
+    }
+    match (&e.world, e.replay.world_id) {
+        (None, Some(_)) => {
+            return Err(one("world", "`replay.world_id` needs the stored world"));
+        }
+        (Some(w), _) => {
+            let json = serde_json::to_string(w).unwrap_or_default();
+            if !worlds.contains(&json) {
+                let p = bounds::check_world(w);
+                if !p.is_empty() {
+                    return Err(line_error(line, "world", p));
+                }
+                document::validate_world(w).map_err(|v| line_error(line, "world", fields(v)))?;
+                worlds.insert(json);
+            }
+        }
+        (None, None) => {}
+    }
+    if let Some(a) = &e.alphabet {
+        let p = bounds::check_alphabet(a);
+        if !p.is_empty() {
+            return Err(line_error(line, "alphabet", p));
+        }
+        document::validate_alphabet(a).map_err(|v| line_error(line, "alphabet", fields(v)))?;
+    }
+    let p = bounds::check_mission(&e.replay);
+    if !p.is_empty() {
+        return Err(line_error(line, "replay", p));
+    }
+    // The stored world is checked above; the program is compiled against the
+    // robot in an empty world (a stored world would be indexed once per line).
+    let doc = &e.replay;
+    let resolved = document::Resolved {
+        world: doc.world_id.map(|_| WorldDoc {
+            name: "empty".into(),
+            description: None,
+            obstacles: Vec::new(),
+        }),
+        ..Default::default()
+    };
+    document::prepare(doc, &resolved).map_err(|v| line_error(line, "replay", fields(v)))?;
+    Ok(e)
+}
+
+/// The import in progress: lines read but not yet stored, and the report.
+struct Import {
+    origin: Option<String>,
+    pending: Vec<(usize, String)>,
+    report: ImportReport,
+    cache: ImportCache,
+    worlds: HashSet<String>,
+}
+
+impl Import {
+    /// Takes one line of the stream (1-based number `n`).
+    async fn line(&mut self, s: &AppState, n: usize, text: &[u8]) -> ApiResult<()> {
+        let text = match std::str::from_utf8(text) {
+            Ok(t) => t.trim(),
+            Err(_) => {
+                if self.origin.is_none() {
+                    return Err(header_error("line 1 is not UTF-8"));
+                }
+                self.report.lines += 1;
+                push_error(
+                    &mut self.report,
+                    ImportError {
+                        line: n,
+                        path: None,
+                        message: "not UTF-8".into(),
+                    },
+                );
+                return Ok(());
+            }
+        };
+        if text.is_empty() {
+            return Ok(());
+        }
+        if self.origin.is_none() {
+            let h: ExportHeader = serde_json::from_str(text)
+                .map_err(|e| header_error(&format!("line {n} is not an export header: {e}")))?;
+            if h.format != FORMAT || h.version != VERSION {
+                return Err(header_error(&format!(
+                    "format {} version {} is not {FORMAT} version {VERSION}",
+                    h.format, h.version
+                )));
+            }
+            self.report.version = h.version;
+            self.origin = Some(h.origin);
+            return Ok(());
+        }
+        self.pending.push((n, text.to_string()));
+        if self.pending.len() >= IMPORT_BATCH {
+            self.flush(s).await?;
+        }
+        Ok(())
+    }
+
+    /// Validates the pending lines off the async threads, then stores them.
+    async fn flush(&mut self, s: &AppState) -> ApiResult<()> {
+        if self.pending.is_empty() {
+            return Ok(());
+        }
+        let pending = std::mem::take(&mut self.pending);
+        let mut worlds = std::mem::take(&mut self.worlds);
+        let (checked, worlds) = tokio::task::spawn_blocking(move || {
+            let checked: Vec<_> = pending
+                .into_iter()
+                .map(|(n, t)| (n, validate_line(n, &t, &mut worlds)))
+                .collect();
+            (checked, worlds)
+        })
+        .await
+        .map_err(|e| ApiError::Internal(format!("validation task failed: {e}")))?;
+        self.worlds = worlds;
+        let origin = self.origin.clone().unwrap_or_default();
+        s.store
+            .import_batch(&origin, checked, &mut self.cache, &mut self.report)
+            .await?;
+        Ok(())
+    }
+
+    fn refuse(&mut self, n: usize, message: String) {
+        self.report.lines += 1;
+        push_error(
+            &mut self.report,
+            ImportError {
+                line: n,
+                path: None,
+                message,
+            },
+        );
+    }
+}
+
+fn header_error(message: &str) -> ApiError {
+    ApiError::bad_request(
+        "invalid_export",
+        format!("{message} (line 1 must be {{\"format\": \"{FORMAT}\", \"version\": {VERSION}, \"origin\": …}})"),
+    )
+}
+
+/// `POST /v1/bank/import`: a stream written by `GET /v1/bank/export`. Per
+/// line: a refused line is reported with its number and changes nothing;
+/// every other line is stored. A missing or unknown header refuses the whole
+/// stream (400) before anything is stored.
+pub async fn import_bank(State(s): State<AppState>, body: Body) -> ApiResult<Json<ImportReport>> {
+    let mut im = Import {
+        origin: None,
+        pending: Vec::new(),
+        report: ImportReport::default(),
+        cache: ImportCache::default(),
+        worlds: HashSet::new(),
+    };
+    let mut chunks = body.into_data_stream();
+    let mut buf: Vec<u8> = Vec::new();
+    // A line longer than the limit is refused and skipped up to its end.
+    let mut skipping = false;
+    let mut n = 0usize;
+    while let Some(chunk) = chunks.next().await {
+        let chunk = chunk
+            .map_err(|e| ApiError::bad_request("bad_body", format!("reading the body: {e}")))?;
+        let mut rest: &[u8] = &chunk;
+        while !rest.is_empty() {
+            let nl = rest.iter().position(|b| *b == b'\n');
+            let (part, more) = match nl {
+                Some(i) => (&rest[..i], Some(&rest[i + 1..])),
+                None => (rest, None),
+            };
+            if !skipping {
+                buf.extend_from_slice(part);
+            }
+            if buf.len() > MAX_IMPORT_LINE && !skipping {
+                skipping = true;
+                buf.clear();
+            }
+            match more {
+                Some(m) => {
+                    n += 1;
+                    if n > MAX_IMPORT_LINES {
+                        im.refuse(
+                            n,
+                            format!("more than {MAX_IMPORT_LINES} lines: the rest is not read"),
+                        );
+                        im.flush(&s).await?;
+                        return Ok(Json(im.report));
+                    }
+                    if skipping {
+                        if im.origin.is_none() {
+                            return Err(header_error("line 1 is too long"));
+                        }
+                        im.refuse(n, format!("longer than {MAX_IMPORT_LINE} bytes"));
+                        skipping = false;
+                    } else {
+                        let text = std::mem::take(&mut buf);
+                        im.line(&s, n, &text).await?;
+                    }
+                    rest = m;
+                }
+                None => rest = &[],
+            }
+        }
+    }
+    if skipping {
+        n += 1;
+        im.refuse(n, format!("longer than {MAX_IMPORT_LINE} bytes"));
+    } else if !buf.is_empty() {
+        n += 1;
+        let text = std::mem::take(&mut buf);
+        im.line(&s, n, &text).await?;
+    }
+    if im.origin.is_none() {
+        return Err(header_error("the stream is empty"));
+    }
+    im.flush(&s).await?;
+    Ok(Json(im.report))
+}

@@ -1,0 +1,134 @@
+//! A bank that travels (docs/bank.md, "Export and import"): the JSON Lines
+//! format of `GET /v1/bank/export` and `POST /v1/bank/import`, and the import
+//! report.
+//!
+//! Line 1 is an [`ExportHeader`]; every further line is one [`ExportEntry`]:
+//! the bank entry (the cleaned behavior or partial plan of §6.3, its measures
+//! and provenance) with what a replay needs on another server: the replay
+//! document (its source world, robot, start and the entry's atoms as its
+//! alphabet) and the stored world and alphabet it refers to, matched by
+//! content on import.
+
+use crate::doc::{
+    AlphabetDoc, BankBody, Effect, EntryKind, InterruptCounts, MissionDoc, Performance, WorldDoc,
+};
+use serde::{Deserialize, Serialize};
+
+/// The `format` of an export.
+pub const FORMAT: &str = "mdle-bank";
+/// The version of the export format this server writes and reads.
+pub const VERSION: u32 = 1;
+/// The media type of an export.
+pub const MEDIA_TYPE: &str = "application/x-ndjson";
+
+/// Line 1 of an export.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportHeader {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// [`VERSION`].
+    pub version: u32,
+    /// The exporting store's identity (random, made when its database was
+    /// created): a re-import of the same export is recognised by it.
+    pub origin: String,
+}
+
+/// One bank entry of an export.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportEntry {
+    /// The entry's id on the exporting store.
+    pub origin_id: i64,
+    /// Behavior or partial plan.
+    pub kind: EntryKind,
+    /// Its name.
+    pub name: String,
+    /// The canonical key (docs/bank.md): entries merge by it.
+    pub key: String,
+    /// `unicycle`, `point2d` or `custom:<digest>`.
+    pub model: String,
+    /// The cleaned program with the definitions of its atoms.
+    pub body: BankBody,
+    /// T, |π|, τ, Θ.
+    pub performance: Performance,
+    /// Displacement in the start frame.
+    pub effect: Effect,
+    /// Interrupts received, by level.
+    pub interrupts: InterruptCounts,
+    /// Where its source execution started.
+    pub start_state: Vec<f64>,
+    /// When its source execution started, mission time.
+    pub start_time: f64,
+    /// Where its source execution ended.
+    pub end_state: Vec<f64>,
+    /// Executions promoted to it on the exporting store.
+    pub times_seen: i64,
+    /// Missions that ran it on the exporting store.
+    pub times_used: i64,
+    /// When it entered the exporting bank.
+    pub created_at: String,
+    /// The mission a replay runs (`POST /v1/bank/{id}/replay`): the source
+    /// world (inline, or `world_id` of [`ExportEntry::world`]), robot, signals,
+    /// goal and timing, the entry's start, its atoms as the alphabet and its
+    /// program as the plan.
+    pub replay: MissionDoc,
+    /// The stored world `replay.world_id` names, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<WorldDoc>,
+    /// The stored alphabet the source mission used, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alphabet: Option<AlphabetDoc>,
+}
+
+/// `GET /v1/bank/export` filters (as `GET /v1/bank`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportQuery {
+    /// Only this kind.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<EntryKind>,
+    /// Only this model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+    /// Only entries whose source used this stored alphabet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alphabet_id: Option<i64>,
+    /// Only entries whose source ran in this stored world.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world_id: Option<i64>,
+}
+
+/// One refused line of an import.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImportError {
+    /// 1-based line number in the uploaded stream (the header is line 1).
+    pub line: usize,
+    /// The offending field, when validation names one (`replay.plan[0].t`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// What `POST /v1/bank/import` did. Lines are applied one by one: a refused
+/// line changes nothing and does not stop the others.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ImportReport {
+    /// The format version read.
+    pub version: u32,
+    /// Entry lines read (the header and blank lines not counted).
+    pub lines: usize,
+    /// New entries stored.
+    pub inserted: usize,
+    /// Entries already present by canonical key that gained `times_seen`
+    /// or a lower Θ.
+    pub merged: usize,
+    /// Lines that changed nothing (already imported from the same origin with
+    /// the same count, or exported by this very store).
+    pub unchanged: usize,
+    /// Lines refused.
+    pub failed: usize,
+    /// The refused lines (at most `limits::MAX_IMPORT_ERRORS_LISTED`).
+    pub errors: Vec<ImportError>,
+}
