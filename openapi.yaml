@@ -1073,7 +1073,7 @@ paths:
     post:
       operationId: importBank
       summary: Import an export of the bank
-      description: "Reads a stream written by `GET /v1/bank/export` line by line (lines of at most 4 MiB, at most 1 000 000 lines; the request body limit does not apply). A missing or unknown header line is a 400 and nothing is stored. Every entry line is checked like any document (its shape, its stored world and alphabet, its replay document) and merged by canonical key: a new key is stored with its counts; a known key gains the `times_seen` not yet counted from that origin and takes the imported execution when its Θ is lower; stored worlds and alphabets are matched by content. The import is per line, not all-or-nothing: a refused line is reported with its number (at most 1000 listed, all counted) and changes nothing, the other lines are stored. Importing the same export twice changes nothing the second time."
+      description: "Reads a stream written by `GET /v1/bank/export` line by line (lines of at most 4 MiB, at most 1 000 000 lines; the request body limit does not apply). A missing or unknown header line is a 400 and nothing is stored. Every entry line is checked like any document (its shape, its stored world and alphabet, its replay document) and merged by canonical key: a new key is stored with its counts; a known key gains the `times_seen` not yet counted from that origin and takes the imported execution when its Θ is lower; stored worlds and alphabets are matched by content. The import is per line, not all-or-nothing: a refused line is reported with its number (at most 1000 listed, all counted) and changes nothing, the other lines are stored. Importing the same export twice changes nothing the second time. The answer starts once the header is read; its body, the report, comes when every line is applied (so the request timeout does not cut a long import)."
       responses:
         '200':
           description: What the import did.
@@ -1422,6 +1422,9 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/ImportError'
+        aborted:
+          type: string
+          description: Set when the import stopped before the end of the stream (an unreadable body, a store failure); the lines counted are applied, importing the file again completes it.
     ImportError:
       type: object
       required: [line, message]

@@ -131,4 +131,9 @@ pub struct ImportReport {
     pub failed: usize,
     /// The refused lines (at most `limits::MAX_IMPORT_ERRORS_LISTED`).
     pub errors: Vec<ImportError>,
+    /// Set when the import stopped before the end of the stream (the body
+    /// could not be read, or the store failed): the lines counted above are
+    /// applied, the rest is not. Importing the file again completes it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aborted: Option<String>,
 }

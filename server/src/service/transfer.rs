@@ -12,7 +12,6 @@ use axum::body::{Body, Bytes};
 use axum::extract::State;
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
-use axum::Json;
 use futures::stream::{self, StreamExt};
 use mdle_wire::api::{BankEntry, FieldError};
 use mdle_wire::doc::{AlphabetDoc, EntryKind, MissionDoc, WorldDoc};
@@ -381,11 +380,123 @@ fn header_error(message: &str) -> ApiError {
     )
 }
 
+/// One line of the uploaded stream, as the reader hands it out.
+enum Line {
+    /// Line `n` and its bytes (without the line break).
+    Text(usize, Vec<u8>),
+    /// Line `n` was longer than the limit (its bytes were dropped).
+    TooLong(usize),
+}
+
+/// Splits the request body into lines as it arrives, holding one line at most.
+struct Lines {
+    chunks: axum::body::BodyDataStream,
+    /// Bytes of the current line so far, and of the chunk read ahead.
+    buf: Vec<u8>,
+    ahead: Bytes,
+    skipping: bool,
+    n: usize,
+    ended: bool,
+}
+
+impl Lines {
+    fn new(body: Body) -> Lines {
+        Lines {
+            chunks: body.into_data_stream(),
+            buf: Vec::new(),
+            ahead: Bytes::new(),
+            skipping: false,
+            n: 0,
+            ended: false,
+        }
+    }
+
+    /// The next line, `None` at the end of the body.
+    async fn next(&mut self) -> ApiResult<Option<Line>> {
+        loop {
+            if !self.ahead.is_empty() {
+                let nl = self.ahead.iter().position(|b| *b == b'\n');
+                let take = nl.map_or(self.ahead.len(), |i| i + 1);
+                let part = self.ahead.split_to(take);
+                let part = &part[..nl.map_or(part.len(), |i| i)];
+                if !self.skipping {
+                    self.buf.extend_from_slice(part);
+                    if self.buf.len() > MAX_IMPORT_LINE {
+                        self.skipping = true;
+                        self.buf = Vec::new();
+                    }
+                }
+                if nl.is_some() {
+                    return Ok(Some(self.finish()));
+                }
+                continue;
+            }
+            if self.ended {
+                if self.skipping || !self.buf.is_empty() {
+                    return Ok(Some(self.finish()));
+                }
+                return Ok(None);
+            }
+            match self.chunks.next().await {
+                Some(Ok(chunk)) => self.ahead = chunk,
+                Some(Err(e)) => {
+                    return Err(ApiError::bad_request(
+                        "bad_body",
+                        format!("reading the body: {e}"),
+                    ))
+                }
+                None => self.ended = true,
+            }
+        }
+    }
+
+    fn finish(&mut self) -> Line {
+        self.n += 1;
+        if std::mem::take(&mut self.skipping) {
+            Line::TooLong(self.n)
+        } else {
+            Line::Text(self.n, std::mem::take(&mut self.buf))
+        }
+    }
+}
+
+impl Import {
+    /// Every line after the header, then the last batch; a store error stops
+    /// the import (what was stored stays) and is said in the report.
+    async fn run(mut self, s: AppState, mut lines: Lines) -> ImportReport {
+        let result: ApiResult<()> = async {
+            while let Some(l) = lines.next().await? {
+                match l {
+                    Line::Text(n, _) | Line::TooLong(n) if n > MAX_IMPORT_LINES => {
+                        self.refuse(
+                            n,
+                            format!("more than {MAX_IMPORT_LINES} lines: the rest is not read"),
+                        );
+                        break;
+                    }
+                    Line::Text(n, text) => self.line(&s, n, &text).await?,
+                    Line::TooLong(n) => {
+                        self.refuse(n, format!("longer than {MAX_IMPORT_LINE} bytes"))
+                    }
+                }
+            }
+            self.flush(&s).await
+        }
+        .await;
+        if let Err(e) = result {
+            self.report.aborted = Some(e.to_string());
+        }
+        self.report
+    }
+}
+
 /// `POST /v1/bank/import`: a stream written by `GET /v1/bank/export`. Per
 /// line: a refused line is reported with its number and changes nothing;
 /// every other line is stored. A missing or unknown header refuses the whole
-/// stream (400) before anything is stored.
-pub async fn import_bank(State(s): State<AppState>, body: Body) -> ApiResult<Json<ImportReport>> {
+/// stream (400) before anything is stored. Once the header is read the answer
+/// starts (200) and its body, the report, comes when every line is applied,
+/// so that a long import is not cut by the request timeout.
+pub async fn import_bank(State(s): State<AppState>, body: Body) -> ApiResult<Response> {
     let mut im = Import {
         origin: None,
         pending: Vec::new(),
@@ -393,66 +504,26 @@ pub async fn import_bank(State(s): State<AppState>, body: Body) -> ApiResult<Jso
         cache: ImportCache::default(),
         worlds: HashSet::new(),
     };
-    let mut chunks = body.into_data_stream();
-    let mut buf: Vec<u8> = Vec::new();
-    // A line longer than the limit is refused and skipped up to its end.
-    let mut skipping = false;
-    let mut n = 0usize;
-    while let Some(chunk) = chunks.next().await {
-        let chunk = chunk
-            .map_err(|e| ApiError::bad_request("bad_body", format!("reading the body: {e}")))?;
-        let mut rest: &[u8] = &chunk;
-        while !rest.is_empty() {
-            let nl = rest.iter().position(|b| *b == b'\n');
-            let (part, more) = match nl {
-                Some(i) => (&rest[..i], Some(&rest[i + 1..])),
-                None => (rest, None),
-            };
-            if !skipping {
-                buf.extend_from_slice(part);
-            }
-            if buf.len() > MAX_IMPORT_LINE && !skipping {
-                skipping = true;
-                buf.clear();
-            }
-            match more {
-                Some(m) => {
-                    n += 1;
-                    if n > MAX_IMPORT_LINES {
-                        im.refuse(
-                            n,
-                            format!("more than {MAX_IMPORT_LINES} lines: the rest is not read"),
-                        );
-                        im.flush(&s).await?;
-                        return Ok(Json(im.report));
-                    }
-                    if skipping {
-                        if im.origin.is_none() {
-                            return Err(header_error("line 1 is too long"));
-                        }
-                        im.refuse(n, format!("longer than {MAX_IMPORT_LINE} bytes"));
-                        skipping = false;
-                    } else {
-                        let text = std::mem::take(&mut buf);
-                        im.line(&s, n, &text).await?;
-                    }
-                    rest = m;
-                }
-                None => rest = &[],
-            }
+    let mut lines = Lines::new(body);
+    while im.origin.is_none() {
+        match lines.next().await? {
+            Some(Line::Text(n, text)) => im.line(&s, n, &text).await?,
+            Some(Line::TooLong(_)) => return Err(header_error("line 1 is too long")),
+            None => return Err(header_error("the stream is empty")),
         }
     }
-    if skipping {
-        n += 1;
-        im.refuse(n, format!("longer than {MAX_IMPORT_LINE} bytes"));
-    } else if !buf.is_empty() {
-        n += 1;
-        let text = std::mem::take(&mut buf);
-        im.line(&s, n, &text).await?;
-    }
-    if im.origin.is_none() {
-        return Err(header_error("the stream is empty"));
-    }
-    im.flush(&s).await?;
-    Ok(Json(im.report))
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    tokio::spawn(async move {
+        let _ = tx.send(im.run(s, lines).await);
+    });
+    let report = stream::once(async move {
+        match rx.await {
+            Ok(r) => Ok(Bytes::from(serde_json::to_vec(&r).unwrap_or_default())),
+            Err(_) => Err(std::io::Error::other(
+                "the import task ended without a report",
+            )),
+        }
+    });
+    let ct = HeaderValue::from_static("application/json");
+    Ok(([(header::CONTENT_TYPE, ct)], Body::from_stream(report)).into_response())
 }
