@@ -268,3 +268,34 @@ async fn a_known_entry_adds_times_seen_and_keeps_the_lower_theta() {
     a.stop().await;
     b.stop().await;
 }
+
+/// The report comes after every line even when that takes longer than the
+/// request timeout (the answer starts once the header is read).
+#[tokio::test]
+async fn an_import_longer_than_the_request_timeout_still_reports() {
+    let a = TestApp::spawn().await;
+    learn(&a).await;
+    let text = export(&a.client, &ExportQuery::default()).await;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().to_string();
+    let templates: Vec<ExportEntry> = lines.map(|l| serde_json::from_str(l).unwrap()).collect();
+    let n = 1500;
+    let mut body = header;
+    for i in 0..n {
+        let mut e = templates[i % templates.len()].clone();
+        e.origin_id = 10_000 + i as i64;
+        e.key = format!("{}|copy{i}", e.key);
+        body.push('\n');
+        body.push_str(&serde_json::to_string(&e).unwrap());
+    }
+    let config = mdle_server::Config {
+        request_timeout: std::time::Duration::from_millis(50),
+        ..crate::helpers::test_config()
+    };
+    let b = TestApp::spawn_with(config).await;
+    let r = import(&b.client, body).await;
+    assert_eq!((r.lines, r.inserted, r.failed), (n, n, 0), "{r:?}");
+    assert_eq!(r.aborted, None);
+    a.stop().await;
+    b.stop().await;
+}

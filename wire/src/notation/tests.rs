@@ -566,3 +566,25 @@ proptest! {
         prop_assert_eq!(parse_bank_body(&text).map_err(|e| TestCaseError::fail(format!("{e}\n{text}")))?, b);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    /// Any text parses or is refused with a place inside it: no panic, no hang.
+    #[test]
+    fn any_text_is_read_or_refused_at_a_place_inside_it(s in "\\PC{0,300}") {
+        if let Err(e) = parse_any(&s) {
+            prop_assert!(e.line >= 1 && e.line <= s.lines().count().max(1) + 1, "{}", e);
+        }
+    }
+
+    /// A printed mission with one character removed parses or is refused.
+    #[test]
+    fn a_damaged_mission_is_read_or_refused(m in mission_doc(), cut in any::<prop::sample::Index>()) {
+        let text = mission(&m);
+        let chars: Vec<char> = text.chars().collect();
+        let i = cut.index(chars.len());
+        let damaged: String = chars[..i].iter().chain(&chars[i + 1..]).collect();
+        let _ = parse_mission(&damaged);
+    }
+}
