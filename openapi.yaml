@@ -1102,8 +1102,12 @@ paths:
           $ref: '#/components/responses/Unavailable'
       requestBody:
         required: true
+        description: The lines of an export; the content type is not checked (`application/x-ndjson` or `text/plain`).
         content:
           application/x-ndjson:
+            schema:
+              type: string
+          text/plain:
             schema:
               type: string
       security:

@@ -67,3 +67,31 @@ pub fn read_mission(path: &Path) -> Result<mdle_wire::doc::MissionDoc, String> {
         _ => Err(format!("{}: not a mission document", path.display())),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example(name: &str) -> std::path::PathBuf {
+        std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../examples")).join(name)
+    }
+
+    /// `mdle fmt` both ways: JSON to the notation and back gives the example.
+    #[test]
+    fn fmt_goes_either_way_by_extension() {
+        let json: mdle_wire::doc::MissionDoc =
+            serde_json::from_str(&std::fs::read_to_string(example("frog.json")).unwrap()).unwrap();
+        let text = fmt(&example("frog.json"), None).unwrap();
+        assert!(text.starts_with("mission "), "{text}");
+        assert_eq!(notation::parse_mission(&text).unwrap(), json);
+        let back = fmt(&example("frog.mdle"), None).unwrap();
+        let back: mdle_wire::doc::MissionDoc = serde_json::from_str(&back).unwrap();
+        assert_eq!(back, json);
+        // --to mdle on a .mdle file reformats it.
+        let again = fmt(&example("wander-gamma1.mdle"), Some(Form::Mdle)).unwrap();
+        assert_eq!(
+            notation::parse_mission(&again).unwrap(),
+            read_mission(&example("wander-gamma1.json")).unwrap()
+        );
+    }
+}
