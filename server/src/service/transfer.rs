@@ -20,6 +20,7 @@ use mdle_wire::transfer::{
     ExportEntry, ExportHeader, ExportQuery, ImportError, ImportReport, FORMAT, MEDIA_TYPE, VERSION,
 };
 use std::collections::{HashMap, HashSet};
+use std::sync::{Arc, Mutex};
 
 type ApiResult<T> = Result<T, ApiError>;
 
@@ -206,7 +207,7 @@ fn fields(e: document::ValidationErrors) -> Vec<FieldError> {
 fn validate_line(
     line: usize,
     text: &str,
-    worlds: &mut HashSet<String>,
+    worlds: &Mutex<HashSet<String>>,
 ) -> Result<ExportEntry, ImportError> {
     let mut de = serde_json::Deserializer::from_str(text);
     let e: ExportEntry = serde_path_to_error::deserialize(&mut de).map_err(|err| ImportError {
@@ -246,13 +247,16 @@ fn validate_line(
         }
         (Some(w), _) => {
             let json = serde_json::to_string(w).unwrap_or_default();
-            if !worlds.contains(&json) {
+            let known = worlds.lock().map(|k| k.contains(&json)).unwrap_or(false);
+            if !known {
                 let p = bounds::check_world(w);
                 if !p.is_empty() {
                     return Err(line_error(line, "world", p));
                 }
                 document::validate_world(w).map_err(|v| line_error(line, "world", fields(v)))?;
-                worlds.insert(json);
+                if let Ok(mut k) = worlds.lock() {
+                    k.insert(json);
+                }
             }
         }
         (None, None) => {}
@@ -289,8 +293,14 @@ struct Import {
     pending: Vec<(usize, String)>,
     report: ImportReport,
     cache: ImportCache,
-    worlds: HashSet<String>,
+    /// Worlds found valid so far in this import (shared by the validations in flight).
+    worlds: Arc<Mutex<HashSet<String>>>,
+    /// The batch being validated while the one before it is stored.
+    inflight: Option<tokio::task::JoinHandle<Checked>>,
 }
+
+/// Validated lines of one batch, in order.
+type Checked = Vec<(usize, Result<ExportEntry, ImportError>)>;
 
 impl Import {
     /// Takes one line of the stream (1-based number `n`).
@@ -336,28 +346,38 @@ impl Import {
         Ok(())
     }
 
-    /// Validates the pending lines off the async threads, then stores them.
+    /// Starts validating the pending lines on the blocking pool and stores
+    /// the batch validated before them meanwhile (validation and storage of
+    /// consecutive batches overlap; batches are stored in order).
     async fn flush(&mut self, s: &AppState) -> ApiResult<()> {
-        if self.pending.is_empty() {
-            return Ok(());
+        let next = if self.pending.is_empty() {
+            None
+        } else {
+            let pending = std::mem::take(&mut self.pending);
+            let worlds = self.worlds.clone();
+            Some(tokio::task::spawn_blocking(move || {
+                pending
+                    .into_iter()
+                    .map(|(n, t)| (n, validate_line(n, &t, &worlds)))
+                    .collect::<Checked>()
+            }))
+        };
+        if let Some(prev) = std::mem::replace(&mut self.inflight, next) {
+            let checked = prev
+                .await
+                .map_err(|e| ApiError::Internal(format!("validation task failed: {e}")))?;
+            let origin = self.origin.clone().unwrap_or_default();
+            s.store
+                .import_batch(&origin, checked, &mut self.cache, &mut self.report)
+                .await?;
         }
-        let pending = std::mem::take(&mut self.pending);
-        let mut worlds = std::mem::take(&mut self.worlds);
-        let (checked, worlds) = tokio::task::spawn_blocking(move || {
-            let checked: Vec<_> = pending
-                .into_iter()
-                .map(|(n, t)| (n, validate_line(n, &t, &mut worlds)))
-                .collect();
-            (checked, worlds)
-        })
-        .await
-        .map_err(|e| ApiError::Internal(format!("validation task failed: {e}")))?;
-        self.worlds = worlds;
-        let origin = self.origin.clone().unwrap_or_default();
-        s.store
-            .import_batch(&origin, checked, &mut self.cache, &mut self.report)
-            .await?;
         Ok(())
+    }
+
+    /// Stores whatever is pending or in flight.
+    async fn finish(&mut self, s: &AppState) -> ApiResult<()> {
+        self.flush(s).await?;
+        self.flush(s).await
     }
 
     fn refuse(&mut self, n: usize, message: String) {
@@ -480,12 +500,13 @@ impl Import {
                     }
                 }
             }
-            self.flush(&s).await
+            self.finish(&s).await
         }
         .await;
         if let Err(e) = result {
             self.report.aborted = Some(e.to_string());
         }
+        self.report.errors.sort_by_key(|e| e.line);
         self.report
     }
 }
@@ -502,7 +523,8 @@ pub async fn import_bank(State(s): State<AppState>, body: Body) -> ApiResult<Res
         pending: Vec::new(),
         report: ImportReport::default(),
         cache: ImportCache::default(),
-        worlds: HashSet::new(),
+        worlds: Arc::new(Mutex::new(HashSet::new())),
+        inflight: None,
     };
     let mut lines = Lines::new(body);
     while im.origin.is_none() {
