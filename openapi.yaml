@@ -102,6 +102,10 @@ paths:
           application/json:
             schema:
               $ref: '#/components/schemas/Alphabet'
+          text/x-mdle:
+            schema:
+              type: string
+              description: The alphabet in the paper's notation (docs/notation.md).
       security:
       - bearer: []
       - {}
@@ -535,6 +539,10 @@ paths:
           application/json:
             schema:
               $ref: '#/components/schemas/Mission'
+          text/x-mdle:
+            schema:
+              type: string
+              description: The mission in the paper's notation (docs/notation.md); a syntax error is a 400 `malformed_mdle` with its line and column, validation errors are 422 with the field path as for JSON.
       security:
       - bearer: []
       - {}
@@ -1019,14 +1027,113 @@ paths:
           type: string
           maxLength: 200
           pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
+  /v1/bank/export:
+    get:
+      operationId: exportBank
+      summary: Export the bank as JSON Lines
+      description: "Streams the bank (the filters of `GET /v1/bank`) in id order, page by page: line 1 is `{\"format\": \"mdle-bank\", \"version\": 1, \"origin\": ID}` (`origin` is this store's identity), every further line one entry (`ExportEntry`) with what a replay needs elsewhere: its replay document (source world, robot, start, its atoms as the alphabet), the stored world and alphabet it refers to. See docs/bank.md, Export and import."
+      responses:
+        '200':
+          description: JSON Lines, one JSON object a line.
+          content:
+            application/x-ndjson:
+              schema:
+                type: string
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: kind
+        in: query
+        required: false
+        schema:
+          type: string
+          enum:
+          - behavior
+          - partial_plan
+      - name: model
+        in: query
+        required: false
+        schema:
+          type: string
+          maxLength: 200
+      - name: alphabet_id
+        in: query
+        required: false
+        schema:
+          type: integer
+          format: int64
+      - name: world_id
+        in: query
+        required: false
+        schema:
+          type: integer
+          format: int64
+  /v1/bank/import:
+    post:
+      operationId: importBank
+      summary: Import an export of the bank
+      description: "Reads a stream written by `GET /v1/bank/export` line by line (lines of at most 4 MiB, at most 1 000 000 lines; the request body limit does not apply). A missing or unknown header line is a 400 and nothing is stored. Every entry line is checked like any document (its shape, its stored world and alphabet, its replay document) and merged by canonical key: a new key is stored with its counts; a known key gains the `times_seen` not yet counted from that origin and takes the imported execution when its Θ is lower; stored worlds and alphabets are matched by content. The import is per line, not all-or-nothing: a refused line is reported with its number (at most 1000 listed, all counted) and changes nothing, the other lines are stored. Importing the same export twice changes nothing the second time. The answer starts once the header is read; its body, the report, comes when every line is applied (so the request timeout does not cut a long import)."
+      responses:
+        '200':
+          description: What the import did.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ImportReport'
+              example:
+                version: 1
+                lines: 3
+                inserted: 1
+                merged: 1
+                unchanged: 0
+                failed: 1
+                errors:
+                - line: 4
+                  path: replay.dt
+                  message: must be within [1e-6, 1] s
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      requestBody:
+        required: true
+        description: The lines of an export; the content type is not checked (`application/x-ndjson` or `text/plain`).
+        content:
+          application/x-ndjson:
+            schema:
+              type: string
+          text/plain:
+            schema:
+              type: string
+      security:
+      - bearer: []
+      - {}
   /v1/bank/{id}:
     get:
       operationId: getBankEntry
       summary: One bank entry
+      description: "With `Accept: text/x-mdle`, the entry's body (its atoms, then its behavior or partial plan) in the paper's notation (docs/notation.md), headed by comment lines."
       responses:
         '200':
           description: OK
           content:
+            text/x-mdle:
+              schema:
+                type: string
+              example: |
+                # bank entry 1: behavior forward, model unicycle
+                atoms
+                  forward = ((1, 0), range > 10, 1)
+                behavior
+                  forward = ((forward, (5, 0), 38), _, 38)
             application/json:
               schema:
                 $ref: '#/components/schemas/BankEntry'
@@ -1302,6 +1409,41 @@ components:
       type: http
       scheme: bearer
   schemas:
+    ImportReport:
+      type: object
+      required: [version, lines, inserted, merged, unchanged, failed, errors]
+      properties:
+        version:
+          type: integer
+        lines:
+          type: integer
+          description: Entry lines read (the header and blank lines not counted).
+        inserted:
+          type: integer
+        merged:
+          type: integer
+        unchanged:
+          type: integer
+        failed:
+          type: integer
+        errors:
+          type: array
+          items:
+            $ref: '#/components/schemas/ImportError'
+        aborted:
+          type: string
+          description: Set when the import stopped before the end of the stream (an unreadable body, a store failure); the lines counted are applied, importing the file again completes it.
+    ImportError:
+      type: object
+      required: [line, message]
+      properties:
+        line:
+          type: integer
+          description: 1-based line number (the header is line 1).
+        path:
+          type: string
+        message:
+          type: string
     Num:
       type: number
       minimum: -1000000000.0

@@ -268,9 +268,12 @@ async fn web_entry_page_shows_notation_svg_with_axes_and_replays() {
     b.goto(&format!("{base}/bank/{}", plan.id)).await;
     let notation = b.text("#notation").await;
     assert!(notation.contains("gamma1 = ("), "{notation}");
+    // The notation of docs/notation.md: behaviors in order with their timers,
+    // scaled atoms with α and β (β T^a of the first forward: 38 s).
     assert!(
-        notation.contains("gamma1 = (forward_1 turn_1 forward_2")
-            && notation.contains("forward_1 = ((forward, (5, 0), 38), true, 38)"),
+        notation.contains("gamma1 = (forward turn forward turn")
+            && notation.contains("forward = ((forward, (5, 0), 38")
+            && notation.contains("forward = ((1, 0), range > 10, 1)"),
         "behaviors with their timers, scaled atoms with α and β: {notation}"
     );
     // The source mission's written plan repeats its word: starred.

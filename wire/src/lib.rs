@@ -19,3 +19,4 @@ pub mod limits;
 mod names;
 pub mod notation;
 pub mod planner;
+pub mod transfer;

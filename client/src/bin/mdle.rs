@@ -21,6 +21,11 @@ macro_rules! println {
     }};
 }
 
+#[path = "../cli/notation.rs"]
+mod notation_cli;
+#[path = "../cli/transfer.rs"]
+mod transfer_cli;
+
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -54,9 +59,18 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Print a document in the other form: JSON as the paper's notation, a
+    /// `.mdle` file as JSON (docs/notation.md).
+    Fmt {
+        /// A mission, alphabet, world or bank body (`.json` or `.mdle`).
+        file: std::path::PathBuf,
+        /// The form to print, `json` or `mdle` (default: the other one).
+        #[arg(long)]
+        to: Option<String>,
+    },
     /// Submit a mission document and follow it to its end.
     Submit {
-        /// The mission (JSON).
+        /// The mission (JSON, or the notation in a `.mdle` file).
         file: std::path::PathBuf,
         /// Do not wait: print the queued mission and return.
         #[arg(long)]
@@ -114,6 +128,29 @@ enum BankCommand {
     Show {
         /// Bank entry id.
         id: i64,
+        /// Print the entry's program in the paper's notation (`Accept: text/x-mdle`).
+        #[arg(long)]
+        notation: bool,
+    },
+    /// Write the bank (filtered as `mdle bank`) to stdout as JSON Lines.
+    Export {
+        /// `behavior` or `partial_plan`.
+        #[arg(long)]
+        kind: Option<String>,
+        /// Model name (e.g. `unicycle`).
+        #[arg(long)]
+        model: Option<String>,
+        /// Only entries whose source used this stored alphabet.
+        #[arg(long)]
+        alphabet_id: Option<i64>,
+        /// Only entries whose source ran in this stored world.
+        #[arg(long)]
+        world_id: Option<i64>,
+    },
+    /// Import a file written by `mdle bank export` (merged by canonical key).
+    Import {
+        /// The JSON Lines file.
+        file: std::path::PathBuf,
     },
 }
 
@@ -153,9 +190,13 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             let text = std::fs::read_to_string(file).map_err(|e| {
                 mdle_client::client::Error::Decode(format!("cannot read {}: {e}", file.display()))
             })?;
-            let doc: MissionDoc = serde_json::from_str(&text).map_err(|e| {
-                mdle_client::client::Error::Decode(format!("{}: {e}", file.display()))
-            })?;
+            let doc: MissionDoc = if notation_cli::is_notation(file) {
+                notation_cli::read_mission(file).map_err(mdle_client::client::Error::Decode)?
+            } else {
+                serde_json::from_str(&text).map_err(|e| {
+                    mdle_client::client::Error::Decode(format!("{}: {e}", file.display()))
+                })?
+            };
             let sub = client
                 .submit(&doc, false, idempotency_key.as_deref())
                 .await?;
@@ -202,8 +243,69 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Fmt { file, to } => {
+            let to = match to.as_deref() {
+                None => None,
+                Some(t) => Some(notation_cli::Form::parse(t).ok_or_else(|| {
+                    mdle_client::client::Error::Decode(format!("unknown form {t} (json or mdle)"))
+                })?),
+            };
+            let out = notation_cli::fmt(file, to).map_err(mdle_client::client::Error::Decode)?;
+            print!("{out}");
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bank {
-            show: Some(BankCommand::Show { id }),
+            show:
+                Some(BankCommand::Export {
+                    kind,
+                    model,
+                    alphabet_id,
+                    world_id,
+                }),
+            ..
+        } => {
+            let kind = match kind.as_deref() {
+                None => None,
+                Some(k) => Some(EntryKind::parse(k).ok_or_else(|| {
+                    mdle_client::client::Error::Decode(format!(
+                        "unknown kind {k} (behavior or partial_plan)"
+                    ))
+                })?),
+            };
+            let q = mdle_wire::transfer::ExportQuery {
+                kind,
+                model: model.clone(),
+                alphabet_id: *alphabet_id,
+                world_id: *world_id,
+            };
+            transfer_cli::export(client, &q).await?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bank {
+            show: Some(BankCommand::Import { file }),
+            ..
+        } => {
+            let r = transfer_cli::import(client, file, cli.json).await?;
+            if cli.json {
+                println!("{}", to_pretty(&r));
+            } else {
+                transfer_cli::print_report(&r);
+            }
+            Ok(if r.failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
+        }
+        Command::Bank {
+            show: Some(BankCommand::Show { id, notation: true }),
+            ..
+        } => {
+            print!("{}", client.bank_entry_notation(*id).await?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bank {
+            show: Some(BankCommand::Show { id, .. }),
             ..
         } => {
             let e = client.bank_entry(*id).await?;
