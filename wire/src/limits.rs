@@ -55,3 +55,38 @@ pub const BODY_LIMIT: usize = 4 * 1024 * 1024;
 pub const DEFAULT_PAGE: u32 = 50;
 /// Largest `limit` of a listing.
 pub const MAX_PAGE: u32 = 500;
+
+// ----- results and reads ---------------------------------------------------
+
+/// Largest stored result of one mission (its execution as JSON, events
+/// included), bytes: beyond, the latest events are dropped and then the
+/// trajectory thinned, and the `message` says so.
+pub const MAX_RESULT_BYTES: usize = 8 * 1024 * 1024;
+/// Bank-log decisions (and the entries they name) inlined in a mission's
+/// result; the rest are read by pages from `/v1/missions/{id}/bank_log`.
+pub const BANK_LOG_IN_RESULT: u32 = 100;
+/// Mission results (`GET /v1/missions/{id}`, its events, its SVG) assembled at
+/// once; further reads wait for one to finish.
+pub const CONCURRENT_RESULT_READS: usize = 4;
+/// Node events a running mission keeps for late subscribers of its event stream.
+pub const SSE_BACKLOG: usize = 4096;
+
+// ----- serving (defaults; each has a flag and an environment variable) -----
+
+/// Time until a response starts, s (503 `timeout` beyond).
+pub const DEFAULT_REQUEST_TIMEOUT_S: u64 = 60;
+/// Longest wait of `?wait=true`, s (then 202).
+pub const DEFAULT_WAIT_TIMEOUT_S: u64 = 30;
+/// Requests in flight before new ones are shed (503 `overloaded`).
+pub const DEFAULT_MAX_IN_FLIGHT: usize = 512;
+/// Open connections served at once (503 `too_many_connections` beyond).
+pub const DEFAULT_MAX_CONNECTIONS: usize = 1024;
+/// Time to receive a complete request head, s.
+pub const DEFAULT_HEADER_TIMEOUT_S: u64 = 10;
+/// A connection with nothing running and no byte moved this long is closed, s.
+pub const DEFAULT_IDLE_TIMEOUT_S: u64 = 60;
+/// Time to receive a complete request body, s (408 `body_timeout` beyond).
+pub const DEFAULT_BODY_TIMEOUT_S: u64 = 30;
+/// How long a mission's end is retried when it cannot be stored (a full
+/// disk), s; then the mission is marked `failed` as soon as a write succeeds.
+pub const DEFAULT_FINISH_RETRY_S: u64 = 60;

@@ -66,6 +66,13 @@ pub enum ApiError {
         /// Seconds to wait before retrying.
         retry_after: u32,
     },
+    /// 408: the request body did not arrive within the body timeout.
+    #[error("the request body did not arrive within the body timeout")]
+    BodyTimeout,
+    /// 507 with `Retry-After`: the disk holding the database is full; nothing
+    /// was stored. Reads keep working.
+    #[error("the database's disk is full; nothing was stored, retry later")]
+    StorageFull,
     /// 500: a bug or a failing database; logged, never detailed to the client.
     #[error("internal error: {0}")]
     Internal(String),
@@ -122,6 +129,8 @@ impl ApiError {
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::Invalid { .. } => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::Unavailable { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::BodyTimeout => StatusCode::REQUEST_TIMEOUT,
+            ApiError::StorageFull => StatusCode::INSUFFICIENT_STORAGE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -138,6 +147,8 @@ impl ApiError {
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::UnsupportedMediaType => "unsupported_media_type",
             ApiError::Invalid { .. } => "invalid_document",
+            ApiError::BodyTimeout => "body_timeout",
+            ApiError::StorageFull => "storage_full",
             ApiError::Internal(_) => "internal",
         }
     }
@@ -151,6 +162,7 @@ impl From<StoreError> for ApiError {
                 code: "conflict",
                 message: m,
             },
+            StoreError::Full => ApiError::StorageFull,
             StoreError::InvalidCursor => {
                 ApiError::bad_request("invalid_cursor", "cursor is not one this server handed out")
             }
@@ -210,6 +222,12 @@ impl IntoResponse for ApiError {
                 response
                     .headers_mut()
                     .insert(header::RETRY_AFTER, HeaderValue::from(*retry_after));
+            }
+            ApiError::StorageFull => {
+                tracing::warn!("a write failed: the database's disk is full");
+                response
+                    .headers_mut()
+                    .insert(header::RETRY_AFTER, HeaderValue::from(30u32));
             }
             ApiError::Unauthorized => {
                 response

@@ -7,18 +7,26 @@
 //! threads; so at most `workers` simulations run at once. Each run has a
 //! wall-clock deadline checked by the engine, and a panic marks the mission
 //! failed instead of killing the worker.
+//!
+//! The end of a mission is stored by one transaction; when it fails (a full
+//! disk) it is retried with backoff for `finish_retry`, then replaced by a
+//! small `failed` end, retried as long again; a cancel asked meanwhile turns
+//! it into a `cancelled` end. A sweeper marks `failed` any mission stored as
+//! `running` that no worker of this process runs, so none stays `running`
+//! without a live worker (docs/limits.md, "Faults").
 
+use super::observe::Metrics;
 use super::resolve::{bank_refs, resolve};
 use crate::engine::ksm::{Caps, Control, Observer};
 use crate::engine::mission::{self, RunOptions};
 use crate::engine::{bank, document};
-use crate::store::{Finish, Store};
+use crate::store::{Finish, Store, StoreError};
 use mdle_wire::api::{MissionStatus, Progress};
 use mdle_wire::doc::{BankMode, Event, Execution, Outcome};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet, VecDeque};
 use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 use tokio::sync::{broadcast, mpsc, watch};
 
@@ -32,10 +40,13 @@ pub enum LiveMsg {
     Status(MissionStatus),
     /// Simulated time advanced.
     Progress(Progress),
-    /// A node ended.
-    Node(Box<Event>),
+    /// A node ended: its number (1 for the first node to end) and its event.
+    Node(u64, Arc<Event>),
     /// The mission's end is stored.
     Finished,
+    /// The server is shutting down: the mission stays `running` and runs
+    /// again after a restart.
+    Shutdown,
 }
 
 /// A mission that is queued or running in this process.
@@ -47,6 +58,11 @@ pub struct Live {
     pub events: broadcast::Sender<LiveMsg>,
     /// Whether a worker is simulating it.
     pub running: AtomicBool,
+    /// The last `SSE_BACKLOG` node events, numbered from 1, for late subscribers.
+    pub backlog: Mutex<VecDeque<(u64, Arc<Event>)>>,
+    /// The behavior names its control interrupt vector knows, once it runs
+    /// (`None` for a planner mission, whose behaviors are generated).
+    pub behaviors: OnceLock<Option<HashSet<String>>>,
 }
 
 /// Settings of the runner.
@@ -60,6 +76,8 @@ pub struct RunnerConfig {
     pub deadline: Duration,
     /// Caps of the engine.
     pub caps: Caps,
+    /// How long the end of a mission is retried when it cannot be stored.
+    pub finish_retry: Duration,
 }
 
 /// The queue, its workers and the registry of live missions.
@@ -72,11 +90,13 @@ pub struct Runner {
     shutdown: watch::Sender<bool>,
     /// Its settings.
     pub config: RunnerConfig,
+    /// The service's counters.
+    pub metrics: Arc<Metrics>,
 }
 
 impl Runner {
     /// A runner with an empty queue; call [`Runner::start`] to spawn its workers.
-    pub fn new(config: RunnerConfig) -> Arc<Runner> {
+    pub fn new(config: RunnerConfig, metrics: Arc<Metrics>) -> Arc<Runner> {
         let (tx, rx) = mpsc::channel(config.queue_capacity.max(1));
         Arc::new(Runner {
             tx,
@@ -85,18 +105,73 @@ impl Runner {
             queued: AtomicUsize::new(0),
             shutdown: watch::channel(false).0,
             config,
+            metrics,
         })
     }
 
     /// Spawns the workers.
+    /// Spawns the workers and the sweeper of orphaned missions.
     pub fn start(self: &Arc<Self>, store: Store) -> Vec<tokio::task::JoinHandle<()>> {
-        (0..self.config.workers)
+        let mut tasks: Vec<_> = (0..self.config.workers)
             .map(|_| {
                 let runner = self.clone();
                 let store = store.clone();
                 tokio::spawn(async move { runner.work(store).await })
             })
-            .collect()
+            .collect();
+        let runner = self.clone();
+        tasks.push(tokio::spawn(async move { runner.sweep(store).await }));
+        tasks
+    }
+
+    /// Every few seconds until shutdown: a mission stored as `running` that
+    /// is not live here (its worker gave up storing its end, or a write was
+    /// lost) is marked `failed`, or `cancelled` if a cancel is recorded for
+    /// it. A failed write is tried again at the next round.
+    async fn sweep(self: Arc<Self>, store: Store) {
+        let period = (self.config.finish_retry / 10)
+            .clamp(Duration::from_millis(100), Duration::from_secs(5));
+        let mut stop = self.shutdown.subscribe();
+        let mut suspects: HashSet<i64> = HashSet::new();
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep(period) => {}
+                _ = stop.wait_for(|s| *s) => return,
+            }
+            let Ok(running) = store.running_missions().await else {
+                continue;
+            };
+            // Seen orphaned twice in a row, so that a worker between its
+            // `start_mission` and its registration is never taken for one.
+            let mut now = HashSet::new();
+            for id in running {
+                if self.is_shutting_down() {
+                    return;
+                }
+                if self.live(id).is_some() {
+                    continue;
+                }
+                if suspects.contains(&id) {
+                    let message =
+                        "failed: no worker runs it any more (its end could not be stored)";
+                    match store.end_orphan(id, false, message).await {
+                        Ok(_) => {
+                            tracing::warn!(mission = id, "orphaned running mission marked failed");
+                            self.metrics
+                                .finish_abandoned
+                                .fetch_add(1, Ordering::Relaxed);
+                        }
+                        Err(e) => {
+                            tracing::warn!(mission = id, error = %e, "cannot mark an orphaned mission failed yet");
+                            now.insert(id);
+                        }
+                    }
+                } else {
+                    now.insert(id);
+                }
+            }
+            suspects = now;
+        }
     }
 
     /// Missions waiting for a worker.
@@ -139,6 +214,8 @@ impl Runner {
                     control: Arc::new(Control::new()),
                     events: broadcast::channel(1024).0,
                     running: AtomicBool::new(false),
+                    backlog: Mutex::new(VecDeque::new()),
+                    behaviors: OnceLock::new(),
                 })
             })
             .clone()
@@ -180,7 +257,7 @@ impl Runner {
         self.shutdown.send_replace(true);
         for l in self.live.lock().unwrap_or_else(|e| e.into_inner()).values() {
             l.control.cancel();
-            let _ = l.events.send(LiveMsg::Finished);
+            let _ = l.events.send(LiveMsg::Shutdown);
         }
     }
 
@@ -227,38 +304,50 @@ impl Runner {
         };
         let doc = match row.doc() {
             Ok(d) => d,
-            Err(e) => {
-                store.finish_mission(failed(e.to_string())).await?;
-                return Ok(());
-            }
+            Err(e) => return self.store_end(store, failed(e.to_string()), &live).await,
         };
         let mission = match resolve(store, &doc).await {
             Ok(resolved) => match document::prepare(&doc, &resolved) {
                 Ok(m) => m,
                 Err(e) => {
-                    store
-                        .finish_mission(failed(format!("invalid: {e}")))
-                        .await?;
-                    return Ok(());
+                    return self
+                        .store_end(store, failed(format!("invalid: {e}")), &live)
+                        .await
                 }
             },
             Err(e) => {
-                store
-                    .finish_mission(failed(format!("cannot resolve references: {e}")))
-                    .await?;
-                return Ok(());
+                return self
+                    .store_end(
+                        store,
+                        failed(format!("cannot resolve references: {e}")),
+                        &live,
+                    )
+                    .await
             }
         };
+        let names = mission.planner.is_none().then(|| {
+            mission
+                .plan
+                .iter()
+                .flat_map(|p| p.behaviors.iter().map(|b| b.name.clone()))
+                .chain(mission.civ.iter().map(|c| c.behavior.clone()))
+                .collect::<HashSet<String>>()
+        });
+        let _ = live.behaviors.set(names);
+        let (t0, dt) = (mission.start_time, mission.dt);
         let mut caps = self.config.caps.clone();
         caps.deadline = Some(Instant::now() + self.config.deadline);
         let control = live.control.clone();
-        let tx = live.events.clone();
+        let observed = live.clone();
         let max_time = doc.max_time;
         let bank_on = doc.bank == BankMode::Append;
+        let began = Instant::now();
+        self.metrics.busy_workers.fetch_add(1, Ordering::Relaxed);
         let joined = tokio::task::spawn_blocking(move || {
             std::panic::catch_unwind(AssertUnwindSafe(|| {
                 let mut observer = LiveObserver {
-                    tx,
+                    live: observed,
+                    nodes: 0,
                     last: Instant::now(),
                     max_time,
                 };
@@ -273,12 +362,31 @@ impl Runner {
             }))
         })
         .await;
+        self.metrics.busy_workers.fetch_sub(1, Ordering::Relaxed);
+        let wall = u64::try_from(began.elapsed().as_millis()).unwrap_or(u64::MAX);
+        self.metrics
+            .simulation_wall_millis
+            .fetch_add(wall, Ordering::Relaxed);
+        if let Ok(Ok((e, _))) = &joined {
+            let simulated = (e.final_time - t0).max(0.0);
+            if simulated.is_finite() && dt > 0.0 {
+                self.metrics
+                    .simulated_steps
+                    .fetch_add((simulated / dt).round() as u64, Ordering::Relaxed);
+                self.metrics
+                    .simulated_millis
+                    .fetch_add((simulated * 1e3).round() as u64, Ordering::Relaxed);
+            }
+        }
         if self.is_shutting_down() {
             // Cancelled by the shutdown: leave it `running` for the next start.
             return Ok(());
         }
         let finish = match joined {
-            Ok(Ok((execution, Ok(decisions)))) => finish_of(id, &doc, execution, decisions),
+            Ok(Ok((mut execution, Ok(decisions)))) => {
+                bound_result(&mut execution, mdle_wire::limits::MAX_RESULT_BYTES);
+                finish_of(id, &doc, execution, decisions)
+            }
             Ok(Ok((_, Err(e)))) => {
                 tracing::error!(mission = id, error = %e, "the bank rule failed");
                 failed(e.to_string())
@@ -297,11 +405,183 @@ impl Runner {
                 failed("internal error in the simulation".into())
             }
         };
-        let status = finish.status;
-        store.finish_mission(finish).await?;
-        let _ = live.events.send(LiveMsg::Status(status));
-        tracing::debug!(mission = id, status = status.as_str(), "mission ended");
-        Ok(())
+        self.store_end(store, finish, &live).await
+    }
+
+    /// Stores the end of a mission, retrying with backoff while the store
+    /// fails (a full disk): first the end as it is for `finish_retry`, then a
+    /// small `failed` end (no result) for as long again; a cancel asked
+    /// meanwhile makes it a `cancelled` end. If every try failed, the error
+    /// is returned and the sweeper marks the mission once a write succeeds.
+    async fn store_end(
+        &self,
+        store: &Store,
+        mut finish: Finish,
+        live: &Live,
+    ) -> Result<(), crate::store::StoreError> {
+        let id = finish.id;
+        let mut wait = Duration::from_millis(50);
+        let mut until = Instant::now() + self.config.finish_retry;
+        let mut degraded = false;
+        let mut cancelled = finish.status == MissionStatus::Cancelled;
+        let mut tries = 0u32;
+        loop {
+            // A cancel asked while the end could not be stored wins over it.
+            if tries > 0 && !cancelled && live.control.is_cancelled() {
+                cancelled = true;
+                finish = Finish {
+                    status: MissionStatus::Cancelled,
+                    outcome: Some(Outcome::Cancelled),
+                    message: Some("cancelled while its end could not be stored".into()),
+                    execution: None,
+                    decisions: Vec::new(),
+                    world_memory: None,
+                    bank_used: Vec::new(),
+                    id,
+                };
+            }
+            tries += 1;
+            match store.finish_mission(&mut finish).await {
+                Ok(_) => {
+                    if tries > 1 {
+                        tracing::info!(mission = id, tries, "mission end stored after retries");
+                    }
+                    let status = finish.status;
+                    let _ = live.events.send(LiveMsg::Status(status));
+                    tracing::debug!(mission = id, status = status.as_str(), "mission ended");
+                    return Ok(());
+                }
+                Err(e @ (StoreError::NotFound(_) | StoreError::Corrupt(_))) => return Err(e),
+                Err(e) => {
+                    self.metrics.finish_retries.fetch_add(1, Ordering::Relaxed);
+                    if self.is_shutting_down() {
+                        // Left `running`: the next start runs it again.
+                        return Err(e);
+                    }
+                    let now = Instant::now();
+                    if now >= until && degraded {
+                        tracing::error!(mission = id, error = %e, tries, "giving up storing the end of a mission; the sweeper will mark it");
+                        return Err(e);
+                    }
+                    if now >= until && !degraded && !cancelled {
+                        degraded = true;
+                        until = now + self.config.finish_retry;
+                        finish = Finish {
+                            status: MissionStatus::Failed,
+                            outcome: Some(Outcome::Error),
+                            message: Some(format!("its result could not be stored: {e}")),
+                            execution: None,
+                            decisions: Vec::new(),
+                            world_memory: None,
+                            bank_used: Vec::new(),
+                            id,
+                        };
+                    } else if now >= until {
+                        degraded = true;
+                        until = now + self.config.finish_retry;
+                    }
+                    tracing::warn!(mission = id, error = %e, tries, retry_in_ms = wait.as_millis() as u64, "cannot store the end of a mission; retrying");
+                    tokio::time::sleep(wait).await;
+                    wait = (wait * 2).min(Duration::from_secs(2));
+                }
+            }
+        }
+    }
+}
+
+/// Keeps the stored result of an execution within `max` bytes of JSON: the
+/// latest events are dropped first (the measures still count them), then
+/// the trajectory is thinned to every k-th sample (first and last kept); the
+/// message says what was left out.
+pub fn bound_result(e: &mut Execution, max: usize) {
+    let size = |v: &dyn erased::Json| v.json_len();
+    // (`&dyn` so that one closure measures events, samples and the rest.)
+    let events: Vec<usize> = e.events.iter().map(|ev| size(ev) + 1).collect();
+    let events_total: usize = events.iter().sum();
+    let trajectory = size(&e.trajectory);
+    let others = {
+        let events = std::mem::take(&mut e.events);
+        let trajectory = std::mem::take(&mut e.trajectory);
+        let n = size(&*e);
+        e.events = events;
+        e.trajectory = trajectory;
+        n
+    };
+    if others + trajectory + events_total <= max {
+        return;
+    }
+    let mut notes = Vec::new();
+    // Keep the trajectory whole when it fits in half the budget.
+    let trajectory_budget = (max / 2).max(max.saturating_sub(others + events_total));
+    if trajectory > trajectory_budget && e.trajectory.len() > 2 {
+        let k = trajectory.div_ceil(trajectory_budget.max(1)).max(2);
+        let n = e.trajectory.len();
+        let kept: Vec<[f64; 4]> = e
+            .trajectory
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % k == 0 || *i == n - 1)
+            .map(|(_, p)| *p)
+            .collect();
+        notes.push(format!(
+            "trajectory thinned from {n} to {} samples",
+            kept.len()
+        ));
+        e.trajectory = kept;
+    }
+    let used = others + size(&e.trajectory) + 256;
+    let budget = max.saturating_sub(used);
+    let mut total = 0;
+    let keep = events
+        .iter()
+        .take_while(|n| {
+            total += **n;
+            total <= budget
+        })
+        .count();
+    if keep < e.events.len() {
+        notes.push(format!(
+            "{} of {} events not stored",
+            e.events.len() - keep,
+            e.events.len()
+        ));
+        e.events.truncate(keep);
+    }
+    if !notes.is_empty() {
+        let note = format!(
+            "{} (a stored result is at most {} MiB)",
+            notes.join(", "),
+            max >> 20
+        );
+        e.message = Some(match e.message.take() {
+            Some(m) => format!("{m}; {note}"),
+            None => note,
+        });
+    }
+}
+
+/// Size of a value as JSON without building the text.
+mod erased {
+    /// Counts the bytes serde_json would write.
+    pub trait Json {
+        fn json_len(&self) -> usize;
+    }
+    impl<T: serde::Serialize> Json for T {
+        fn json_len(&self) -> usize {
+            let mut w = Counter(0);
+            let _ = serde_json::to_writer(&mut w, self);
+            w.0
+        }
+    }
+    struct Counter(usize);
+    impl std::io::Write for Counter {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0 += buf.len();
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
     }
 }
 
@@ -341,24 +621,37 @@ fn finish_of(
     }
 }
 
-/// Forwards the engine's progress to the mission's watchers.
+/// Forwards the engine's progress to the mission's watchers, and keeps the
+/// last node events for late subscribers.
 struct LiveObserver {
-    tx: broadcast::Sender<LiveMsg>,
+    live: Arc<Live>,
+    nodes: u64,
     last: Instant,
     max_time: f64,
 }
 
 impl Observer for LiveObserver {
     fn on_event(&mut self, event: &Event) {
-        if self.tx.receiver_count() > 0 {
-            let _ = self.tx.send(LiveMsg::Node(Box::new(event.clone())));
+        self.nodes += 1;
+        let event = Arc::new(event.clone());
+        {
+            let mut backlog = self.live.backlog.lock().unwrap_or_else(|e| e.into_inner());
+            if backlog.len() >= mdle_wire::limits::SSE_BACKLOG {
+                backlog.pop_front();
+            }
+            backlog.push_back((self.nodes, event.clone()));
+        }
+        if self.live.events.receiver_count() > 0 {
+            let _ = self.live.events.send(LiveMsg::Node(self.nodes, event));
         }
     }
 
     fn on_progress(&mut self, time: f64, state: &[f64]) {
-        if self.tx.receiver_count() > 0 && self.last.elapsed() >= Duration::from_millis(100) {
+        if self.live.events.receiver_count() > 0
+            && self.last.elapsed() >= Duration::from_millis(100)
+        {
             self.last = Instant::now();
-            let _ = self.tx.send(LiveMsg::Progress(Progress {
+            let _ = self.live.events.send(LiveMsg::Progress(Progress {
                 time,
                 state: state.to_vec(),
                 max_time: self.max_time,

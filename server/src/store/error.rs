@@ -15,12 +15,40 @@ pub enum StoreError {
     /// A stored JSON value that no longer decodes (a bug or a manual edit).
     #[error("corrupt stored value: {0}")]
     Corrupt(String),
+    /// The disk (or the database's size limit) is full: nothing was written.
+    #[error("database or disk is full")]
+    Full,
     /// The database failed (I/O, lock timeout, closed pool...).
     #[error("database error: {0}")]
-    Database(#[from] sqlx::Error),
+    Database(sqlx::Error),
     /// Applying the migrations failed.
     #[error("migration error: {0}")]
     Migrate(#[from] sqlx::migrate::MigrateError),
+}
+
+impl From<sqlx::Error> for StoreError {
+    /// `SQLITE_FULL` (13) becomes [`StoreError::Full`], so that callers can
+    /// answer 507 and retry instead of treating it as a bug.
+    fn from(e: sqlx::Error) -> Self {
+        if is_full(&e) {
+            StoreError::Full
+        } else {
+            StoreError::Database(e)
+        }
+    }
+}
+
+/// Whether SQLite reported `SQLITE_FULL` (its primary result code 13).
+fn is_full(e: &sqlx::Error) -> bool {
+    match e {
+        sqlx::Error::Database(d) => {
+            d.code()
+                .and_then(|c| c.parse::<i64>().ok())
+                .is_some_and(|c| c & 0xff == 13)
+                || d.message().contains("database or disk is full")
+        }
+        _ => false,
+    }
 }
 
 /// Result of the store.

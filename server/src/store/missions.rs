@@ -229,13 +229,31 @@ impl Store {
             .collect()
     }
 
-    /// A mission with everything it produced.
+    /// A mission with everything it produced: the stored execution (at most
+    /// `MAX_RESULT_BYTES`), its events, the first `BANK_LOG_IN_RESULT`
+    /// decisions of the bank log with the entries they name, and the count of
+    /// decisions by reason. At most `CONCURRENT_RESULT_READS` are assembled at
+    /// once (the others wait), so reading missions back holds a bounded amount
+    /// of memory.
     pub async fn mission_result(&self, id: i64) -> Result<MissionResult> {
+        let _permit = self.reads.acquire().await;
         let row = self.mission(id).await?;
         let execution = row.execution()?;
         let events = self.mission_events(id).await?;
-        let bank_log = self.bank_log(id).await?;
-        let mut promoted_ids: Vec<i64> = bank_log.iter().filter_map(|r| r.entry_id).collect();
+        let page = self
+            .bank_log_page(id, mdle_wire::limits::BANK_LOG_IN_RESULT, None)
+            .await?;
+        let bank_summary = if page.next.is_none() {
+            let mut counts = std::collections::BTreeMap::new();
+            for r in &page.items {
+                *counts.entry(r.reason.as_str().to_string()).or_insert(0) += 1;
+            }
+            counts
+        } else {
+            self.bank_log_summary(id).await?
+        };
+        let mut promoted_ids: Vec<i64> = page.items.iter().filter_map(|r| r.entry_id).collect();
+        promoted_ids.sort_unstable();
         promoted_ids.dedup();
         let promoted = self.bank_entries_by_ids(&promoted_ids).await?;
         let record = row.record()?;
@@ -253,7 +271,9 @@ impl Store {
             trajectory: e.trajectory,
             planner: e.planner,
             promoted,
-            bank_log,
+            bank_log: page.items,
+            bank_log_next: page.next,
+            bank_summary,
             world_id: record.world_id,
             alphabet_id: record.alphabet_id,
             document: row.doc()?,
@@ -263,8 +283,10 @@ impl Store {
         })
     }
 
-    /// The stored execution of a mission with its events, if it ran.
+    /// The stored execution of a mission with its events, if it ran (bounded
+    /// as [`Store::mission_result`]).
     pub async fn mission_execution(&self, id: i64) -> Result<Option<Execution>> {
+        let _permit = self.reads.acquire().await;
         let row = self.mission(id).await?;
         match row.execution()? {
             Some(mut e) => {
@@ -305,15 +327,46 @@ impl Store {
 
     /// Writes the end of a mission in one transaction: status, result, events,
     /// the bank decisions (deduplicated), the world memory and `times_used`.
-    pub async fn finish_mission(&self, f: Finish) -> Result<Vec<AppliedDecision>> {
-        // Every statement is a round trip to the writer's thread, and the writer
-        // serves every submission too: the status and the events take two.
-        let mut tx = self.writer.begin().await?;
-        let mut execution = f.execution;
-        let events = execution
+    ///
+    /// Nothing is written when it fails (the transaction rolls back), so the
+    /// caller may retry with the same `f` (its events are put back).
+    pub async fn finish_mission(&self, f: &mut Finish) -> Result<Vec<AppliedDecision>> {
+        let events = f
+            .execution
             .as_mut()
             .map(|e| std::mem::take(&mut e.events))
             .unwrap_or_default();
+        let r = self.finish_tx(f, &events).await;
+        if let Some(e) = f.execution.as_mut() {
+            e.events = events;
+        }
+        r
+    }
+
+    /// One try of [`Store::finish_mission`]. When any statement or the commit
+    /// fails, the writer connection is closed (the pool opens a fresh one):
+    /// after `SQLITE_FULL` SQLite may have rolled the transaction back on its
+    /// own, and a connection whose driver still counts it open would nest
+    /// the next transaction in a savepoint that is never committed.
+    async fn finish_tx(&self, f: &Finish, events: &[Event]) -> Result<Vec<AppliedDecision>> {
+        let mut conn = self.writer.acquire().await?;
+        let r = Self::finish_on(&mut conn, f, events).await;
+        if r.is_err() {
+            let _ = conn.close().await;
+        }
+        r
+    }
+
+    async fn finish_on(
+        conn: &mut sqlx::pool::PoolConnection<Sqlite>,
+        f: &Finish,
+        events: &[Event],
+    ) -> Result<Vec<AppliedDecision>> {
+        use sqlx::Connection;
+        // Every statement is a round trip to the writer's thread, and the writer
+        // serves every submission too: the status and the events take two.
+        let mut tx = conn.begin().await?;
+        let execution = &f.execution;
         let row = sqlx::query(
             "UPDATE missions SET status = ?, outcome = ?, message = ?, result = ?, \
              finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ? \
@@ -379,17 +432,17 @@ impl Store {
 
     /// After a restart: missions left `queued` or `running` are queued again,
     /// except those already started `max_attempts` times, which are marked
-    /// failed. Returns the ids to run, oldest first.
+    /// failed (each logged as a warning). Returns the ids to run, oldest first.
     pub async fn recover(&self, max_attempts: i64) -> Result<Vec<i64>> {
         let mut tx = self.writer.begin().await?;
-        sqlx::query(
+        let abandoned = sqlx::query(
             "UPDATE missions SET status = 'failed', outcome = 'error', \
              message = 'abandoned: the server stopped while it ran, ' || attempts || ' times', \
              finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE status = 'running' AND attempts >= ?",
+             WHERE status = 'running' AND attempts >= ? RETURNING id, attempts",
         )
         .bind(max_attempts)
-        .execute(&mut *tx)
+        .fetch_all(&mut *tx)
         .await?;
         let rows = sqlx::query(
             "UPDATE missions SET status = 'queued', started_at = NULL \
@@ -398,6 +451,14 @@ impl Store {
         .fetch_all(&mut *tx)
         .await?;
         tx.commit().await?;
+        for r in &abandoned {
+            let (id, attempts): (i64, i64) = (r.get(0), r.get(1));
+            tracing::warn!(
+                mission = id,
+                attempts,
+                "mission marked failed: the server stopped while it ran, {attempts} times"
+            );
+        }
         let mut ids: Vec<i64> = rows.iter().map(|r| r.get(0)).collect();
         ids.sort_unstable();
         Ok(ids)
@@ -420,7 +481,7 @@ fn foreign_key_conflict(e: sqlx::Error) -> StoreError {
         sqlx::Error::Database(d) if d.message().contains("FOREIGN KEY") => {
             StoreError::Conflict("a referenced world or alphabet does not exist".into())
         }
-        _ => StoreError::Database(e),
+        _ => StoreError::from(e),
     }
 }
 

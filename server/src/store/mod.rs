@@ -33,11 +33,13 @@ mod codec;
 mod decisions;
 mod error;
 mod missions;
+mod ops;
 mod resources;
 
 pub use decisions::AppliedDecision;
 pub use error::{Result, StoreError};
 pub use missions::{Finish, MissionRow};
+pub use ops::Stats;
 
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::SqlitePool;
@@ -54,6 +56,8 @@ pub struct Store {
     reader: SqlitePool,
     /// The insert batcher of new missions (see [`Store::insert_mission`]).
     inserts: tokio::sync::mpsc::Sender<missions::NewMission>,
+    /// Mission results assembled at once (`CONCURRENT_RESULT_READS`).
+    reads: std::sync::Arc<tokio::sync::Semaphore>,
 }
 
 /// Submissions that may wait for the insert batcher.
@@ -113,6 +117,9 @@ impl Store {
             writer,
             reader,
             inserts,
+            reads: std::sync::Arc::new(tokio::sync::Semaphore::new(
+                mdle_wire::limits::CONCURRENT_RESULT_READS,
+            )),
         }
     }
 

@@ -1,0 +1,143 @@
+//! What operations need of the store: counts for `/metrics`, the bank log of a
+//! mission by pages, and the repair of missions left `running` without a
+//! worker (docs/limits.md, "Faults").
+
+use super::codec::{from_json, from_name, id_cursor, parse_id_cursor};
+use super::error::Result;
+use super::Store;
+use mdle_wire::api::{BankLogRow, Page};
+use mdle_wire::doc::{DecisionReason, EntryKind};
+use sqlx::Row;
+use std::collections::BTreeMap;
+
+/// Counts read by `GET /metrics`.
+#[derive(Clone, Debug, Default)]
+pub struct Stats {
+    /// Missions by (status, outcome).
+    pub missions: Vec<(String, Option<String>, i64)>,
+    /// Bank entries by kind.
+    pub bank: Vec<(String, i64)>,
+    /// Decisions of the bank rule by reason.
+    pub decisions: Vec<(String, i64)>,
+}
+
+impl Store {
+    /// Missions by status and outcome, bank entries by kind, decisions by reason.
+    pub async fn stats(&self) -> Result<Stats> {
+        let missions = sqlx::query(
+            "SELECT status, outcome, COUNT(*) FROM missions GROUP BY status, outcome \
+             ORDER BY status, outcome",
+        )
+        .fetch_all(&self.reader)
+        .await?
+        .iter()
+        .map(|r| (r.get(0), r.get(1), r.get(2)))
+        .collect();
+        let bank =
+            sqlx::query("SELECT kind, COUNT(*) FROM bank_entries GROUP BY kind ORDER BY kind")
+                .fetch_all(&self.reader)
+                .await?
+                .iter()
+                .map(|r| (r.get(0), r.get(1)))
+                .collect();
+        let decisions =
+            sqlx::query("SELECT reason, COUNT(*) FROM bank_log GROUP BY reason ORDER BY reason")
+                .fetch_all(&self.reader)
+                .await?
+                .iter()
+                .map(|r| (r.get(0), r.get(1)))
+                .collect();
+        Ok(Stats {
+            missions,
+            bank,
+            decisions,
+        })
+    }
+
+    /// One page of the bank log of a mission, in decision order.
+    pub async fn bank_log_page(
+        &self,
+        mission_id: i64,
+        limit: u32,
+        cursor: Option<&str>,
+    ) -> Result<Page<BankLogRow>> {
+        let after = cursor.map(parse_id_cursor).transpose()?.unwrap_or(0);
+        let rows = sqlx::query(
+            "SELECT id, mission_id, kind, name, path, reason, message, entry_id, created_at \
+             FROM bank_log WHERE mission_id = ? AND id > ? ORDER BY id LIMIT ?",
+        )
+        .bind(mission_id)
+        .bind(after)
+        .bind(i64::from(limit) + 1)
+        .fetch_all(&self.reader)
+        .await?;
+        let mut items = rows
+            .iter()
+            .map(|r| {
+                Ok(BankLogRow {
+                    id: r.get(0),
+                    mission_id: r.get(1),
+                    kind: from_name("entry kind", r.get(2), EntryKind::parse)?,
+                    name: r.get(3),
+                    path: from_json("bank log path", r.get::<&str, _>(4))?,
+                    reason: from_name("bank log reason", r.get(5), DecisionReason::parse)?,
+                    message: r.get(6),
+                    entry_id: r.get(7),
+                    created_at: r.get(8),
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let next = if items.len() > limit as usize {
+            items.truncate(limit as usize);
+            items.last().map(|r| id_cursor(r.id))
+        } else {
+            None
+        };
+        Ok(Page { items, next })
+    }
+
+    /// How many decisions of each reason the bank rule took on a mission.
+    pub async fn bank_log_summary(&self, mission_id: i64) -> Result<BTreeMap<String, i64>> {
+        Ok(sqlx::query(
+            "SELECT reason, COUNT(*) FROM bank_log WHERE mission_id = ? GROUP BY reason",
+        )
+        .bind(mission_id)
+        .fetch_all(&self.reader)
+        .await?
+        .iter()
+        .map(|r| (r.get(0), r.get(1)))
+        .collect())
+    }
+
+    /// Ids of the missions stored as `running`.
+    pub async fn running_missions(&self) -> Result<Vec<i64>> {
+        Ok(
+            sqlx::query_scalar("SELECT id FROM missions WHERE status = 'running' ORDER BY id")
+                .fetch_all(&self.writer)
+                .await?,
+        )
+    }
+
+    /// Ends a mission still `running` that no worker runs any more: `failed`
+    /// with `message`, or `cancelled` when a cancel was asked. `false` if it
+    /// was not running.
+    pub async fn end_orphan(&self, id: i64, cancelled: bool, message: &str) -> Result<bool> {
+        let (status, outcome) = if cancelled {
+            ("cancelled", "cancelled")
+        } else {
+            ("failed", "error")
+        };
+        let r = sqlx::query(
+            "UPDATE missions SET status = ?, outcome = ?, message = ?, \
+             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
+             WHERE id = ? AND status = 'running'",
+        )
+        .bind(status)
+        .bind(outcome)
+        .bind(message)
+        .bind(id)
+        .execute(&self.writer)
+        .await?;
+        Ok(r.rows_affected() == 1)
+    }
+}
