@@ -3,8 +3,10 @@
 //!
 //! - [`engine`]: the crate `mdle-engine`, pure (no HTTP, SQL or async): the language, execution, bank rule;
 //! - [`store`]: every SQL statement of the service;
-//! - [`service`]: the axum router, the mission workers and [`launch`].
+//! - [`service`]: the axum router, the mission workers and [`launch`];
+//! - [`logging`]: the log formats of the binary.
 
+pub mod logging;
 pub mod service;
 pub mod store;
 

@@ -4,10 +4,13 @@
 use clap::{Parser, Subcommand};
 use mdle_server::engine::mission::{self, RunOptions};
 use mdle_server::engine::{bounds, document, svg};
+use mdle_server::logging::{self, LogFormat};
 use mdle_server::Config;
 use mdle_wire::doc::MissionDoc;
+use mdle_wire::limits;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -20,6 +23,9 @@ struct Cli {
     command: Option<Command>,
     #[command(flatten)]
     serve: ServeArgs,
+    /// Log lines as text or one JSON object per line (on stderr; colour only on a terminal).
+    #[arg(long, env = "MDLE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text, global = true)]
+    log_format: LogFormat,
 }
 
 #[derive(Subcommand, Debug)]
@@ -56,18 +62,66 @@ struct ServeArgs {
     /// Wall-clock budget of one simulation, seconds.
     #[arg(long, env = "MDLE_MISSION_DEADLINE", default_value_t = 60)]
     mission_deadline: u64,
+    /// Time until a response starts, seconds (then 503 `timeout`).
+    #[arg(long, env = "MDLE_REQUEST_TIMEOUT", default_value_t = limits::DEFAULT_REQUEST_TIMEOUT_S as f64)]
+    request_timeout: f64,
+    /// Longest wait of `?wait=true`, seconds (then 202).
+    #[arg(long, env = "MDLE_WAIT_TIMEOUT", default_value_t = limits::DEFAULT_WAIT_TIMEOUT_S as f64)]
+    wait_timeout: f64,
+    /// Largest request body, bytes (then 413).
+    #[arg(long, env = "MDLE_BODY_LIMIT", default_value_t = limits::BODY_LIMIT)]
+    body_limit: usize,
+    /// Time to receive a whole request body, seconds (then 408 `body_timeout`).
+    #[arg(long, env = "MDLE_BODY_TIMEOUT", default_value_t = limits::DEFAULT_BODY_TIMEOUT_S as f64)]
+    body_timeout: f64,
+    /// Requests in flight before new ones get 503 `overloaded`.
+    #[arg(long, env = "MDLE_MAX_IN_FLIGHT", default_value_t = limits::DEFAULT_MAX_IN_FLIGHT)]
+    max_in_flight: usize,
+    /// Open connections served at once (one more gets 503 `too_many_connections`).
+    #[arg(long, env = "MDLE_MAX_CONNECTIONS", default_value_t = limits::DEFAULT_MAX_CONNECTIONS)]
+    max_connections: usize,
+    /// Time to receive a whole request head once the server waits for one, seconds.
+    #[arg(long, env = "MDLE_HEADER_TIMEOUT", default_value_t = limits::DEFAULT_HEADER_TIMEOUT_S as f64)]
+    header_timeout: f64,
+    /// A connection with no request running and no byte moved this long is closed, seconds.
+    #[arg(long, env = "MDLE_IDLE_TIMEOUT", default_value_t = limits::DEFAULT_IDLE_TIMEOUT_S as f64)]
+    idle_timeout: f64,
+    /// How long the end of a mission is retried when it cannot be stored (a full disk), seconds.
+    #[arg(long, env = "MDLE_FINISH_RETRY", default_value_t = limits::DEFAULT_FINISH_RETRY_S as f64)]
+    finish_retry: f64,
+    /// An origin allowed by CORS (repeat, or comma-separated; `*` for any). None: no CORS.
+    #[arg(long = "cors-origin", env = "MDLE_CORS_ORIGINS", value_delimiter = ',')]
+    cors_origins: Vec<String>,
+}
+
+/// Seconds as a duration, at least 1 ms (a bad value is refused by [`seconds_ok`]).
+fn secs(v: f64) -> Duration {
+    Duration::from_secs_f64(v.clamp(0.001, 1e7))
+}
+
+/// The first timeout that is not a positive number of seconds.
+fn seconds_ok(args: &ServeArgs) -> Result<(), String> {
+    for (name, v) in [
+        ("--request-timeout", args.request_timeout),
+        ("--wait-timeout", args.wait_timeout),
+        ("--body-timeout", args.body_timeout),
+        ("--header-timeout", args.header_timeout),
+        ("--idle-timeout", args.idle_timeout),
+        ("--finish-retry", args.finish_retry),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!(
+                "{name} must be a positive number of seconds, got {v}"
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[tokio::main]
 async fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,sqlx=warn,tower_http=info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
     let cli = Cli::parse();
+    logging::init(cli.log_format, "info,sqlx=warn,tower_http=info");
     match cli.command {
         Some(Command::Run { file, svg }) => run_file(&file, svg.as_deref()),
         Some(Command::Serve(args)) => serve(args).await,
@@ -76,12 +130,34 @@ async fn main() -> ExitCode {
 }
 
 async fn serve(args: ServeArgs) -> ExitCode {
+    if let Err(e) = seconds_ok(&args) {
+        eprintln!("mdle-server: {e}");
+        return ExitCode::FAILURE;
+    }
+    let defaults = Config::default();
     let mut config = Config {
         database_url: args.database,
         token: args.token.filter(|t| !t.is_empty()),
         queue_capacity: args.queue,
         mission_deadline: std::time::Duration::from_secs(args.mission_deadline.max(1)),
-        ..Config::default()
+        request_timeout: secs(args.request_timeout),
+        wait_timeout: secs(args.wait_timeout),
+        body_limit: args.body_limit.max(1),
+        body_timeout: secs(args.body_timeout),
+        max_in_flight: args.max_in_flight.max(1),
+        connections: mdle_server::service::serve::ConnLimits {
+            max_connections: args.max_connections.max(1),
+            header_timeout: secs(args.header_timeout),
+            idle_timeout: secs(args.idle_timeout),
+        },
+        finish_retry: secs(args.finish_retry),
+        cors_origins: args
+            .cors_origins
+            .into_iter()
+            .map(|o| o.trim().to_string())
+            .filter(|o| !o.is_empty())
+            .collect(),
+        ..defaults
     };
     if let Some(w) = args.workers {
         config.workers = w.max(1);

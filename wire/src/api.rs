@@ -59,6 +59,40 @@ pub struct Health {
     pub queue_capacity: usize,
     /// Number of simulation workers.
     pub workers: usize,
+    /// `ok` when the database answered (otherwise the check answers 503).
+    #[serde(default)]
+    pub database: String,
+}
+
+/// `GET /readyz`: whether the service takes missions now.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Readiness {
+    /// `ready`, or `not_ready` (answered with 503).
+    pub status: String,
+    /// Why it is not ready (`database_unavailable`, `shutting_down`, `queue_full`), empty when ready.
+    #[serde(default)]
+    pub reasons: Vec<String>,
+}
+
+/// What `POST /v1/missions/{id}/cancel` will do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CancelState {
+    /// It was queued: it is `cancelled` now.
+    Cancelled,
+    /// It is running: its worker stops it at its next step and it ends `cancelled`.
+    Cancelling,
+}
+
+/// The answer of `POST /v1/missions/{id}/cancel` (202).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CancelAnswer {
+    /// The mission.
+    pub id: i64,
+    /// What happens.
+    pub status: CancelState,
+    /// For a human.
+    pub message: String,
 }
 
 /// Where a mission is in its life.
@@ -136,15 +170,28 @@ pub struct MissionResult {
     /// Mission time at the end.
     pub final_time: f64,
     /// Every executed node, in the order they ended.
+    #[serde(default)]
     pub events: Vec<Event>,
     /// `[time, x, y, theta]` samples.
+    #[serde(default)]
     pub trajectory: Vec<[f64; 4]>,
     /// Planner missions: generated partial plans, obstacle-free disks, reuse.
+    #[serde(default)]
     pub planner: Option<crate::planner::PlannerReport>,
-    /// Bank entries this mission promoted (new or deduplicated), as stored now.
+    /// Bank entries named by the decisions in `bank_log` (new or deduplicated), as stored now.
+    #[serde(default)]
     pub promoted: Vec<BankEntry>,
-    /// Every decision of the bank rule on this mission, also the refusals.
+    /// The first decisions of the bank rule on this mission (at most
+    /// `BANK_LOG_IN_RESULT`), also the refusals; the rest by pages from
+    /// `/v1/missions/{id}/bank_log`.
+    #[serde(default)]
     pub bank_log: Vec<BankLogRow>,
+    /// The cursor of the rest of the bank log, `null` when `bank_log` is all of it.
+    #[serde(default)]
+    pub bank_log_next: Option<String>,
+    /// Number of decisions by reason (`promoted`, `duplicate`, refusals), over the whole log.
+    #[serde(default)]
+    pub bank_summary: std::collections::BTreeMap<String, i64>,
     /// The stored world it used.
     pub world_id: Option<i64>,
     /// The stored alphabet it used.

@@ -75,10 +75,14 @@ impl RawBody {
 pub use mdle_wire::limits::BODY_LIMIT;
 
 fn body_rejection(r: BytesRejection) -> ApiError {
+    let text = r.body_text();
     if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
         ApiError::PayloadTooLarge(BODY_LIMIT)
+    } else if text.contains("within the designated timeout") {
+        // tower-http's request-body timeout (see `router`).
+        ApiError::BodyTimeout
     } else {
-        ApiError::bad_request("bad_body", r.body_text())
+        ApiError::bad_request("bad_body", text)
     }
 }
 
@@ -104,7 +108,16 @@ pub fn check_json_content_type(headers: &HeaderMap) -> Result<(), ApiError> {
 }
 
 /// Parses JSON text: syntax errors are 400, shape errors 422 naming the field.
+/// Every body of the API is an object: serde would read a struct from an
+/// array too (`["m", ...]` by field order), so anything else is a 422 first.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    match bytes.iter().find(|b| !b.is_ascii_whitespace()) {
+        Some(b'{') | None => {}
+        Some(_) if serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok() => {
+            return Err(ApiError::invalid("", "the body must be a JSON object"));
+        }
+        Some(_) => {}
+    }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value = serde_path_to_error::deserialize(&mut de);
     if value.is_ok() {

@@ -4,20 +4,23 @@
 
 pub mod error;
 pub mod extract;
+pub mod observe;
 pub mod resolve;
 mod routes;
 pub mod routing;
 pub mod runner;
+pub mod serve;
 
 use crate::engine::ksm::Caps;
 use crate::store::{Store, StoreError};
 use axum::error_handling::HandleErrorLayer;
-use axum::extract::{DefaultBodyLimit, MatchedPath, Request, State};
+use axum::extract::{DefaultBodyLimit, Request, State};
 use axum::http::{header, Method, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::Router;
 use error::ApiError;
+use mdle_wire::limits;
 use routing::Routes;
 use runner::{Runner, RunnerConfig};
 use std::future::Future;
@@ -26,7 +29,9 @@ use std::time::Duration;
 use tower::limit::GlobalConcurrencyLimitLayer;
 use tower::{BoxError, ServiceBuilder};
 use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::trace::TraceLayer;
+use tower_http::compression::CompressionLayer;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::timeout::RequestBodyTimeoutLayer;
 
 /// Settings of the service.
 #[derive(Clone, Debug)]
@@ -49,6 +54,16 @@ pub struct Config {
     pub max_in_flight: usize,
     /// Caps of the engine on one simulation (the contract's limits by default).
     pub caps: Caps,
+    /// Largest request body, bytes (default 4 MiB).
+    pub body_limit: usize,
+    /// Time to receive a complete request body (default 30 s, then 408).
+    pub body_timeout: Duration,
+    /// Open connections, header and idle timeouts.
+    pub connections: serve::ConnLimits,
+    /// How long the end of a mission is retried when it cannot be stored (default 60 s).
+    pub finish_retry: Duration,
+    /// Origins allowed by CORS (none by default: no CORS headers).
+    pub cors_origins: Vec<String>,
 }
 
 impl Default for Config {
@@ -61,10 +76,19 @@ impl Default for Config {
                 .unwrap_or(2),
             queue_capacity: 64,
             mission_deadline: Duration::from_secs(mdle_wire::limits::DEFAULT_MISSION_DEADLINE_S),
-            wait_timeout: Duration::from_secs(30),
-            request_timeout: Duration::from_secs(60),
-            max_in_flight: 512,
+            wait_timeout: Duration::from_secs(limits::DEFAULT_WAIT_TIMEOUT_S),
+            request_timeout: Duration::from_secs(limits::DEFAULT_REQUEST_TIMEOUT_S),
+            max_in_flight: limits::DEFAULT_MAX_IN_FLIGHT,
             caps: Caps::default(),
+            body_limit: limits::BODY_LIMIT,
+            body_timeout: Duration::from_secs(limits::DEFAULT_BODY_TIMEOUT_S),
+            connections: serve::ConnLimits {
+                max_connections: limits::DEFAULT_MAX_CONNECTIONS,
+                header_timeout: Duration::from_secs(limits::DEFAULT_HEADER_TIMEOUT_S),
+                idle_timeout: Duration::from_secs(limits::DEFAULT_IDLE_TIMEOUT_S),
+            },
+            finish_retry: Duration::from_secs(limits::DEFAULT_FINISH_RETRY_S),
+            cors_origins: Vec::new(),
         }
     }
 }
@@ -78,6 +102,8 @@ pub struct AppState {
     pub runner: Arc<Runner>,
     /// The settings.
     pub config: Arc<Config>,
+    /// The counters of `/metrics`.
+    pub metrics: Arc<observe::Metrics>,
 }
 
 /// Every route of the service, recorded as it is built: [`router`] serves
@@ -86,6 +112,8 @@ pub struct AppState {
 pub fn api() -> Routes<AppState> {
     Routes::new()
         .get("/healthz", routes::health)
+        .get("/readyz", routes::ready)
+        .get("/metrics", observe::metrics)
         .get("/openapi.yaml", routes::openapi)
         .post("/v1/alphabets", routes::create_alphabet)
         .get("/v1/alphabets", routes::list_alphabets)
@@ -97,6 +125,7 @@ pub fn api() -> Routes<AppState> {
         .get("/v1/missions", routes::list_missions)
         .get("/v1/missions/{id}", routes::get_mission)
         .get("/v1/missions/{id}/events", routes::mission_events)
+        .get("/v1/missions/{id}/bank_log", routes::mission_bank_log)
         .post("/v1/missions/{id}/civ", routes::mission_civ)
         .post("/v1/missions/{id}/cancel", routes::cancel_mission)
         .get("/v1/missions/{id}/trajectory.svg", routes::mission_svg)
@@ -118,32 +147,73 @@ pub const OPENAPI: &str = include_str!("../../../openapi.yaml");
 pub fn router(state: AppState) -> Router {
     let config = state.config.clone();
     // Routes only through `api()`, so that its table stays the router's.
-    api()
+    let router = api()
         .into_router()
         .fallback(routes::no_route)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(middleware::from_fn_with_state(state.clone(), auth))
-        .layer(DefaultBodyLimit::max(extract::BODY_LIMIT))
-        .with_state(state)
+        .layer(DefaultBodyLimit::max(config.body_limit))
+        .layer(RequestBodyTimeoutLayer::new(config.body_timeout))
         .layer(
             ServiceBuilder::new()
                 .layer(CatchPanicLayer::custom(panic_response))
-                .layer(TraceLayer::new_for_http().make_span_with(request_span))
                 .layer(HandleErrorLayer::new(overloaded))
                 .load_shed()
                 .layer(GlobalConcurrencyLimitLayer::new(config.max_in_flight))
                 .timeout(config.request_timeout)
                 .layer(middleware::map_response(json_errors)),
         )
+        // Outermost of the route layers: sees every answer, the 503s of the
+        // layers above included, and the matched route.
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            observe::request_context,
+        ))
+        .with_state(state)
+        // gzip or br by `Accept-Encoding`; tower-http's default predicate
+        // leaves out small bodies, images (SVG excepted) and event streams.
+        .layer(CompressionLayer::new());
+    match cors(&config.cors_origins) {
+        Some(layer) => router.layer(layer),
+        None => router,
+    }
 }
 
-fn request_span(req: &Request) -> tracing::Span {
-    let path = req
-        .extensions()
-        .get::<MatchedPath>()
-        .map(MatchedPath::as_str)
-        .unwrap_or("(unrouted)");
-    tracing::info_span!("request", method = %req.method(), path)
+/// CORS for the configured origins (`*` allows any); `None` without origins.
+fn cors(origins: &[String]) -> Option<CorsLayer> {
+    if origins.is_empty() {
+        return None;
+    }
+    let allow = if origins.iter().any(|o| o == "*") {
+        AllowOrigin::any()
+    } else {
+        AllowOrigin::list(
+            origins
+                .iter()
+                .filter_map(|o| axum::http::HeaderValue::from_str(o).ok()),
+        )
+    };
+    Some(
+        CorsLayer::new()
+            .allow_origin(allow)
+            .allow_methods([Method::GET, Method::POST, Method::OPTIONS])
+            .allow_headers([
+                header::CONTENT_TYPE,
+                header::AUTHORIZATION,
+                header::IF_NONE_MATCH,
+                axum::http::HeaderName::from_static("idempotency-key"),
+                axum::http::HeaderName::from_static(observe::REQUEST_ID),
+                axum::http::HeaderName::from_static("last-event-id"),
+            ])
+            .expose_headers([
+                header::LOCATION,
+                header::ETAG,
+                header::RETRY_AFTER,
+                axum::http::HeaderName::from_static(observe::REQUEST_ID),
+                axum::http::HeaderName::from_static("idempotent-replayed"),
+            ])
+            .max_age(Duration::from_secs(600)),
+    )
 }
 
 async fn overloaded(err: BoxError) -> ApiError {
@@ -213,13 +283,20 @@ async fn auth(State(state): State<AppState>, req: Request, next: Next) -> Respon
                 .headers()
                 .get(header::AUTHORIZATION)
                 .and_then(|v| v.to_str().ok())
-                .and_then(|v| v.strip_prefix("Bearer "));
+                .and_then(bearer);
             if !given.is_some_and(|g| constant_time_eq(g.as_bytes(), token.as_bytes())) {
                 return ApiError::Unauthorized.into_response();
             }
         }
     }
     next.run(req).await
+}
+
+/// The token of an `Authorization: Bearer <token>` header; the scheme name is
+/// case-insensitive (RFC 9110 §11.1), spaces around the token are ignored.
+fn bearer(v: &str) -> Option<&str> {
+    let (scheme, token) = v.trim_start().split_once(' ')?;
+    scheme.eq_ignore_ascii_case("bearer").then(|| token.trim())
 }
 
 fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
@@ -247,12 +324,17 @@ pub async fn launch(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), LaunchError> {
     let store = Store::connect(&config.database_url).await?;
-    let runner = Runner::new(RunnerConfig {
-        workers: config.workers,
-        queue_capacity: config.queue_capacity,
-        deadline: config.mission_deadline,
-        caps: config.caps.clone(),
-    });
+    let metrics = Arc::new(observe::Metrics::default());
+    let runner = Runner::new(
+        RunnerConfig {
+            workers: config.workers,
+            queue_capacity: config.queue_capacity,
+            deadline: config.mission_deadline,
+            caps: config.caps.clone(),
+            finish_retry: config.finish_retry,
+        },
+        metrics.clone(),
+    );
     let recovered = store.recover(runner::MAX_ATTEMPTS).await?;
     let workers = runner.start(store.clone());
     if !recovered.is_empty() {
@@ -266,10 +348,12 @@ pub async fn launch(
             }
         });
     }
+    let limits = config.connections;
     let state = AppState {
         store: store.clone(),
         runner: runner.clone(),
         config: Arc::new(config),
+        metrics: metrics.clone(),
     };
     let app = router(state);
     tracing::info!(addr = ?listener.local_addr().ok(), "serving");
@@ -280,9 +364,15 @@ pub async fn launch(
         // Ends the simulations and the event streams, so that draining finishes.
         stopping.shutdown();
     };
-    let served = axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown)
-        .await;
+    let served = serve::serve(
+        listener,
+        app,
+        limits,
+        metrics,
+        shutdown,
+        Duration::from_secs(30),
+    )
+    .await;
     runner.shutdown();
     for w in workers {
         let _ = tokio::time::timeout(Duration::from_secs(10), w).await;

@@ -15,7 +15,10 @@ use axum::response::sse::{Event as SseEvent, KeepAlive, KeepAliveStream, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use futures::stream::{self, BoxStream, StreamExt};
-use mdle_wire::api::{BankQuery, CivRequest, Health, MissionStatus, ReplayRequest, StatusEvent};
+use mdle_wire::api::{
+    BankQuery, CancelAnswer, CancelState, CivRequest, Health, MissionStatus, Readiness,
+    ReplayRequest, StatusEvent,
+};
 use mdle_wire::doc::{AlphabetDoc, BankMode, Execution, GoalDoc, MissionDoc, WorldDoc};
 use serde::Deserialize;
 use std::convert::Infallible;
@@ -90,13 +93,106 @@ pub async fn health(State(s): State<AppState>) -> ApiResult<Json<Health>> {
         queued: s.runner.queued(),
         queue_capacity: s.runner.config.queue_capacity,
         workers: s.runner.config.workers,
+        database: "ok".into(),
     }))
 }
 
-/// `GET /openapi.yaml`.
-pub async fn openapi() -> impl IntoResponse {
-    ([(header::CONTENT_TYPE, "application/yaml")], OPENAPI)
+/// `GET /readyz`: 200 when the service takes missions now (the database
+/// answers, it is not shutting down, the queue has room), else 503 with the reasons.
+pub async fn ready(State(s): State<AppState>) -> Response {
+    let mut reasons = Vec::new();
+    if s.store.ping().await.is_err() {
+        reasons.push("database_unavailable".to_string());
+    }
+    if s.runner.is_shutting_down() {
+        reasons.push("shutting_down".to_string());
+    }
+    if s.runner.queued() >= s.runner.config.queue_capacity {
+        reasons.push("queue_full".to_string());
+    }
+    let status = if reasons.is_empty() {
+        StatusCode::OK
+    } else {
+        StatusCode::SERVICE_UNAVAILABLE
+    };
+    let body = Readiness {
+        status: if reasons.is_empty() {
+            "ready"
+        } else {
+            "not_ready"
+        }
+        .into(),
+        reasons,
+    };
+    let mut r = (status, Json(body)).into_response();
+    if status != StatusCode::OK {
+        r.headers_mut()
+            .insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+    }
+    r
 }
+
+/// `GET /openapi.yaml`: the contract, always as YAML text (whatever `Accept` asks).
+pub async fn openapi() -> impl IntoResponse {
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/yaml"),
+        )],
+        OPENAPI,
+    )
+}
+
+/// A weak entity tag of a body (FNV-1a, 64 bits): equal bodies, equal tags.
+fn etag_of(body: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in body {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("W/\"{h:016x}-{}\"", body.len())
+}
+
+/// Whether `If-None-Match` names `tag` (weak comparison, `*` matches any).
+fn none_match(headers: &HeaderMap, tag: &str) -> bool {
+    headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .map(|t| t.trim())
+        .any(|t| t == "*" || t.trim_start_matches("W/") == tag.trim_start_matches("W/"))
+}
+
+/// A 200 with `ETag` and `Cache-Control`, or a 304 when the client's copy is current.
+fn tagged(
+    headers: &HeaderMap,
+    body: Vec<u8>,
+    content_type: &'static str,
+    cache: &'static str,
+) -> Response {
+    let tag = etag_of(&body);
+    let mut r = if none_match(headers, &tag) {
+        StatusCode::NOT_MODIFIED.into_response()
+    } else {
+        (
+            [(header::CONTENT_TYPE, HeaderValue::from_static(content_type))],
+            body,
+        )
+            .into_response()
+    };
+    if let Ok(v) = HeaderValue::from_str(&tag) {
+        r.headers_mut().insert(header::ETAG, v);
+    }
+    r.headers_mut()
+        .insert(header::CACHE_CONTROL, HeaderValue::from_static(cache));
+    r
+}
+
+/// `Cache-Control` of a stored thing that may still change in small ways
+/// (a finished mission's promoted entries, a bank entry's counters): keep it,
+/// revalidate with its `ETag`.
+const REVALIDATE: &str = "no-cache";
 
 /// Fallback: no such route.
 pub async fn no_route(req: axum::extract::Request) -> ApiError {
@@ -352,7 +448,8 @@ async fn wait_for(
     loop {
         match tokio::time::timeout_at(deadline, rx.recv()).await {
             Err(_) => break,
-            Ok(Ok(LiveMsg::Finished)) | Ok(Err(broadcast::error::RecvError::Closed)) => break,
+            Ok(Ok(LiveMsg::Finished | LiveMsg::Shutdown))
+            | Ok(Err(broadcast::error::RecvError::Closed)) => break,
             Ok(Ok(_)) | Ok(Err(broadcast::error::RecvError::Lagged(_))) => {}
         }
     }
@@ -380,93 +477,288 @@ pub async fn list_missions(
     Ok(Json(page).into_response())
 }
 
-/// `GET /v1/missions/{id}`.
+/// `?include=`: which parts of a mission's result to send.
+#[derive(Debug, Deserialize)]
+pub struct IncludeQuery {
+    include: Option<String>,
+}
+
+/// The parts of a result that `include=` selects; the others are always sent.
+const PARTS: [&str; 5] = ["events", "trajectory", "planner", "promoted", "bank_log"];
+
+/// The parts to leave out: every part not named by `include` (all kept without it).
+fn excluded(include: Option<&str>) -> ApiResult<Vec<&'static str>> {
+    let Some(list) = include else {
+        return Ok(Vec::new());
+    };
+    let mut named = Vec::new();
+    for part in list.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        match PARTS.iter().find(|p| **p == part) {
+            Some(p) => named.push(*p),
+            None => {
+                return Err(ApiError::bad_request(
+                    "invalid_query",
+                    format!(
+                        "include: unknown part `{part}`, expected some of {}",
+                        PARTS.join(", ")
+                    ),
+                ))
+            }
+        }
+    }
+    Ok(PARTS.into_iter().filter(|p| !named.contains(p)).collect())
+}
+
+/// A mission's result as JSON, without the `excluded` parts (and without
+/// `bank_log_next` when the bank log is left out).
+fn result_json(result: &mdle_wire::api::MissionResult, excluded: &[&str]) -> ApiResult<Vec<u8>> {
+    let mut v = serde_json::to_value(result)
+        .map_err(|e| ApiError::Internal(format!("serializing a result: {e}")))?;
+    if let Some(o) = v.as_object_mut() {
+        for part in excluded {
+            o.remove(*part);
+            if *part == "bank_log" {
+                o.remove("bank_log_next");
+            }
+        }
+    }
+    serde_json::to_vec(&v).map_err(|e| ApiError::Internal(format!("serializing a result: {e}")))
+}
+
+/// `GET /v1/missions/{id}`: the result; `include=` selects the heavy parts.
+/// A finished mission has an `ETag` (`If-None-Match` answers 304).
 pub async fn get_mission(
     State(s): State<AppState>,
     AppPath(id): AppPath<i64>,
+    AppQuery(q): AppQuery<IncludeQuery>,
+    headers: HeaderMap,
 ) -> ApiResult<Response> {
-    Ok(Json(s.store.mission_result(check_id(id)?).await?).into_response())
+    let excluded = excluded(q.include.as_deref())?;
+    let result = s.store.mission_result(check_id(id)?).await?;
+    let body = result_json(&result, &excluded)?;
+    if result.status.is_final() {
+        Ok(tagged(&headers, body, "application/json", REVALIDATE))
+    } else {
+        let mut r = json_bytes(body);
+        r.headers_mut()
+            .insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+        Ok(r)
+    }
 }
 
-fn sse<T: serde::Serialize>(name: &str, data: &T) -> SseEvent {
+/// `GET /v1/missions/{id}/bank_log`: the bank log of a mission by pages, in decision order.
+pub async fn mission_bank_log(
+    State(s): State<AppState>,
+    AppPath(id): AppPath<i64>,
+    AppQuery(q): AppQuery<ListQuery>,
+) -> ApiResult<Response> {
+    let id = check_id(id)?;
+    check_cursor(&q.cursor)?;
+    let limit = page_limit(q.limit)?;
+    s.store.mission(id).await?;
+    Ok(Json(
+        s.store
+            .bank_log_page(id, limit, q.cursor.as_deref())
+            .await?,
+    )
+    .into_response())
+}
+
+fn sse<T: serde::Serialize>(name: &str, data: &T, id: u64) -> SseEvent {
     SseEvent::default()
         .event(name)
+        .id(id.to_string())
         .json_data(data)
         .unwrap_or_else(|_| SseEvent::default().event(name).data("null"))
 }
 
-/// The stored events of a mission, its result and `end`.
-async fn replay_events(s: AppState, id: i64) -> Vec<SseEvent> {
+fn end_event(id: u64) -> SseEvent {
+    SseEvent::default()
+        .event("end")
+        .id(id.to_string())
+        .data("{}")
+}
+
+/// The stored events of a mission after node `after`, its result and `end`.
+async fn replay_events(s: AppState, id: i64, after: u64) -> Vec<SseEvent> {
     match s.store.mission_result(id).await {
         Ok(result) => {
+            let n = result.events.len() as u64;
+            let last = after.min(n);
             let mut out = vec![sse(
                 "status",
                 &StatusEvent {
                     status: result.status,
                 },
+                last,
             )];
-            out.extend(result.events.iter().map(|e| sse("node", e)));
-            out.push(sse("result", &result));
-            out.push(SseEvent::default().event("end").data("{}"));
+            out.extend(
+                result
+                    .events
+                    .iter()
+                    .enumerate()
+                    .skip(last as usize)
+                    .map(|(i, e)| sse("node", e, i as u64 + 1)),
+            );
+            out.push(sse("result", &result, n.max(last)));
+            out.push(end_event(n.max(last)));
             out
         }
         Err(e) => vec![
-            sse("error", &serde_json::json!({"message": e.to_string()})),
-            SseEvent::default().event("end").data("{}"),
+            sse(
+                "error",
+                &serde_json::json!({"message": e.to_string()}),
+                after,
+            ),
+            end_event(after),
         ],
+    }
+}
+
+/// The state of a live event stream.
+struct Follow {
+    rx: broadcast::Receiver<LiveMsg>,
+    live: std::sync::Arc<super::runner::Live>,
+    s: AppState,
+    id: i64,
+    /// Number of the last node sent (the `id:` of every event).
+    last: u64,
+}
+
+impl Follow {
+    /// Node events of the backlog after `last` (a `gap` first if some were dropped).
+    fn take_backlog(&mut self) -> Vec<SseEvent> {
+        let backlog = self.live.backlog.lock().unwrap_or_else(|e| e.into_inner());
+        let mut out = Vec::new();
+        if let Some((first, _)) = backlog.front() {
+            if *first > self.last + 1 {
+                out.push(sse(
+                    "gap",
+                    &serde_json::json!({"from": self.last + 1, "to": first - 1}),
+                    first - 1,
+                ));
+                self.last = first - 1;
+            }
+        }
+        for (k, e) in backlog.iter() {
+            if *k > self.last {
+                out.push(sse("node", &**e, *k));
+                self.last = *k;
+            }
+        }
+        out
+    }
+
+    /// The next events to send, `None` once the stream is over.
+    async fn next(mut self) -> Option<(Vec<SseEvent>, Option<Follow>)> {
+        loop {
+            match self.rx.recv().await {
+                Ok(LiveMsg::Status(status)) => {
+                    let e = sse("status", &StatusEvent { status }, self.last);
+                    return Some((vec![e], Some(self)));
+                }
+                Ok(LiveMsg::Progress(p)) => {
+                    let e = sse("progress", &p, self.last);
+                    return Some((vec![e], Some(self)));
+                }
+                Ok(LiveMsg::Node(k, e)) => {
+                    if k <= self.last {
+                        continue;
+                    }
+                    if k > self.last + 1 {
+                        // Missed while lagging: the backlog has them.
+                        let out = self.take_backlog();
+                        return Some((out, Some(self)));
+                    }
+                    self.last = k;
+                    return Some((vec![sse("node", &*e, k)], Some(self)));
+                }
+                Err(broadcast::error::RecvError::Lagged(_)) => {
+                    let out = self.take_backlog();
+                    if out.is_empty() {
+                        continue;
+                    }
+                    return Some((out, Some(self)));
+                }
+                Ok(LiveMsg::Shutdown) => {
+                    let e = sse(
+                        "shutdown",
+                        &serde_json::json!({
+                            "message": "the server is shutting down; the mission stays running and runs again after a restart"
+                        }),
+                        self.last,
+                    );
+                    return Some((vec![e], None));
+                }
+                Ok(LiveMsg::Finished) | Err(broadcast::error::RecvError::Closed) => {
+                    if self.s.runner.is_shutting_down() {
+                        let e = sse(
+                            "shutdown",
+                            &serde_json::json!({"message": "the server is shutting down"}),
+                            self.last,
+                        );
+                        return Some((vec![e], None));
+                    }
+                    let tail = match self.s.store.mission_result(self.id).await {
+                        Ok(r) => {
+                            let n = (r.events.len() as u64).max(self.last);
+                            vec![sse("result", &r, n), end_event(n)]
+                        }
+                        Err(e) => vec![
+                            sse(
+                                "error",
+                                &serde_json::json!({"message": e.to_string()}),
+                                self.last,
+                            ),
+                            end_event(self.last),
+                        ],
+                    };
+                    return Some((tail, None));
+                }
+            }
+        }
     }
 }
 
 /// `GET /v1/missions/{id}/events`: progress and node events while the mission
 /// runs, then `result` and `end`; for an ended mission, its stored events.
+/// Every event has an `id:`, the number of the last node event sent (nodes
+/// are numbered from 1 in the order they ended); a late subscriber first gets
+/// the nodes already ended (the last `SSE_BACKLOG`), and `Last-Event-ID: k`
+/// resumes after node k. On shutdown a running mission's stream ends with a
+/// `shutdown` event.
 pub async fn mission_events(
     State(s): State<AppState>,
     AppPath(id): AppPath<i64>,
+    headers: HeaderMap,
 ) -> ApiResult<Sse<KeepAliveStream<BoxStream<'static, Result<SseEvent, Infallible>>>>> {
     let id = check_id(id)?;
+    let after: u64 = headers
+        .get("last-event-id")
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or(0);
     // Subscribe before reading the status, so that no end is missed.
-    let rx = s.runner.live(id).map(|l| l.events.subscribe());
+    let live = s.runner.live(id);
+    let rx = live.as_ref().map(|l| l.events.subscribe());
     let row = s.store.mission(id).await?;
     let status = row.status()?;
-    let stream: BoxStream<'static, Vec<SseEvent>> = match rx {
-        Some(rx) if !status.is_final() => {
-            let first = vec![sse("status", &StatusEvent { status })];
-            let live = stream::unfold(Some((rx, s)), move |state| async move {
-                let (mut rx, s) = state?;
-                loop {
-                    match rx.recv().await {
-                        Ok(LiveMsg::Status(status)) => {
-                            return Some((
-                                vec![sse("status", &StatusEvent { status })],
-                                Some((rx, s)),
-                            ))
-                        }
-                        Ok(LiveMsg::Progress(p)) => {
-                            return Some((vec![sse("progress", &p)], Some((rx, s))))
-                        }
-                        Ok(LiveMsg::Node(e)) => {
-                            return Some((vec![sse("node", &*e)], Some((rx, s))))
-                        }
-                        Err(broadcast::error::RecvError::Lagged(_)) => continue,
-                        Ok(LiveMsg::Finished) | Err(broadcast::error::RecvError::Closed) => {
-                            let tail = match s.store.mission_result(id).await {
-                                Ok(r) => vec![
-                                    sse("result", &r),
-                                    SseEvent::default().event("end").data("{}"),
-                                ],
-                                Err(e) => vec![
-                                    sse("error", &serde_json::json!({"message": e.to_string()})),
-                                    SseEvent::default().event("end").data("{}"),
-                                ],
-                            };
-                            return Some((tail, None));
-                        }
-                    }
-                }
-            });
-            stream::iter([first]).chain(live).boxed()
+    let stream: BoxStream<'static, Vec<SseEvent>> = match (live, rx) {
+        (Some(live), Some(rx)) if !status.is_final() => {
+            let mut follow = Follow {
+                rx,
+                live,
+                s,
+                id,
+                last: after,
+            };
+            let backlog = follow.take_backlog();
+            let mut first = vec![sse("status", &StatusEvent { status }, after)];
+            first.extend(backlog);
+            let rest = stream::unfold(Some(follow), |state| async move { state?.next().await });
+            stream::iter([first]).chain(rest).boxed()
         }
-        _ => stream::once(replay_events(s, id)).boxed(),
+        _ => stream::once(replay_events(s, id, after)).boxed(),
     };
     let events = stream
         .flat_map(|v| stream::iter(v.into_iter().map(Ok)))
@@ -491,6 +783,21 @@ pub async fn mission_civ(
         .filter(|l| l.running.load(std::sync::atomic::Ordering::Relaxed));
     match live {
         Some(l) if row.status()? == MissionStatus::Running => {
+            if let Some(Some(names)) = l.behaviors.get() {
+                if !names.contains(&civ.behavior) {
+                    let mut known: Vec<&str> = names.iter().map(String::as_str).collect();
+                    known.sort_unstable();
+                    known.truncate(20);
+                    return Err(ApiError::invalid(
+                        "behavior",
+                        format!(
+                            "mission {id} has no behavior named `{}`; its behaviors: {}",
+                            civ.behavior,
+                            known.join(", ")
+                        ),
+                    ));
+                }
+            }
             l.control.set_civ(&civ.behavior, civ.value);
             Ok((StatusCode::ACCEPTED, Json(row.record()?)).into_response())
         }
@@ -515,13 +822,52 @@ pub async fn cancel_mission(
             message: format!("mission {id} is already {}", row.status),
         });
     }
+    let answer = |status, message: String| {
+        (
+            StatusCode::ACCEPTED,
+            Json(CancelAnswer {
+                id,
+                status,
+                message,
+            }),
+        )
+            .into_response()
+    };
     if s.store.cancel_queued(id).await? {
         s.runner.cancelled_while_queued(id);
-    } else if let Some(live) = s.runner.live(id) {
+        return Ok(answer(
+            CancelState::Cancelled,
+            "cancelled before it started".into(),
+        ));
+    }
+    if let Some(live) = s.runner.live(id) {
         live.control.cancel();
+        return Ok(answer(
+            CancelState::Cancelling,
+            "its worker stops it at the next step; it ends `cancelled`".into(),
+        ));
+    }
+    // Stored as running, yet no worker runs it here: end it now.
+    if s.store
+        .end_orphan(id, true, "cancelled; no worker was running it")
+        .await?
+    {
+        return Ok(answer(
+            CancelState::Cancelled,
+            "cancelled; no worker was running it".into(),
+        ));
     }
     let row = s.store.mission(id).await?;
-    Ok((StatusCode::ACCEPTED, Json(row.record()?)).into_response())
+    if row.status()?.is_final() {
+        return Err(ApiError::Conflict {
+            code: "already_finished",
+            message: format!("mission {id} is already {}", row.status),
+        });
+    }
+    Ok(answer(
+        CancelState::Cancelling,
+        "it ends `cancelled` once its worker sees the request".into(),
+    ))
 }
 
 fn svg_response(body: String) -> Response {
@@ -584,9 +930,14 @@ pub async fn list_bank(
     Ok(json_bytes(s.store.bank_json(&q, limit).await?))
 }
 
-/// `GET /v1/bank/{id}`.
-pub async fn get_bank(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> ApiResult<Response> {
-    Ok(json_bytes(s.store.bank_entry_json(check_id(id)?).await?))
+/// `GET /v1/bank/{id}`, with an `ETag` (`If-None-Match` answers 304).
+pub async fn get_bank(
+    State(s): State<AppState>,
+    AppPath(id): AppPath<i64>,
+    headers: HeaderMap,
+) -> ApiResult<Response> {
+    let body = s.store.bank_entry_json(check_id(id)?).await?;
+    Ok(tagged(&headers, body, "application/json", REVALIDATE))
 }
 
 /// `POST /v1/bank/{id}/replay`: simulates the entry again, by default from its
