@@ -3,8 +3,9 @@
 
 use futures::stream::{self, BoxStream, StreamExt};
 use mdle_wire::api::{
-    BankEntry, BankQuery, CivRequest, ErrorBody, Health, MissionRecord, MissionResult,
-    MissionStatus, Page, Progress, ReplayRequest, StatusEvent, StoredAlphabet, StoredWorld,
+    BankEntry, BankLogRow, BankQuery, CancelAnswer, CivRequest, ErrorBody, Health, MissionRecord,
+    MissionResult, MissionStatus, Page, Progress, ReplayRequest, StatusEvent, StoredAlphabet,
+    StoredWorld,
 };
 use mdle_wire::doc::{AlphabetDoc, Event, MissionDoc, WorldDoc};
 use reqwest::{Method, RequestBuilder, StatusCode};
@@ -29,7 +30,7 @@ pub enum Error {
         retry_after: Option<u64>,
     },
     /// The request could not be sent or the answer not read.
-    #[error("http: {0}")]
+    #[error("{}", describe_http(.0))]
     Http(#[from] reqwest::Error),
     /// The answer was not what the API promises.
     #[error("unexpected answer: {0}")]
@@ -56,6 +57,42 @@ impl Error {
 
 /// Result of the client.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// A transport error in words a person understands: "connection refused at
+/// http://…", "timed out talking to http://…", not reqwest's "error sending
+/// request for url".
+fn describe_http(e: &reqwest::Error) -> String {
+    let at = e
+        .url()
+        .map(|u| {
+            let mut u = u.clone();
+            u.set_query(None);
+            u.set_path("");
+            u.to_string().trim_end_matches('/').to_string()
+        })
+        .unwrap_or_else(|| "the server".into());
+    // The innermost cause (e.g. "Connection refused (os error 111)").
+    let mut cause: &dyn std::error::Error = e;
+    while let Some(next) = cause.source() {
+        cause = next;
+    }
+    let root = cause.to_string();
+    if e.is_connect() {
+        if root.to_ascii_lowercase().contains("refused") {
+            format!(
+                "connection refused at {at} (is the server running? see --server or MDLE_SERVER)"
+            )
+        } else {
+            format!("cannot connect to {at}: {root}")
+        }
+    } else if e.is_timeout() {
+        format!("timed out talking to {at}")
+    } else if e.is_decode() || e.is_body() {
+        format!("the answer of {at} could not be read: {root}")
+    } else {
+        format!("talking to {at}: {root}")
+    }
+}
 
 /// What a submission answered: the finished result (`?wait=true` and it ended
 /// in time) or the accepted record.
@@ -104,6 +141,8 @@ pub enum MissionEvent {
     Result(Box<MissionResult>),
     /// The stream is over.
     End,
+    /// The server is shutting down; the mission runs again after a restart.
+    Shutdown(String),
     /// Any other event.
     Other {
         /// Event name.
@@ -364,14 +403,50 @@ impl Client {
             .await
     }
 
+    /// `GET /v1/missions/{id}?include=…`: only the named heavy parts
+    /// (`events`, `trajectory`, `planner`, `promoted`, `bank_log`); the others
+    /// come back empty.
+    pub async fn mission_with(&self, id: i64, include: &[&str]) -> Result<MissionResult> {
+        self.json(
+            self.request(Method::GET, &format!("/v1/missions/{id}"))
+                .query(&[("include", include.join(","))]),
+        )
+        .await
+    }
+
+    /// `GET /v1/missions/{id}/bank_log`: one page of the bank log.
+    pub async fn bank_log(
+        &self,
+        id: i64,
+        limit: Option<u32>,
+        cursor: Option<&str>,
+    ) -> Result<Page<BankLogRow>> {
+        self.json(
+            self.request(Method::GET, &format!("/v1/missions/{id}/bank_log"))
+                .query(&page_query(limit, cursor)),
+        )
+        .await
+    }
+
     /// `GET /v1/missions/{id}/events` as a stream of typed events.
     pub async fn events(&self, id: i64) -> Result<BoxStream<'static, Result<MissionEvent>>> {
-        let resp = self
-            .send(
-                self.request(Method::GET, &format!("/v1/missions/{id}/events"))
-                    .header(reqwest::header::ACCEPT, "text/event-stream"),
-            )
-            .await?;
+        self.events_after(id, None).await
+    }
+
+    /// `GET /v1/missions/{id}/events` resuming after node `last_event_id`
+    /// (`Last-Event-ID`).
+    pub async fn events_after(
+        &self,
+        id: i64,
+        last_event_id: Option<u64>,
+    ) -> Result<BoxStream<'static, Result<MissionEvent>>> {
+        let mut r = self
+            .request(Method::GET, &format!("/v1/missions/{id}/events"))
+            .header(reqwest::header::ACCEPT, "text/event-stream");
+        if let Some(k) = last_event_id {
+            r = r.header("Last-Event-ID", k.to_string());
+        }
+        let resp = self.send(r).await?;
         let bytes = resp.bytes_stream();
         let parser = SseParser::default();
         let s = stream::unfold(
@@ -383,7 +458,7 @@ impl Client {
                 loop {
                     if let Some((event, data)) = parser.next_event() {
                         let ev = typed_event(event, data);
-                        let end = matches!(ev, Ok(MissionEvent::End));
+                        let end = matches!(ev, Ok(MissionEvent::End | MissionEvent::Shutdown(_)));
                         return Some((ev, (bytes, parser, end)));
                     }
                     match bytes.next().await {
@@ -410,8 +485,9 @@ impl Client {
         .await
     }
 
-    /// `POST /v1/missions/{id}/cancel`.
-    pub async fn cancel(&self, id: i64) -> Result<MissionRecord> {
+    /// `POST /v1/missions/{id}/cancel`: `cancelled` (it was queued) or
+    /// `cancelling` (its worker stops it).
+    pub async fn cancel(&self, id: i64) -> Result<CancelAnswer> {
         self.json(self.request(Method::POST, &format!("/v1/missions/{id}/cancel")))
             .await
     }
@@ -473,15 +549,26 @@ fn typed_event(event: String, data: String) -> Result<MissionEvent> {
         "node" => MissionEvent::Node(Box::new(parse(&data)?)),
         "result" => MissionEvent::Result(Box::new(parse(&data)?)),
         "end" => MissionEvent::End,
+        "shutdown" => MissionEvent::Shutdown(
+            serde_json::from_str::<serde_json::Value>(&data)
+                .ok()
+                .and_then(|v| v["message"].as_str().map(str::to_string))
+                .unwrap_or(data),
+        ),
         _ => MissionEvent::Other { event, data },
     })
 }
 
-/// An incremental parser of `text/event-stream`.
+/// An incremental parser of `text/event-stream` (the WHATWG rules): lines end
+/// with LF, CRLF or CR, also when a CRLF is split across two chunks; a blank
+/// line ends an event; `id:` is remembered as [`SseParser::last_id`].
 #[derive(Debug, Default)]
 pub struct SseParser {
     buf: String,
     pending: Vec<u8>,
+    /// The last byte pushed was a CR: a LF starting the next chunk belongs to it.
+    after_cr: bool,
+    last_id: Option<String>,
 }
 
 impl SseParser {
@@ -489,18 +576,31 @@ impl SseParser {
     pub fn push(&mut self, bytes: &[u8]) {
         self.pending.extend_from_slice(bytes);
         // Keep an incomplete UTF-8 sequence for the next chunk.
-        match std::str::from_utf8(&self.pending) {
-            Ok(s) => {
-                self.buf.push_str(&s.replace("\r\n", "\n"));
-                self.pending.clear();
-            }
-            Err(e) => {
-                let valid = e.valid_up_to();
-                let s = String::from_utf8_lossy(&self.pending[..valid]).replace("\r\n", "\n");
-                self.buf.push_str(&s);
-                self.pending.drain(..valid);
+        let valid = match std::str::from_utf8(&self.pending) {
+            Ok(_) => self.pending.len(),
+            Err(e) if e.error_len().is_none() => e.valid_up_to(),
+            Err(_) => self.pending.len(),
+        };
+        let text = String::from_utf8_lossy(&self.pending[..valid]).into_owned();
+        self.pending.drain(..valid);
+        for c in text.chars() {
+            match c {
+                '\n' if self.after_cr => self.after_cr = false,
+                '\r' => {
+                    self.buf.push('\n');
+                    self.after_cr = true;
+                }
+                c => {
+                    self.buf.push(c);
+                    self.after_cr = false;
+                }
             }
         }
+    }
+
+    /// The `id:` of the last event read (for `Last-Event-ID`).
+    pub fn last_id(&self) -> Option<&str> {
+        self.last_id.as_deref()
     }
 
     /// The next complete event `(name, data)`, if one was received.
@@ -510,8 +610,8 @@ impl SseParser {
             let block: String = self.buf.drain(..end + 2).collect();
             let mut event = String::from("message");
             let mut data: Vec<&str> = Vec::new();
-            for line in block.lines() {
-                if line.starts_with(':') {
+            for line in block.split('\n') {
+                if line.is_empty() || line.starts_with(':') {
                     continue;
                 }
                 let (field, value) = line.split_once(':').unwrap_or((line, ""));
@@ -519,6 +619,7 @@ impl SseParser {
                 match field {
                     "event" => event = value.to_string(),
                     "data" => data.push(value),
+                    "id" if !value.contains('\0') => self.last_id = Some(value.to_string()),
                     _ => {}
                 }
             }
@@ -550,5 +651,37 @@ mod tests {
         );
         assert_eq!(p.next_event(), Some(("end".into(), "{}".into())));
         assert_eq!(p.next_event(), None);
+    }
+
+    /// A CRLF split between two chunks is one line end, not a line end and
+    /// an empty line (which would end the event early and lose its data).
+    #[test]
+    fn crlf_split_across_chunks_is_one_line_end() {
+        let mut p = SseParser::default();
+        p.push(b"event: node\r");
+        p.push(b"\nid: 7\r");
+        p.push(b"\ndata: {\"k\":1}\r");
+        assert_eq!(p.next_event(), None, "no event before the blank line");
+        p.push(b"\n\r\n");
+        assert_eq!(p.next_event(), Some(("node".into(), "{\"k\":1}".into())));
+        assert_eq!(p.last_id(), Some("7"));
+        // The blank line's CRLF split: the event is complete after the LF.
+        p.push(b"event: a\r\ndata: 1\r\n\r");
+        p.push(b"\n");
+        assert_eq!(p.next_event(), Some(("a".into(), "1".into())));
+        // A lone CR ends a line too.
+        p.push(b"event: end\rdata: {}\r\r");
+        assert_eq!(p.next_event(), Some(("end".into(), "{}".into())));
+    }
+
+    /// A multi-byte character split between chunks is kept whole.
+    #[test]
+    fn utf8_split_across_chunks() {
+        let mut p = SseParser::default();
+        let text = "data: Θ\n\n".as_bytes();
+        let cut = text.iter().position(|b| *b >= 0x80).unwrap() + 1;
+        p.push(&text[..cut]);
+        p.push(&text[cut..]);
+        assert_eq!(p.next_event(), Some(("message".into(), "Θ".into())));
     }
 }

@@ -363,8 +363,10 @@ async fn a_full_queue_answers_503_with_retry_after() {
     );
     // Cancelling the queued one frees the slot at once.
     let c = app.client.cancel(queued).await.unwrap();
-    assert_eq!(c.status, MissionStatus::Cancelled);
-    app.client.cancel(running).await.unwrap();
+    assert_eq!(c.status, mdle_wire::api::CancelState::Cancelled);
+    // A running one: the answer says what will happen.
+    let c = app.client.cancel(running).await.unwrap();
+    assert_eq!(c.status, mdle_wire::api::CancelState::Cancelling);
     app.wait_final(running, Duration::from_secs(30)).await;
     let r = app
         .client

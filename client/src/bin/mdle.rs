@@ -7,6 +7,11 @@
 //! mdle bank --kind behavior --sort theta
 //! mdle bank show 3
 //! mdle replay 3
+//! mdle watch 12                             # follow a running mission's events
+//! mdle cancel 12
+//! mdle civ 12 wander off                    # a live CIV change
+//! mdle svg mission 12 -o m12.svg
+//! mdle worlds --all; mdle alphabets show 2
 //! ```
 //! `--server URL` (or `MDLE_SERVER`), `--token` (or `MDLE_TOKEN`), `--json` for
 //! machine-readable output.
@@ -21,14 +26,15 @@ macro_rules! println {
     }};
 }
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use futures::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
 use mdle_client::client::{to_pretty, Client, MissionEvent, Submitted};
 use mdle_wire::api::{
-    BankEntry, BankQuery, BankSort, MissionRecord, MissionResult, MissionStatus, ReplayRequest,
+    BankEntry, BankQuery, BankSort, CancelState, MissionRecord, MissionResult, MissionStatus, Page,
+    ReplayRequest,
 };
-use mdle_wire::doc::{EntryKind, MissionDoc};
+use mdle_wire::doc::{EntryKind, MissionDoc, ModelDoc};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
@@ -68,33 +74,79 @@ enum Command {
     /// List missions, newest first.
     Missions {
         /// Only missions of this status.
-        #[arg(long)]
-        status: Option<String>,
-        /// Page size.
-        #[arg(long, default_value_t = 50)]
-        limit: u32,
+        #[arg(long, value_enum)]
+        status: Option<StatusArg>,
+        #[command(flatten)]
+        page: PageArgs,
     },
-    /// Show one mission.
+    /// Show one mission (a one-line summary of its bank log; `--bank-log` for every decision).
     Mission {
         /// Mission id.
         id: i64,
+        /// Print every decision of the bank rule (all pages).
+        #[arg(long)]
+        bank_log: bool,
+    },
+    /// Follow a mission's events until it ends (or the server shuts down).
+    Watch {
+        /// Mission id.
+        id: i64,
+    },
+    /// Cancel a queued or running mission.
+    Cancel {
+        /// Mission id.
+        id: i64,
+    },
+    /// Change a running mission's control interrupt vector entry.
+    Civ {
+        /// Mission id.
+        id: i64,
+        /// Behavior name.
+        behavior: String,
+        /// `on`/`true` enables the behavior, `off`/`false` inhibits it.
+        #[arg(value_parser = parse_switch)]
+        value: bool,
+    },
+    /// Draw a mission's or a bank entry's trajectory to an SVG file.
+    Svg {
+        /// `mission` or `bank`.
+        #[arg(value_enum)]
+        what: SvgOf,
+        /// Its id.
+        id: i64,
+        /// Output file (default: `mission-ID.svg` or `bank-ID.svg`).
+        #[arg(long, short)]
+        output: Option<std::path::PathBuf>,
+    },
+    /// List stored worlds (`worlds show ID` for one).
+    Worlds {
+        #[command(subcommand)]
+        show: Option<ShowCommand>,
+        #[command(flatten)]
+        page: PageArgs,
+    },
+    /// List stored alphabets (`alphabets show ID` for one).
+    Alphabets {
+        #[command(subcommand)]
+        show: Option<ShowCommand>,
+        #[command(flatten)]
+        page: PageArgs,
     },
     /// Browse the behavior bank (`bank show ID` for one entry).
     Bank {
         #[command(subcommand)]
-        show: Option<BankCommand>,
-        /// `behavior` or `partial_plan`.
-        #[arg(long)]
-        kind: Option<String>,
+        show: Option<ShowCommand>,
+        /// Only entries of this kind.
+        #[arg(long, value_enum)]
+        kind: Option<KindArg>,
         /// Model name (e.g. `unicycle`).
         #[arg(long)]
         model: Option<String>,
-        /// `theta` (lowest first) or `created_at` (newest first).
-        #[arg(long)]
-        sort: Option<String>,
-        /// Page size.
-        #[arg(long, default_value_t = 50)]
-        limit: u32,
+        /// Sort order.
+        #[arg(long, value_enum)]
+        sort: Option<SortArg>,
+        #[command(flatten)]
+        page: PageArgs,
     },
     /// Replay a bank entry from its source start in its source world.
     Replay {
@@ -108,13 +160,76 @@ enum Command {
     Health,
 }
 
+/// Paging of a listing.
+#[derive(clap::Args, Debug, Clone)]
+struct PageArgs {
+    /// Page size (1 to 500).
+    #[arg(long, default_value_t = 50)]
+    limit: u32,
+    /// Start at this cursor (the `more: cursor …` of the previous page).
+    #[arg(long)]
+    cursor: Option<String>,
+    /// Every page, not only the first.
+    #[arg(long, conflicts_with = "cursor")]
+    all: bool,
+}
+
 #[derive(Subcommand, Debug)]
-enum BankCommand {
-    /// Show one bank entry.
+enum ShowCommand {
+    /// Show one by id.
     Show {
-        /// Bank entry id.
+        /// Its id.
         id: i64,
     },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum StatusArg {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum KindArg {
+    Behavior,
+    PartialPlan,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum SortArg {
+    /// Lowest Θ first.
+    Theta,
+    /// Newest first.
+    CreatedAt,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum SvgOf {
+    Mission,
+    Bank,
+}
+
+fn parse_switch(v: &str) -> Result<bool, String> {
+    match v.to_ascii_lowercase().as_str() {
+        "on" | "true" | "1" | "enable" => Ok(true),
+        "off" | "false" | "0" | "inhibit" => Ok(false),
+        _ => Err(format!("expected on or off, got `{v}`")),
+    }
+}
+
+/// Most pages `--all` reads (500 items each at most).
+const MAX_PAGES: usize = 10_000;
+
+/// What the CLI reports: a client error, or a problem of its own in words.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    #[error(transparent)]
+    Client(#[from] mdle_client::client::Error),
+    #[error("{0}")]
+    Local(String),
 }
 
 #[tokio::main]
@@ -124,24 +239,57 @@ async fn main() -> ExitCode {
     match run(&cli, &client).await {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("mdle: {e}");
-            if let mdle_client::client::Error::Api { details, .. } = &e {
-                if let Some(items) = details.as_array() {
-                    for d in items {
-                        eprintln!(
-                            "  {}: {}",
-                            d["path"].as_str().unwrap_or(""),
-                            d["message"].as_str().unwrap_or("")
-                        );
-                    }
-                }
-            }
+            report(&e);
             ExitCode::FAILURE
         }
     }
 }
 
-type Res<T> = Result<T, mdle_client::client::Error>;
+/// Prints an error once: a 422 as its code and then field by field.
+fn report(e: &CliError) {
+    if let CliError::Client(mdle_client::client::Error::Api {
+        status,
+        code,
+        details,
+        ..
+    }) = e
+    {
+        if let Some(items) = details.as_array().filter(|a| !a.is_empty()) {
+            eprintln!("mdle: {status} {code}:");
+            for d in items {
+                let path = d["path"].as_str().unwrap_or("");
+                let message = d["message"].as_str().unwrap_or("");
+                if path.is_empty() {
+                    eprintln!("  {message}");
+                } else {
+                    eprintln!("  {path}: {message}");
+                }
+            }
+            return;
+        }
+    }
+    eprintln!("mdle: {e}");
+}
+
+type Res<T> = Result<T, CliError>;
+
+/// Reads every page (bounded by [`MAX_PAGES`]) or the one asked for.
+async fn pages<T, F, Fut>(page: &PageArgs, mut fetch: F) -> Res<Page<T>>
+where
+    F: FnMut(Option<String>) -> Fut,
+    Fut: std::future::Future<Output = Result<Page<T>, mdle_client::client::Error>>,
+{
+    let mut out = fetch(page.cursor.clone()).await?;
+    if page.all {
+        for _ in 0..MAX_PAGES {
+            let Some(next) = out.next.take() else { break };
+            let more = fetch(Some(next)).await?;
+            out.items.extend(more.items);
+            out.next = more.next;
+        }
+    }
+    Ok(out)
+}
 
 async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
     match &cli.command {
@@ -150,11 +298,10 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             no_wait,
             idempotency_key,
         } => {
-            let text = std::fs::read_to_string(file).map_err(|e| {
-                mdle_client::client::Error::Decode(format!("cannot read {}: {e}", file.display()))
-            })?;
+            let text = std::fs::read_to_string(file)
+                .map_err(|e| CliError::Local(format!("cannot read {}: {e}", file.display())))?;
             let doc: MissionDoc = serde_json::from_str(&text).map_err(|e| {
-                mdle_client::client::Error::Decode(format!("{}: {e}", file.display()))
+                CliError::Local(format!("{} is not a mission document: {e}", file.display()))
             })?;
             let sub = client
                 .submit(&doc, false, idempotency_key.as_deref())
@@ -175,26 +322,54 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
                 ExitCode::FAILURE
             })
         }
-        Command::Missions { status, limit } => {
-            let status = match status {
-                Some(s) => Some(MissionStatus::parse(s).ok_or_else(|| {
-                    mdle_client::client::Error::Decode(format!("unknown status {s}"))
-                })?),
-                None => None,
-            };
-            let page = client.missions(status, Some(*limit), None).await?;
+        Command::Missions { status, page } => {
+            let status = status.map(|s| match s {
+                StatusArg::Queued => MissionStatus::Queued,
+                StatusArg::Running => MissionStatus::Running,
+                StatusArg::Succeeded => MissionStatus::Succeeded,
+                StatusArg::Failed => MissionStatus::Failed,
+                StatusArg::Cancelled => MissionStatus::Cancelled,
+            });
+            let p = pages(page, |c| async move {
+                client
+                    .missions(status, Some(page.limit), c.as_deref())
+                    .await
+            })
+            .await?;
             if cli.json {
-                println!("{}", to_pretty(&page));
+                println!("{}", to_pretty(&p));
             } else {
-                print_missions(&page.items);
-                if let Some(n) = page.next {
-                    println!("(more: cursor {n})");
+                print_missions(&p.items);
+                more(&p.next);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Mission { id, bank_log } => {
+            let r = client.mission(*id).await?;
+            let mut log = r.bank_log.clone();
+            if *bank_log {
+                let mut next = r.bank_log_next.clone();
+                for _ in 0..MAX_PAGES {
+                    let Some(c) = next.take() else { break };
+                    let p = client.bank_log(*id, Some(500), Some(&c)).await?;
+                    log.extend(p.items);
+                    next = p.next;
+                }
+            }
+            if cli.json {
+                println!("{}", to_pretty(&r));
+            } else {
+                print_result(&r);
+                if *bank_log {
+                    print_bank_log(&log);
+                } else if !r.bank_summary.is_empty() {
+                    println!("  (every decision: mdle mission {id} --bank-log)");
                 }
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Mission { id } => {
-            let r = client.mission(*id).await?;
+        Command::Watch { id } => {
+            let r = follow(cli, client, *id, f64::NAN).await?;
             if cli.json {
                 println!("{}", to_pretty(&r));
             } else {
@@ -202,8 +377,106 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        Command::Cancel { id } => {
+            let a = client.cancel(*id).await?;
+            if cli.json {
+                println!("{}", to_pretty(&a));
+            } else {
+                let what = match a.status {
+                    CancelState::Cancelled => "cancelled",
+                    CancelState::Cancelling => "cancelling",
+                };
+                println!("mission {}: {what} ({})", a.id, a.message);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Civ {
+            id,
+            behavior,
+            value,
+        } => {
+            let r = client.civ(*id, behavior, *value).await?;
+            if cli.json {
+                println!("{}", to_pretty(&r));
+            } else {
+                let v = if *value { "enabled" } else { "inhibited" };
+                println!("mission {}: behavior {behavior} {v}", r.id);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Svg { what, id, output } => {
+            let (svg, name) = match what {
+                SvgOf::Mission => (client.mission_svg(*id).await?, format!("mission-{id}.svg")),
+                SvgOf::Bank => (client.bank_svg(*id).await?, format!("bank-{id}.svg")),
+            };
+            let out = output.clone().unwrap_or_else(|| name.into());
+            std::fs::write(&out, svg)
+                .map_err(|e| CliError::Local(format!("cannot write {}: {e}", out.display())))?;
+            println!("{}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Worlds {
+            show: Some(ShowCommand::Show { id }),
+            ..
+        } => {
+            let w = client.world(*id).await?;
+            println!("{}", to_pretty(&w));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Worlds { show: None, page } => {
+            let p = pages(page, |c| async move {
+                client.worlds(Some(page.limit), c.as_deref()).await
+            })
+            .await?;
+            if cli.json {
+                println!("{}", to_pretty(&p));
+            } else {
+                println!("{:>6}  {:<28}  {:>9}  NAME", "ID", "CREATED", "OBSTACLES");
+                for w in &p.items {
+                    println!(
+                        "{:>6}  {:<28}  {:>9}  {}",
+                        w.id,
+                        w.created_at,
+                        w.document.obstacles.len(),
+                        w.name
+                    );
+                }
+                more(&p.next);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Alphabets {
+            show: Some(ShowCommand::Show { id }),
+            ..
+        } => {
+            let a = client.alphabet(*id).await?;
+            println!("{}", to_pretty(&a));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Alphabets { show: None, page } => {
+            let p = pages(page, |c| async move {
+                client.alphabets(Some(page.limit), c.as_deref()).await
+            })
+            .await?;
+            if cli.json {
+                println!("{}", to_pretty(&p));
+            } else {
+                println!("{:>6}  {:<28}  {:>5}  NAME", "ID", "CREATED", "ATOMS");
+                for a in &p.items {
+                    println!(
+                        "{:>6}  {:<28}  {:>5}  {}",
+                        a.id,
+                        a.created_at,
+                        a.document.atoms.len(),
+                        a.name
+                    );
+                }
+                more(&p.next);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Bank {
-            show: Some(BankCommand::Show { id }),
+            show: Some(ShowCommand::Show { id }),
             ..
         } => {
             let e = client.bank_entry(*id).await?;
@@ -219,43 +492,34 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             kind,
             model,
             sort,
-            limit,
+            page,
         } => {
-            let kind = match kind.as_deref() {
-                None => None,
-                Some("behavior") => Some(EntryKind::Behavior),
-                Some("partial_plan") => Some(EntryKind::PartialPlan),
-                Some(k) => {
-                    return Err(mdle_client::client::Error::Decode(format!(
-                        "unknown kind {k} (behavior or partial_plan)"
-                    )))
-                }
-            };
-            let sort = match sort.as_deref() {
-                None => None,
-                Some("theta") => Some(BankSort::Theta),
-                Some("created_at") => Some(BankSort::CreatedAt),
-                Some(s) => {
-                    return Err(mdle_client::client::Error::Decode(format!(
-                        "unknown sort {s} (theta or created_at)"
-                    )))
-                }
-            };
             let q = BankQuery {
-                kind,
+                kind: kind.map(|k| match k {
+                    KindArg::Behavior => EntryKind::Behavior,
+                    KindArg::PartialPlan => EntryKind::PartialPlan,
+                }),
                 model: model.clone(),
-                sort,
-                limit: Some(*limit),
+                sort: sort.map(|s| match s {
+                    SortArg::Theta => BankSort::Theta,
+                    SortArg::CreatedAt => BankSort::CreatedAt,
+                }),
+                limit: Some(page.limit),
                 ..Default::default()
             };
-            let page = client.bank(&q).await?;
+            let p = pages(page, |c| {
+                let q = BankQuery {
+                    cursor: c,
+                    ..q.clone()
+                };
+                async move { client.bank(&q).await }
+            })
+            .await?;
             if cli.json {
-                println!("{}", to_pretty(&page));
+                println!("{}", to_pretty(&p));
             } else {
-                print_bank(&page.items);
-                if let Some(n) = page.next {
-                    println!("(more: cursor {n})");
-                }
+                print_bank(&p.items);
+                more(&p.next);
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -326,13 +590,18 @@ async fn follow(cli: &Cli, client: &Client, id: i64, max_time: f64) -> Res<Missi
                 result = Some(*r);
             }
             MissionEvent::End => break,
+            MissionEvent::Shutdown(m) => {
+                bar.finish_and_clear();
+                eprintln!("mdle: {m}");
+                break;
+            }
             MissionEvent::Other { .. } => {}
         }
     }
     bar.finish_and_clear();
     match result {
         Some(r) => Ok(r),
-        None => client.mission(id).await,
+        None => Ok(client.mission(id).await?),
     }
 }
 
@@ -381,6 +650,58 @@ fn print_missions(items: &[MissionRecord]) {
     }
 }
 
+fn more(next: &Option<String>) {
+    if let Some(n) = next {
+        println!("(more: --cursor {n}, or --all)");
+    }
+}
+
+/// `v` rounded to 4 decimals, without a trailing `-0`.
+fn num(v: f64) -> String {
+    let s = format!("{v:.4}");
+    if s == "-0.0000" {
+        "0.0000".into()
+    } else {
+        s
+    }
+}
+
+/// A pose or state for a person: 4 decimals, a unicycle's heading wrapped
+/// into (-π, π].
+fn pose(state: &[f64], model: &ModelDoc) -> String {
+    let unicycle = matches!(model, ModelDoc::Named(n) if n == "unicycle");
+    let parts: Vec<String> = state
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            if unicycle && i == 2 && v.is_finite() {
+                let tau = std::f64::consts::TAU;
+                let mut w = v.rem_euclid(tau);
+                if w > std::f64::consts::PI {
+                    w -= tau;
+                }
+                num(w)
+            } else {
+                num(*v)
+            }
+        })
+        .collect();
+    format!("({})", parts.join(", "))
+}
+
+fn print_bank_log(log: &[mdle_wire::api::BankLogRow]) {
+    println!("  bank log:");
+    for l in log {
+        println!(
+            "    {:<13} {:<24} {:<18} {}",
+            wire(&l.kind),
+            l.name,
+            wire(&l.reason),
+            l.entry_id.map(|i| format!("entry {i}")).unwrap_or_default()
+        );
+    }
+}
+
 fn print_result(r: &MissionResult) {
     println!("mission {} ({})", r.id, r.name);
     println!("  status   {}", r.status.as_str());
@@ -395,21 +716,18 @@ fn print_result(r: &MissionResult) {
         );
     }
     println!(
-        "  final    t = {:.4}, state {:?}",
-        r.final_time, r.final_state
+        "  final    t = {}, state {}",
+        num(r.final_time),
+        pose(&r.final_state, &r.document.robot.model)
     );
     println!("  events   {}", r.events.len());
-    if !r.bank_log.is_empty() {
-        println!("  bank log:");
-        for l in &r.bank_log {
-            println!(
-                "    {:<13} {:<24} {:<18} {}",
-                wire(&l.kind),
-                l.name,
-                wire(&l.reason),
-                l.entry_id.map(|i| format!("entry {i}")).unwrap_or_default()
-            );
-        }
+    if !r.bank_summary.is_empty() {
+        let parts: Vec<String> = r
+            .bank_summary
+            .iter()
+            .map(|(reason, n)| format!("{n} {}", reason.replace('_', " ")))
+            .collect();
+        println!("  bank     {}", parts.join(", "));
     }
 }
 
