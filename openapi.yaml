@@ -6,7 +6,12 @@ info:
   description: 'Runs MDLe programs (Manikonda, Krishnaprasad, Hendler) as simulated missions and keeps the behaviors that
     worked (docs/). Errors are `{"error": {"code", "message", "details"}}`; lists are `{"items", "next"}`. Request
     bodies are limited to 4 MiB; every number of an input document to ±1e9, strings to 4096 bytes, arrays to 10 000 items.
-    With MDLE_TOKEN set, writes need `Authorization: Bearer <token>`.'
+    With MDLE_TOKEN set, writes need `Authorization: Bearer <token>` (the scheme name in any case). A stored mission
+    result is at most 8 MiB of JSON; a result inlines the first 100 decisions of its bank log. Every answer carries
+    `x-request-id` (the client''s, or a new one); answers are compressed (gzip, br) when `Accept-Encoding` asks;
+    CORS is off unless origins are configured. Serving limits (defaults, each a flag and an environment variable):
+    60 s until a response starts, 30 s for `?wait=true`, 30 s for a request body (408), 10 s for a request head,
+    60 s idle, 1024 open connections (503 `too_many_connections`), 512 requests in flight.'
 servers:
 - url: http://127.0.0.1:8080
 paths:
@@ -27,6 +32,52 @@ paths:
                 queued: 0
                 queue_capacity: 64
                 workers: 2
+                database: ok
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /readyz:
+    get:
+      operationId: ready
+      summary: Readiness (the database answers, not shutting down, the queue has room)
+      responses:
+        '200':
+          description: Ready.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Readiness'
+              example:
+                status: ready
+                reasons: []
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          description: Not ready; `reasons` says why.
+          headers:
+            Retry-After:
+              description: Seconds to wait.
+              schema:
+                type: integer
+          content:
+            application/json:
+              schema:
+                oneOf:
+                - $ref: '#/components/schemas/Readiness'
+                - $ref: '#/components/schemas/Error'
+  /metrics:
+    get:
+      operationId: metrics
+      summary: Counters in the Prometheus text format (requests by route and status with latency histograms, missions
+        by status and outcome, queue, workers, simulated steps, bank entries by kind, decisions by reason)
+      responses:
+        '200':
+          description: Prometheus text format 0.0.4.
+          content:
+            text/plain:
+              schema:
+                type: string
         '500':
           $ref: '#/components/responses/Internal'
         '503':
@@ -85,6 +136,8 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
+        '408':
+          $ref: '#/components/responses/BodyTimeout'
         '413':
           $ref: '#/components/responses/PayloadTooLarge'
         '415':
@@ -93,6 +146,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '500':
           $ref: '#/components/responses/Internal'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
         '503':
           $ref: '#/components/responses/Unavailable'
       requestBody:
@@ -245,6 +300,8 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
+        '408':
+          $ref: '#/components/responses/BodyTimeout'
         '413':
           $ref: '#/components/responses/PayloadTooLarge'
         '415':
@@ -253,6 +310,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '500':
           $ref: '#/components/responses/Internal'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
         '503':
           $ref: '#/components/responses/Unavailable'
       requestBody:
@@ -440,6 +499,9 @@ paths:
                   message: ran to its end with only level-0 interrupts
                   entry_id: 1
                   created_at: '2026-01-01T00:00:01.000Z'
+                bank_log_next: null
+                bank_summary:
+                  promoted: 1
                 document:
                   name: small
                   world:
@@ -499,6 +561,8 @@ paths:
           $ref: '#/components/responses/Unauthorized'
         '409':
           $ref: '#/components/responses/Conflict'
+        '408':
+          $ref: '#/components/responses/BodyTimeout'
         '413':
           $ref: '#/components/responses/PayloadTooLarge'
         '415':
@@ -507,6 +571,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '500':
           $ref: '#/components/responses/Internal'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
         '503':
           $ref: '#/components/responses/Unavailable'
       description: 'Validates the document (422 with field paths), resolves `world_id`, `alphabet_id` and `{"bank": id}` (422
@@ -594,9 +660,21 @@ paths:
     get:
       operationId: getMission
       summary: One mission with its result
+      description: A finished mission has an `ETag`; `If-None-Match` with it answers 304. `Cache-Control` is
+        `no-cache` for a finished mission (its promoted entries' counters may still change) and `no-store` for one
+        that has not ended.
       responses:
         '200':
           description: OK
+          headers:
+            ETag:
+              description: Entity tag of a finished mission's answer.
+              schema:
+                type: string
+            Cache-Control:
+              description: '`no-cache` (finished) or `no-store`.'
+              schema:
+                type: string
           content:
             application/json:
               schema:
@@ -665,6 +743,9 @@ paths:
                   message: ran to its end with only level-0 interrupts
                   entry_id: 1
                   created_at: '2026-01-01T00:00:01.000Z'
+                bank_log_next: null
+                bank_summary:
+                  promoted: 1
                 document:
                   name: small
                   world:
@@ -696,6 +777,8 @@ paths:
                   dt: 0.01
                   max_time: 10
                   bank: append
+        '304':
+          description: Not modified (`If-None-Match` named the current `ETag`).
         '400':
           $ref: '#/components/responses/BadRequest'
         '404':
@@ -712,6 +795,62 @@ paths:
           type: integer
           format: int64
           minimum: 1
+      - name: include
+        in: query
+        required: false
+        description: 'Comma-separated parts to send among `events`, `trajectory`, `planner`, `promoted`, `bank_log`
+          (default: all; `include=` alone sends none of them).'
+        schema:
+          type: string
+          maxLength: 64
+          pattern: '^((events|trajectory|planner|promoted|bank_log)(,(events|trajectory|planner|promoted|bank_log))*)?$'
+      - name: If-None-Match
+        in: header
+        required: false
+        schema:
+          type: string
+          maxLength: 200
+  /v1/missions/{id}/bank_log:
+    get:
+      operationId: missionBankLog
+      summary: The bank log of a mission, by pages, in decision order
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/BankLogPage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+      - name: limit
+        in: query
+        required: false
+        description: Page size, default 50.
+        schema:
+          type: integer
+          minimum: 1
+          maximum: 500
+      - name: cursor
+        in: query
+        required: false
+        schema:
+          type: string
+          maxLength: 200
   /v1/missions/{id}/events:
     get:
       operationId: missionEvents
@@ -719,7 +858,11 @@ paths:
       responses:
         '200':
           description: '`status`, `progress` ({time, state, max_time}) and `node` (an Event) events while it runs, then `result`
-            (a MissionResult) and `end`; an ended mission replays its stored events.'
+            (a MissionResult) and `end`; an ended mission replays its stored events. Every event has an `id:`, the
+            number of the last node event sent (nodes are numbered from 1 in the order they ended): a late subscriber
+            first gets the nodes already ended (the last 4096), `Last-Event-ID: k` resumes after node k, `gap`
+            ({from, to}) names nodes no longer kept. When the server shuts down a running mission''s stream ends
+            with `shutdown` ({message}); the mission runs again after a restart.'
           content:
             text/event-stream:
               schema:
@@ -738,6 +881,8 @@ paths:
                     - result
                     - end
                     - error
+                    - gap
+                    - shutdown
                   data:
                     type: string
                   id:
@@ -760,13 +905,21 @@ paths:
           type: integer
           format: int64
           minimum: 1
+      - name: Last-Event-ID
+        in: header
+        required: false
+        description: Resume after this node number.
+        schema:
+          type: string
+          maxLength: 20
   /v1/missions/{id}/civ:
     post:
       operationId: missionCiv
       summary: Set a control interrupt vector entry of a running mission
       responses:
         '202':
-          description: Applied at the current simulated time.
+          description: Applied at the current simulated time. A behavior the mission does not have is a 422 on
+            `behavior` (planner missions, whose behaviors are generated, take any name).
           content:
             application/json:
               schema:
@@ -791,6 +944,8 @@ paths:
           $ref: '#/components/responses/NotFound'
         '409':
           $ref: '#/components/responses/Conflict'
+        '408':
+          $ref: '#/components/responses/BodyTimeout'
         '413':
           $ref: '#/components/responses/PayloadTooLarge'
         '415':
@@ -799,6 +954,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '500':
           $ref: '#/components/responses/Internal'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
         '503':
           $ref: '#/components/responses/Unavailable'
       parameters:
@@ -824,23 +981,15 @@ paths:
       summary: Cancel a queued or running mission
       responses:
         '202':
-          description: Cancelled (a running mission ends shortly).
+          description: '`cancelled` (it was queued) or `cancelling` (its worker stops it and it ends `cancelled`).'
           content:
             application/json:
               schema:
-                $ref: '#/components/schemas/MissionRecord'
+                $ref: '#/components/schemas/CancelAnswer'
               example:
                 id: 1
-                name: example-6.2.2-gamma1
-                status: cancelled
-                outcome: cancelled
-                message: null
-                performance: null
-                world_id: null
-                alphabet_id: null
-                created_at: '2026-01-01T00:00:00.000Z'
-                started_at: null
-                finished_at: null
+                status: cancelling
+                message: its worker stops it at the next step; it ends `cancelled`
         '400':
           $ref: '#/components/responses/BadRequest'
         '401':
@@ -851,6 +1000,8 @@ paths:
           $ref: '#/components/responses/Conflict'
         '500':
           $ref: '#/components/responses/Internal'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
         '503':
           $ref: '#/components/responses/Unavailable'
       parameters:
@@ -1020,9 +1171,15 @@ paths:
     get:
       operationId: getBankEntry
       summary: One bank entry
+      description: 'With an `ETag`; `If-None-Match` with it answers 304 (`Cache-Control` is `no-cache`).'
       responses:
         '200':
           description: OK
+          headers:
+            ETag:
+              description: Entity tag of the entry's answer.
+              schema:
+                type: string
           content:
             application/json:
               schema:
@@ -1080,6 +1237,8 @@ paths:
                 times_seen: 1
                 times_used: 0
                 created_at: '2026-01-01T00:00:01.000Z'
+        '304':
+          description: Not modified.
         '400':
           $ref: '#/components/responses/BadRequest'
         '404':
@@ -1096,6 +1255,12 @@ paths:
           type: integer
           format: int64
           minimum: 1
+      - name: If-None-Match
+        in: header
+        required: false
+        schema:
+          type: string
+          maxLength: 200
   /v1/bank/{id}/replay:
     post:
       operationId: replayBankEntry
@@ -1171,6 +1336,9 @@ paths:
                   message: ran to its end with only level-0 interrupts
                   entry_id: 1
                   created_at: '2026-01-01T00:00:01.000Z'
+                bank_log_next: null
+                bank_summary:
+                  promoted: 1
                 document:
                   name: small
                   world:
@@ -1228,6 +1396,8 @@ paths:
           $ref: '#/components/responses/NotFound'
         '409':
           $ref: '#/components/responses/Conflict'
+        '408':
+          $ref: '#/components/responses/BodyTimeout'
         '413':
           $ref: '#/components/responses/PayloadTooLarge'
         '415':
@@ -1236,6 +1406,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '500':
           $ref: '#/components/responses/Internal'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
         '503':
           $ref: '#/components/responses/Unavailable'
       description: Submits a mission (bank mode off) that runs the entry from its source start in its source world, or from
@@ -1372,6 +1544,7 @@ components:
       - queued
       - queue_capacity
       - workers
+      - database
       properties:
         status:
           type: string
@@ -1388,6 +1561,51 @@ components:
         workers:
           type: integer
           minimum: 0
+        database:
+          type: string
+          enum:
+          - ok
+    Readiness:
+      type: object
+      additionalProperties: false
+      required:
+      - status
+      - reasons
+      properties:
+        status:
+          type: string
+          enum:
+          - ready
+          - not_ready
+        reasons:
+          type: array
+          maxItems: 3
+          items:
+            type: string
+            enum:
+            - database_unavailable
+            - shutting_down
+            - queue_full
+    CancelAnswer:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - status
+      - message
+      properties:
+        id:
+          type: integer
+          format: int64
+        status:
+          type: string
+          enum:
+          - cancelled
+          - cancelling
+          description: '`cancelled`: it was queued (or had no worker) and is cancelled now; `cancelling`: its worker
+            stops it at its next step and it ends `cancelled`.'
+        message:
+          type: string
     Obstacle:
       oneOf:
       - type: object
@@ -2177,12 +2395,8 @@ components:
       - finished_at
       - final_state
       - final_time
-      - events
-      - trajectory
-      - planner
-      - promoted
-      - bank_log
       - document
+      - bank_summary
       properties:
         id:
           type: integer
@@ -2250,10 +2464,23 @@ components:
             $ref: '#/components/schemas/BankEntry'
         bank_log:
           type: array
+          description: The first 100 decisions of the bank rule; the rest from `/v1/missions/{id}/bank_log`.
           items:
             $ref: '#/components/schemas/BankLogRow'
+        bank_log_next:
+          type: string
+          nullable: true
+          description: Cursor of the rest of the bank log (`null` when `bank_log` is all of it).
+        bank_summary:
+          type: object
+          description: Number of decisions by reason over the whole bank log.
+          additionalProperties:
+            type: integer
+            minimum: 0
         document:
           $ref: '#/components/schemas/Mission'
+      description: '`events`, `trajectory`, `planner`, `promoted` and `bank_log` are left out unless `include=` names
+        them (all are sent without `include=`).'
       example:
         id: 1
         name: example-6.2.2-gamma1
@@ -2318,6 +2545,9 @@ components:
           message: ran to its end with only level-0 interrupts
           entry_id: 1
           created_at: '2026-01-01T00:00:01.000Z'
+        bank_log_next: null
+        bank_summary:
+          promoted: 1
         document:
           name: small
           world:
@@ -2649,6 +2879,20 @@ components:
           type: string
           nullable: true
           description: Cursor of the next page, null on the last one.
+    BankLogPage:
+      type: object
+      additionalProperties: false
+      required:
+      - items
+      - next
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/BankLogRow'
+        next:
+          type: string
+          nullable: true
     CivRequest:
       type: object
       additionalProperties: false
@@ -2757,6 +3001,33 @@ components:
               details:
               - path: plan[0].behaviors[0].alpah
                 message: unknown field `alpah`, expected one of `atom`, `alpha`, `beta`
+    BodyTimeout:
+      description: The request body did not arrive within the body timeout (30 s by default).
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: body_timeout
+              message: the request body did not arrive within the body timeout
+              details: null
+    InsufficientStorage:
+      description: The disk holding the database is full; nothing was stored (reads keep working).
+      headers:
+        Retry-After:
+          description: Seconds to wait.
+          schema:
+            type: integer
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: storage_full
+              message: the database's disk is full; nothing was stored, retry later
+              details: null
     Internal:
       description: A bug; details are logged, never sent.
       content:

@@ -726,3 +726,84 @@ fn slow_and_idle_clients_are_closed_and_the_cap_holds() {
         std::thread::sleep(Duration::from_millis(100));
     }
 }
+
+// ---------------------------------------------------------------------------
+// Logs
+// ---------------------------------------------------------------------------
+
+/// `--log-format json`: every line is one JSON object; a request's access
+/// line names its request id, method, route, status, latency and mission;
+/// a full queue is logged as a warning, never an error; stderr is a pipe,
+/// so there is no ANSI colour.
+#[test]
+fn json_logs_name_the_request_and_a_full_queue_is_a_warning() {
+    let server = Server::start(
+        "sqlite::memory:",
+        &["--log-format", "json", "--workers", "1", "--queue", "1"],
+    );
+    let rt = runtime();
+    let base = server.url();
+    rt.block_on(async {
+        let http = reqwest::Client::new();
+        let body = serde_json::to_vec(&long_mission(2000.0)).unwrap();
+        let post = |rid: &'static str| {
+            http.post(format!("{base}/v1/missions"))
+                .header("content-type", "application/json")
+                .header("x-request-id", rid)
+                .body(body.clone())
+                .send()
+        };
+        assert_eq!(post("rel-1").await.unwrap().status(), 202);
+        let c = Client::new(base.clone());
+        wait_status(&c, 1, Duration::from_secs(60), |s| {
+            s == MissionStatus::Running
+        })
+        .await;
+        assert_eq!(post("rel-2").await.unwrap().status(), 202);
+        // The queue (capacity 1) is full now.
+        let full = post("rel-3").await.unwrap();
+        assert_eq!(full.status(), 503);
+        let r = http
+            .get(format!("{base}/v1/missions/1"))
+            .header("x-request-id", "rel-4")
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200);
+        c.cancel(1).await.unwrap();
+        c.cancel(2).await.unwrap();
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    let lines = server.log.lock().unwrap().clone();
+    let mut parsed = Vec::new();
+    for l in &lines {
+        assert!(!l.contains('\u{1b}'), "ANSI escape in {l}");
+        let v: serde_json::Value =
+            serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON ({e}): {l}"));
+        parsed.push(v);
+    }
+    let access = |rid: &str| {
+        parsed
+            .iter()
+            .find(|v| v["request_id"] == rid && v["target"] == "mdle::access")
+            .unwrap_or_else(|| panic!("no access line for {rid}: {lines:#?}"))
+            .clone()
+    };
+    let get = access("rel-4");
+    assert_eq!(get["method"], "GET");
+    assert_eq!(get["route"], "/v1/missions/{id}");
+    assert_eq!(get["status"], 200);
+    assert_eq!(get["mission"], 1);
+    assert_eq!(get["level"], "INFO");
+    assert!(get["latency_ms"].as_f64().is_some(), "{get}");
+    let post = access("rel-1");
+    assert_eq!(post["status"], 202);
+    assert_eq!(post["mission"], 1, "the created mission is named");
+    let full = access("rel-3");
+    assert_eq!(full["status"], 503);
+    assert_eq!(full["level"], "WARN");
+    assert!(
+        parsed.iter().all(|v| v["level"] != "ERROR"),
+        "no error lines: {lines:#?}"
+    );
+}

@@ -6,5 +6,6 @@ mod bank;
 mod helpers;
 mod missions;
 mod openapi;
+mod operations;
 mod restart;
 mod schema;

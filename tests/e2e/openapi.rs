@@ -209,9 +209,25 @@ fn the_spec_states_the_limits_of_the_code() {
         format!("±{MAX_ABS_NUMBER:e}"),
         format!("{MAX_STRING} bytes"),
         format!("{} items", spaced(MAX_ITEMS as u64)),
+        format!("at most {} MiB of JSON", MAX_RESULT_BYTES >> 20),
+        format!("the first {BANK_LOG_IN_RESULT} decisions"),
+        format!("{DEFAULT_REQUEST_TIMEOUT_S} s until a response starts"),
+        format!("{DEFAULT_WAIT_TIMEOUT_S} s for `?wait=true`"),
+        format!("{DEFAULT_BODY_TIMEOUT_S} s for a request body"),
+        format!("{DEFAULT_HEADER_TIMEOUT_S} s for a request head"),
+        format!("{DEFAULT_IDLE_TIMEOUT_S} s idle"),
+        format!("{DEFAULT_MAX_CONNECTIONS} open connections"),
+        format!("{DEFAULT_MAX_IN_FLIGHT} requests in flight"),
     ] {
         assert!(info.contains(&text), "info lacks `{text}`: {info}");
     }
+    let events = doc["paths"]["/v1/missions/{id}/events"]["get"]["responses"]["200"]["description"]
+        .as_str()
+        .unwrap_or_default();
+    assert!(
+        events.contains(&format!("the last {SSE_BACKLOG})")),
+        "the events' description states the backlog: {events}"
+    );
     assert_eq!(
         schemas["Sensor"]["oneOf"][1]["properties"]["count"]["maximum"],
         MAX_RING_COUNT

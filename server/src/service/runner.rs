@@ -659,3 +659,84 @@ impl Observer for LiveObserver {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn event(i: usize) -> Event {
+        serde_json::from_value(serde_json::json!({
+            "kind": "atom", "name": format!("a{i}"), "path": [0, 0, 0, 0], "pp_pass": 0,
+            "start": i as f64, "end": i as f64 + 1.0, "reason": "timer", "level": null,
+            "alpha": [1.0, 1.0], "beta": 1.0
+        }))
+        .unwrap()
+    }
+
+    fn json_len<T: serde::Serialize>(v: &T) -> usize {
+        serde_json::to_vec(v).unwrap().len()
+    }
+
+    /// 20 000 events of ~150 bytes (3 MB) against a 1 MiB bound: the latest
+    /// are dropped, the stored result fits, the message counts them.
+    #[test]
+    fn a_result_over_the_bound_keeps_its_first_events_and_says_so() {
+        let mut e = Execution {
+            outcome: Some(Outcome::Completed),
+            events: (0..20_000).map(event).collect(),
+            trajectory: (0..1000).map(|i| [i as f64, 0.0, 0.0, 0.0]).collect(),
+            ..Default::default()
+        };
+        let before = json_len(&e);
+        assert!(before > 2 << 20, "{before}");
+        let max = 1 << 20;
+        bound_result(&mut e, max);
+        let after = json_len(&e);
+        assert!(after <= max, "{after} > {max}");
+        assert_eq!(
+            e.trajectory.len(),
+            1000,
+            "the trajectory fitted: kept whole"
+        );
+        let kept = e.events.len();
+        assert!(kept > 1000 && kept < 20_000, "{kept}");
+        assert_eq!(
+            e.events[kept - 1].name,
+            format!("a{}", kept - 1),
+            "the first ones kept"
+        );
+        let m = e.message.unwrap();
+        assert!(
+            m.contains(&format!("{} of 20000 events not stored", 20_000 - kept)),
+            "{m}"
+        );
+        // Within the bound: untouched.
+        let mut small = Execution {
+            events: (0..10).map(event).collect(),
+            ..Default::default()
+        };
+        bound_result(&mut small, max);
+        assert_eq!(small.events.len(), 10);
+        assert!(small.message.is_none());
+    }
+
+    /// A trajectory alone over the bound is thinned (first and last kept).
+    #[test]
+    fn a_trajectory_over_the_bound_is_thinned() {
+        let mut e = Execution {
+            trajectory: (0..100_000)
+                .map(|i| [i as f64 * 0.001, 1.5, -2.25, 0.125])
+                .collect(),
+            ..Default::default()
+        };
+        let max = 512 * 1024;
+        bound_result(&mut e, max);
+        assert!(json_len(&e) <= max);
+        assert_eq!(e.trajectory[0][0], 0.0);
+        assert_eq!(e.trajectory.last().unwrap()[0], 99.999);
+        assert!(e
+            .message
+            .unwrap()
+            .contains("trajectory thinned from 100000"));
+    }
+}
