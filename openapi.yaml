@@ -809,7 +809,6 @@ paths:
         required: false
         schema:
           type: string
-          maxLength: 200
   /v1/missions/{id}/bank_log:
     get:
       operationId: missionBankLog
@@ -908,10 +907,9 @@ paths:
       - name: Last-Event-ID
         in: header
         required: false
-        description: Resume after this node number.
+        description: Resume after this node number (anything else is read as 0).
         schema:
           type: string
-          maxLength: 20
   /v1/missions/{id}/civ:
     post:
       operationId: missionCiv
@@ -1260,7 +1258,6 @@ paths:
         required: false
         schema:
           type: string
-          maxLength: 200
   /v1/bank/{id}/replay:
     post:
       operationId: replayBankEntry

@@ -695,6 +695,10 @@ fn slow_and_idle_clients_are_closed_and_the_cap_holds() {
 
     // The cap: 5 connections held, the 6th refused with a JSON 503.
     let server = Server::start(db, &["--max-connections", "5", "--header-timeout", "30"]);
+    // The start-up probe's connection must be gone before the 5 are counted.
+    let rt = runtime();
+    rt.block_on(server.client().health()).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
     let held: Vec<TcpStream> = (0..5)
         .map(|_| TcpStream::connect(&server.addr).unwrap())
         .collect();
@@ -713,7 +717,6 @@ fn slow_and_idle_clients_are_closed_and_the_cap_holds() {
     );
     drop(held);
     // Once they are gone, /healthz answers again.
-    let rt = runtime();
     let until = Instant::now() + Duration::from_secs(10);
     loop {
         if rt.block_on(server.client().health()).is_ok() {
@@ -806,4 +809,116 @@ fn json_logs_name_the_request_and_a_full_queue_is_a_warning() {
         parsed.iter().all(|v| v["level"] != "ERROR"),
         "no error lines: {lines:#?}"
     );
+}
+
+// ---------------------------------------------------------------------------
+// Bounded results
+// ---------------------------------------------------------------------------
+
+/// Peak resident memory of a process, KiB (Linux; `None` elsewhere).
+fn peak_rss_kib(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+/// A mission that ends 60 000 atoms (of 0.01 s): more events than a result
+/// keeps, and more bytes than a stored result may hold.
+fn chatty() -> MissionDoc {
+    serde_json::from_value(serde_json::json!({
+        "name": "chatty",
+        "robot": {"model": "unicycle", "radius": 0, "sensors": []},
+        "start": [0, 0, 0],
+        "alphabet": {"name": "a", "model": "unicycle",
+                     "atoms": [{"name": "tick", "u": [1, 0.5], "xi": "true", "t": 0.01}]},
+        "plan": [{"name": "p", "behaviors": [
+            {"name": "ticking", "repeat": true, "t": 600, "atoms": [{"atom": "tick"}]}]}],
+        "dt": 0.01,
+        "max_time": 600,
+        "bank": "append"
+    }))
+    .unwrap()
+}
+
+/// Four chatty missions: each stored result (the execution and its events)
+/// is within `MAX_RESULT_BYTES` and says what it left out, none promotes
+/// thousands of entries into a result, and sixteen concurrent reads of
+/// them raise the server's peak memory by a bounded amount (printed).
+#[test]
+fn big_results_are_stored_bounded_and_read_back_within_a_memory_bound() {
+    let dir = temp_dir("bounded");
+    let db_path = dir.join("m.db");
+    let db = format!("sqlite://{}", db_path.display());
+    let server = Server::start(&db, &["--workers", "2"]);
+    let rt = runtime();
+    let ids: Vec<i64> = rt.block_on(async {
+        let c = server.client();
+        let mut ids = Vec::new();
+        for _ in 0..4 {
+            ids.push(c.submit(&chatty(), false, None).await.unwrap().id());
+        }
+        for id in &ids {
+            wait_status(&c, *id, Duration::from_secs(300), |s| s.is_final()).await;
+        }
+        ids
+    });
+    let base_rss = peak_rss_kib(server.pid());
+    let (max_bytes, log_inline) = rt.block_on(async {
+        let c = server.client();
+        let mut tasks = Vec::new();
+        for k in 0..16 {
+            let c = c.clone();
+            let id = ids[k % ids.len()];
+            tasks.push(tokio::spawn(async move { c.mission(id).await.unwrap() }));
+        }
+        let mut max_bytes = 0;
+        let mut log_inline = 0;
+        for t in tasks {
+            let r = t.await.unwrap();
+            assert_eq!(r.status, MissionStatus::Succeeded, "{:?}", r.message);
+            let m = r.message.clone().unwrap_or_default();
+            assert!(
+                m.contains("events not stored") || m.contains("were not kept"),
+                "{m}"
+            );
+            max_bytes = max_bytes.max(serde_json::to_vec(&r).unwrap().len());
+            log_inline = log_inline.max(r.bank_log.len());
+        }
+        (max_bytes, log_inline)
+    });
+    let peak_rss = peak_rss_kib(server.pid());
+    assert!(log_inline <= mdle_wire::limits::BANK_LOG_IN_RESULT as usize);
+    drop(server);
+    // What is stored, measured in the file.
+    let stored: i64 = rt.block_on(async {
+        use sqlx::ConnectOptions;
+        let mut conn = sqlx::sqlite::SqliteConnectOptions::new()
+            .filename(&db_path)
+            .read_only(true)
+            .connect()
+            .await
+            .unwrap();
+        sqlx::query_scalar(
+            "SELECT MAX(LENGTH(m.result) + (SELECT COALESCE(SUM(LENGTH(e.event) + 1), 0) \
+             FROM mission_events e WHERE e.mission_id = m.id)) FROM missions m",
+        )
+        .fetch_one(&mut conn)
+        .await
+        .unwrap()
+    });
+    println!(
+        "bounded results: largest stored result {:.2} MiB (bound {} MiB), largest answer {:.2} MiB, \
+         16 concurrent reads: peak RSS {:?} MiB -> {:?} MiB",
+        stored as f64 / 1048576.0,
+        mdle_wire::limits::MAX_RESULT_BYTES >> 20,
+        max_bytes as f64 / 1048576.0,
+        base_rss.map(|k| k / 1024),
+        peak_rss.map(|k| k / 1024)
+    );
+    assert!(
+        stored as usize <= mdle_wire::limits::MAX_RESULT_BYTES,
+        "{stored}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

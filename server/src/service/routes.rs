@@ -491,6 +491,12 @@ fn excluded(include: Option<&str>) -> ApiResult<Vec<&'static str>> {
     let Some(list) = include else {
         return Ok(Vec::new());
     };
+    if list.len() > 64 {
+        return Err(ApiError::bad_request(
+            "invalid_query",
+            "include: at most 64 characters (each part once)",
+        ));
+    }
     let mut named = Vec::new();
     for part in list.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         match PARTS.iter().find(|p| **p == part) {
