@@ -37,7 +37,10 @@ done
 # describe lambdas) races across threads ("AST constructor recursion depth
 # mismatch"), a runtime error of the tool, not of the API.
 status=0
-timeout --kill-after=10 $((MAX_TIME + 60)) schemathesis --config-file .ci/schemathesis.toml run "http://127.0.0.1:$PORT/openapi.yaml" \
+# The budget beyond --max-time: with negative_data_rejection schemathesis
+# spends about a minute after its last request on the oversized bodies it
+# generated (arrays over maxItems, refused with 413).
+timeout --kill-after=10 $((MAX_TIME + 240)) schemathesis --config-file .ci/schemathesis.toml run "http://127.0.0.1:$PORT/openapi.yaml" \
   --checks not_a_server_error,status_code_conformance,content_type_conformance,response_headers_conformance,response_schema_conformance,negative_data_rejection \
   --max-examples "$MAX_EXAMPLES" \
   --max-time "$MAX_TIME" \
