@@ -63,11 +63,8 @@ pub struct WorldDoc {
     /// Human-readable name.
     pub name: String,
     /// Free text.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// The obstacles; their boundaries are what sensors see and what collides.
     #[serde(default)]
@@ -119,11 +116,8 @@ pub struct CustomModelDoc {
     /// Input names, one per control-law component.
     pub inputs: Vec<String>,
     /// Drift vector field, one expression per state (default all zero).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub f: Option<Vec<ExprSrc>>,
     /// One vector field per input, each with one expression per state.
     pub g: Vec<Vec<ExprSrc>>,
@@ -157,11 +151,8 @@ pub enum SensorDoc {
         /// Reading when nothing is within reach.
         max_range: f64,
         /// Sampling rate in Hz (held between samples); continuous when absent.
-        #[serde(
-            default,
-            skip_serializing_if = "Option::is_none",
-            deserialize_with = "some"
-        )]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[serde(deserialize_with = "some")]
         rate: Option<f64>,
     },
     /// `count` rays evenly spaced from the heading: `name_0 … name_{count-1}`
@@ -174,11 +165,8 @@ pub enum SensorDoc {
         /// Reading when nothing is within reach.
         max_range: f64,
         /// Sampling rate in Hz.
-        #[serde(
-            default,
-            skip_serializing_if = "Option::is_none",
-            deserialize_with = "some"
-        )]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[serde(deserialize_with = "some")]
         rate: Option<f64>,
     },
     /// Distance to the nearest obstacle boundary in any direction.
@@ -188,11 +176,8 @@ pub enum SensorDoc {
         /// Cap of the reading.
         max_range: f64,
         /// Sampling rate in Hz.
-        #[serde(
-            default,
-            skip_serializing_if = "Option::is_none",
-            deserialize_with = "some"
-        )]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[serde(deserialize_with = "some")]
         rate: Option<f64>,
     },
 }
@@ -219,20 +204,14 @@ pub struct AtomDoc {
     /// Unique within the alphabet.
     pub name: String,
     /// Free text.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// The control law U, one entry per model input.
     pub u: Vec<ExprSrc>,
     /// The run-while condition ξ^a (default `true`).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub xi: Option<ExprSrc>,
     /// The nominal timer T^a > 0.
     pub t: f64,
@@ -245,22 +224,16 @@ pub struct AlphabetDoc {
     /// Human-readable name.
     pub name: String,
     /// Free text.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// The model the atoms drive.
     pub model: ModelDoc,
     /// The atoms.
     pub atoms: Vec<AtomDoc>,
     /// Allowed range of every α component, `[lo, hi]`.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alpha_range: Option<[f64; 2]>,
 }
 
@@ -271,18 +244,12 @@ pub struct ScaledAtomDoc {
     /// Name of an atom of the alphabet.
     pub atom: String,
     /// Componentwise input scaling (default all ones).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alpha: Option<Vec<f64>>,
     /// Timer scaling (default 1): the atom runs at most β T^a.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub beta: Option<f64>,
 }
 
@@ -293,27 +260,18 @@ pub struct BehaviorDoc {
     /// Name (also the key of its control interrupt vector entry).
     pub name: String,
     /// Free text.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// The word.
     pub atoms: Vec<ScaledAtomDoc>,
     /// ξ^b (default `true`).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub xi: Option<ExprSrc>,
     /// T^b; required when `repeat`, otherwise defaults to the sum of the atoms' timers.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub t: Option<f64>,
     /// `true`: the word repeats, `(σ1 σ2)*`.
     #[serde(default, skip_serializing_if = "is_false")]
@@ -358,37 +316,25 @@ pub struct PartialPlanDoc {
     /// Name.
     pub name: String,
     /// Free text.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// Its behaviors, in order.
     pub behaviors: Vec<BehaviorItem>,
     /// ξ^p (default `true`).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub xi: Option<ExprSrc>,
     /// T^p; required when `repeat`.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub t: Option<f64>,
     /// `true`: the behaviors repeat.
     #[serde(default, skip_serializing_if = "is_false")]
     pub repeat: bool,
     /// Ends the partial plan, reason `goal`, when the robot's centre enters it.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub goal: Option<GoalDoc>,
 }
 
@@ -543,11 +489,8 @@ impl Serialize for Signals {
 #[serde(deny_unknown_fields)]
 pub struct CivDoc {
     /// Mission time of the change, s (absent in a live change: now).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub at: Option<f64>,
     /// Name of the behavior whose CIV entry changes.
     pub behavior: String,
@@ -593,74 +536,44 @@ pub enum PlannerDoc {
 #[serde(deny_unknown_fields)]
 pub struct PnmrDoc {
     /// Name of the ring sensor the planner reads.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub sensor: Option<String>,
     /// Speed bound v_max of g(f_a, f_r).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub v_max: Option<f64>,
     /// Gain k of g(f_a, f_r) = 1 / (k (|f_a| + |f_r|)).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub k: Option<f64>,
     /// Critical radius of the obstacle-free disk below which the robot traces boundaries.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub critical_radius: Option<f64>,
     /// Safety margin ε of the collision interrupt ξ_nc (eq. 11).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub epsilon: Option<f64>,
     /// Permitted trace distance f_s before retracing (§6.5.2).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub trace_distance: Option<f64>,
     /// Growth factor α > 1 of f_s after a failed pair of traces.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub trace_growth: Option<f64>,
     /// Upper bound on partial plans generated.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub max_partial_plans: Option<usize>,
     /// Reuse what earlier missions learned in the stored world (§6.5.3), default true.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub learn: Option<bool>,
     /// Draw on bank entries for candidate behaviors, default true.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub use_bank: Option<bool>,
 }
 
@@ -690,25 +603,16 @@ pub struct MissionDoc {
     /// Name.
     pub name: String,
     /// Free text.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// An inline world (or give `world_id`).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub world: Option<WorldDoc>,
     /// A stored world.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub world_id: Option<i64>,
     /// The robot.
     pub robot: RobotDoc,
@@ -716,62 +620,38 @@ pub struct MissionDoc {
     pub start: Vec<f64>,
     /// Mission time at the start, s (default 0; a bank replay starts at its
     /// source's start time so that time-dependent signals agree).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_time: Option<f64>,
     /// Held readings of the sampled sensors (those with a `rate`) at the
     /// start, concatenated in sensor order: a bank replay continues its
     /// source's samples instead of sampling afresh between two sample instants.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_readings: Option<Vec<f64>>,
     /// An inline alphabet (or give `alphabet_id`).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alphabet: Option<AlphabetDoc>,
     /// A stored alphabet.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alphabet_id: Option<i64>,
     /// Named signals.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub signals: Option<Signals>,
     /// The plan Γ: partial plans in order (or give `planner`).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub plan: Option<Vec<PartialPlanItem>>,
     /// Mission goal: the mission ends `goal_reached` when the centre enters it.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub goal: Option<GoalDoc>,
     /// A planner instead of a written plan.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub planner: Option<PlannerDoc>,
     /// τ of Θ = T + τ|Γ| (eq. 5), default 1.
     #[serde(default = "default_tau")]
@@ -790,11 +670,8 @@ pub struct MissionDoc {
     pub bank: BankMode,
     /// Trajectory sampling interval, s (default: every integration step's
     /// multiple that keeps at most a few thousand samples; event instants are always kept).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub sample_interval: Option<f64>,
 }
 
@@ -863,48 +740,30 @@ pub struct Event {
     /// The interrupt level of what stopped it, null when nothing did.
     pub level: Option<u8>,
     /// For atoms: the α it ran with.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alpha: Option<Vec<f64>>,
     /// For atoms: the β it was given.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub beta: Option<f64>,
     /// For behaviors and partial plans: the state when it started.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_state: Option<Vec<f64>>,
     /// For behaviors and partial plans: the state when it ended.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub end_state: Option<Vec<f64>>,
     /// For behaviors and partial plans of a robot with sampled sensors: their
     /// held readings when it started (see [`MissionDoc::start_readings`]).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_readings: Option<Vec<f64>>,
     /// For behaviors and partial plans: the path length the robot's centre
     /// travelled while it ran.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub distance: Option<f64>,
 }
 
@@ -980,26 +839,17 @@ pub struct BankBody {
     /// The atoms the program uses, as defined in the source alphabet.
     pub atoms: Vec<AtomDoc>,
     /// The program: a behavior ...
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub behavior: Option<BehaviorDoc>,
     /// ... or a partial plan.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub partial_plan: Option<PartialPlanDoc>,
     /// Held readings of the source robot's sampled sensors when it started,
     /// so that a replay continues the same samples.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_readings: Option<Vec<f64>>,
 }
 
@@ -1049,11 +899,8 @@ pub struct Execution {
     /// How the mission ended.
     pub outcome: Option<Outcome>,
     /// A human-readable note on the outcome (e.g. which cap was hit).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub message: Option<String>,
     /// T, |Γ|, τ, Θ, switches.
     pub performance: Performance,
@@ -1066,11 +913,8 @@ pub struct Execution {
     /// `[time, x, y, theta]` samples, always including the event instants.
     pub trajectory: Vec<[f64; 4]>,
     /// Planner missions: the partial plans generated, their obstacle-free disks, what was reused.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "some"
-    )]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub planner: Option<crate::planner::PlannerReport>,
 }
 
