@@ -5,7 +5,9 @@
 //! - [`store`]: every SQL statement of the service;
 //! - [`service`]: the axum router, the mission workers and [`launch`];
 //! - [`web`]: the HTML pages served next to the API.
+//! - [`logging`]: the log formats of the binary.
 
+pub mod logging;
 pub mod service;
 pub mod store;
 pub mod web;

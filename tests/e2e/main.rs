@@ -7,6 +7,7 @@ mod helpers;
 mod missions;
 mod notation;
 mod openapi;
+mod operations;
 mod restart;
 mod schema;
 mod transfer;

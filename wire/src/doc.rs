@@ -64,6 +64,7 @@ pub struct WorldDoc {
     pub name: String,
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// The obstacles; their boundaries are what sensors see and what collides.
     #[serde(default)]
@@ -116,6 +117,7 @@ pub struct CustomModelDoc {
     pub inputs: Vec<String>,
     /// Drift vector field, one expression per state (default all zero).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub f: Option<Vec<ExprSrc>>,
     /// One vector field per input, each with one expression per state.
     pub g: Vec<Vec<ExprSrc>>,
@@ -150,6 +152,7 @@ pub enum SensorDoc {
         max_range: f64,
         /// Sampling rate in Hz (held between samples); continuous when absent.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[serde(deserialize_with = "some")]
         rate: Option<f64>,
     },
     /// `count` rays evenly spaced from the heading: `name_0 … name_{count-1}`
@@ -163,6 +166,7 @@ pub enum SensorDoc {
         max_range: f64,
         /// Sampling rate in Hz.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[serde(deserialize_with = "some")]
         rate: Option<f64>,
     },
     /// Distance to the nearest obstacle boundary in any direction.
@@ -173,6 +177,7 @@ pub enum SensorDoc {
         max_range: f64,
         /// Sampling rate in Hz.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[serde(deserialize_with = "some")]
         rate: Option<f64>,
     },
 }
@@ -200,11 +205,13 @@ pub struct AtomDoc {
     pub name: String,
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// The control law U, one entry per model input.
     pub u: Vec<ExprSrc>,
     /// The run-while condition ξ^a (default `true`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub xi: Option<ExprSrc>,
     /// The nominal timer T^a > 0.
     pub t: f64,
@@ -218,6 +225,7 @@ pub struct AlphabetDoc {
     pub name: String,
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// The model the atoms drive.
     pub model: ModelDoc,
@@ -225,6 +233,7 @@ pub struct AlphabetDoc {
     pub atoms: Vec<AtomDoc>,
     /// Allowed range of every α component, `[lo, hi]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alpha_range: Option<[f64; 2]>,
 }
 
@@ -236,9 +245,11 @@ pub struct ScaledAtomDoc {
     pub atom: String,
     /// Componentwise input scaling (default all ones).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alpha: Option<Vec<f64>>,
     /// Timer scaling (default 1): the atom runs at most β T^a.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub beta: Option<f64>,
 }
 
@@ -250,14 +261,17 @@ pub struct BehaviorDoc {
     pub name: String,
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// The word.
     pub atoms: Vec<ScaledAtomDoc>,
     /// ξ^b (default `true`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub xi: Option<ExprSrc>,
     /// T^b; required when `repeat`, otherwise defaults to the sum of the atoms' timers.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub t: Option<f64>,
     /// `true`: the word repeats, `(σ1 σ2)*`.
     #[serde(default, skip_serializing_if = "is_false")]
@@ -303,20 +317,24 @@ pub struct PartialPlanDoc {
     pub name: String,
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// Its behaviors, in order.
     pub behaviors: Vec<BehaviorItem>,
     /// ξ^p (default `true`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub xi: Option<ExprSrc>,
     /// T^p; required when `repeat`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub t: Option<f64>,
     /// `true`: the behaviors repeat.
     #[serde(default, skip_serializing_if = "is_false")]
     pub repeat: bool,
     /// Ends the partial plan, reason `goal`, when the robot's centre enters it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub goal: Option<GoalDoc>,
 }
 
@@ -472,6 +490,7 @@ impl Serialize for Signals {
 pub struct CivDoc {
     /// Mission time of the change, s (absent in a live change: now).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub at: Option<f64>,
     /// Name of the behavior whose CIV entry changes.
     pub behavior: String,
@@ -518,33 +537,43 @@ pub enum PlannerDoc {
 pub struct PnmrDoc {
     /// Name of the ring sensor the planner reads.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub sensor: Option<String>,
     /// Speed bound v_max of g(f_a, f_r).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub v_max: Option<f64>,
     /// Gain k of g(f_a, f_r) = 1 / (k (|f_a| + |f_r|)).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub k: Option<f64>,
     /// Critical radius of the obstacle-free disk below which the robot traces boundaries.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub critical_radius: Option<f64>,
     /// Safety margin ε of the collision interrupt ξ_nc (eq. 11).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub epsilon: Option<f64>,
     /// Permitted trace distance f_s before retracing (§6.5.2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub trace_distance: Option<f64>,
     /// Growth factor α > 1 of f_s after a failed pair of traces.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub trace_growth: Option<f64>,
     /// Upper bound on partial plans generated.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub max_partial_plans: Option<usize>,
     /// Reuse what earlier missions learned in the stored world (§6.5.3), default true.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub learn: Option<bool>,
     /// Draw on bank entries for candidate behaviors, default true.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub use_bank: Option<bool>,
 }
 
@@ -575,12 +604,15 @@ pub struct MissionDoc {
     pub name: String,
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub description: Option<String>,
     /// An inline world (or give `world_id`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub world: Option<WorldDoc>,
     /// A stored world.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub world_id: Option<i64>,
     /// The robot.
     pub robot: RobotDoc,
@@ -589,29 +621,37 @@ pub struct MissionDoc {
     /// Mission time at the start, s (default 0; a bank replay starts at its
     /// source's start time so that time-dependent signals agree).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_time: Option<f64>,
     /// Held readings of the sampled sensors (those with a `rate`) at the
     /// start, concatenated in sensor order: a bank replay continues its
     /// source's samples instead of sampling afresh between two sample instants.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_readings: Option<Vec<f64>>,
     /// An inline alphabet (or give `alphabet_id`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alphabet: Option<AlphabetDoc>,
     /// A stored alphabet.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alphabet_id: Option<i64>,
     /// Named signals.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub signals: Option<Signals>,
     /// The plan Γ: partial plans in order (or give `planner`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub plan: Option<Vec<PartialPlanItem>>,
     /// Mission goal: the mission ends `goal_reached` when the centre enters it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub goal: Option<GoalDoc>,
     /// A planner instead of a written plan.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub planner: Option<PlannerDoc>,
     /// τ of Θ = T + τ|Γ| (eq. 5), default 1.
     #[serde(default = "default_tau")]
@@ -631,6 +671,7 @@ pub struct MissionDoc {
     /// Trajectory sampling interval, s (default: every integration step's
     /// multiple that keeps at most a few thousand samples; event instants are always kept).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub sample_interval: Option<f64>,
 }
 
@@ -700,23 +741,29 @@ pub struct Event {
     pub level: Option<u8>,
     /// For atoms: the α it ran with.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub alpha: Option<Vec<f64>>,
     /// For atoms: the β it was given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub beta: Option<f64>,
     /// For behaviors and partial plans: the state when it started.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_state: Option<Vec<f64>>,
     /// For behaviors and partial plans: the state when it ended.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub end_state: Option<Vec<f64>>,
     /// For behaviors and partial plans of a robot with sampled sensors: their
     /// held readings when it started (see [`MissionDoc::start_readings`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_readings: Option<Vec<f64>>,
     /// For behaviors and partial plans: the path length the robot's centre
     /// travelled while it ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub distance: Option<f64>,
 }
 
@@ -793,13 +840,16 @@ pub struct BankBody {
     pub atoms: Vec<AtomDoc>,
     /// The program: a behavior ...
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub behavior: Option<BehaviorDoc>,
     /// ... or a partial plan.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub partial_plan: Option<PartialPlanDoc>,
     /// Held readings of the source robot's sampled sensors when it started,
     /// so that a replay continues the same samples.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub start_readings: Option<Vec<f64>>,
 }
 
@@ -850,6 +900,7 @@ pub struct Execution {
     pub outcome: Option<Outcome>,
     /// A human-readable note on the outcome (e.g. which cap was hit).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub message: Option<String>,
     /// T, |Γ|, τ, Θ, switches.
     pub performance: Performance,
@@ -863,5 +914,17 @@ pub struct Execution {
     pub trajectory: Vec<[f64; 4]>,
     /// Planner missions: the partial plans generated, their obstacle-free disks, what was reused.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
     pub planner: Option<crate::planner::PlannerReport>,
+}
+
+/// Reads an optional field that, when present, must hold a value: `null` is
+/// refused like any other wrong type (the contract gives these fields no
+/// `null`; leave the field out instead).
+fn some<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    T::deserialize(d).map(Some)
 }

@@ -65,13 +65,17 @@ fn one(s: AppState, id: i64) -> BoxStream<'static, SseEvent> {
                     "progress",
                     json!({"id": id, "time": p.time, "max_time": p.max_time, "atom": p.atom}),
                 ),
-                LiveMsg::Node(e) => event(
+                LiveMsg::Node(_, e) => event(
                     "node",
                     json!({"id": id, "kind": e.kind, "name": e.name, "reason": e.reason,
                            "level": e.level, "end": e.end}),
                 ),
                 LiveMsg::Status(st) => event("status", json!({"id": id, "status": st})),
                 LiveMsg::Finished => return Some((finished(&s, id).await, None)),
+                LiveMsg::Shutdown => {
+                    let msg = json!({"id": id, "message": "the server is shutting down"});
+                    return Some((event("shutdown", msg), None));
+                }
             };
             return Some((ev, Some((rx, s))));
         }

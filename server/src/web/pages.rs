@@ -649,7 +649,7 @@ pub async fn cancel(
     check_write(&s, &headers, f.token.as_deref())?;
     let id = parse_id(&raw)?;
     match routes::cancel(&s, id).await {
-        Ok(()) | Err(ApiError::Conflict { .. }) => {
+        Ok(_) | Err(ApiError::Conflict { .. }) => {
             Ok(Redirect::to(&format!("/missions/{id}")).into_response())
         }
         Err(e) => Err(e.into()),
