@@ -895,6 +895,8 @@ paths:
     get:
       operationId: listBank
       summary: Browse the behavior bank
+      description: Newest first (default) or lowest Θ first, with a cursor; or, with `near=dx,dy,dtheta`, the entries
+        whose effect is nearest, read from an R*Tree of the effects (docs/bank.md).
       responses:
         '200':
           description: OK
@@ -1011,11 +1013,31 @@ paths:
       - name: cursor
         in: query
         required: false
-        description: The `next` of the previous page (opaque).
+        description: The `next` of the previous page (opaque). Not with `near`.
         schema:
           type: string
           maxLength: 200
           pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
+      - name: near
+        in: query
+        required: false
+        description: '`dx,dy,dtheta`: the entries whose effect is nearest this one, nearest first, in one page (`next`
+          is null; not with `sort` or `cursor`). The distance is sqrt(Δdx² + Δdy² + Δθ²), Δθ wrapped to [0, π] and
+          counted one length unit per radian.'
+        schema:
+          type: string
+          maxLength: 200
+          pattern: ^ *[-+.eE0-9]+ *, *[-+.eE0-9]+ *, *[-+.eE0-9]+ *$
+        example: 2.5,0,0.3
+      - name: tolerance
+        in: query
+        required: false
+        description: 'With `near` only: keep the entries whose effect lies within this distance.'
+        schema:
+          type: number
+          exclusiveMinimum: true
+          minimum: 0
+          maximum: 1000000000.0
   /v1/bank/{id}:
     get:
       operationId: getBankEntry
@@ -1911,10 +1933,14 @@ components:
           items:
             $ref: '#/components/schemas/Civ'
         bank:
-          type: string
-          enum:
-          - append
-          - 'off'
+          description: The bank mode (`append`, the default, or `off`), or an object with the mode and the thresholds
+            of the bank rule (docs/bank.md).
+          oneOf:
+          - type: string
+            enum:
+            - append
+            - 'off'
+          - $ref: '#/components/schemas/BankOptions'
           default: append
         sample_interval:
           type: number
@@ -2349,6 +2375,46 @@ components:
           dt: 0.01
           max_time: 10
           bank: append
+    BankOptions:
+      type: object
+      additionalProperties: false
+      description: 'The bank rule''s thresholds (docs/bank.md). A node that ran to its end is refused `too_small` when it
+        executed for less than `min_duration`, or moved (net and along its path) less than `min_displacement`, turned
+        less than `min_turn` and changed no other state variable by `min_displacement`. A promoted execution of the same
+        structure as an entry (the same atoms in the same order) whose effect lies within `group_displacement` (in dx,
+        dy) and `group_turn` (in dtheta) of it is a `near_duplicate` of it.'
+      properties:
+        mode:
+          type: string
+          enum:
+          - append
+          - 'off'
+          default: append
+        min_duration:
+          type: number
+          minimum: 0
+          maximum: 1000000.0
+          description: Least executed duration, s (default the mission's `dt`).
+        min_displacement:
+          type: number
+          minimum: 0
+          maximum: 1000000000.0
+          default: 0.01
+        min_turn:
+          type: number
+          minimum: 0
+          maximum: 3.141592653589793
+          default: 0.01
+        group_displacement:
+          type: number
+          minimum: 0
+          maximum: 1000000000.0
+          default: 0.1
+        group_turn:
+          type: number
+          minimum: 0
+          maximum: 3.141592653589793
+          default: 0.05
     BankBody:
       type: object
       additionalProperties: false
@@ -2541,6 +2607,8 @@ components:
           - not_finished
           - goal_missed
           - empty
+          - too_small
+          - near_duplicate
           - bank_off
         message:
           type: string

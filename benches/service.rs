@@ -44,6 +44,28 @@ fn small_mission(i: usize) -> MissionDoc {
     .expect("mission")
 }
 
+/// Seed of the effects of the bank's entries.
+const EFFECT_SEED: u64 = 8;
+
+/// splitmix64 of `x`: a seeded, reproducible spread.
+fn mix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Entry `i`'s effect: uniform in [-6, 6]² × (-π, π], the reach of a PNMR
+/// step with a sonar of range 6.
+fn spread_effect(i: usize) -> Effect {
+    let u = |k: u64| (mix(EFFECT_SEED ^ mix(i as u64 * 3 + k)) >> 11) as f64 / (1u64 << 53) as f64;
+    Effect {
+        dx: -6.0 + 12.0 * u(0),
+        dy: -6.0 + 12.0 * u(1),
+        dtheta: std::f64::consts::PI * (2.0 * u(2) - 1.0),
+    }
+}
+
 fn decision(i: usize) -> Decision {
     let beta = 1.0 + i as f64 * 1e-3;
     let body = BankBody {
@@ -77,6 +99,9 @@ fn decision(i: usize) -> Decision {
         message: "bench".into(),
         candidate: Some(Candidate {
             key: format!("bench|forward|{i}"),
+            structure: "bench|forward".into(),
+            // No near-duplicate groups: every one of the entries is kept.
+            group: [0.0, 0.0],
             body,
             performance: Performance {
                 duration: beta,
@@ -86,11 +111,7 @@ fn decision(i: usize) -> Decision {
                 switches: 1,
                 distance: beta,
             },
-            effect: Effect {
-                dx: beta,
-                dy: 0.0,
-                dtheta: 0.0,
-            },
+            effect: spread_effect(i),
             interrupts: InterruptCounts::default(),
             start_state: vec![0.0, 0.0, 0.0],
             start_time: 0.0,

@@ -428,6 +428,23 @@ impl Client {
             .await
     }
 
+    /// `GET /v1/bank?near=dx,dy,dtheta` (with `model`, a `tolerance`, a
+    /// `limit`): the entries whose effect is nearest `near`, nearest first
+    /// (one page, docs/bank.md).
+    pub async fn bank_near(
+        &self,
+        model: Option<&str>,
+        near: [f64; 3],
+        tolerance: Option<f64>,
+        limit: Option<u32>,
+    ) -> Result<Vec<BankEntry>> {
+        let mut q = BankQuery::near(near[0], near[1], near[2]);
+        q.model = model.map(str::to_string);
+        q.tolerance = tolerance;
+        q.limit = limit;
+        Ok(self.bank(&q).await?.items)
+    }
+
     /// `GET /v1/bank/{id}`.
     pub async fn bank_entry(&self, id: i64) -> Result<BankEntry> {
         self.json(self.request(Method::GET, &format!("/v1/bank/{id}")))

@@ -16,7 +16,7 @@
 use crate::helpers::{example, TestApp};
 use crate::schema::Spec;
 use mdle_wire::api::{BankQuery, BankSort, ReplayRequest};
-use mdle_wire::doc::{BankMode, DecisionReason, EntryKind, Outcome};
+use mdle_wire::doc::{BankMode, DecisionReason, EntryKind, MissionDoc, Outcome};
 
 fn count(log: &[mdle_wire::api::BankLogRow], reason: DecisionReason) -> usize {
     log.iter().filter(|l| l.reason == reason).count()
@@ -169,7 +169,7 @@ async fn gamma1_promotes_exactly_what_the_rule_gives() {
 
     // Bank mode off: nothing decided, nothing logged.
     let mut off = example("wander-gamma1.json");
-    off.bank = BankMode::Off;
+    off.bank = BankMode::Off.into();
     let off = app
         .client
         .submit(&off, true, None)
@@ -390,4 +390,405 @@ fn same_json(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
         }
         _ => assert_eq!(a, b, "{at}"),
     }
+}
+
+/// A point robot with the atoms `east` (u = (1, 0)), `north` (u = (0, 1)) and
+/// `wait` (u = 0, ξ = x < 1000) and `dash` (u = (1, 0), ξ = y < 1000: neither
+/// is a scaled copy of `east`), each with T^a = 1, and a plan of one partial plan whose
+/// behaviors are the atomic behaviors `items` (atom, α, β).
+fn point_mission(
+    name: &str,
+    items: &[(&str, [f64; 2], f64)],
+    bank: serde_json::Value,
+) -> MissionDoc {
+    let behaviors: Vec<serde_json::Value> = items
+        .iter()
+        .map(|(a, alpha, beta)| serde_json::json!({"atom": a, "alpha": alpha, "beta": beta}))
+        .collect();
+    serde_json::from_value(serde_json::json!({
+        "name": name,
+        "robot": {"model": "point2d"},
+        "start": [0, 0],
+        "alphabet": {"name": "a", "model": "point2d", "atoms": [
+            {"name": "east", "u": [1, 0], "t": 1},
+            {"name": "north", "u": [0, 1], "t": 1},
+            {"name": "wait", "u": [0, 0], "xi": "x < 1000", "t": 1},
+            {"name": "dash", "u": [1, 0], "xi": "y < 1000", "t": 1}]},
+        "plan": [{"name": "p", "behaviors": behaviors}],
+        "bank": bank
+    }))
+    .unwrap()
+}
+
+async fn run(app: &TestApp, doc: &MissionDoc) -> mdle_wire::api::MissionResult {
+    app.client
+        .submit(doc, true, None)
+        .await
+        .unwrap()
+        .finished()
+        .unwrap()
+}
+
+fn reasons(r: &mdle_wire::api::MissionResult) -> Vec<DecisionReason> {
+    r.bank_log.iter().map(|l| l.reason).collect()
+}
+
+/// With dt = 0.01 (the default min_duration), an east of β = 0.005 lasted half
+/// a step: too small; a wait of 5 s moved nothing: too small; an east of 2 s
+/// moved 2: promoted, and so is the partial plan (7.005 s, 2 units east).
+/// With every threshold 0 the same document promotes all three behaviors.
+#[tokio::test]
+async fn too_small_nodes_are_refused_and_thresholds_are_per_mission() {
+    let app = TestApp::spawn().await;
+    let items = [
+        ("east", [1.0, 0.0], 0.005),
+        ("wait", [1.0, 1.0], 5.0),
+        ("east", [1.0, 0.0], 2.0),
+    ];
+    use DecisionReason as D;
+    let r = run(
+        &app,
+        &point_mission("small", &items, serde_json::json!("append")),
+    )
+    .await;
+    assert_eq!(r.outcome, Some(Outcome::Completed));
+    assert_eq!(
+        reasons(&r),
+        [D::TooSmall, D::TooSmall, D::Promoted, D::Promoted],
+        "{:#?}",
+        r.bank_log
+    );
+    assert!(
+        r.bank_log[0].message.contains("min_duration"),
+        "{}",
+        r.bank_log[0].message
+    );
+    assert!(
+        r.bank_log[1].message.contains("min_displacement"),
+        "{}",
+        r.bank_log[1].message
+    );
+    assert!(r.bank_log[0].entry_id.is_none());
+    let plan = r
+        .promoted
+        .iter()
+        .find(|e| e.kind == EntryKind::PartialPlan)
+        .unwrap();
+    assert!((plan.performance.duration - 7.005).abs() < 1e-9);
+    assert!((plan.effect.dx - 2.005).abs() < 1e-9, "{:?}", plan.effect);
+
+    // The object form: every threshold 0 (the mode defaults to append). The
+    // 2 s east and the partial plan (which holds all three) are in the bank.
+    let zero = serde_json::json!({"min_duration": 0, "min_displacement": 0, "min_turn": 0});
+    let r = run(&app, &point_mission("all", &items, zero)).await;
+    assert_eq!(
+        reasons(&r),
+        [D::Promoted, D::Promoted, D::Duplicate, D::Duplicate],
+        "{:#?}",
+        r.bank_log
+    );
+    // A longer minimum refuses the 2 s east and the 7 s partial plan too.
+    let long = serde_json::json!({"mode": "append", "min_duration": 10});
+    let r = run(&app, &point_mission("long", &items, long)).await;
+    assert_eq!(reasons(&r), [D::TooSmall; 4], "{:#?}", r.bank_log);
+    // Mode off in the object form decides nothing.
+    let off = serde_json::json!({"mode": "off", "min_duration": 0});
+    assert!(run(&app, &point_mission("off", &items, off))
+        .await
+        .bank_log
+        .is_empty());
+    app.stop().await;
+}
+
+/// Bad options are 422s naming the field.
+#[tokio::test]
+async fn bad_bank_options_name_the_field() {
+    let app = TestApp::spawn().await;
+    let items = [("east", [1.0, 0.0], 1.0)];
+    for (bank, path) in [
+        (serde_json::json!({"min_duration": -1}), "bank.min_duration"),
+        (serde_json::json!({"min_turn": 4}), "bank.min_turn"),
+        (
+            serde_json::json!({"group_displacement": -0.5}),
+            "bank.group_displacement",
+        ),
+        (serde_json::json!({"min_durration": 1}), "bank"),
+        (serde_json::json!("sometimes"), "bank"),
+        (serde_json::json!(3), "bank"),
+    ] {
+        let mut doc =
+            serde_json::to_value(point_mission("bad", &items, serde_json::json!("append")))
+                .unwrap();
+        doc["bank"] = bank.clone();
+        let r = reqwest::Client::new()
+            .post(format!("{}/v1/missions", app.client.base()))
+            .json(&doc)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 422, "{bank}");
+        let body: serde_json::Value = r.json().await.unwrap();
+        let paths: Vec<&str> = body["error"]["details"]
+            .as_array()
+            .map(|d| d.iter().filter_map(|e| e["path"].as_str()).collect())
+            .unwrap_or_default();
+        assert!(paths.iter().any(|p| p.starts_with(path)), "{bank}: {body}");
+    }
+    app.stop().await;
+}
+
+/// Near-duplicates (the default tolerances 0.1 and 0.05 rad): east for 2 s at
+/// speed 1 (dx = 2, Θ = 3), then east for 1.02 s at speed 2 (dx = 2.04,
+/// Θ = 2.02): same structure, effects 0.04 apart, so one group whose
+/// representative becomes the cheaper one; then east 2.5 s (dx = 2.5, a group
+/// of its own); then the first mission again (dx = 2, within 0.04 of the
+/// representative): near_duplicate, the representative keeps Θ = 2.02. With
+/// tolerances 0 an east of 2.01 s is a new entry.
+#[tokio::test]
+async fn near_duplicates_form_one_group_represented_by_the_lowest_theta() {
+    let app = TestApp::spawn().await;
+    use DecisionReason as D;
+    let append = || serde_json::json!("append");
+    let a = run(
+        &app,
+        &point_mission("a", &[("east", [1.0, 0.0], 2.0)], append()),
+    )
+    .await;
+    assert_eq!(reasons(&a), [D::Promoted, D::Promoted]);
+    let group = a.bank_log[0].entry_id.unwrap();
+    let b = run(
+        &app,
+        &point_mission("b", &[("east", [2.0, 0.0], 1.02)], append()),
+    )
+    .await;
+    assert_eq!(
+        reasons(&b),
+        [D::NearDuplicate, D::NearDuplicate],
+        "{:#?}",
+        b.bank_log
+    );
+    assert_eq!(b.bank_log[0].entry_id, Some(group));
+    assert!(b.bank_log[0]
+        .message
+        .contains(&format!("bank entry {group}")));
+    let rep = app.client.bank_entry(group).await.unwrap();
+    assert_eq!(rep.times_seen, 2);
+    assert_eq!(rep.source_mission, b.id);
+    assert!(
+        (rep.performance.theta - 2.02).abs() < 1e-9,
+        "{:?}",
+        rep.performance
+    );
+    assert!((rep.effect.dx - 2.04).abs() < 1e-9);
+    let c = run(
+        &app,
+        &point_mission("c", &[("east", [1.0, 0.0], 2.5)], append()),
+    )
+    .await;
+    assert_eq!(reasons(&c), [D::Promoted, D::Promoted]);
+    assert_ne!(c.bank_log[0].entry_id, Some(group));
+    let again = run(
+        &app,
+        &point_mission("a2", &[("east", [1.0, 0.0], 2.0)], append()),
+    )
+    .await;
+    assert_eq!(reasons(&again), [D::NearDuplicate, D::NearDuplicate]);
+    let rep = app.client.bank_entry(group).await.unwrap();
+    assert_eq!(rep.times_seen, 3);
+    assert_eq!(
+        rep.source_mission, b.id,
+        "the representative keeps its lower Θ"
+    );
+    // Another structure (the atom `dash`) with the same effect is not in the group.
+    let n = run(
+        &app,
+        &point_mission("n", &[("dash", [1.0, 0.0], 2.0)], append()),
+    )
+    .await;
+    assert_eq!(reasons(&n), [D::Promoted, D::Promoted], "{:#?}", n.bank_log);
+    // Tolerances 0: exact duplicates only.
+    let exact = serde_json::json!({"group_displacement": 0, "group_turn": 0});
+    let e = run(
+        &app,
+        &point_mission("e", &[("east", [1.0, 0.0], 2.01)], exact),
+    )
+    .await;
+    assert_eq!(reasons(&e), [D::Promoted, D::Promoted]);
+    // The representative replays to where its (new) source ended.
+    let replay = app
+        .client
+        .replay(group, &ReplayRequest::default(), true)
+        .await
+        .unwrap()
+        .finished()
+        .unwrap();
+    assert!(
+        (replay.final_state[0] - 2.04).abs() < 1e-6,
+        "{:?}",
+        replay.final_state
+    );
+    assert!(replay.final_state[1].abs() < 1e-9);
+    app.stop().await;
+}
+
+/// `near=`: effects (computed by hand) of point-robot behaviors: east 1 s
+/// (1, 0), east 3 s (3, 0), north 2 s (0, 2), and east 2 s then north 2 s as
+/// one partial plan (2, 2). From (0, 0, 0) the distances are 1, 3, 2 and
+/// 2.83; from (2.9, 0.1, 0) the nearest is (3, 0) at 0.141. For the
+/// unicycle, turns of +3 rad and −3 rad seen from dtheta = 3.1 are 0.1 and
+/// 2π − 6.1 = 0.183 away (across ±π).
+#[tokio::test]
+async fn near_orders_entries_by_the_distance_of_their_effect() {
+    let app = TestApp::spawn().await;
+    let append = || serde_json::json!("append");
+    for (name, items) in [
+        ("e1", vec![("east", [1.0, 0.0], 1.0)]),
+        ("e3", vec![("east", [1.0, 0.0], 3.0)]),
+        ("n2", vec![("north", [0.0, 1.0], 2.0)]),
+    ] {
+        run(&app, &point_mission(name, &items, append())).await;
+    }
+    let mut en: MissionDoc = point_mission("en", &[], append());
+    en.plan = Some(
+        serde_json::from_value(serde_json::json!([{"name": "en", "behaviors": [
+            {"name": "en", "atoms": [{"atom": "east", "alpha": [1, 0], "beta": 2},
+                                      {"atom": "north", "alpha": [0, 1], "beta": 2}]}]}]))
+        .unwrap(),
+    );
+    run(&app, &en).await;
+    let effects = |items: &[mdle_wire::api::BankEntry]| -> Vec<(f64, f64)> {
+        items
+            .iter()
+            .map(|e| {
+                (
+                    (e.effect.dx * 1e6).round() / 1e6,
+                    (e.effect.dy * 1e6).round() / 1e6,
+                )
+            })
+            .collect()
+    };
+    let q = BankQuery {
+        model: Some("point2d".into()),
+        kind: Some(EntryKind::Behavior),
+        limit: Some(3),
+        ..BankQuery::near(0.0, 0.0, 0.0)
+    };
+    let page = app.client.bank(&q).await.unwrap();
+    assert_eq!(effects(&page.items), [(1.0, 0.0), (0.0, 2.0), (2.0, 2.0)]);
+    assert_eq!(page.next, None);
+    let all = app
+        .client
+        .bank_near(Some("point2d"), [0.0, 0.0, 0.0], None, Some(500))
+        .await
+        .unwrap();
+    // Each mission's partial plan has its behavior's effect: 8 entries.
+    assert_eq!(all.len(), 8);
+    let d: Vec<f64> = all.iter().map(|e| e.effect.dx.hypot(e.effect.dy)).collect();
+    assert!(d.windows(2).all(|w| w[0] <= w[1] + 1e-12), "{d:?}");
+    let near3 = app
+        .client
+        .bank_near(Some("point2d"), [2.9, 0.1, 0.0], Some(0.5), None)
+        .await
+        .unwrap();
+    assert_eq!(effects(&near3), [(3.0, 0.0), (3.0, 0.0)]);
+    let none = app
+        .client
+        .bank_near(Some("point2d"), [10.0, 10.0, 0.0], Some(1.0), None)
+        .await
+        .unwrap();
+    assert!(none.is_empty());
+
+    // Headings across ±π (unicycle turns of +3 and −3 rad).
+    for (name, w) in [("left", 1.0), ("right", -1.0)] {
+        let doc: MissionDoc = serde_json::from_value(serde_json::json!({
+            "name": name, "robot": {"model": "unicycle"}, "start": [0, 0, 0],
+            "alphabet": {"name": "t", "model": "unicycle", "atoms": [{"name": "turn", "u": [0, 1], "t": 1}]},
+            "plan": [{"name": "p", "behaviors": [{"atom": "turn", "alpha": [0, w], "beta": 3}]}]
+        }))
+        .unwrap();
+        run(&app, &doc).await;
+    }
+    let turns = |tol: f64| {
+        let mut q = BankQuery::near(0.0, 0.0, 3.1);
+        q.model = Some("unicycle".into());
+        q.kind = Some(EntryKind::Behavior);
+        q.tolerance = Some(tol);
+        q
+    };
+    let both = app.client.bank(&turns(0.5)).await.unwrap().items;
+    let th: Vec<f64> = both
+        .iter()
+        .map(|e| (e.effect.dtheta * 1e6).round() / 1e6)
+        .collect();
+    assert_eq!(th, [3.0, -3.0]);
+    let one = app.client.bank(&turns(0.15)).await.unwrap().items;
+    assert_eq!(one.len(), 1);
+
+    // Bad queries are 400s naming the parameter.
+    for (query, word) in [
+        ("near=1,2", "near"),
+        ("near=1,2,x", "dtheta"),
+        ("near=1,2,3&sort=theta", "sort"),
+        ("near=1,2,3&cursor=i5", "cursor"),
+        ("near=1,2,3&tolerance=-1", "tolerance"),
+        ("near=1,2,3&tolerance=0", "tolerance"),
+        ("tolerance=1", "tolerance"),
+        ("near=1,2,3&tolerance=abc", "tolerance"),
+    ] {
+        let r = reqwest::get(format!("{}/v1/bank?{query}", app.client.base()))
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 400, "{query}");
+        let body: serde_json::Value = r.json().await.unwrap();
+        let msg = body["error"]["message"].as_str().unwrap_or_default();
+        assert!(msg.contains(word), "{query}: {body}");
+    }
+    app.stop().await;
+}
+
+/// A PNMR mission's promoted entries, near-duplicate groups included, each
+/// replay from their source start in their source world to where their
+/// source ended.
+#[tokio::test]
+async fn every_entry_of_a_pnmr_mission_replays_to_its_source_end() {
+    let app = TestApp::spawn().await;
+    let r = run(&app, &example("pnmr-field.json")).await;
+    assert_eq!(r.outcome, Some(Outcome::GoalReached));
+    assert!(
+        r.bank_log
+            .iter()
+            .any(|l| l.reason == DecisionReason::NearDuplicate),
+        "{:#?}",
+        r.bank_log
+    );
+    let entries = app
+        .client
+        .bank(&BankQuery {
+            limit: Some(500),
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .items;
+    assert!(!entries.is_empty());
+    for entry in &entries {
+        let replay = app
+            .client
+            .replay(entry.id, &ReplayRequest::default(), true)
+            .await
+            .unwrap()
+            .finished()
+            .unwrap_or_else(|| panic!("replay of {} did not end", entry.id));
+        for (x, y) in replay.final_state.iter().zip(&entry.end_state) {
+            assert!(
+                (x - y).abs() < 1e-3 * (1.0 + y.abs()),
+                "entry {} ({}): replay ended at {:?}, source at {:?}",
+                entry.id,
+                entry.name,
+                replay.final_state,
+                entry.end_state
+            );
+        }
+    }
+    app.stop().await;
 }

@@ -216,6 +216,19 @@ fn the_spec_states_the_limits_of_the_code() {
         schemas["Sensor"]["oneOf"][1]["properties"]["count"]["maximum"],
         MAX_RING_COUNT
     );
+    let b = &schemas["BankOptions"]["properties"];
+    assert_eq!(
+        num(&b["min_displacement"]["default"]),
+        DEFAULT_MIN_DISPLACEMENT
+    );
+    assert_eq!(num(&b["min_turn"]["default"]), DEFAULT_MIN_TURN);
+    assert_eq!(
+        num(&b["group_displacement"]["default"]),
+        DEFAULT_GROUP_DISPLACEMENT
+    );
+    assert_eq!(num(&b["group_turn"]["default"]), DEFAULT_GROUP_TURN);
+    assert_eq!(num(&b["min_duration"]["maximum"]), MAX_TIMER);
+    assert_eq!(num(&b["min_turn"]["maximum"]), std::f64::consts::PI);
     // Every page size, every number bound and every long array.
     let mut pages = 0;
     let mut stack = vec![doc];

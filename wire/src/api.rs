@@ -310,6 +310,61 @@ pub struct BankQuery {
     /// Cursor from the previous page's `next`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cursor: Option<String>,
+    /// `dx,dy,dtheta`: entries ordered by the distance of their effect to
+    /// this one (see [`effect_distance`]), nearest first, in one page.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near: Option<String>,
+    /// With `near`: only entries whose effect lies within this distance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<f64>,
+}
+
+impl BankQuery {
+    /// A query for the entries whose effect is nearest `(dx, dy, dtheta)`.
+    pub fn near(dx: f64, dy: f64, dtheta: f64) -> BankQuery {
+        BankQuery {
+            near: Some(format!("{dx:?},{dy:?},{dtheta:?}")),
+            ..BankQuery::default()
+        }
+    }
+}
+
+/// Reads the `near` parameter: three finite numbers `dx,dy,dtheta`, each of
+/// magnitude at most [`crate::limits::MAX_ABS_NUMBER`].
+pub fn parse_near(text: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!(
+            "near must be three numbers `dx,dy,dtheta`, got {} value(s)",
+            parts.len()
+        ));
+    }
+    let mut out = [0.0; 3];
+    for (i, (p, name)) in parts.iter().zip(["dx", "dy", "dtheta"]).enumerate() {
+        let v: f64 = p
+            .parse()
+            .map_err(|_| format!("near: {name} is not a number: `{p}`"))?;
+        if !v.is_finite() || v.abs() > crate::limits::MAX_ABS_NUMBER {
+            return Err(format!(
+                "near: {name} must be finite and at most {:e} in magnitude",
+                crate::limits::MAX_ABS_NUMBER
+            ));
+        }
+        out[i] = v;
+    }
+    Ok(out)
+}
+
+/// The distance between two effects `(dx, dy, dtheta)` used by `near`:
+/// `sqrt(Δdx² + Δdy² + Δθ²)` with Δθ the heading difference wrapped to
+/// `[0, π]` and counted one length unit per radian.
+pub fn effect_distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let mut dth = (a[2] - b[2]).rem_euclid(tau);
+    if dth > std::f64::consts::PI {
+        dth = tau - dth;
+    }
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + dth * dth).sqrt()
 }
 
 /// Data of the `progress` Server-Sent Event.
@@ -328,4 +383,34 @@ pub struct Progress {
 pub struct StatusEvent {
     /// The new status.
     pub status: MissionStatus,
+}
+
+#[cfg(test)]
+mod near_tests {
+    use super::{effect_distance, parse_near, BankQuery};
+    use std::f64::consts::PI;
+
+    #[test]
+    fn near_parses_three_finite_numbers() {
+        assert_eq!(parse_near("1, -2.5,3e-1").unwrap(), [1.0, -2.5, 0.3]);
+        assert!(parse_near("1,2").unwrap_err().contains("three"));
+        assert!(parse_near("1,2,x").unwrap_err().contains("dtheta"));
+        assert!(parse_near("1,NaN,0").unwrap_err().contains("dy"));
+        assert!(parse_near("2e9,0,0").unwrap_err().contains("dx"));
+        let q = BankQuery::near(0.5, -1.0, 3.0);
+        assert_eq!(
+            parse_near(q.near.as_deref().unwrap()).unwrap(),
+            [0.5, -1.0, 3.0]
+        );
+    }
+
+    #[test]
+    fn the_heading_difference_is_wrapped() {
+        // 3 and -3 rad are 2π - 6 apart; (3, 4) in the plane is 5.
+        assert!(
+            (effect_distance([0.0, 0.0, 3.0], [0.0, 0.0, -3.0]) - (2.0 * PI - 6.0)).abs() < 1e-12
+        );
+        assert_eq!(effect_distance([3.0, 4.0, 0.0], [0.0, 0.0, 0.0]), 5.0);
+        assert!((effect_distance([0.0, 0.0, PI], [0.0, 0.0, -PI])).abs() < 1e-12);
+    }
 }

@@ -490,6 +490,93 @@ pub enum BankMode {
     Off,
 }
 
+/// The mission's `bank` field (docs/bank.md): the mode alone (`"append"`,
+/// `"off"`), or an object with the mode and the thresholds of what is worth
+/// promoting and of near-duplicate groups. A threshold left out takes its
+/// default ([`crate::limits`]); a document without thresholds is written
+/// back as the mode string.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BankOptions {
+    /// `append` (default) or `off`.
+    #[serde(default)]
+    pub mode: BankMode,
+    /// Least executed duration of a promoted node, s (default: the mission's `dt`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_duration: Option<f64>,
+    /// Least displacement: a node must move its robot at least this far
+    /// (net, or along its path) or turn it by `min_turn`, or change another
+    /// state variable by this much (default [`crate::limits::DEFAULT_MIN_DISPLACEMENT`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_displacement: Option<f64>,
+    /// Least heading change, rad (default [`crate::limits::DEFAULT_MIN_TURN`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_turn: Option<f64>,
+    /// Near-duplicate tolerance on the displacement `(dx, dy)` of the effect
+    /// (default [`crate::limits::DEFAULT_GROUP_DISPLACEMENT`]; 0 groups exact duplicates only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub group_displacement: Option<f64>,
+    /// Near-duplicate tolerance on `dtheta`, rad (default [`crate::limits::DEFAULT_GROUP_TURN`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub group_turn: Option<f64>,
+}
+
+impl BankOptions {
+    /// No threshold given: the document's `bank` is the mode string.
+    pub fn is_mode_only(&self) -> bool {
+        self.min_duration.is_none()
+            && self.min_displacement.is_none()
+            && self.min_turn.is_none()
+            && self.group_displacement.is_none()
+            && self.group_turn.is_none()
+    }
+}
+
+impl From<BankMode> for BankOptions {
+    fn from(mode: BankMode) -> BankOptions {
+        BankOptions {
+            mode,
+            ..BankOptions::default()
+        }
+    }
+}
+
+/// `doc.bank == BankMode::Append` reads the mode.
+impl PartialEq<BankMode> for BankOptions {
+    fn eq(&self, other: &BankMode) -> bool {
+        self.mode == *other
+    }
+}
+
+/// The `bank` field of a mission: a mode string or a [`BankOptions`] object.
+pub mod bank_field {
+    use super::{from_map, json_kind, BankMode, BankOptions};
+    use serde::{de, Deserialize, Deserializer, Serialize, Serializer};
+
+    /// Reads `"append"`, `"off"` or an options object.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<BankOptions, D::Error> {
+        match serde_json::Value::deserialize(d)? {
+            serde_json::Value::String(s) => BankMode::deserialize(serde_json::Value::String(s))
+                .map(BankOptions::from)
+                .map_err(de::Error::custom),
+            serde_json::Value::Object(map) => from_map(map),
+            other => Err(de::Error::custom(format!(
+                "expected \"append\", \"off\" or an object of bank options, found {}",
+                json_kind(&other)
+            ))),
+        }
+    }
+
+    /// Writes the mode string when no threshold is given, else the object.
+    pub fn serialize<S: Serializer>(v: &BankOptions, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_mode_only() {
+            v.mode.serialize(s)
+        } else {
+            v.serialize(s)
+        }
+    }
+}
+
 /// A planner that generates the plan instead of a written one.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -625,9 +712,9 @@ pub struct MissionDoc {
     /// Scheduled control-interrupt-vector changes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub civ: Vec<CivDoc>,
-    /// Bank mode (default `append`).
-    #[serde(default)]
-    pub bank: BankMode,
+    /// Bank mode and thresholds (default `append` with the default thresholds).
+    #[serde(default, with = "bank_field")]
+    pub bank: BankOptions,
     /// Trajectory sampling interval, s (default: every integration step's
     /// multiple that keeps at most a few thousand samples; event instants are always kept).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -838,6 +925,14 @@ pub enum DecisionReason {
     GoalMissed,
     /// Nothing executed (every atom skipped): nothing to store.
     Empty,
+    /// Ran to its end but did too little to be a skill: shorter than the
+    /// mission's `min_duration`, or moved and turned less than
+    /// `min_displacement` and `min_turn`.
+    TooSmall,
+    /// Same structure (the same atoms in the same order) as a bank entry,
+    /// with an effect within the group tolerance: `times_seen` of that entry,
+    /// the group's representative, went up (a lower Θ replaces its body).
+    NearDuplicate,
     /// The mission's bank mode is `off`.
     BankOff,
 }
@@ -864,4 +959,51 @@ pub struct Execution {
     /// Planner missions: the partial plans generated, their obstacle-free disks, what was reused.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub planner: Option<crate::planner::PlannerReport>,
+}
+
+#[cfg(test)]
+mod bank_options_tests {
+    use super::{BankMode, BankOptions};
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Serialize, Deserialize)]
+    struct Holder {
+        #[serde(default, with = "super::bank_field")]
+        bank: BankOptions,
+    }
+
+    fn read(v: serde_json::Value) -> Result<BankOptions, String> {
+        serde_json::from_value::<Holder>(serde_json::json!({ "bank": v }))
+            .map(|h| h.bank)
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn the_string_and_the_object_forms() {
+        assert_eq!(
+            read("append".into()).unwrap(),
+            BankOptions::from(BankMode::Append)
+        );
+        assert_eq!(
+            read("off".into()).unwrap(),
+            BankOptions::from(BankMode::Off)
+        );
+        let o = read(serde_json::json!({"min_duration": 0.5, "group_turn": 0.1})).unwrap();
+        assert_eq!(o.mode, BankMode::Append);
+        assert_eq!((o.min_duration, o.group_turn), (Some(0.5), Some(0.1)));
+        assert_eq!(o.min_turn, None);
+        // Written back: the mode string when no threshold is given.
+        let back =
+            |b: BankOptions| serde_json::to_value(Holder { bank: b }).unwrap()["bank"].clone();
+        assert_eq!(back(BankMode::Off.into()), serde_json::json!("off"));
+        assert_eq!(
+            back(o),
+            serde_json::json!({"mode": "append", "min_duration": 0.5, "group_turn": 0.1})
+        );
+        let e = read(serde_json::json!({"min_durration": 1})).unwrap_err();
+        assert!(e.contains("min_durration"), "{e}");
+        let e = read(serde_json::json!(true)).unwrap_err();
+        assert!(e.contains("a boolean"), "{e}");
+        assert!(read("sometimes".into()).is_err());
+    }
 }

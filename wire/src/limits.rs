@@ -55,3 +55,21 @@ pub const BODY_LIMIT: usize = 4 * 1024 * 1024;
 pub const DEFAULT_PAGE: u32 = 50;
 /// Largest `limit` of a listing.
 pub const MAX_PAGE: u32 = 500;
+
+// ----- the behavior bank ---------------------------------------------------
+
+/// Default `bank.min_displacement`: a promoted node moved its robot by at
+/// least this much (net or along its path, length units), or turned it by
+/// [`DEFAULT_MIN_TURN`]. One hundredth of the unit: a centimetre for a robot
+/// measured in metres, below what any of its sensors or goals resolves.
+pub const DEFAULT_MIN_DISPLACEMENT: f64 = 0.01;
+/// Default `bank.min_turn`, rad (about 0.6°).
+pub const DEFAULT_MIN_TURN: f64 = 0.01;
+/// Default `bank.group_displacement`: entries of one structure whose effects'
+/// `(dx, dy)` lie within this distance (and whose `dtheta` within
+/// [`DEFAULT_GROUP_TURN`]) form one near-duplicate group. A tenth of a metre
+/// for a 1 m robot: two such skills end where the same obstacle-free disk
+/// serves them both.
+pub const DEFAULT_GROUP_DISPLACEMENT: f64 = 0.1;
+/// Default `bank.group_turn`, rad (about 3°).
+pub const DEFAULT_GROUP_TURN: f64 = 0.05;

@@ -221,6 +221,8 @@ mod tests {
             D::NotFinished,
             D::GoalMissed,
             D::Empty,
+            D::TooSmall,
+            D::NearDuplicate,
             D::BankOff,
         ]);
         assert_eq!(Outcome::GoalReached.as_str(), "goal_reached");
@@ -229,6 +231,8 @@ mod tests {
             Some(EntryKind::PartialPlan)
         );
         assert_eq!(MissionStatus::parse("Queued"), None);
+        assert_eq!(D::TooSmall.as_str(), "too_small");
+        assert_eq!(D::parse("near_duplicate"), Some(D::NearDuplicate));
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! mdle missions                             # newest first
 //! mdle mission 12
 //! mdle bank --kind behavior --sort theta
+//! mdle bank --model unicycle --near 2.5,0,0.3 --limit 5   # nearest effects first
 //! mdle bank show 3
 //! mdle replay 3
 //! ```
@@ -26,7 +27,8 @@ use futures::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
 use mdle_client::client::{to_pretty, Client, MissionEvent, Submitted};
 use mdle_wire::api::{
-    BankEntry, BankQuery, BankSort, MissionRecord, MissionResult, MissionStatus, ReplayRequest,
+    effect_distance, BankEntry, BankQuery, BankSort, MissionRecord, MissionResult, MissionStatus,
+    ReplayRequest,
 };
 use mdle_wire::doc::{EntryKind, MissionDoc};
 use std::process::ExitCode;
@@ -95,6 +97,12 @@ enum Command {
         /// Page size.
         #[arg(long, default_value_t = 50)]
         limit: u32,
+        /// `dx,dy,dtheta`: the entries whose effect is nearest, nearest first.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+        near: Option<Vec<f64>>,
+        /// With `--near`: only entries within this distance of it.
+        #[arg(long)]
+        tolerance: Option<f64>,
     },
     /// Replay a bank entry from its source start in its source world.
     Replay {
@@ -220,6 +228,8 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             model,
             sort,
             limit,
+            near,
+            tolerance,
         } => {
             let kind = match kind.as_deref() {
                 None => None,
@@ -241,16 +251,30 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
                     )))
                 }
             };
-            let q = BankQuery {
-                kind,
-                model: model.clone(),
-                sort,
-                limit: Some(*limit),
-                ..Default::default()
+            let near = match near.as_deref() {
+                None => None,
+                Some([dx, dy, dth]) => Some([*dx, *dy, *dth]),
+                Some(v) => {
+                    return Err(mdle_client::client::Error::Decode(format!(
+                        "--near needs three numbers dx,dy,dtheta, got {}",
+                        v.len()
+                    )))
+                }
             };
+            let mut q = match near {
+                Some([dx, dy, dth]) => BankQuery::near(dx, dy, dth),
+                None => BankQuery::default(),
+            };
+            q.kind = kind;
+            q.model = model.clone();
+            q.sort = sort;
+            q.limit = Some(*limit);
+            q.tolerance = *tolerance;
             let page = client.bank(&q).await?;
             if cli.json {
                 println!("{}", to_pretty(&page));
+            } else if let Some(at) = near {
+                print_near(&page.items, at);
             } else {
                 print_bank(&page.items);
                 if let Some(n) = page.next {
@@ -433,6 +457,29 @@ fn print_bank(items: &[BankEntry]) {
     }
 }
 
+/// The entries of a `near` query with their effect and its distance.
+fn print_near(items: &[BankEntry], at: [f64; 3]) {
+    println!(
+        "{:>6}  {:<13}  {:<24}  {:>9}  {:>9}  {:>9}  {:>9}  {:>10}  {:>5}",
+        "ID", "KIND", "NAME", "DX", "DY", "DTHETA", "DISTANCE", "THETA", "SEEN"
+    );
+    for e in items {
+        let x = &e.effect;
+        println!(
+            "{:>6}  {:<13}  {:<24}  {:>9.3}  {:>9.3}  {:>9.3}  {:>9.4}  {:>10.3}  {:>5}",
+            e.id,
+            wire(&e.kind),
+            e.name,
+            x.dx,
+            x.dy,
+            x.dtheta,
+            effect_distance([x.dx, x.dy, x.dtheta], at),
+            e.performance.theta,
+            e.times_seen
+        );
+    }
+}
+
 fn print_entry(e: &BankEntry) {
     println!("bank entry {} ({} {})", e.id, wire(&e.kind), e.name);
     println!("  model    {}", e.model);
@@ -449,4 +496,34 @@ fn print_entry(e: &BankEntry) {
         e.times_seen, e.times_used, e.source_mission, e.start_time
     );
     println!("  body:\n{}", to_pretty(&e.body));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Cli, Command};
+    use clap::Parser;
+
+    #[test]
+    fn bank_near_takes_three_signed_numbers() {
+        let cli = Cli::try_parse_from([
+            "mdle",
+            "bank",
+            "--model",
+            "unicycle",
+            "--near",
+            "2.5,-1,-0.3",
+            "--tolerance",
+            "0.5",
+        ])
+        .unwrap();
+        match cli.command {
+            Command::Bank {
+                near, tolerance, ..
+            } => {
+                assert_eq!(near, Some(vec![2.5, -1.0, -0.3]));
+                assert_eq!(tolerance, Some(0.5));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
 }

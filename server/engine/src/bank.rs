@@ -7,6 +7,13 @@
 //! behavior bank. Alternatively a partial plan could successfully execute with
 //! interrupts of level zero or level 1." The rule reads only the events: every
 //! stop of every node records why it stopped.
+//!
+//! A node that ran to its end but completed nothing (shorter than
+//! `min_duration`, or moving and turning less than `min_displacement` and
+//! `min_turn`) is refused `too_small`: the paper's "successfully completes its
+//! tasks" asks for a task done. Each candidate carries its **structure** (its
+//! canonical key without α and β: the same atoms in the same order) and the
+//! mission's group tolerances, by which the store gathers near-duplicates.
 
 use super::document::Mission;
 use super::language::{Atom, PartialPlan};
@@ -23,6 +30,10 @@ use std::sync::Arc;
 pub struct Candidate {
     /// Canonical key for deduplication (atom identities, α, β rounded to 1e-9 relative).
     pub key: String,
+    /// The key without α and β ([`structure_of`]): near-duplicates share it.
+    pub structure: String,
+    /// Near-duplicate tolerances `[displacement, turn]` of the source mission.
+    pub group: [f64; 2],
     /// The cleaned program.
     pub body: BankBody,
     /// T, |π|, τ, Θ of the cleaned version.
@@ -100,7 +111,7 @@ fn executed_plan(mission: &Mission, execution: &Execution) -> Result<Vec<Partial
 /// Applies the emergent-behavior rule to a finished execution. Returns one
 /// decision per executed behavior and partial plan (none in bank mode `off`).
 pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>, BankError> {
-    if mission.bank == BankMode::Off {
+    if mission.bank.mode == BankMode::Off {
         return Ok(Vec::new());
     }
     let plan = executed_plan(mission, execution)?;
@@ -157,13 +168,19 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
             EntryKind::PartialPlan => clean_partial_plan(mission, &plan, e, events, i),
         };
         match cleaned {
-            Some(c) => {
-                d.message = format!(
-                    "ran to its end with {} level-0 and {} level-1 interrupts",
-                    c.interrupts.level0, c.interrupts.level1
-                );
-                d.candidate = Some(c);
-            }
+            Some(c) => match too_small(mission, &c) {
+                Some(why) => {
+                    d.reason = DecisionReason::TooSmall;
+                    d.message = why;
+                }
+                None => {
+                    d.message = format!(
+                        "ran to its end with {} level-0 and {} level-1 interrupts",
+                        c.interrupts.level0, c.interrupts.level1
+                    );
+                    d.candidate = Some(c);
+                }
+            },
             None => {
                 d.reason = DecisionReason::Empty;
                 d.message = "no atom executed: nothing to store".into();
@@ -172,6 +189,70 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
         out.push(d);
     }
     Ok(out)
+}
+
+/// Why a cleaned candidate did too little to be a skill, if it did: shorter
+/// than `min_duration`, or no displacement (net or along its path) of
+/// `min_displacement`, no turn of `min_turn` and no change of another state
+/// variable (a custom model's) of `min_displacement`.
+fn too_small(mission: &Mission, c: &Candidate) -> Option<String> {
+    let rule = &mission.bank;
+    let t = c.performance.duration;
+    if t < rule.min_duration {
+        return Some(format!(
+            "executed for {t:.3e} s, less than min_duration = {} s",
+            rule.min_duration
+        ));
+    }
+    let net = c.effect.dx.hypot(c.effect.dy);
+    let moved = net.max(c.performance.distance);
+    let turned = c.effect.dtheta.abs();
+    let (ix, iy, it) = mission.model.pose;
+    let other = c
+        .start_state
+        .iter()
+        .zip(&c.end_state)
+        .enumerate()
+        .filter(|(k, _)| *k != ix && *k != iy && Some(*k) != it)
+        .map(|(_, (a, b))| (b - a).abs())
+        .fold(0.0, f64::max);
+    if moved < rule.min_displacement && turned < rule.min_turn && other < rule.min_displacement {
+        return Some(format!(
+            "moved {moved:.3e} and turned {turned:.3e} rad, less than min_displacement = {} and min_turn = {} rad",
+            rule.min_displacement, rule.min_turn
+        ));
+    }
+    None
+}
+
+/// The structure of a canonical key: the key with the `(α;β)` of every
+/// scaled atom removed, i.e. kind, model, ξ, goal and the identities of the
+/// atoms in order. Entries of one structure whose effects agree within the
+/// group tolerances are near-duplicates (docs/bank.md).
+pub fn structure_of(key: &str) -> String {
+    // An atom identity is `name#<16 hex digits>`, followed in a key by its
+    // `(α;β)`, which holds numbers, commas and a semicolon only.
+    let b = key.as_bytes();
+    let mut out = String::with_capacity(key.len());
+    let mut i = 0;
+    let mut copied = 0;
+    while i < b.len() {
+        if b[i] == b'#'
+            && i + 17 < b.len()
+            && b[i + 1..i + 17].iter().all(|c| c.is_ascii_hexdigit())
+            && b[i + 17] == b'('
+        {
+            if let Some(close) = key[i + 17..].find(')') {
+                out.push_str(&key[copied..i + 17]);
+                i += 17 + close + 1;
+                copied = i;
+                continue;
+            }
+        }
+        i += 1;
+    }
+    out.push_str(&key[copied..]);
+    out
 }
 
 /// The events of the children of the node whose event is `events[i]`: those
@@ -440,6 +521,8 @@ fn clean_behavior(
     let start_state = e.start_state.clone().unwrap_or_default();
     let end_state = e.end_state.clone().unwrap_or_default();
     Some(Candidate {
+        structure: structure_of(&key),
+        group: [mission.bank.group_displacement, mission.bank.group_turn],
         key,
         body: BankBody {
             atoms: atom_docs(word.iter()),
@@ -558,6 +641,8 @@ fn clean_partial_plan(
     let start_state = e.start_state.clone().unwrap_or_default();
     let end_state = e.end_state.clone().unwrap_or_default();
     Some(Candidate {
+        structure: structure_of(&key),
+        group: [mission.bank.group_displacement, mission.bank.group_turn],
         key,
         body: BankBody {
             atoms: atom_docs(all.iter()),
@@ -629,6 +714,6 @@ pub fn replay_document(
     doc.plan = Some(vec![PartialPlanItem::PartialPlan(pp)]);
     doc.planner = None;
     doc.civ = Vec::new();
-    doc.bank = BankMode::Off;
+    doc.bank = BankMode::Off.into();
     doc
 }

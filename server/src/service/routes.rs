@@ -15,13 +15,16 @@ use axum::response::sse::{Event as SseEvent, KeepAlive, KeepAliveStream, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use futures::stream::{self, BoxStream, StreamExt};
-use mdle_wire::api::{BankQuery, CivRequest, Health, MissionStatus, ReplayRequest, StatusEvent};
+use mdle_wire::api::{
+    parse_near, BankQuery, CivRequest, Health, MissionStatus, ReplayRequest, StatusEvent,
+};
 use mdle_wire::doc::{AlphabetDoc, BankMode, Execution, GoalDoc, MissionDoc, WorldDoc};
 use serde::Deserialize;
 use std::convert::Infallible;
 use tokio::sync::broadcast;
 
 pub use mdle_wire::limits::DEFAULT_PAGE as DEFAULT_LIMIT;
+use mdle_wire::limits::MAX_ABS_NUMBER;
 pub use mdle_wire::limits::MAX_PAGE as MAX_LIMIT;
 
 type ApiResult<T> = Result<T, ApiError>;
@@ -580,8 +583,37 @@ pub async fn list_bank(
     if q.model.as_ref().is_some_and(|m| m.len() > 200) {
         return Err(ApiError::bad_request("invalid_query", "model too long"));
     }
+    if q.near.as_ref().is_some_and(|m| m.len() > 200) {
+        return Err(ApiError::bad_request("invalid_query", "near too long"));
+    }
     let limit = page_limit(q.limit)?;
-    Ok(json_bytes(s.store.bank_json(&q, limit).await?))
+    let Some(near) = &q.near else {
+        if q.tolerance.is_some() {
+            return Err(ApiError::bad_request(
+                "invalid_query",
+                "tolerance is given only with near",
+            ));
+        }
+        return Ok(json_bytes(s.store.bank_json(&q, limit).await?));
+    };
+    let near = parse_near(near).map_err(|m| ApiError::bad_request("invalid_query", m))?;
+    if let Some(t) = q.tolerance {
+        if !(t.is_finite() && t > 0.0 && t <= MAX_ABS_NUMBER) {
+            return Err(ApiError::bad_request(
+                "invalid_query",
+                format!("tolerance must be in (0, {MAX_ABS_NUMBER:e}], got {t}"),
+            ));
+        }
+    }
+    if q.sort.is_some() || q.cursor.is_some() {
+        return Err(ApiError::bad_request(
+            "invalid_query",
+            "near orders by distance in one page: sort and cursor are not allowed with it",
+        ));
+    }
+    Ok(json_bytes(
+        s.store.bank_near_json(&q, near, q.tolerance, limit).await?,
+    ))
 }
 
 /// `GET /v1/bank/{id}`.
@@ -616,7 +648,7 @@ pub async fn replay_bank(
         doc.world = None;
         doc.world_id = Some(w);
     }
-    doc.bank = BankMode::Off;
+    doc.bank = BankMode::Off.into();
     submit(&s, doc, None, None, q.wait).await
 }
 

@@ -5,14 +5,23 @@
 use super::codec::{
     from_json, from_name, id_cursor, parse_id_cursor, parse_theta_cursor, theta_cursor,
 };
+use super::decisions::heading_intervals;
 use super::error::{Result, StoreError};
 use super::Store;
 use crate::engine::document::PoolEntry;
-use mdle_wire::api::{BankEntry, BankLogRow, BankQuery, BankSort, Page};
-use mdle_wire::doc::{DecisionReason, EntryKind};
+use mdle_wire::api::{effect_distance, BankEntry, BankLogRow, BankQuery, BankSort, Page};
+use mdle_wire::doc::{DecisionReason, Effect, EntryKind};
 use serde::Serialize;
 use serde_json::value::RawValue;
 use sqlx::{QueryBuilder, Row, Sqlite};
+
+/// Half-width of the first box `near=` reads without a tolerance.
+pub const NEAR_START: f64 = 0.25;
+/// A box of this half-width holds every effect (displacements are bounded by
+/// twice the largest coordinate, 2e7, and headings by π).
+const NEAR_ALL: f64 = 1e8;
+/// Doublings from [`NEAR_START`] to [`NEAR_ALL`], and one more.
+const NEAR_PASSES: usize = 30;
 
 #[derive(sqlx::FromRow)]
 struct EntryRow {
@@ -253,6 +262,109 @@ impl Store {
             None
         };
         Ok((rows, next))
+    }
+
+    /// `GET /v1/bank?near=`: the entries passing the query's filters whose
+    /// effect is nearest `near` ([`effect_distance`]), nearest first (ties by
+    /// id), at most `limit`, and with a `tolerance` only those within it;
+    /// one page (`next` is null). Served from the R*Tree of effects: a box of
+    /// half-width r around `near` is read, r doubling from [`NEAR_START`]
+    /// until it holds `limit` entries within r or covers every effect.
+    pub async fn bank_near_json(
+        &self,
+        query: &BankQuery,
+        near: [f64; 3],
+        tolerance: Option<f64>,
+        limit: u32,
+    ) -> Result<Vec<u8>> {
+        let limit = limit as usize;
+        let mut r = tolerance.unwrap_or(NEAR_START);
+        let mut found: Vec<(f64, i64)> = Vec::new();
+        // Bounded: r doubles from NEAR_START up to NEAR_ALL at most.
+        for _ in 0..NEAR_PASSES {
+            found = self.near_box(query, near, r).await?;
+            let enough = found.len() >= limit;
+            if tolerance.is_some() || enough || r >= NEAR_ALL {
+                break;
+            }
+            r *= 2.0;
+        }
+        found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        found.truncate(limit);
+        let ids: Vec<i64> = found.iter().map(|f| f.1).collect();
+        let mut rows: Vec<EntryRow> = Vec::new();
+        if !ids.is_empty() {
+            let mut q = QueryBuilder::<Sqlite>::new(format!(
+                "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id IN ("
+            ));
+            let mut sep = q.separated(", ");
+            for id in &ids {
+                sep.push_bind(*id);
+            }
+            q.push(")");
+            rows = q.build_query_as().fetch_all(&self.reader).await?;
+            let rank: std::collections::HashMap<i64, usize> =
+                ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
+            rows.sort_by_key(|r| rank.get(&r.id).copied().unwrap_or(usize::MAX));
+        }
+        let mut out = Vec::with_capacity(256 + 1024 * rows.len());
+        out.extend_from_slice(b"{\"items\":[");
+        for (i, r) in rows.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            r.write_json(&mut out)?;
+        }
+        out.extend_from_slice(b"],\"next\":null}");
+        Ok(out)
+    }
+
+    /// `(distance, id)` of the entries passing the filters whose effect lies
+    /// within distance `r` of `near` (read from the box of half-width r).
+    async fn near_box(&self, query: &BankQuery, near: [f64; 3], r: f64) -> Result<Vec<(f64, i64)>> {
+        let mut out: Vec<(f64, i64)> = Vec::new();
+        for (t0, t1) in heading_intervals(near[2], r) {
+            let mut q = QueryBuilder::<Sqlite>::new(
+                "SELECT b.id, b.effect FROM bank_effects e JOIN bank_entries b ON b.id = e.id \
+                 WHERE e.dx0 <= ",
+            );
+            q.push_bind(near[0] + r)
+                .push(" AND e.dx1 >= ")
+                .push_bind(near[0] - r)
+                .push(" AND e.dy0 <= ")
+                .push_bind(near[1] + r)
+                .push(" AND e.dy1 >= ")
+                .push_bind(near[1] - r)
+                .push(" AND e.dth0 <= ")
+                .push_bind(t1)
+                .push(" AND e.dth1 >= ")
+                .push_bind(t0);
+            if let Some(kind) = query.kind {
+                q.push(" AND b.kind = ").push_bind(kind.as_str());
+            }
+            if let Some(model) = &query.model {
+                q.push(" AND b.model = ").push_bind(model.clone());
+            }
+            if let Some(a) = query.alphabet_id {
+                q.push(" AND b.alphabet_id = ").push_bind(a);
+            }
+            if let Some(w) = query.world_id {
+                q.push(" AND b.world_id = ").push_bind(w);
+            }
+            let rows = q.build().fetch_all(&self.reader).await?;
+            for row in rows {
+                let id: i64 = row.get(0);
+                let e: Effect = serde_json::from_str(row.get::<&str, _>(1)).map_err(|err| {
+                    StoreError::Corrupt(format!("bank effect of entry {id}: {err}"))
+                })?;
+                let d = effect_distance([e.dx, e.dy, e.dtheta], near);
+                // Two heading intervals never overlap: no entry is read twice.
+                if d <= r {
+                    out.push((d, id));
+                }
+            }
+        }
+        Ok(out)
     }
 
     /// Up to `limit` entries of a model, lowest Θ first, for a planner.

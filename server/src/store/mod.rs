@@ -86,6 +86,7 @@ impl Store {
                 .connect_with(options)
                 .await?;
             MIGRATOR.run(&pool).await?;
+            decisions::backfill_structures(&pool).await?;
             return Ok(Store::new(pool.clone(), pool));
         }
         let writer = SqlitePoolOptions::new()
@@ -96,6 +97,7 @@ impl Store {
             .connect_with(options.clone())
             .await?;
         MIGRATOR.run(&writer).await?;
+        decisions::backfill_structures(&writer).await?;
         let reader = SqlitePoolOptions::new()
             .test_before_acquire(false)
             .min_connections(READERS)

@@ -5,12 +5,14 @@
 //! [`prepare`] checks the sections of a mission in order, one module each:
 //! `world`, `robot` (model and sensors), `scope` (identifiers, slots,
 //! signals), `start`, `alphabet`, `plan` (behaviors, partial plans, bank
-//! references, the waypoint and PNMR planners), `civ` and `horizon` (the
+//! references, the waypoint and PNMR planners), `civ`, `bank` (the
+//! thresholds of the bank rule) and `horizon` (the
 //! times and the step count). Every error names the path of the offending
 //! field, e.g. `plan[0].behaviors[1].atoms[0].alpha`, and all of a document's
 //! errors are reported at once.
 
 mod alphabet;
+mod bank;
 mod civ;
 mod horizon;
 mod plan;
@@ -20,6 +22,7 @@ mod start;
 mod world;
 
 pub use alphabet::validate_alphabet;
+pub use bank::BankRule;
 pub use robot::fnv_hex;
 pub use world::validate_world;
 
@@ -29,8 +32,7 @@ use crate::language::{Alphabet, Atom, Goal, PartialPlan};
 use crate::model::Model;
 use crate::sensors::Sensor;
 use mdle_wire::doc::{
-    AlphabetDoc, AtomDoc, BankBody, BankMode, ExprSrc, MissionDoc, PartialPlanDoc, PnmrDoc,
-    WorldDoc,
+    AlphabetDoc, AtomDoc, BankBody, ExprSrc, MissionDoc, PartialPlanDoc, PnmrDoc, WorldDoc,
 };
 use serde::Serialize;
 use std::collections::HashMap;
@@ -215,8 +217,8 @@ pub struct Mission {
     pub max_time: f64,
     /// Scheduled CIV changes, sorted by time.
     pub civ: Vec<CivChange>,
-    /// Bank mode.
-    pub bank: BankMode,
+    /// Bank mode and thresholds, defaults filled in.
+    pub bank: BankRule,
     /// Trajectory sampling interval.
     pub sample_interval: f64,
     /// What the caller resolved (bank pool and world memory for planners).
@@ -252,6 +254,7 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
         },
     );
     let civ = civ::civ(&mut errs, doc, &planned);
+    let bank = bank::bank(&mut errs, doc);
     let horizon = horizon::horizon(&mut errs, doc, &planned);
     if !errs.0.is_empty() {
         return Err(ValidationErrors(errs.0));
@@ -276,7 +279,7 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
         dt: doc.dt,
         max_time: doc.max_time,
         civ,
-        bank: doc.bank,
+        bank,
         sample_interval: horizon.sample_interval,
         resolved: resolved.clone(),
     })
