@@ -362,13 +362,33 @@ fn check_run(b: &Block, m: &document::Mission) -> Result<(), String> {
         }
     }
     if let Some(want) = b.attr("decisions") {
+        // The store's deduplication: by key, then by structure and effect
+        // within the mission's group tolerances (docs/bank.md).
         let mut seen = HashSet::new();
+        let mut groups: Vec<(String, wd::Effect)> = Vec::new();
         let got: Vec<String> = bank::decide(m, &ex)
             .expect("bank rule")
             .iter()
             .map(|d| match &d.candidate {
                 Some(c) if !seen.insert(c.key.clone()) => "duplicate".to_string(),
-                _ => wire_name(&d.reason),
+                Some(c) => {
+                    let e = &c.effect;
+                    let grouped = c.group[0] > 0.0 || c.group[1] > 0.0;
+                    let near = grouped
+                        && groups.iter().any(|(s, g)| {
+                            *s == c.structure
+                                && (g.dx - e.dx).hypot(g.dy - e.dy) <= c.group[0]
+                                && api::effect_distance([0.0, 0.0, g.dtheta], [0.0, 0.0, e.dtheta])
+                                    <= c.group[1]
+                        });
+                    if near {
+                        "near_duplicate".to_string()
+                    } else {
+                        groups.push((c.structure.clone(), e.clone()));
+                        wire_name(&d.reason)
+                    }
+                }
+                None => wire_name(&d.reason),
             })
             .collect();
         let want: Vec<String> = want.split(',').map(str::to_string).collect();
