@@ -13,7 +13,9 @@
 //! - mission submit (202) of a small mission;
 //! - mission submit-and-wait (`?wait=true`, 200 with the result);
 //! - bank reads by id, with 100 000 entries in the bank;
-//! - bank listing (first page, Θ order with a cursor, a kind filter), same bank.
+//! - bank listing (first page, Θ order with a cursor, a kind filter), same bank;
+//! - bank queries by effect (`near=`, the 10 nearest, or within a tolerance),
+//!   same bank, the entries' effects spread over [-6, 6]² × (-π, π].
 
 use mdle_client::Client;
 use mdle_server::engine::bank::{Candidate, Decision};
@@ -562,6 +564,44 @@ async fn main() {
                 })
                 .await
                 .is_ok_and(|p| p.items.is_empty())
+            }
+        })
+        .await
+        .print();
+    }
+
+    // Queries by effect, from seeded points over a PNMR step's reach: the
+    // 10 nearest unicycle entries (the box doubles from 0.25 until it holds
+    // them), and every entry within 0.5 (about 29 of the 50 000 unicycle
+    // entries: 100 000 effects over a volume of 12 x 12 x 2π, a ball of 0.52).
+    for (name, tolerance, limit) in [
+        (
+            "GET /v1/bank?near=dx,dy,dtheta&model=unicycle&limit=10",
+            None,
+            10,
+        ),
+        (
+            "GET /v1/bank?near=dx,dy,dtheta&model=unicycle&tolerance=0.5",
+            Some(0.5),
+            50,
+        ),
+    ] {
+        if !selected(name) {
+            continue;
+        }
+        let c = client.clone();
+        load(name, 5000 / scale, move |i| {
+            let c = c.clone();
+            let at = spread_effect(1_000_000 + i);
+            async move {
+                c.bank_near(
+                    Some("unicycle"),
+                    [at.dx, at.dy, at.dtheta],
+                    tolerance,
+                    Some(limit),
+                )
+                .await
+                .is_ok_and(|items| tolerance.is_some() || items.len() == limit as usize)
             }
         })
         .await

@@ -15,6 +15,14 @@ use serde::Serialize;
 use serde_json::value::RawValue;
 use sqlx::{QueryBuilder, Row, Sqlite};
 
+/// The box query of `near=` (its bounds and filters follow). `CROSS JOIN`
+/// fixes SQLite's join order: the R*Tree's box first, then each entry by its
+/// id. With a plain join and a `model` filter SQLite walks the model's index
+/// (every entry of the model) and probes the tree once per row, seconds at
+/// 100 000 entries.
+const NEAR_BOX_SQL: &str = "SELECT b.id, b.effect FROM bank_effects e \
+     CROSS JOIN bank_entries b ON b.id = e.id WHERE e.dx0 <= ";
+
 /// Half-width of the first box `near=` reads without a tolerance.
 pub const NEAR_START: f64 = 0.25;
 /// A box of this half-width holds every effect (displacements are bounded by
@@ -324,10 +332,7 @@ impl Store {
     async fn near_box(&self, query: &BankQuery, near: [f64; 3], r: f64) -> Result<Vec<(f64, i64)>> {
         let mut out: Vec<(f64, i64)> = Vec::new();
         for (t0, t1) in heading_intervals(near[2], r) {
-            let mut q = QueryBuilder::<Sqlite>::new(
-                "SELECT b.id, b.effect FROM bank_effects e JOIN bank_entries b ON b.id = e.id \
-                 WHERE e.dx0 <= ",
-            );
+            let mut q = QueryBuilder::<Sqlite>::new(NEAR_BOX_SQL);
             q.push_bind(near[0] + r)
                 .push(" AND e.dx1 >= ")
                 .push_bind(near[0] - r)
@@ -422,5 +427,29 @@ impl Store {
         Ok(sqlx::query_scalar("SELECT COUNT(*) FROM bank_entries")
             .fetch_one(&self.reader)
             .await?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::NEAR_BOX_SQL;
+    use crate::store::Store;
+
+    /// The box query is served by the R*Tree, the entries looked up by id,
+    /// whatever the filters (a model filter once made SQLite walk the model's
+    /// index instead).
+    #[tokio::test]
+    async fn the_near_box_reads_the_rtree_first() {
+        let store = Store::connect("sqlite::memory:").await.unwrap();
+        let sql = format!(
+            "EXPLAIN QUERY PLAN {NEAR_BOX_SQL} 1 AND e.dx1 >= 0 AND e.dy0 <= 1 AND e.dy1 >= 0 \
+             AND e.dth0 <= 1 AND e.dth1 >= 0 AND b.model = 'unicycle' AND b.kind = 'behavior'"
+        );
+        let rows: Vec<(i64, i64, i64, String)> =
+            sqlx::query_as(&sql).fetch_all(&store.reader).await.unwrap();
+        let plan: Vec<&str> = rows.iter().map(|r| r.3.as_str()).collect();
+        assert_eq!(plan.len(), 2, "{plan:?}");
+        assert!(plan[0].contains("VIRTUAL TABLE"), "{plan:?}");
+        assert!(plan[1].contains("INTEGER PRIMARY KEY"), "{plan:?}");
     }
 }

@@ -34,7 +34,8 @@ pub(super) fn heading_intervals(centre: f64, half: f64) -> Vec<(f64, f64)> {
 
 /// The entry of the candidate's structure and kind whose effect is nearest
 /// the candidate's, among those within its group tolerances: `(id, Θ,
-/// distance)`.
+/// distance)`. Read from the R*Tree's box first (`CROSS JOIN` fixes the
+/// order: a structure may hold thousands of entries).
 async fn group_of(
     tx: &mut Transaction<'_, Sqlite>,
     c: &Candidate,
@@ -48,7 +49,7 @@ async fn group_of(
     let mut best: Option<(i64, f64, f64)> = None;
     for (t0, t1) in heading_intervals(e.dtheta, tol_t) {
         let rows = sqlx::query(
-            "SELECT b.id, b.theta, b.effect FROM bank_effects r JOIN bank_entries b ON b.id = r.id \
+            "SELECT b.id, b.theta, b.effect FROM bank_effects r CROSS JOIN bank_entries b ON b.id = r.id \
              WHERE r.dx0 <= ? AND r.dx1 >= ? AND r.dy0 <= ? AND r.dy1 >= ? \
              AND r.dth0 <= ? AND r.dth1 >= ? AND b.structure = ?",
         )
