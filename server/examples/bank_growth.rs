@@ -458,11 +458,18 @@ async fn transfer(seed: u64, per_class: usize) {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), r| {
                 (l.min(*r), h.max(*r))
             });
+        let (mean, med, range) = if ratios.is_empty() {
+            ("-".to_string(), "-".to_string(), "-".to_string())
+        } else {
+            (
+                format!("{mean:.3}"),
+                format!("{:.3}", median(&mut ratios)),
+                format!("{lo:.3}-{hi:.3}"),
+            )
+        };
         println!(
-            "{name:<10} {per_class:>6} {:>8} {mean:>10.3} {:>10.3} {:>15} {drew:>6} {collisions:>6}",
+            "{name:<10} {per_class:>6} {:>8} {mean:>10} {med:>10} {range:>15} {drew:>6} {collisions:>6}",
             format!("{reached_l}/{reached_e}"),
-            median(&mut ratios),
-            format!("{lo:.3}-{hi:.3}"),
         );
     }
     let mean = all.iter().sum::<f64>() / all.len() as f64;
