@@ -717,3 +717,32 @@ pub fn replay_document(
     doc.bank = BankMode::Off.into();
     doc
 }
+
+#[cfg(test)]
+mod tests {
+    use super::structure_of;
+
+    /// The structure drops every atom's `(α;β)` and keeps the rest: kind,
+    /// model, ξ (parentheses included) and the atom identities in order.
+    #[test]
+    fn the_structure_is_the_key_without_alpha_and_beta() {
+        let key = "behavior|unicycle|xi=(range > 10)|forward#1d080a74996ed344(5.000000000e0,0;3.800000000e1) \
+                   turn#3c376e232ea69c53(0,-1.745329252e-2;9.000000000e1)";
+        assert_eq!(
+            structure_of(key),
+            "behavior|unicycle|xi=(range > 10)|forward#1d080a74996ed344 turn#3c376e232ea69c53"
+        );
+        let pp = "partial_plan|point2d|xi=true|goal=1.000000000e0,0,1.000000000e0|\
+                  [xi=min(x, y) > 0|east#0123456789abcdef(1.000000000e0,0;2.000000000e0)]";
+        assert_eq!(
+            structure_of(pp),
+            "partial_plan|point2d|xi=true|goal=1.000000000e0,0,1.000000000e0|\
+             [xi=min(x, y) > 0|east#0123456789abcdef]"
+        );
+        // Two keys that differ only in α and β share their structure.
+        let a = "behavior|point2d|xi=true|east#0123456789abcdef(1.000000000e0,0;2.000000000e0)";
+        let b = "behavior|point2d|xi=true|east#0123456789abcdef(2.000000000e0,0;1.020000000e0)";
+        assert_eq!(structure_of(a), structure_of(b));
+        assert_eq!(structure_of("no atoms here"), "no atoms here");
+    }
+}
