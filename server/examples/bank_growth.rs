@@ -25,12 +25,16 @@
 //! bank mode `off` (so the bank stays as learned): with the learned bank and
 //! with an empty one, same planner, same field. Printed per class: Θ with the
 //! learned bank / Θ with the empty bank (mean, median), how many missions
-//! drew on the bank, reached counts.
+//! drew on the bank, reached counts; and the same field run by the engine
+//! with a pool chosen by effect (`near=` around the displacements a PNMR step
+//! makes) instead of the service's 200 entries of lowest Θ.
 
 use mdle_client::client::Submitted;
 use mdle_client::Client;
 use mdle_server::engine::bank::structure_of;
+use mdle_server::engine::document::{self, PoolEntry, Resolved};
 use mdle_server::engine::geometry::{Obstacles, Point, Shape};
+use mdle_server::engine::mission::{self, RunOptions};
 use mdle_server::Config;
 use mdle_wire::api::{BankEntry, BankQuery, MissionResult};
 use mdle_wire::doc::{MissionDoc, ObstacleDoc, Outcome};
@@ -409,6 +413,7 @@ async fn transfer(seed: u64, per_class: usize) {
     }
     let size = all_entries(&learned).await.len();
     let empty = service().await;
+    let by_effect = effect_pool(&learned).await;
     println!(
         "\n== transfer: a bank learned in 50 fields (seed {}; {size} entries) against an empty bank, {} new fields per class (seed {})",
         seed.wrapping_add(1000),
@@ -416,15 +421,22 @@ async fn transfer(seed: u64, per_class: usize) {
         seed.wrapping_add(2000)
     );
     println!(
-        "{:<10} {:>6} {:>8} {:>10} {:>10} {:>15} {:>6} {:>6}",
+        "{:<10} {:>6} {:>8} {:>10} {:>10} {:>15} {:>6} {:>6}  by effect",
         "class", "fields", "reached", "Θ mean", "Θ median", "Θ range", "drew", "coll."
     );
     println!("(reached: with the learned bank / with the empty one; Θ: learned / empty over the fields both reached;");
-    println!(" drew: missions whose planner ran at least one bank entry; coll.: collisions in both runs)");
+    println!(
+        " drew: missions whose planner ran at least one bank entry; coll.: collisions in all runs;"
+    );
+    println!(
+        " last column: a pool of {} entries chosen by effect (near=), Θ / Θ empty mean/median (reached))",
+        by_effect.len()
+    );
     let mut all = Vec::new();
     for (class, name) in CLASSES.iter().enumerate() {
         let mut ratios = Vec::new();
         let (mut drew, mut reached_l, mut reached_e, mut collisions) = (0, 0, 0, 0);
+        let (mut ratios_x, mut reached_x) = (Vec::new(), 0);
         for j in 0..per_class {
             let k = j * CLASSES.len() + class;
             let (_, obs, s, g) = solvable_field(seed.wrapping_add(2000), k);
@@ -450,6 +462,13 @@ async fn transfer(seed: u64, per_class: usize) {
             }
             collisions += usize::from(with.outcome == Some(Outcome::Collision))
                 + usize::from(without.outcome == Some(Outcome::Collision));
+            // The same field with a pool chosen by effect (engine, no service).
+            let (o, t) = run_engine(&doc, by_effect.clone());
+            collisions += usize::from(o == Some(Outcome::Collision));
+            reached_x += usize::from(o == Some(Outcome::GoalReached));
+            if o == Some(Outcome::GoalReached) && without.outcome == Some(Outcome::GoalReached) {
+                ratios_x.push(t / b);
+            }
         }
         all.extend(ratios.iter().copied());
         let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
@@ -467,8 +486,14 @@ async fn transfer(seed: u64, per_class: usize) {
                 format!("{lo:.3}-{hi:.3}"),
             )
         };
+        let by_effect = if ratios_x.is_empty() {
+            "-".to_string()
+        } else {
+            let m = ratios_x.iter().sum::<f64>() / ratios_x.len() as f64;
+            format!("{m:.3}/{:.3} ({reached_x})", median(&mut ratios_x))
+        };
         println!(
-            "{name:<10} {per_class:>6} {:>8} {mean:>10} {med:>10} {range:>15} {drew:>6} {collisions:>6}",
+            "{name:<10} {per_class:>6} {:>8} {mean:>10} {med:>10} {range:>15} {drew:>6} {collisions:>6}  {by_effect}",
             format!("{reached_l}/{reached_e}"),
         );
     }
@@ -481,6 +506,50 @@ async fn transfer(seed: u64, per_class: usize) {
         median(&mut all),
         t0.elapsed().as_secs_f64()
     );
+}
+
+/// A pool chosen by effect instead of by Θ: for the displacements a PNMR
+/// step makes (a turn-move to a point at distance d in direction φ of the
+/// heading, ending heading φ: effect (d cos φ, d sin φ, φ)), the 3 nearest
+/// entries of the learned bank (`near=`), d = 1..6 m, 12 directions.
+async fn effect_pool(client: &Client) -> Vec<PoolEntry> {
+    let mut ids = std::collections::BTreeSet::new();
+    let mut out = Vec::new();
+    for d in 1..=6 {
+        for k in 0..12 {
+            let phi = -PI + (k as f64 + 0.5) * PI / 6.0;
+            let d = d as f64;
+            let near = [d * phi.cos(), d * phi.sin(), phi];
+            let items = client
+                .bank_near(Some("unicycle"), near, None, Some(3))
+                .await
+                .expect("near query");
+            for e in items {
+                if ids.insert(e.id) {
+                    out.push(PoolEntry {
+                        id: e.id,
+                        kind: e.kind,
+                        body: e.body,
+                        effect: e.effect,
+                        performance: e.performance,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The first mission of `doc` run by the engine itself with the bank pool
+/// `pool` (what the service's resolver would hand the planner): (outcome, Θ).
+fn run_engine(doc: &MissionDoc, pool: Vec<PoolEntry>) -> (Option<Outcome>, f64) {
+    let resolved = Resolved {
+        bank_pool: pool,
+        ..Default::default()
+    };
+    let m = document::prepare(doc, &resolved).expect("valid mission");
+    let ex = mission::simulate(&m, RunOptions::default());
+    (ex.outcome, ex.performance.theta)
 }
 
 fn arg(args: &[String], name: &str) -> Option<String> {
