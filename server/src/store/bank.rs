@@ -434,6 +434,7 @@ impl Store {
 mod tests {
     use super::NEAR_BOX_SQL;
     use crate::engine::bank::{structure_of, Candidate, Decision};
+    use crate::store::decisions::heading_intervals;
     use crate::store::Store;
     use mdle_wire::doc::{BankBody, DecisionReason, Effect, EntryKind, MissionDoc, Performance};
 
@@ -524,6 +525,29 @@ mod tests {
         for suffix in ["", "-wal", "-shm"] {
             let _ = std::fs::remove_file(format!("{}{suffix}", path.display()));
         }
+    }
+
+    /// The heading intervals cover exactly the headings within `half` of the
+    /// centre, across ±π and for a centre given unwrapped.
+    #[test]
+    fn heading_intervals_wrap() {
+        use std::f64::consts::PI;
+        let covered = |ivs: &[(f64, f64)], h: f64| ivs.iter().any(|(a, b)| *a <= h && h <= *b);
+        for centre in [0.3, 3.1, -3.1, 3.1 + 2.0 * PI, -10.0, PI] {
+            let ivs = heading_intervals(centre, 0.2);
+            assert!(ivs.len() <= 2, "{centre}: {ivs:?}");
+            for k in 0..=720 {
+                let h = -PI + k as f64 * PI / 360.0;
+                let d = mdle_wire::api::effect_distance([0.0, 0.0, h], [0.0, 0.0, centre]);
+                if d <= 0.2 - 1e-9 {
+                    assert!(covered(&ivs, h), "{centre}: {h} not in {ivs:?}");
+                }
+                if d > 0.2 + 1e-9 {
+                    assert!(!covered(&ivs, h), "{centre}: {h} in {ivs:?}");
+                }
+            }
+        }
+        assert_eq!(heading_intervals(1.0, 4.0).len(), 1);
     }
 
     /// The box query is served by the R*Tree, the entries looked up by id,
