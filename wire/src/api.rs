@@ -192,7 +192,8 @@ pub struct BankEntry {
     pub start_time: f64,
     /// State when it ended in the source mission.
     pub end_state: Vec<f64>,
-    /// How many executions were promoted to this entry (duplicates included).
+    /// How many executions were promoted to this entry (duplicates and the
+    /// near-duplicates of its group included).
     pub times_seen: i64,
     /// How many missions ran it: a planner drawing on it, or a document
     /// naming it with `{"bank": id}` (once per mission).
@@ -218,7 +219,8 @@ pub struct BankLogRow {
     pub reason: DecisionReason,
     /// Details for a human.
     pub message: String,
-    /// The entry stored or updated, for `promoted` and `duplicate`.
+    /// The entry stored or updated, for `promoted` and `duplicate`; for
+    /// `near_duplicate` the representative of the group it joined.
     pub entry_id: Option<i64>,
     /// When (RFC 3339).
     pub created_at: String,
