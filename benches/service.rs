@@ -13,7 +13,9 @@
 //! - mission submit (202) of a small mission;
 //! - mission submit-and-wait (`?wait=true`, 200 with the result);
 //! - bank reads by id, with 100 000 entries in the bank;
-//! - bank listing (first page, Θ order with a cursor, a kind filter), same bank.
+//! - bank listing (first page, Θ order with a cursor, a kind filter), same bank;
+//! - bank queries by effect (`near=`, the 10 nearest, or within a tolerance),
+//!   same bank, the entries' effects spread over [-6, 6]² × (-π, π].
 
 use mdle_client::Client;
 use mdle_server::engine::bank::{Candidate, Decision};
@@ -42,6 +44,28 @@ fn small_mission(i: usize) -> MissionDoc {
         "dt": 0.01, "max_time": 10, "bank": "off"
     }))
     .expect("mission")
+}
+
+/// Seed of the effects of the bank's entries.
+const EFFECT_SEED: u64 = 8;
+
+/// splitmix64 of `x`: a seeded, reproducible spread.
+fn mix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Entry `i`'s effect: uniform in [-6, 6]² × (-π, π], the reach of a PNMR
+/// step with a sonar of range 6.
+fn spread_effect(i: usize) -> Effect {
+    let u = |k: u64| (mix(EFFECT_SEED ^ mix(i as u64 * 3 + k)) >> 11) as f64 / (1u64 << 53) as f64;
+    Effect {
+        dx: -6.0 + 12.0 * u(0),
+        dy: -6.0 + 12.0 * u(1),
+        dtheta: std::f64::consts::PI * (2.0 * u(2) - 1.0),
+    }
 }
 
 fn decision(i: usize) -> Decision {
@@ -77,6 +101,9 @@ fn decision(i: usize) -> Decision {
         message: "bench".into(),
         candidate: Some(Candidate {
             key: format!("bench|forward|{i}"),
+            structure: "bench|forward".into(),
+            // No near-duplicate groups: every one of the entries is kept.
+            group: [0.0, 0.0],
             body,
             performance: Performance {
                 duration: beta,
@@ -86,11 +113,7 @@ fn decision(i: usize) -> Decision {
                 switches: 1,
                 distance: beta,
             },
-            effect: Effect {
-                dx: beta,
-                dy: 0.0,
-                dtheta: 0.0,
-            },
+            effect: spread_effect(i),
             interrupts: InterruptCounts::default(),
             start_state: vec![0.0, 0.0, 0.0],
             start_time: 0.0,
@@ -541,6 +564,44 @@ async fn main() {
                 })
                 .await
                 .is_ok_and(|p| p.items.is_empty())
+            }
+        })
+        .await
+        .print();
+    }
+
+    // Queries by effect, from seeded points over a PNMR step's reach: the
+    // 10 nearest unicycle entries (the box doubles from 0.25 until it holds
+    // them), and every entry within 0.5 (about 29 of the 50 000 unicycle
+    // entries: 100 000 effects over a volume of 12 x 12 x 2π, a ball of 0.52).
+    for (name, tolerance, limit) in [
+        (
+            "GET /v1/bank?near=dx,dy,dtheta&model=unicycle&limit=10",
+            None,
+            10,
+        ),
+        (
+            "GET /v1/bank?near=dx,dy,dtheta&model=unicycle&tolerance=0.5",
+            Some(0.5),
+            50,
+        ),
+    ] {
+        if !selected(name) {
+            continue;
+        }
+        let c = client.clone();
+        load(name, 5000 / scale, move |i| {
+            let c = c.clone();
+            let at = spread_effect(1_000_000 + i);
+            async move {
+                c.bank_near(
+                    Some("unicycle"),
+                    [at.dx, at.dy, at.dtheta],
+                    tolerance,
+                    Some(limit),
+                )
+                .await
+                .is_ok_and(|items| tolerance.is_some() || items.len() == limit as usize)
             }
         })
         .await

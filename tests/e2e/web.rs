@@ -715,3 +715,48 @@ async fn web_every_page_route_answers_and_none_is_in_the_api_contract() {
     assert!(r.text().await.unwrap().contains("not found"));
     app.stop().await;
 }
+
+/// The bank page searches by effect (`near=`, nearest first, one page) and
+/// names a malformed effect; no browser needed.
+#[tokio::test]
+async fn web_bank_searches_by_effect() {
+    let app = TestApp::spawn().await;
+    let base = app.client.base().to_string();
+    gamma1(&app).await;
+    let http = reqwest::Client::new();
+    // Γ1's first forward behavior moved 190 straight ahead: its effect is (190, 0, 0).
+    let page = http
+        .get(format!("{base}/bank?near=190,0,0&limit=1"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(page.status(), 200);
+    let html = page.text().await.unwrap();
+    let nearest = app
+        .client
+        .bank(&mdle_wire::api::BankQuery {
+            limit: Some(1),
+            ..mdle_wire::api::BankQuery::near(190.0, 0.0, 0.0)
+        })
+        .await
+        .unwrap();
+    let first = &nearest.items[0];
+    assert!((first.effect.dx - 190.0).abs() < 1e-6, "{:?}", first.effect);
+    assert!(
+        html.contains(&format!("/bank/{}\"", first.id)),
+        "the page lists the nearest entry {}",
+        first.id
+    );
+    assert!(
+        html.contains("value=\"190,0,0\""),
+        "the search is kept in the form"
+    );
+    let bad = http
+        .get(format!("{base}/bank?near=1,2"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(bad.status(), 400);
+    assert!(bad.text().await.unwrap().contains("effect"));
+    app.stop().await;
+}

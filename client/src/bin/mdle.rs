@@ -5,6 +5,7 @@
 //! mdle missions                             # newest first
 //! mdle mission 12
 //! mdle bank --kind behavior --sort theta
+//! mdle bank --model unicycle --near 2.5,0,0.3 --limit 5   # nearest effects first
 //! mdle bank show 3
 //! mdle replay 3
 //! mdle watch 12                             # follow a running mission's events
@@ -36,8 +37,8 @@ use futures::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
 use mdle_client::client::{to_pretty, Client, MissionEvent, Submitted};
 use mdle_wire::api::{
-    BankEntry, BankQuery, BankSort, CancelState, MissionRecord, MissionResult, MissionStatus, Page,
-    ReplayRequest,
+    effect_distance, BankEntry, BankQuery, BankSort, CancelState, MissionRecord, MissionResult,
+    MissionStatus, Page, ReplayRequest,
 };
 use mdle_wire::doc::{EntryKind, MissionDoc, ModelDoc};
 use std::process::ExitCode;
@@ -160,6 +161,12 @@ enum Command {
         /// Sort order.
         #[arg(long, value_enum)]
         sort: Option<SortArg>,
+        /// `dx,dy,dtheta`: the entries whose effect is nearest, nearest first (one page).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, num_args = 1)]
+        near: Option<Vec<f64>>,
+        /// With `--near`: only entries within this distance of it.
+        #[arg(long)]
+        tolerance: Option<f64>,
         #[command(flatten)]
         page: PageArgs,
     },
@@ -601,20 +608,44 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             model,
             sort,
             page,
+            near,
+            tolerance,
         } => {
-            let q = BankQuery {
-                kind: kind.map(|k| match k {
-                    KindArg::Behavior => EntryKind::Behavior,
-                    KindArg::PartialPlan => EntryKind::PartialPlan,
-                }),
-                model: model.clone(),
-                sort: sort.map(|s| match s {
-                    SortArg::Theta => BankSort::Theta,
-                    SortArg::CreatedAt => BankSort::CreatedAt,
-                }),
-                limit: Some(page.limit),
-                ..Default::default()
+            let near = match near.as_deref() {
+                None => None,
+                Some([dx, dy, dth]) => Some([*dx, *dy, *dth]),
+                Some(v) => {
+                    return Err(CliError::Local(format!(
+                        "--near needs three numbers dx,dy,dtheta, got {}",
+                        v.len()
+                    )))
+                }
             };
+            let mut q = match near {
+                Some([dx, dy, dth]) => BankQuery::near(dx, dy, dth),
+                None => BankQuery::default(),
+            };
+            q.kind = kind.map(|k| match k {
+                KindArg::Behavior => EntryKind::Behavior,
+                KindArg::PartialPlan => EntryKind::PartialPlan,
+            });
+            q.model = model.clone();
+            q.sort = sort.map(|s| match s {
+                SortArg::Theta => BankSort::Theta,
+                SortArg::CreatedAt => BankSort::CreatedAt,
+            });
+            q.limit = Some(page.limit);
+            q.tolerance = *tolerance;
+            if let Some(at) = near {
+                // One page, nearest first.
+                let p = client.bank(&q).await?;
+                if cli.json {
+                    println!("{}", to_pretty(&p));
+                } else {
+                    print_near(&p.items, at);
+                }
+                return Ok(ExitCode::SUCCESS);
+            }
             let p = pages(page, |c| {
                 let q = BankQuery {
                     cursor: c,
@@ -855,6 +886,29 @@ fn print_bank(items: &[BankEntry]) {
             e.performance.theta,
             e.times_seen,
             e.source_mission
+        );
+    }
+}
+
+/// The entries of a `near` query with their effect and its distance.
+fn print_near(items: &[BankEntry], at: [f64; 3]) {
+    println!(
+        "{:>6}  {:<13}  {:<24}  {:>9}  {:>9}  {:>9}  {:>9}  {:>10}  {:>5}",
+        "ID", "KIND", "NAME", "DX", "DY", "DTHETA", "DISTANCE", "THETA", "SEEN"
+    );
+    for e in items {
+        let x = &e.effect;
+        println!(
+            "{:>6}  {:<13}  {:<24}  {:>9.3}  {:>9.3}  {:>9.3}  {:>9.4}  {:>10.3}  {:>5}",
+            e.id,
+            wire(&e.kind),
+            e.name,
+            x.dx,
+            x.dy,
+            x.dtheta,
+            effect_distance([x.dx, x.dy, x.dtheta], at),
+            e.performance.theta,
+            e.times_seen
         );
     }
 }

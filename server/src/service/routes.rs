@@ -16,7 +16,7 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use futures::stream::{self, BoxStream, StreamExt};
 use mdle_wire::api::{
-    BankQuery, CancelAnswer, CancelState, CivRequest, Health, MissionStatus, Readiness,
+    parse_near, BankQuery, CancelAnswer, CancelState, CivRequest, Health, MissionStatus, Readiness,
     ReplayRequest, StatusEvent,
 };
 use mdle_wire::doc::{AlphabetDoc, BankMode, Execution, GoalDoc, MissionDoc, WorldDoc};
@@ -25,6 +25,7 @@ use std::convert::Infallible;
 use tokio::sync::broadcast;
 
 pub use mdle_wire::limits::DEFAULT_PAGE as DEFAULT_LIMIT;
+use mdle_wire::limits::MAX_ABS_NUMBER;
 pub use mdle_wire::limits::MAX_PAGE as MAX_LIMIT;
 
 type ApiResult<T> = Result<T, ApiError>;
@@ -953,8 +954,37 @@ pub async fn list_bank(
     if q.model.as_ref().is_some_and(|m| m.len() > 200) {
         return Err(ApiError::bad_request("invalid_query", "model too long"));
     }
+    if q.near.as_ref().is_some_and(|m| m.len() > 200) {
+        return Err(ApiError::bad_request("invalid_query", "near too long"));
+    }
     let limit = page_limit(q.limit)?;
-    Ok(json_bytes(s.store.bank_json(&q, limit).await?))
+    let Some(near) = &q.near else {
+        if q.tolerance.is_some() {
+            return Err(ApiError::bad_request(
+                "invalid_query",
+                "tolerance is given only with near",
+            ));
+        }
+        return Ok(json_bytes(s.store.bank_json(&q, limit).await?));
+    };
+    let near = parse_near(near).map_err(|m| ApiError::bad_request("invalid_query", m))?;
+    if let Some(t) = q.tolerance {
+        if !(t.is_finite() && t > 0.0 && t <= MAX_ABS_NUMBER) {
+            return Err(ApiError::bad_request(
+                "invalid_query",
+                format!("tolerance must be in (0, {MAX_ABS_NUMBER:e}], got {t}"),
+            ));
+        }
+    }
+    if q.sort.is_some() || q.cursor.is_some() {
+        return Err(ApiError::bad_request(
+            "invalid_query",
+            "near orders by distance in one page: sort and cursor are not allowed with it",
+        ));
+    }
+    Ok(json_bytes(
+        s.store.bank_near_json(&q, near, q.tolerance, limit).await?,
+    ))
 }
 
 /// `GET /v1/bank/{id}`, with an `ETag` (`If-None-Match` answers 304); with
@@ -996,7 +1026,7 @@ pub async fn replay_bank(
         doc.world = None;
         doc.world_id = Some(w);
     }
-    doc.bank = BankMode::Off;
+    doc.bank = BankMode::Off.into();
     submit(&s, doc, None, None, q.wait).await
 }
 
@@ -1011,7 +1041,7 @@ pub(crate) async fn replay_doc(
     let source = s.store.mission(entry.source_mission).await?.doc()?;
     let start = start.unwrap_or_else(|| entry.start_state.clone());
     let mut doc = bank::replay_document(&source, &entry.body, start, entry.start_time);
-    doc.bank = BankMode::Off;
+    doc.bank = BankMode::Off.into();
     Ok(doc)
 }
 

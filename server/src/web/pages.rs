@@ -85,6 +85,8 @@ pub struct BankPageQuery {
     sort: Option<String>,
     limit: Option<String>,
     cursor: Option<String>,
+    /// `dx,dy,dtheta`: the entries whose effect is nearest, nearest first.
+    near: Option<String>,
 }
 
 fn bad_filter(what: &str, v: &str) -> PageError {
@@ -117,14 +119,29 @@ impl BankPageQuery {
                 .filter(|l| (1..=routes::MAX_LIMIT).contains(l))
                 .ok_or_else(|| bad_filter("page size", l))?,
         };
+        let near = match some(&self.near) {
+            None => None,
+            Some(n) => {
+                mdle_wire::api::parse_near(n).map_err(|_| bad_filter("effect (dx,dy,dθ)", n))?;
+                Some(n.to_string())
+            }
+        };
+        // By effect: one page, nearest first (no sort, no cursor).
+        let by_effect = near.is_some();
         Ok(BankQuery {
             kind,
             model: some(&self.model).map(str::to_string),
             alphabet_id: id("alphabet", &self.alphabet_id)?,
             world_id: id("world", &self.world_id)?,
-            sort,
+            sort: if by_effect { None } else { sort },
             limit: Some(limit),
-            cursor: some(&self.cursor).map(str::to_string),
+            cursor: if by_effect {
+                None
+            } else {
+                some(&self.cursor).map(str::to_string)
+            },
+            near,
+            tolerance: None,
         })
     }
 
@@ -138,6 +155,7 @@ impl BankPageQuery {
             ("world_id", keep(&self.world_id)),
             ("sort", keep(&self.sort)),
             ("limit", keep(&self.limit)),
+            ("near", keep(&self.near)),
             ("cursor", cursor.map(str::to_string)),
         ])
     }
@@ -150,7 +168,19 @@ pub async fn bank(State(s): State<AppState>, Query(q): Query<BankPageQuery>) -> 
         return Err(bad_filter("cursor", "(too long)"));
     }
     let limit = query.limit.unwrap_or(PAGE_SIZE);
-    let result = s.store.bank(&query, limit).await.map_err(ApiError::from)?;
+    let result = match query.near.as_deref().map(mdle_wire::api::parse_near) {
+        // Nearest effects first, one page (the store's `near=` query).
+        Some(Ok(at)) => {
+            let bytes = s
+                .store
+                .bank_near_json(&query, at, None, limit)
+                .await
+                .map_err(ApiError::from)?;
+            serde_json::from_slice::<mdle_wire::api::Page<mdle_wire::api::BankEntry>>(&bytes)
+                .map_err(|e| ApiError::Internal(format!("near page: {e}")))?
+        }
+        _ => s.store.bank(&query, limit).await.map_err(ApiError::from)?,
+    };
     let total = s.store.count_bank().await.map_err(ApiError::from)?;
     let selected = |field: &Option<String>, v: &str| some(field) == Some(v);
     let body = html! {
@@ -181,6 +211,9 @@ pub async fn bank(State(s): State<AppState>, Query(q): Query<BankPageQuery>) -> 
                     option value="created_at" selected[!selected(&q.sort, "theta")] { "newest first" }
                     option value="theta" selected[selected(&q.sort, "theta")] { "lowest Θ first" }
                 }
+            }
+            label { "Effect near (dx, dy, dθ)"
+                input type="text" name="near" value=(some(&q.near).unwrap_or("")) size="12" placeholder="e.g. 2,0,0.5";
             }
             label { "Per page"
                 input type="number" name="limit" min="1" max=(routes::MAX_LIMIT) value=(limit) size="4";

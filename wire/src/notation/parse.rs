@@ -992,7 +992,7 @@ impl<'a> Parser<'a> {
             dt: 0.01,
             max_time: 10_000.0,
             civ: Vec::new(),
-            bank: BankMode::Append,
+            bank: BankMode::Append.into(),
             sample_interval: None,
         };
         let (mut robot, mut start) = (false, false);
@@ -1050,13 +1050,32 @@ impl<'a> Parser<'a> {
                 "max_time" => m.max_time = self.number("max_time")?,
                 "sample_interval" => m.sample_interval = Some(self.number("sample_interval")?),
                 "bank" => {
-                    m.bank = if self.eat_kw("append") {
+                    let mode = if self.eat_kw("append") {
                         BankMode::Append
                     } else if self.eat_kw("off") {
                         BankMode::Off
                     } else {
                         return self.err("a bank mode (`append` or `off`)");
+                    };
+                    let mut o = crate::doc::BankOptions::from(mode);
+                    // The thresholds of the bank rule, each optional, in any order.
+                    for _ in 0..5 {
+                        let slot = if self.eat_kw("min_duration") {
+                            &mut o.min_duration
+                        } else if self.eat_kw("min_displacement") {
+                            &mut o.min_displacement
+                        } else if self.eat_kw("min_turn") {
+                            &mut o.min_turn
+                        } else if self.eat_kw("group_displacement") {
+                            &mut o.group_displacement
+                        } else if self.eat_kw("group_turn") {
+                            &mut o.group_turn
+                        } else {
+                            break;
+                        };
+                        *slot = Some(self.number("bank")?);
                     }
+                    m.bank = o;
                 }
                 _ => {
                     self.pos = at;

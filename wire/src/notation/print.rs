@@ -509,13 +509,26 @@ pub fn mission(m: &MissionDoc) -> String {
     if let Some(s) = m.sample_interval {
         timing.push(format!("sample_interval {}", number(s)));
     }
-    timing.push(format!(
+    let b = &m.bank;
+    let mut bank = format!(
         "bank {}",
-        match m.bank {
+        match b.mode {
             BankMode::Append => "append",
             BankMode::Off => "off",
         }
-    ));
+    );
+    for (key, v) in [
+        ("min_duration", b.min_duration),
+        ("min_displacement", b.min_displacement),
+        ("min_turn", b.min_turn),
+        ("group_displacement", b.group_displacement),
+        ("group_turn", b.group_turn),
+    ] {
+        if let Some(v) = v {
+            bank.push_str(&format!(" {key} {}", number(v)));
+        }
+    }
+    timing.push(bank);
     section(timing);
     let mut s = out.join("\n");
     s.push('\n');

@@ -512,7 +512,19 @@ fn mission_doc() -> BoxedStrategy<MissionDoc> {
                 dt,
                 max_time,
                 civ,
-                bank: if off { BankMode::Off } else { BankMode::Append },
+                bank: {
+                    let mut b = crate::doc::BankOptions::from(if off {
+                        BankMode::Off
+                    } else {
+                        BankMode::Append
+                    });
+                    // Thresholds from the values drawn (so both forms are generated).
+                    if !off && tau > 0.5 {
+                        b.min_duration = Some(dt);
+                        b.group_turn = Some(tau);
+                    }
+                    b
+                },
                 sample_interval,
             },
         )
