@@ -299,3 +299,25 @@ async fn an_import_longer_than_the_request_timeout_still_reports() {
     a.stop().await;
     b.stop().await;
 }
+
+/// Regression (found by schemathesis): a compressed export ended with a
+/// broken chunk — the compression layer polls the body once more after its
+/// end, and the export's page stream panicked when polled after it finished.
+#[tokio::test]
+async fn a_compressed_export_ends_cleanly() {
+    let app = crate::helpers::TestApp::spawn().await;
+    let base = app.client.base().to_string();
+    let http = reqwest::Client::new();
+    for enc in ["gzip", "br", "identity"] {
+        let r = http
+            .get(format!("{base}/v1/bank/export?kind=behavior"))
+            .header("accept-encoding", enc)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200, "{enc}");
+        let body = r.bytes().await;
+        assert!(body.is_ok(), "{enc}: the body ends cleanly: {body:?}");
+    }
+    app.stop().await;
+}

@@ -783,7 +783,8 @@ pub async fn mission_events(
             let backlog = follow.take_backlog();
             let mut first = vec![sse("status", &StatusEvent { status }, after)];
             first.extend(backlog);
-            let rest = stream::unfold(Some(follow), |state| async move { state?.next().await });
+            let rest =
+                stream::unfold(Some(follow), |state| async move { state?.next().await }).fuse();
             stream::iter([first]).chain(rest).boxed()
         }
         _ => stream::once(replay_events(s, id, after)).boxed(),

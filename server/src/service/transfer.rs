@@ -165,7 +165,7 @@ pub async fn export_bank(
         alphabets: HashMap::new(),
     };
     let body = stream::once(async move { Ok::<_, std::io::Error>(header_line) })
-        .chain(stream::unfold(state, ExportState::next_page));
+        .chain(stream::unfold(state, ExportState::next_page).fuse());
     let ct = HeaderValue::from_static(MEDIA_TYPE);
     Ok(([(header::CONTENT_TYPE, ct)], Body::from_stream(body)).into_response())
 }

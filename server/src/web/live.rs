@@ -80,6 +80,7 @@ fn one(s: AppState, id: i64) -> BoxStream<'static, SseEvent> {
             return Some((ev, Some((rx, s))));
         }
     })
+    .fuse()
     .boxed()
 }
 
