@@ -54,6 +54,7 @@ use crate::ksm::{Cause, Ksm, PartialPlanEnd};
 use crate::sensors::SensorKind;
 use alphabet::{partial_plan_doc, Alphabet, Ring, Step};
 use local::{Charges, Disk, Field, Scan};
+use mdle_wire::doc::Reason;
 use mdle_wire::doc::{BehaviorItem, EntryKind, Outcome, PartialPlanDoc, PnmrDoc};
 use mdle_wire::planner::{
     CandidateInfo, HitPoint, PartialPlanInfo, PlanMode, PlannerReport, PnmrParams, Reuse,
@@ -78,6 +79,10 @@ pub const BANK_FIT: f64 = 0.05;
 pub const MAX_REPLANS: usize = 4;
 /// Free steps without progress toward the goal before tracing is forced.
 pub const STALL_STEPS: usize = 4;
+/// Most sweeps before one move (each after the first with a shorter move).
+pub const MAX_SWEEPS: usize = 3;
+/// Shortest move worth a sweep, m.
+pub const MIN_MOVE: f64 = 0.05;
 
 /// The planner's parameters, resolved from [`PnmrDoc`] and the mission.
 #[derive(Clone, Debug)]
@@ -241,6 +246,13 @@ struct Planner<'m> {
     proximity: Option<(String, f64)>,
     /// Back-offs after the proximity floor stopped a move.
     backoffs: usize,
+    /// Planning steps taken: one per word the planner asked to run (the
+    /// partial plans of a word split around its sweeps are one step).
+    steps: usize,
+    /// Whether a planning step is running (its partial plans share its index).
+    in_step: bool,
+    /// The planning step of each partial plan, and whether it is a sweep.
+    step_of: Vec<(usize, bool)>,
 }
 
 /// A report of a mission the planner could not start.
@@ -327,6 +339,9 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         unusable: Vec::new(),
         proximity,
         backoffs: 0,
+        steps: 0,
+        in_step: false,
+        step_of: Vec::new(),
     };
     pl.offset = pl.prm.trace_offset();
     if pl.prm.learn && !memory.disks.is_empty() {
@@ -340,7 +355,184 @@ impl Planner<'_> {
     // ----- execution ---------------------------------------------------------
 
     /// Builds partial plan p from `steps` and runs it; records it for the report.
+    /// Every forward σ_move (outside retracing, which runs paths known free)
+    /// is preceded by a sweep ([`Planner::sweep`]) certifying the corridor it
+    /// will cross: the word runs up to that move, the sweep, then the rest;
+    /// a sweep that finds the corridor occupied ends the word there.
     fn exec(
+        &mut self,
+        sim: &mut Ksm,
+        steps: &[Step],
+        mode: PlanMode,
+        info: PartialPlanInfo,
+    ) -> Option<PartialPlanEnd> {
+        let top = !self.in_step;
+        if top {
+            self.steps += 1;
+            self.in_step = true;
+        }
+        let e = self.exec_split(sim, steps, mode, info);
+        if top {
+            self.in_step = false;
+        }
+        e
+    }
+
+    /// [`Planner::exec`] within one planning step.
+    fn exec_split(
+        &mut self,
+        sim: &mut Ksm,
+        steps: &[Step],
+        mode: PlanMode,
+        info: PartialPlanInfo,
+    ) -> Option<PartialPlanEnd> {
+        if mode == PlanMode::Retrace {
+            return self.exec_word(sim, steps, mode, info);
+        }
+        let Some(i) = steps.iter().position(|s| s.atom == alphabet::MOVE) else {
+            return self.exec_word(sim, steps, mode, info);
+        };
+        let mut info = Some(info);
+        if i > 0 {
+            let e = self.exec_word(sim, &steps[..i], mode, info.take().unwrap_or_default())?;
+            if e.mission_over {
+                return Some(e);
+            }
+        }
+        // The sweep certifies the corridor of the move; when it finds a point
+        // in it, the move is cut to stop short of that point and the shorter
+        // corridor is swept again (at most MAX_SWEEPS times; the length only
+        // decreases).
+        let (_, _, h) = sim.pose();
+        let v = steps[i].alpha[0];
+        let mut length = v * steps[i].beta;
+        let mut sweeps = 0;
+        loop {
+            let e = self.sweep(sim, h, length, mode)?;
+            sweeps += 1;
+            if e.mission_over {
+                return Some(e);
+            }
+            if e.reason != Reason::Interrupt {
+                break;
+            }
+            length = length.min(self.corridor_free(sim, h));
+            if length < MIN_MOVE || sweeps >= MAX_SWEEPS {
+                return Some(e);
+            }
+        }
+        let mut moved: Vec<Step> = steps.to_vec();
+        moved[i].beta = length / v;
+        let steps = &moved[..];
+        let mut rest_info = info.unwrap_or_default();
+        if i > 0 {
+            rest_info.chosen = Some("move (after sweep)".into());
+        }
+        // The move itself, then (recursively) any later move of the word.
+        let j = i + 1;
+        let e = self.exec_word(sim, &steps[..j][i..], mode, rest_info)?;
+        if e.mission_over || j == steps.len() || e.reason == Reason::Interrupt {
+            return Some(e);
+        }
+        self.exec_split(sim, &steps[j..], mode, PartialPlanInfo::default())
+    }
+
+    /// Half-width of the sweep of [`Planner::sweep`]: half the ray spacing.
+    fn sweep_half_angle(&self) -> f64 {
+        0.5 * std::f64::consts::TAU / self.ring.count as f64
+    }
+
+    /// Turn rate of the sweep: slow enough that the rays' directions advance by
+    /// at most 0.3° per integration step, so that a thin wall met edge-on
+    /// (subtending well under a degree) is read by some sample.
+    fn sweep_rate(&self, sim: &Ksm) -> f64 {
+        (0.005 / sim.mission().dt.max(1e-6)).min(self.prm.v_max)
+    }
+
+    /// The sweep before a forward move of `length` along the heading h: from
+    /// the current heading, turn in place to h + δ/2, by −δ, and by +δ/2 back
+    /// to h (δ the ray spacing; a disk turning in place sweeps nothing), so
+    /// that every direction of the forward half-plane passes under some ray,
+    /// the blind wedges between rays included (the paper's footnote 7: a thin
+    /// wall edge-on between two rays). The partial plan's ξ^p is eq. (11) for
+    /// the corridor the move will sweep: it falls when a ray k at angle
+    /// φ_k + (θ − h) from h reads a point d with |d sin| < radius + ε and
+    /// 0 < d cos < length + radius + ε/2, so a sweep that completes certifies
+    /// the corridor free. An interrupted sweep leaves the robot facing what
+    /// it found, which the scan then taken records in the world map.
+    fn sweep(
+        &mut self,
+        sim: &mut Ksm,
+        h: f64,
+        length: f64,
+        mode: PlanMode,
+    ) -> Option<PartialPlanEnd> {
+        let (_, _, th) = sim.pose();
+        let c = self.prm.clearance();
+        let far = self.sweep_reach(length);
+        let reach = self.ring.max_range - 1e-6;
+        let terms: Vec<String> = (0..self.ring.count)
+            .map(|k| {
+                let r = &self.ring.rays[k];
+                let a = format!("(theta - {h:?} + {:?})", self.ring.angle(k));
+                format!(
+                    "({r} >= {reach:?} || abs({r} * sin{a}) >= {c:?} || {r} * cos{a} <= 0 || {r} * cos{a} >= {far:?})"
+                )
+            })
+            .collect();
+        let half = self.sweep_half_angle();
+        let w = self.sweep_rate(sim);
+        let first = crate::angle::wrap(h + half - th);
+        let steps: Vec<Step> = [first, -2.0 * half, half]
+            .iter()
+            .filter(|a| a.abs() > 1e-12)
+            .map(|&a| Step::turn(a, w))
+            .collect();
+        let mut doc = partial_plan_doc(
+            format!("pnmr{}_sweep", self.plans.len()),
+            &steps,
+            "PNMR sweep: the rays pass over their blind wedges before a move, ξ^p the move's corridor",
+        );
+        doc.xi = Some(mdle_wire::doc::ExprSrc::Text(terms.join(" && ")));
+        let info = PartialPlanInfo {
+            chosen: Some("sweep".into()),
+            ..Default::default()
+        };
+        let e = self.exec_doc(sim, doc, mode, info, None)?;
+        if e.reason == Reason::Interrupt && !e.mission_over {
+            self.scan(sim);
+        }
+        Some(e)
+    }
+
+    /// How far ahead of the centre the sweep for a move of `length` looks:
+    /// the robot's disk ends `length + radius` ahead, plus ε/2 of margin (the
+    /// disk's edge, radius + ε beyond a move cut to it, may read right at the
+    /// corridor's end).
+    fn sweep_reach(&self, length: f64) -> f64 {
+        length + self.prm.radius + 0.5 * self.prm.epsilon
+    }
+
+    /// The longest move along h whose corridor holds none of the points the
+    /// rays read now (after an interrupted sweep the robot faces one).
+    fn corridor_free(&self, sim: &Ksm, h: f64) -> f64 {
+        let scan = Scan::read(sim, &self.ring);
+        let c = self.prm.clearance();
+        let mut free = f64::INFINITY;
+        for (_, p) in scan.hits() {
+            let q = p - scan.at();
+            let (s, co) = (h.sin(), h.cos());
+            let ahead = q.x * co + q.y * s;
+            let side = -q.x * s + q.y * co;
+            if side.abs() < c && ahead > 0.0 {
+                free = free.min(ahead - self.prm.radius - 0.5 * self.prm.epsilon - 1e-3);
+            }
+        }
+        free.max(0.0)
+    }
+
+    /// Runs the word `steps` as one partial plan.
+    fn exec_word(
         &mut self,
         sim: &mut Ksm,
         steps: &[Step],
@@ -419,6 +611,10 @@ impl Planner<'_> {
         bank: Option<i64>,
     ) -> Option<PartialPlanEnd> {
         let p = self.plans.len();
+        if !self.in_step {
+            self.steps += 1;
+        }
+        let is_sweep = doc.name.ends_with("_sweep");
         let pp = match sim.mission().build_partial_plan(&self.alpha.atoms, &doc) {
             Ok(pp) => pp,
             Err(e) => {
@@ -442,6 +638,7 @@ impl Planner<'_> {
         info.bank = bank;
         self.plans.push(doc);
         self.infos.push(info);
+        self.step_of.push((self.steps, is_sweep));
         Some(end)
     }
 
@@ -449,8 +646,11 @@ impl Planner<'_> {
         sim.is_over() || self.gave_up.is_some()
     }
 
+    /// The bound on partial plans counts the planning steps: a sweep belongs
+    /// to the move it certifies and a word split around it stays one step
+    /// (each move of a step adds at most two partial plans).
     fn cap_reached(&self) -> bool {
-        self.plans.len() >= self.prm.max_partial_plans
+        self.steps >= self.prm.max_partial_plans
     }
 
     // ----- the world map -----------------------------------------------------
