@@ -355,13 +355,16 @@ fn a_thin_wall_between_two_rays_is_caught_by_the_proximity_floor_of_xi_nc() {
         serde_json::from_value(json!({"name": "near", "type": "proximity", "max_range": 2}))
             .unwrap(),
     );
+    // The sweep before each move (a_thin_wall_edge_on_between_two_rays_is_
+    // found_by_the_sweep_with_rays_alone) now finds the wall first: either
+    // the sweep or the proximity floor stops the robot short of it.
     let (m, ex) = run(&doc, &Resolved::default());
     assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
     let rep = report(&ex);
     assert_eq!(rep["proximity"], "near");
     assert!(
-        rep["backoffs"].as_u64().unwrap() >= 1,
-        "the proximity floor stopped a move"
+        rep["backoffs"].as_u64().unwrap() >= 1 || interrupted_sweeps(&ex) >= 1,
+        "the proximity floor or a sweep stopped short of the wall"
     );
     let atoms = rep["atoms"].as_array().unwrap();
     let mv = atoms.iter().find(|a| a["name"] == "move").unwrap();
@@ -437,4 +440,89 @@ fn a_robot_that_entered_a_u_leaves_the_way_it_came() {
     // through a wall.
     assert!(left[1] <= 29.0 + 0.5, "left the U at {left:?}");
     assert_no_collision(&m, &ex);
+}
+
+/// Partial plans that ended by their ξ^p (level 2) before the robot moved:
+/// a sweep that found a point in the corridor of its move.
+fn interrupted_sweeps(ex: &Execution) -> usize {
+    infos(ex)
+        .iter()
+        .filter(|i| i["reason"] == "interrupt" && i["level"] == 2)
+        .filter(|i| {
+            let (a, b) = (pose(&i["start"]), pose(&i["end"]));
+            (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-9
+        })
+        .count()
+}
+
+#[test]
+fn a_thin_wall_edge_on_between_two_rays_is_found_by_the_sweep_with_rays_alone() {
+    // The wall of the proximity test, 0.05 beside the line y = 0 the robot
+    // drives along, and no proximity sensor. From any point (x, 0) with x < 5
+    // the ring never reads it: ray 0 runs parallel to it, and every other ray
+    // of the forward half (±22.5°, ±45°, ±67.5°) crosses y = ±0.05 less than
+    // 0.05 / tan 22.5° = 0.12 ahead, before the wall begins. A straight move
+    // to the goal would touch the wall's end at x = 5 - 0.5. The sweep before
+    // each move turns ray 0 across ±11.25°; from (1, 0) the wall lies between
+    // 0.3° (its far end, atan(0.05 / 13)) and 0.7° (its near end,
+    // atan(0.05 / 4)) off the heading, inside that sweep, so ξ^p falls.
+    let wall = json!([{"type": "segment", "from": [5, 0.05], "to": [14, 0.05]}]);
+    let doc = mission(wall, [0.0, 0.0, 0.0], [20.0, 0.0], json!({"v_max": 2}));
+    let (m, ex) = run(&doc, &Resolved::default());
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
+    assert_no_collision(&m, &ex);
+    assert!(interrupted_sweeps(&ex) >= 1, "a sweep found the wall");
+    // A partial plan with a move has ξ^p, the move's corridor test on every ray.
+    let rep = report(&ex);
+    let with_move = rep["partial_plans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["behaviors"].to_string().contains("\"move\""))
+        .expect("a partial plan with a move");
+    let xi = with_move["xi"].as_str().expect("a ξ^p");
+    for k in 0..16 {
+        assert!(xi.contains(&format!("(sonar_{k}>=")), "ray {k}: {xi}");
+    }
+    assert_report_validates(&m, &ex);
+}
+
+/// Three benchmark fields (seed 1 of `pnmr_bench`, class thin-walls) where
+/// the ring-only robot touched a thin wall it never saw, each met nearly
+/// edge-on at the end of a straight move: in `end-in-wedge` ray 0 reads the
+/// wall 2.6 m ahead while its end, 8.9° off the move, lies 17° off the
+/// heading between ray 0 and ray 1; in `after-leave` a move after leaving a
+/// trace heads 2.7° off the end of a wall 5.6° off the move; in `parallel`
+/// the whole 10 m wall lies within 4.2° of the heading, between ray 0 and
+/// ray 15, from every point the robot scanned from. Each now reaches its
+/// goal, in both missions without collision.
+#[test]
+fn thin_walls_met_edge_on_are_not_touched() {
+    for name in [
+        "pnmr-thin-wall-end-in-wedge.json",
+        "pnmr-thin-wall-after-leave.json",
+        "pnmr-thin-wall-parallel.json",
+    ] {
+        let (m, ex) = run(&bench_field(name), &Resolved::default());
+        assert_eq!(
+            ex.outcome,
+            Some(Outcome::GoalReached),
+            "{name}: {:?}",
+            ex.message
+        );
+        assert_no_collision(&m, &ex);
+        assert_report_validates(&m, &ex);
+        let memory = report(&ex)["world_memory"].clone();
+        let second = Resolved {
+            world_memory: Some(serde_json::from_value(memory).expect("a world memory")),
+            ..Default::default()
+        };
+        let (m2, ex2) = run(&bench_field(name), &second);
+        assert_ne!(
+            ex2.outcome,
+            Some(Outcome::Collision),
+            "{name}: second mission"
+        );
+        assert_no_collision(&m2, &ex2);
+    }
 }

@@ -373,38 +373,22 @@ impl Planner<'_> {
     /// turn-move-turn corrects any residual left by an interrupt.
     pub(super) fn retrace(&mut self, sim: &mut Ksm, from: usize, start: (f64, f64, f64)) -> bool {
         let to = self.plans.len();
-        // The partial plans of one planning step (a word split around its
-        // sweep) are reversed as one word; a completed sweep turns by
-        // +δ/2 − δ + δ/2 = 0 and has nothing to reverse.
-        let mut p = to;
-        while p > from {
+        for p in (from..to).rev() {
             if sim.is_over() || self.cap_reached() {
                 return false;
             }
-            let step = self.step_of.get(p - 1).map_or(usize::MAX, |s| s.0);
-            let mut steps = Vec::new();
-            let last = p - 1;
-            while p > from && self.step_of.get(p - 1).map_or(usize::MAX, |s| s.0) == step {
-                p -= 1;
-                let sweep_done = self.step_of.get(p).is_some_and(|s| s.1)
-                    && self.infos[p].reason == Some(Reason::Completed);
-                if sweep_done {
-                    continue;
-                }
-                let Some(rev) = reversal(sim, p) else {
-                    self.gave_up = Some(format!(
-                        "partial plan {p} has no reversal in the PNMR alphabet"
-                    ));
-                    return false;
-                };
-                steps.extend(rev);
-            }
+            let Some(steps) = reversal(sim, p) else {
+                self.gave_up = Some(format!(
+                    "partial plan {p} has no reversal in the PNMR alphabet"
+                ));
+                return false;
+            };
             if steps.is_empty() {
                 continue;
             }
             let planned = theta(&steps, self.prm.tau);
             let info = PartialPlanInfo {
-                retraces: Some(last),
+                retraces: Some(p),
                 planned_theta: Some(planned),
                 ..Default::default()
             };

@@ -48,11 +48,12 @@ pub mod memory;
 mod shortcut;
 pub mod trace;
 
+use crate::angle::wrap;
 use crate::document::PoolEntry;
 use crate::geometry::Point;
 use crate::ksm::{Cause, Ksm, PartialPlanEnd};
 use crate::sensors::SensorKind;
-use alphabet::{partial_plan_doc, Alphabet, Ring, Step};
+use alphabet::{partial_plan_doc, predict, Alphabet, Ring, Step};
 use local::{Charges, Disk, Field, Scan};
 use mdle_wire::doc::Reason;
 use mdle_wire::doc::{BehaviorItem, EntryKind, Outcome, PartialPlanDoc, PnmrDoc};
@@ -79,7 +80,8 @@ pub const BANK_FIT: f64 = 0.05;
 pub const MAX_REPLANS: usize = 4;
 /// Free steps without progress toward the goal before tracing is forced.
 pub const STALL_STEPS: usize = 4;
-/// Most sweeps before one move (each after the first with a shorter move).
+/// Most partial plans run for one move whose sweep finds its corridor
+/// occupied (each after the first with a shorter move).
 pub const MAX_SWEEPS: usize = 3;
 /// Shortest move worth a sweep, m.
 pub const MIN_MOVE: f64 = 0.05;
@@ -246,13 +248,6 @@ struct Planner<'m> {
     proximity: Option<(String, f64)>,
     /// Back-offs after the proximity floor stopped a move.
     backoffs: usize,
-    /// Planning steps taken: one per word the planner asked to run (the
-    /// partial plans of a word split around its sweeps are one step).
-    steps: usize,
-    /// Whether a planning step is running (its partial plans share its index).
-    in_step: bool,
-    /// The planning step of each partial plan, and whether it is a sweep.
-    step_of: Vec<(usize, bool)>,
 }
 
 /// A report of a mission the planner could not start.
@@ -339,9 +334,6 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         unusable: Vec::new(),
         proximity,
         backoffs: 0,
-        steps: 0,
-        in_step: false,
-        step_of: Vec::new(),
     };
     pl.offset = pl.prm.trace_offset();
     if pl.prm.learn && !memory.disks.is_empty() {
@@ -355,10 +347,11 @@ impl Planner<'_> {
     // ----- execution ---------------------------------------------------------
 
     /// Builds partial plan p from `steps` and runs it; records it for the report.
-    /// Every forward σ_move (outside retracing, which runs paths known free)
-    /// is preceded by a sweep ([`Planner::sweep`]) certifying the corridor it
-    /// will cross: the word runs up to that move, the sweep, then the rest;
-    /// a sweep that finds the corridor occupied ends the word there.
+    /// Outside retracing (which runs paths known free), the word's first
+    /// forward σ_move is preceded by a sweep of the rays over its corridor and
+    /// the partial plan's ξ^p certifies that corridor ([`Planner::corridor_xi`]);
+    /// a sweep that finds a point in it is run again for a move cut short of
+    /// that point (at most [`MAX_SWEEPS`] times, each shorter).
     fn exec(
         &mut self,
         sim: &mut Ksm,
@@ -366,80 +359,53 @@ impl Planner<'_> {
         mode: PlanMode,
         info: PartialPlanInfo,
     ) -> Option<PartialPlanEnd> {
-        let top = !self.in_step;
-        if top {
-            self.steps += 1;
-            self.in_step = true;
-        }
-        let e = self.exec_split(sim, steps, mode, info);
-        if top {
-            self.in_step = false;
-        }
-        e
-    }
-
-    /// [`Planner::exec`] within one planning step.
-    fn exec_split(
-        &mut self,
-        sim: &mut Ksm,
-        steps: &[Step],
-        mode: PlanMode,
-        info: PartialPlanInfo,
-    ) -> Option<PartialPlanEnd> {
-        if mode == PlanMode::Retrace {
-            return self.exec_word(sim, steps, mode, info);
-        }
-        let Some(i) = steps.iter().position(|s| s.atom == alphabet::MOVE) else {
-            return self.exec_word(sim, steps, mode, info);
+        let first = steps.iter().position(|s| s.atom == alphabet::MOVE);
+        let Some(i) = first.filter(|_| mode == PlanMode::Free) else {
+            return self.exec_word(sim, steps, mode, info, None);
         };
-        let mut info = Some(info);
-        if i > 0 {
-            let e = self.exec_word(sim, &steps[..i], mode, info.take().unwrap_or_default())?;
-            if e.mission_over {
-                return Some(e);
-            }
-        }
-        // The sweep certifies the corridor of the move; when it finds a point
-        // in it, the move is cut to stop short of that point and the shorter
-        // corridor is swept again (at most MAX_SWEEPS times; the length only
-        // decreases).
-        let (_, _, h) = sim.pose();
+        let pose = sim.pose();
+        let h = predict(pose, &steps[..i]).2;
         let v = steps[i].alpha[0];
         let mut length = v * steps[i].beta;
-        let mut sweeps = 0;
+        let half = 0.5 * std::f64::consts::TAU / self.ring.count as f64;
+        let w = self.sweep_rate(sim);
+        let mut head: Vec<Step> = steps[..i].to_vec();
+        let mut info = info;
+        let mut tries = 0;
         loop {
-            let e = self.sweep(sim, h, length, mode)?;
-            sweeps += 1;
-            if e.mission_over {
+            tries += 1;
+            let mut word = head.clone();
+            word.extend([
+                Step::turn(half, w),
+                Step::turn(-2.0 * half, w),
+                Step::turn(half, w),
+            ]);
+            word.push(Step::forward(length, v));
+            word.extend(steps[i + 1..].iter().cloned());
+            let xi = self.corridor_xi((pose.0, pose.1), h, length);
+            let e = self.exec_word(sim, &word, mode, info.clone(), Some(xi))?;
+            let (x, y, th) = sim.pose();
+            let moved = (x - pose.0).hypot(y - pose.1) > 1e-9;
+            if e.mission_over || e.reason != Reason::Interrupt || moved || e.level != Some(2) {
                 return Some(e);
             }
-            if e.reason != Reason::Interrupt {
-                break;
-            }
+            // The sweep found a point in the corridor: the robot faces it.
+            self.scan(sim);
             length = length.min(self.corridor_free(sim, h));
-            if length < MIN_MOVE || sweeps >= MAX_SWEEPS {
+            if length < MIN_MOVE || tries >= MAX_SWEEPS {
                 return Some(e);
             }
+            let back = wrap(h - th);
+            head = if back.abs() > 1e-12 {
+                vec![Step::turn(back, self.prm.v_max)]
+            } else {
+                Vec::new()
+            };
+            info = PartialPlanInfo {
+                chosen: Some("move (cut by the sweep)".into()),
+                ..info
+            };
         }
-        let mut moved: Vec<Step> = steps.to_vec();
-        moved[i].beta = length / v;
-        let steps = &moved[..];
-        let mut rest_info = info.unwrap_or_default();
-        if i > 0 {
-            rest_info.chosen = Some("move (after sweep)".into());
-        }
-        // The move itself, then (recursively) any later move of the word.
-        let j = i + 1;
-        let e = self.exec_word(sim, &steps[..j][i..], mode, rest_info)?;
-        if e.mission_over || j == steps.len() || e.reason == Reason::Interrupt {
-            return Some(e);
-        }
-        self.exec_split(sim, &steps[j..], mode, PartialPlanInfo::default())
-    }
-
-    /// Half-width of the sweep of [`Planner::sweep`]: half the ray spacing.
-    fn sweep_half_angle(&self) -> f64 {
-        0.5 * std::f64::consts::TAU / self.ring.count as f64
     }
 
     /// Turn rate of the sweep: slow enough that the rays' directions advance by
@@ -449,102 +415,76 @@ impl Planner<'_> {
         (0.005 / sim.mission().dt.max(1e-6)).min(self.prm.v_max)
     }
 
-    /// The sweep before a forward move of `length` along the heading h: from
-    /// the current heading, turn in place to h + δ/2, by −δ, and by +δ/2 back
-    /// to h (δ the ray spacing; a disk turning in place sweeps nothing), so
-    /// that every direction of the forward half-plane passes under some ray,
-    /// the blind wedges between rays included (the paper's footnote 7: a thin
-    /// wall edge-on between two rays). The partial plan's ξ^p is eq. (11) for
-    /// the corridor the move will sweep: it falls when a ray k at angle
-    /// φ_k + (θ − h) from h reads a point d with |d sin| < radius + ε and
-    /// 0 < d cos < length + radius + ε/2, so a sweep that completes certifies
-    /// the corridor free. An interrupted sweep leaves the robot facing what
-    /// it found, which the scan then taken records in the world map.
-    fn sweep(
-        &mut self,
-        sim: &mut Ksm,
-        h: f64,
-        length: f64,
-        mode: PlanMode,
-    ) -> Option<PartialPlanEnd> {
-        let (_, _, th) = sim.pose();
+    /// ξ^p of a partial plan whose move of `length` leaves `from` along the
+    /// heading h, preceded by a sweep: in place, turn by +δ/2, −δ, +δ/2 (δ the
+    /// ray spacing; a disk turning in place sweeps nothing), so that every
+    /// direction ahead passes under some ray, the blind wedges between rays
+    /// included (the paper's footnote 7: a thin wall edge-on between two
+    /// rays). It is eq. (11) for the region the move sweeps, fixed in the
+    /// world: it falls when a ray k (reading d at world angle θ + φ_k) reads a
+    /// point (x + d cos, y + d sin) less than radius + ε beside the line from
+    /// `from` along h and between `from` and `length + radius + ε/2` ahead of
+    /// it. A partial plan that gets past its sweep has its corridor certified
+    /// free, and the guard holds on during the move.
+    fn corridor_xi(&self, from: (f64, f64), h: f64, length: f64) -> String {
         let c = self.prm.clearance();
-        let far = self.sweep_reach(length);
+        let far = length + self.prm.radius + 0.5 * self.prm.epsilon;
         let reach = self.ring.max_range - 1e-6;
-        let terms: Vec<String> = (0..self.ring.count)
+        let (sh, ch) = h.sin_cos();
+        // In the frame of the move: ahead = (x − x0) cos h + (y − y0) sin h +
+        // d cos(θ + φ_k − h), beside = (y − y0) cos h − (x − x0) sin h +
+        // d sin(θ + φ_k − h).
+        let a0 = from.0 * ch + from.1 * sh;
+        let s0 = from.1 * ch - from.0 * sh;
+        (0..self.ring.count)
             .map(|k| {
                 let r = &self.ring.rays[k];
-                let a = format!("(theta - {h:?} + {:?})", self.ring.angle(k));
-                format!(
-                    "({r} >= {reach:?} || abs({r} * sin{a}) >= {c:?} || {r} * cos{a} <= 0 || {r} * cos{a} >= {far:?})"
-                )
+                let b = self.ring.angle(k) - h;
+                let ahead = format!("(x*{ch:.7}+y*{sh:.7}-{a0:.7}+{r}*cos(theta+{b:.7}))");
+                let side = format!("(y*{ch:.7}-x*{sh:.7}-{s0:.7}+{r}*sin(theta+{b:.7}))");
+                format!("({r}>={reach:.6}||abs({side})>={c:.6}||{ahead}<=0||{ahead}>={far:.6})")
             })
-            .collect();
-        let half = self.sweep_half_angle();
-        let w = self.sweep_rate(sim);
-        let first = crate::angle::wrap(h + half - th);
-        let steps: Vec<Step> = [first, -2.0 * half, half]
-            .iter()
-            .filter(|a| a.abs() > 1e-12)
-            .map(|&a| Step::turn(a, w))
-            .collect();
-        let mut doc = partial_plan_doc(
-            format!("pnmr{}_sweep", self.plans.len()),
-            &steps,
-            "PNMR sweep: the rays pass over their blind wedges before a move, ξ^p the move's corridor",
-        );
-        doc.xi = Some(mdle_wire::doc::ExprSrc::Text(terms.join(" && ")));
-        let info = PartialPlanInfo {
-            chosen: Some("sweep".into()),
-            ..Default::default()
-        };
-        let e = self.exec_doc(sim, doc, mode, info, None)?;
-        if e.reason == Reason::Interrupt && !e.mission_over {
-            self.scan(sim);
-        }
-        Some(e)
+            .collect::<Vec<_>>()
+            .join(" && ")
     }
 
-    /// How far ahead of the centre the sweep for a move of `length` looks:
-    /// the robot's disk ends `length + radius` ahead, plus ε/2 of margin (the
-    /// disk's edge, radius + ε beyond a move cut to it, may read right at the
-    /// corridor's end).
-    fn sweep_reach(&self, length: f64) -> f64 {
-        length + self.prm.radius + 0.5 * self.prm.epsilon
-    }
-
-    /// The longest move along h whose corridor holds none of the points the
-    /// rays read now (after an interrupted sweep the robot faces one).
+    /// The longest move along h whose corridor ends a clearance short of every
+    /// point the rays read now in it (after an interrupted sweep the robot
+    /// faces one).
     fn corridor_free(&self, sim: &Ksm, h: f64) -> f64 {
         let scan = Scan::read(sim, &self.ring);
         let c = self.prm.clearance();
+        let (s, co) = h.sin_cos();
         let mut free = f64::INFINITY;
         for (_, p) in scan.hits() {
             let q = p - scan.at();
-            let (s, co) = (h.sin(), h.cos());
             let ahead = q.x * co + q.y * s;
             let side = -q.x * s + q.y * co;
             if side.abs() < c && ahead > 0.0 {
-                free = free.min(ahead - self.prm.radius - 0.5 * self.prm.epsilon - 1e-3);
+                // A boundary through that point may cross the corridor
+                // slanted, nearer at its side: stop a clearance short of it.
+                free = free.min(ahead - self.prm.radius - 0.5 * self.prm.epsilon - c);
             }
         }
         free.max(0.0)
     }
 
-    /// Runs the word `steps` as one partial plan.
+    /// Runs the word `steps` as one partial plan (with ξ^p `xi`).
     fn exec_word(
         &mut self,
         sim: &mut Ksm,
         steps: &[Step],
         mode: PlanMode,
         info: PartialPlanInfo,
+        xi: Option<String>,
     ) -> Option<PartialPlanEnd> {
         let name = mode.as_str();
-        let doc = partial_plan_doc(
+        let mut doc = partial_plan_doc(
             format!("pnmr{}_{name}", self.plans.len()),
             steps,
             &format!("PNMR {name} partial plan"),
         );
+        doc.xi = xi.map(mdle_wire::doc::ExprSrc::Text);
         let from = sim.pose();
         let end = self.exec_doc(sim, doc, mode, info, None);
         // A turn-move word moves the centre along one straight segment, known
@@ -611,10 +551,6 @@ impl Planner<'_> {
         bank: Option<i64>,
     ) -> Option<PartialPlanEnd> {
         let p = self.plans.len();
-        if !self.in_step {
-            self.steps += 1;
-        }
-        let is_sweep = doc.name.ends_with("_sweep");
         let pp = match sim.mission().build_partial_plan(&self.alpha.atoms, &doc) {
             Ok(pp) => pp,
             Err(e) => {
@@ -638,7 +574,6 @@ impl Planner<'_> {
         info.bank = bank;
         self.plans.push(doc);
         self.infos.push(info);
-        self.step_of.push((self.steps, is_sweep));
         Some(end)
     }
 
@@ -646,11 +581,8 @@ impl Planner<'_> {
         sim.is_over() || self.gave_up.is_some()
     }
 
-    /// The bound on partial plans counts the planning steps: a sweep belongs
-    /// to the move it certifies and a word split around it stays one step
-    /// (each move of a step adds at most two partial plans).
     fn cap_reached(&self) -> bool {
-        self.steps >= self.prm.max_partial_plans
+        self.plans.len() >= self.prm.max_partial_plans
     }
 
     // ----- the world map -----------------------------------------------------
