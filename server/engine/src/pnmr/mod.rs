@@ -16,8 +16,10 @@
 //!    (Prop. 6.4.2) even where the feasible path only approximates the planned one.
 //!    ξ_nc reads the ring's forward rays (a swept-corridor test, see
 //!    [`alphabet::Ring::xi_nc`]) and, when the robot has one, a proximity
-//!    sensor: with rays alone, a thin wall met edge-on between two rays stays
-//!    in a blind spot (the paper's footnote 7) until contact.
+//!    sensor. A thin wall met edge-on between two rays stays in a blind spot
+//!    of the ring (the paper's footnote 7), so a free step's move is preceded,
+//!    in its partial plan, by a sweep of the rays over those wedges, under a
+//!    ξ^p that certifies the corridor the move sweeps (`Planner::corridor_xi`).
 //!
 //! When the disk falls below the **critical radius** (or the field makes no
 //! progress), the robot traces the boundary ([`trace`], §6.5.2): the heuristic
@@ -360,7 +362,10 @@ impl Planner<'_> {
         info: PartialPlanInfo,
     ) -> Option<PartialPlanEnd> {
         let first = steps.iter().position(|s| s.atom == alphabet::MOVE);
-        let Some(i) = first.filter(|_| mode == PlanMode::Free) else {
+        // Free steps and the leave move of a trace head into space not yet
+        // read closely; the trace steps themselves follow a boundary read.
+        let leave = info.chosen.as_deref() == Some("leave");
+        let Some(i) = first.filter(|_| mode == PlanMode::Free || leave) else {
             return self.exec_word(sim, steps, mode, info, None);
         };
         let pose = sim.pose();
