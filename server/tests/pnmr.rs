@@ -481,9 +481,17 @@ fn a_thin_wall_edge_on_between_two_rays_is_found_by_the_sweep_with_rays_alone() 
         .find(|p| p["behaviors"].to_string().contains("\"move\""))
         .expect("a partial plan with a move");
     let xi = with_move["xi"].as_str().expect("a ξ^p");
-    for k in 0..16 {
+    // The rays that can look ahead while the heading sweeps ±11.25°: within
+    // 90° + 11.25° of it (k = 0..4 and 12..15), not the rear ones.
+    for k in [0, 1, 2, 3, 4, 12, 13, 14, 15] {
         assert!(xi.contains(&format!("(sonar_{k}>=")), "ray {k}: {xi}");
     }
+    for k in 5..12 {
+        assert!(!xi.contains(&format!("(sonar_{k}>=")), "ray {k}: {xi}");
+    }
+    // Within the contract's 4096 characters of an expression (the bank
+    // stores these partial plans).
+    assert!(xi.len() <= 4096, "{} characters", xi.len());
     assert_report_validates(&m, &ex);
 }
 

@@ -441,13 +441,20 @@ impl Planner<'_> {
         // d sin(θ + φ_k − h).
         let a0 = from.0 * ch + from.1 * sh;
         let s0 = from.1 * ch - from.0 * sh;
+        // Only rays that can look ahead during the sweep (|φ_k| < 90° + δ/2)
+        // can read a point of the corridor; `ahead` is tested as
+        // |ahead − far/2| ≥ far/2 (outside 0 < ahead < far), which keeps the
+        // expression within the contract's length.
+        let half = 0.5 * std::f64::consts::TAU / self.ring.count as f64;
+        let m = 0.5 * far;
         (0..self.ring.count)
+            .filter(|&k| wrap(self.ring.angle(k)).abs() < std::f64::consts::FRAC_PI_2 + half)
             .map(|k| {
                 let r = &self.ring.rays[k];
-                let b = self.ring.angle(k) - h;
-                let ahead = format!("(x*{ch:.7}+y*{sh:.7}-{a0:.7}+{r}*cos(theta+{b:.7}))");
-                let side = format!("(y*{ch:.7}-x*{sh:.7}-{s0:.7}+{r}*sin(theta+{b:.7}))");
-                format!("({r}>={reach:.6}||abs({side})>={c:.6}||{ahead}<=0||{ahead}>={far:.6})")
+                let b = wrap(self.ring.angle(k) - h);
+                let ahead = format!("x*{ch:.6}+y*{sh:.6}-{:.6}+{r}*cos(theta+{b:.6})", a0 + m);
+                let side = format!("y*{ch:.6}-x*{sh:.6}-{s0:.6}+{r}*sin(theta+{b:.6})");
+                format!("({r}>={reach:.5}||abs({side})>={c:.5}||abs({ahead})>={m:.6})")
             })
             .collect::<Vec<_>>()
             .join(" && ")
