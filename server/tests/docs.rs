@@ -39,7 +39,7 @@
 //! at that place. Every JSON document block (`mission`, `patch`, `alphabet`,
 //! `world`, `entry`) must also survive JSON → notation → JSON.
 
-use mdle_server::engine::bounds as limits;
+use mdle_server::engine::bounds;
 use mdle_server::engine::expr::{Expr, Scope};
 use mdle_server::engine::mission::{self, RunOptions};
 use mdle_server::engine::{bank, document};
@@ -214,7 +214,7 @@ impl Store {
 /// A mission as the service validates a submission.
 fn validate_mission(text: &str, store: &Store) -> Result<(MissionDoc, document::Mission), Refusal> {
     let doc: MissionDoc = extract::parse_json(text.as_bytes()).map_err(refusal)?;
-    let problems = limits::check_mission(&doc);
+    let problems = bounds::check_mission(&doc);
     if !problems.is_empty() {
         return Err(invalid(problems));
     }
@@ -224,7 +224,7 @@ fn validate_mission(text: &str, store: &Store) -> Result<(MissionDoc, document::
 
 fn validate_alphabet(text: &str) -> Result<AlphabetDoc, Refusal> {
     let doc: AlphabetDoc = extract::parse_json(text.as_bytes()).map_err(refusal)?;
-    let problems = limits::check_alphabet(&doc);
+    let problems = bounds::check_alphabet(&doc);
     if !problems.is_empty() {
         return Err(invalid(problems));
     }
@@ -234,7 +234,7 @@ fn validate_alphabet(text: &str) -> Result<AlphabetDoc, Refusal> {
 
 fn validate_world(text: &str) -> Result<WorldDoc, Refusal> {
     let doc: WorldDoc = extract::parse_json(text.as_bytes()).map_err(refusal)?;
-    let problems = limits::check_world(&doc);
+    let problems = bounds::check_world(&doc);
     if !problems.is_empty() {
         return Err(invalid(problems));
     }

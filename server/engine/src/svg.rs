@@ -351,6 +351,18 @@ impl Legend {
     }
 
     /// `mark` is SVG drawn around (0, 0).
+    /// One legend line per interrupt level that occurs, `suffix` after its name.
+    fn interrupt_levels(&mut self, levels: &[bool; 3], suffix: &str) {
+        for (i, used) in levels.iter().enumerate() {
+            if *used {
+                self.add(
+                    format!(r#"<circle r="4.5" fill="{}"/>"#, LEVEL_COLORS[i]),
+                    &format!("level-{i} interrupt{suffix}"),
+                );
+            }
+        }
+    }
+
     fn add(&mut self, mark: String, text: &str) {
         self.items.push((mark, text.to_string()));
     }
@@ -691,14 +703,7 @@ fn plane(
         }
     }
     body.push_str("</g>");
-    for (i, used) in levels.iter().enumerate() {
-        if *used {
-            legend.add(
-                format!(r#"<circle r="4.5" fill="{}"/>"#, LEVEL_COLORS[i]),
-                &format!("level-{i} interrupt"),
-            );
-        }
-    }
+    legend.interrupt_levels(&levels, "");
     if let (Some(a), Some(b)) = (tr.first(), tr.last()) {
         let (sx, sy) = (px(a[1]), py(a[2]));
         let (ex, ey) = (px(b[1]), py(b[2]));
@@ -837,14 +842,7 @@ fn time_plot(execution: &Execution) -> String {
         }
     }
     body.push_str("</g>");
-    for (i, used) in levels.iter().enumerate() {
-        if *used {
-            legend.add(
-                format!(r#"<circle r="4.5" fill="{}"/>"#, LEVEL_COLORS[i]),
-                &format!("level-{i} interrupt (on x)"),
-            );
-        }
-    }
+    legend.interrupt_levels(&levels, " (on x)");
     if let (Some(a), Some(b)) = (tr.first(), tr.last()) {
         let _ = write!(
             body,

@@ -72,7 +72,7 @@ impl RawBody {
     }
 }
 
-pub use mdle_wire::limits::BODY_LIMIT;
+use mdle_wire::limits::BODY_LIMIT;
 
 fn body_rejection(r: BytesRejection) -> ApiError {
     let text = r.body_text();

@@ -4,12 +4,13 @@
 //! through the same validation, so its errors name the same field paths.
 
 use super::error::ApiError;
-use super::extract::{check_json_content_type, parse_json, BODY_LIMIT};
+use super::extract::{check_json_content_type, parse_json};
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use mdle_wire::doc::{AlphabetDoc, MissionDoc};
+use mdle_wire::limits::BODY_LIMIT;
 use mdle_wire::notation::{self, NotationError, MEDIA_TYPE};
 use serde::de::DeserializeOwned;
 

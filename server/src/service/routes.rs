@@ -24,9 +24,8 @@ use serde::Deserialize;
 use std::convert::Infallible;
 use tokio::sync::broadcast;
 
-pub use mdle_wire::limits::DEFAULT_PAGE as DEFAULT_LIMIT;
 use mdle_wire::limits::MAX_ABS_NUMBER;
-pub use mdle_wire::limits::MAX_PAGE as MAX_LIMIT;
+use mdle_wire::limits::{DEFAULT_PAGE, MAX_PAGE};
 
 type ApiResult<T> = Result<T, ApiError>;
 
@@ -39,11 +38,11 @@ pub struct ListQuery {
 
 fn page_limit(limit: Option<u32>) -> ApiResult<u32> {
     match limit {
-        None => Ok(DEFAULT_LIMIT),
-        Some(l) if (1..=MAX_LIMIT).contains(&l) => Ok(l),
+        None => Ok(DEFAULT_PAGE),
+        Some(l) if (1..=MAX_PAGE).contains(&l) => Ok(l),
         Some(l) => Err(ApiError::bad_request(
             "invalid_query",
-            format!("limit must be within 1..={MAX_LIMIT}, got {l}"),
+            format!("limit must be within 1..={MAX_PAGE}, got {l}"),
         )),
     }
 }

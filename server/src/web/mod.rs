@@ -69,9 +69,7 @@ pub fn router() -> Router<AppState> {
         .route("/assets/style.css", get(style))
         .route("/assets/app.js", get(script))
         // A pasted document is form-encoded: leave room for the API's body limit.
-        .layer(DefaultBodyLimit::max(
-            4 * crate::service::extract::BODY_LIMIT,
-        ))
+        .layer(DefaultBodyLimit::max(4 * mdle_wire::limits::BODY_LIMIT))
 }
 
 async fn style() -> Response {

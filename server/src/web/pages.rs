@@ -116,7 +116,7 @@ impl BankPageQuery {
             Some(l) => l
                 .parse::<u32>()
                 .ok()
-                .filter(|l| (1..=routes::MAX_LIMIT).contains(l))
+                .filter(|l| (1..=mdle_wire::limits::MAX_PAGE).contains(l))
                 .ok_or_else(|| bad_filter("page size", l))?,
         };
         let near = match some(&self.near) {
@@ -216,7 +216,7 @@ pub async fn bank(State(s): State<AppState>, Query(q): Query<BankPageQuery>) -> 
                 input type="text" name="near" value=(some(&q.near).unwrap_or("")) size="12" placeholder="e.g. 2,0,0.5";
             }
             label { "Per page"
-                input type="number" name="limit" min="1" max=(routes::MAX_LIMIT) value=(limit) size="4";
+                input type="number" name="limit" min="1" max=(mdle_wire::limits::MAX_PAGE) value=(limit) size="4";
             }
             button type="submit" { "Apply" }
         }
@@ -876,7 +876,7 @@ pub async fn submit(
     Form(f): Form<SubmitForm>,
 ) -> PageResult {
     check_write(&s, &headers, f.token.as_deref())?;
-    let limit = crate::service::extract::BODY_LIMIT;
+    let limit = mdle_wire::limits::BODY_LIMIT;
     if f.document.len() > limit {
         return Ok(page(
             StatusCode::PAYLOAD_TOO_LARGE,
