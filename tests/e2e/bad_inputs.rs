@@ -382,3 +382,33 @@ async fn every_bad_input_gets_its_4xx_and_error_body() {
     );
     app.stop().await;
 }
+
+/// Regression: with `--body-limit` set, a body over it is a 413 that names the
+/// configured limit (it named the default 4 MiB), for JSON and for the
+/// notation (`text/x-mdle`, whose extractor had its own copy of the mapping).
+#[tokio::test]
+async fn a_configured_body_limit_is_the_one_a_413_names() {
+    let mut config = crate::helpers::test_config();
+    config.body_limit = 1000;
+    let app = TestApp::spawn_with(config).await;
+    let http = reqwest::Client::new();
+    let big = format!("{{\"name\": \"{}\"}}", "a".repeat(2000));
+    for (path, ct) in [
+        ("/v1/worlds", "application/json"),
+        ("/v1/missions", "text/x-mdle"),
+    ] {
+        let r = http
+            .post(format!("{}{path}", app.client.base()))
+            .header("content-type", ct)
+            .body(big.clone())
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 413, "{path} {ct}");
+        let v: Value = r.json().await.unwrap();
+        assert_eq!(v["error"]["code"], "payload_too_large");
+        let msg = v["error"]["message"].as_str().unwrap_or_default();
+        assert!(msg.contains("1000 bytes"), "{path} {ct}: {msg}");
+    }
+    app.stop().await;
+}

@@ -4,7 +4,7 @@
 
 use super::error::ApiError;
 use axum::body::Bytes;
-use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
+use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 use axum::http::{header, HeaderMap, StatusCode};
@@ -21,9 +21,7 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for AppJson<T> {
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         let headers = req.headers().clone();
         check_json_content_type(&headers)?;
-        let bytes = Bytes::from_request(req, state)
-            .await
-            .map_err(body_rejection)?;
+        let bytes = read_body(req, state).await?;
         parse_json(&bytes).map(AppJson)
     }
 }
@@ -38,9 +36,7 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for SizedJson<T> {
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         let headers = req.headers().clone();
         check_json_content_type(&headers)?;
-        let bytes = Bytes::from_request(req, state)
-            .await
-            .map_err(body_rejection)?;
+        let bytes = read_body(req, state).await?;
         parse_json(&bytes).map(|v| SizedJson(v, bytes.len()))
     }
 }
@@ -54,9 +50,7 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         let headers = req.headers().clone();
-        let bytes = Bytes::from_request(req, state)
-            .await
-            .map_err(body_rejection)?;
+        let bytes = read_body(req, state).await?;
         Ok(RawBody(headers, bytes))
     }
 }
@@ -72,18 +66,29 @@ impl RawBody {
     }
 }
 
-use mdle_wire::limits::BODY_LIMIT;
+/// The request body limit in force (`--body-limit`), put in every request's
+/// extensions by the router so that a 413 names the configured number.
+#[derive(Clone, Copy, Debug)]
+pub struct BodyLimit(pub usize);
 
-fn body_rejection(r: BytesRejection) -> ApiError {
-    let text = r.body_text();
-    if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        ApiError::PayloadTooLarge(BODY_LIMIT)
-    } else if text.contains("within the designated timeout") {
-        // tower-http's request-body timeout (see `router`).
-        ApiError::BodyTimeout
-    } else {
-        ApiError::bad_request("bad_body", text)
-    }
+/// Reads a request's body, with the limit's and the body timeout's
+/// rejections in our format (every body extractor goes through here).
+pub async fn read_body<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes, ApiError> {
+    let limit = req
+        .extensions()
+        .get::<BodyLimit>()
+        .map_or(mdle_wire::limits::BODY_LIMIT, |l| l.0);
+    Bytes::from_request(req, state).await.map_err(|r| {
+        let text = r.body_text();
+        if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::PayloadTooLarge(limit)
+        } else if text.contains("within the designated timeout") {
+            // tower-http's request-body timeout (see `router`).
+            ApiError::BodyTimeout
+        } else {
+            ApiError::bad_request("bad_body", text)
+        }
+    })
 }
 
 /// `application/json` or any `application/*+json`, parameters allowed.

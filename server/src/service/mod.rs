@@ -157,6 +157,7 @@ pub fn router(state: AppState) -> Router {
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(middleware::from_fn_with_state(state.clone(), auth))
         .layer(DefaultBodyLimit::max(config.body_limit))
+        .layer(axum::Extension(extract::BodyLimit(config.body_limit)))
         .layer(RequestBodyTimeoutLayer::new(config.body_timeout))
         // The web pages, outside the bearer-token layer: their forms carry the
         // token in a field and are checked by `crate::web`.

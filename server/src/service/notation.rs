@@ -5,12 +5,10 @@
 
 use super::error::ApiError;
 use super::extract::{check_json_content_type, parse_json};
-use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
-use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::http::{header, HeaderMap, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use mdle_wire::doc::{AlphabetDoc, MissionDoc};
-use mdle_wire::limits::BODY_LIMIT;
 use mdle_wire::notation::{self, NotationError, MEDIA_TYPE};
 use serde::de::DeserializeOwned;
 
@@ -84,13 +82,7 @@ impl<S: Send + Sync, T: DeserializeOwned + FromNotation> FromRequest<S> for Size
         if !text {
             check_json_content_type(&headers)?;
         }
-        let bytes = Bytes::from_request(req, state).await.map_err(|r| {
-            if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                ApiError::PayloadTooLarge(BODY_LIMIT)
-            } else {
-                ApiError::bad_request("bad_body", r.body_text())
-            }
-        })?;
+        let bytes = super::extract::read_body(req, state).await?;
         let size = bytes.len();
         if text {
             let s = std::str::from_utf8(&bytes)

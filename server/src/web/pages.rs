@@ -876,7 +876,7 @@ pub async fn submit(
     Form(f): Form<SubmitForm>,
 ) -> PageResult {
     check_write(&s, &headers, f.token.as_deref())?;
-    let limit = mdle_wire::limits::BODY_LIMIT;
+    let limit = s.config.body_limit;
     if f.document.len() > limit {
         return Ok(page(
             StatusCode::PAYLOAD_TOO_LARGE,
