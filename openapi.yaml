@@ -1709,6 +1709,8 @@ components:
       - queue_capacity
       - workers
       - database
+      - database_kind
+      - replica
       properties:
         status:
           type: string
@@ -1729,6 +1731,15 @@ components:
           type: string
           enum:
           - ok
+        database_kind:
+          type: string
+          description: The database this replica uses.
+          enum:
+          - sqlite
+          - postgres
+        replica:
+          type: string
+          description: This process's replica id, the owner of its leases on a shared database.
     Readiness:
       type: object
       additionalProperties: false

@@ -47,7 +47,8 @@ struct ServeArgs {
     /// Address to listen on.
     #[arg(long, env = "MDLE_LISTEN", default_value = "127.0.0.1:8080")]
     listen: String,
-    /// SQLite database URL (`sqlite://mdle.db` is created if missing; `sqlite::memory:` for a throwaway one).
+    /// Database URL: SQLite (`sqlite://mdle.db` is created if missing; `sqlite::memory:` for a
+    /// throwaway one) or PostgreSQL (`postgres://user@host/db`, shared by several replicas).
     #[arg(long, env = "DATABASE_URL", default_value = "sqlite://mdle.db")]
     database: String,
     /// Bearer token required for writes (reads stay open).
@@ -89,6 +90,10 @@ struct ServeArgs {
     /// How long the end of a mission is retried when it cannot be stored (a full disk), seconds.
     #[arg(long, env = "MDLE_FINISH_RETRY", default_value_t = limits::DEFAULT_FINISH_RETRY_S as f64)]
     finish_retry: f64,
+    /// With PostgreSQL: a replica's lease on a running mission, seconds (a
+    /// killed replica's missions run again on another after it expires).
+    #[arg(long, env = "MDLE_LEASE", default_value_t = limits::DEFAULT_LEASE_S as f64)]
+    lease: f64,
     /// An origin allowed by CORS (repeat, or comma-separated; `*` for any). None: no CORS.
     #[arg(long = "cors-origin", env = "MDLE_CORS_ORIGINS", value_delimiter = ',')]
     cors_origins: Vec<String>,
@@ -108,6 +113,7 @@ fn seconds_ok(args: &ServeArgs) -> Result<(), String> {
         ("--header-timeout", args.header_timeout),
         ("--idle-timeout", args.idle_timeout),
         ("--finish-retry", args.finish_retry),
+        ("--lease", args.lease),
     ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(format!(
@@ -151,6 +157,7 @@ async fn serve(args: ServeArgs) -> ExitCode {
             idle_timeout: secs(args.idle_timeout),
         },
         finish_retry: secs(args.finish_retry),
+        lease: secs(args.lease),
         cors_origins: args
             .cors_origins
             .into_iter()

@@ -62,6 +62,12 @@ pub struct Health {
     /// `ok` when the database answered (otherwise the check answers 503).
     #[serde(default)]
     pub database: String,
+    /// The database this replica uses: `sqlite` or `postgres`.
+    #[serde(default)]
+    pub database_kind: String,
+    /// This process's replica id (the owner of its leases on a shared database).
+    #[serde(default)]
+    pub replica: String,
 }
 
 /// `GET /readyz`: whether the service takes missions now.

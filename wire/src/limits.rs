@@ -99,6 +99,11 @@ pub const DEFAULT_BODY_TIMEOUT_S: u64 = 30;
 /// disk), s; then the mission is marked `failed` as soon as a write succeeds.
 pub const DEFAULT_FINISH_RETRY_S: u64 = 60;
 
+/// How long a replica's lease on a running mission lasts unless renewed
+/// (every third of it), seconds: a killed replica's missions run again on
+/// another this long after its last renewal.
+pub const DEFAULT_LEASE_S: u64 = 10;
+
 // ----- the behavior bank ---------------------------------------------------
 
 /// Default `bank.min_displacement`: a promoted node moved its robot by at

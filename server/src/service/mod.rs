@@ -6,6 +6,7 @@ pub mod error;
 pub mod extract;
 pub mod notation;
 pub mod observe;
+pub mod relay;
 pub mod resolve;
 pub(crate) mod routes;
 pub mod routing;
@@ -66,6 +67,8 @@ pub struct Config {
     pub finish_retry: Duration,
     /// Origins allowed by CORS (none by default: no CORS headers).
     pub cors_origins: Vec<String>,
+    /// A replica's lease on a running mission, with a shared database (default 10 s).
+    pub lease: Duration,
 }
 
 impl Default for Config {
@@ -91,6 +94,7 @@ impl Default for Config {
             },
             finish_retry: Duration::from_secs(limits::DEFAULT_FINISH_RETRY_S),
             cors_origins: Vec::new(),
+            lease: Duration::from_secs(limits::DEFAULT_LEASE_S),
         }
     }
 }
@@ -340,10 +344,17 @@ pub async fn launch(
             deadline: config.mission_deadline,
             caps: config.caps.clone(),
             finish_retry: config.finish_retry,
+            lease: config.lease,
         },
         metrics.clone(),
     );
-    let recovered = store.recover(runner::MAX_ATTEMPTS).await?;
+    // With a shared database the others' running missions are theirs: what
+    // a stopped replica ran is claimed again once its lease expires.
+    let recovered = if store.is_shared() {
+        Vec::new()
+    } else {
+        store.recover(runner::MAX_ATTEMPTS).await?
+    };
     let workers = runner.start(store.clone());
     if !recovered.is_empty() {
         tracing::info!(count = recovered.len(), "re-queueing unfinished missions");

@@ -84,7 +84,10 @@ fn created<T: serde::Serialize>(location: String, body: T) -> Response {
 pub async fn health(State(s): State<AppState>) -> ApiResult<Json<Health>> {
     s.store.ping().await.map_err(|e| ApiError::Unavailable {
         code: "database_unavailable",
-        message: format!("database does not answer: {e}"),
+        message: format!(
+            "the {} database does not answer: {e}",
+            s.store.kind().as_str()
+        ),
         retry_after: 1,
     })?;
     Ok(Json(Health {
@@ -94,6 +97,8 @@ pub async fn health(State(s): State<AppState>) -> ApiResult<Json<Health>> {
         queue_capacity: s.runner.config.queue_capacity,
         workers: s.runner.config.workers,
         database: "ok".into(),
+        database_kind: s.store.kind().as_str().into(),
+        replica: s.runner.replica.to_string(),
     }))
 }
 
@@ -426,7 +431,7 @@ async fn replayed(
         });
     }
     let mut r = if wait {
-        match s.runner.live(row.id) {
+        match s.runner.follow(&s.store, row.id) {
             Some(live) => {
                 let rx = live.events.subscribe();
                 drop(live);
@@ -766,7 +771,7 @@ pub async fn mission_events(
         .and_then(|v| v.trim().parse().ok())
         .unwrap_or(0);
     // Subscribe before reading the status, so that no end is missed.
-    let live = s.runner.live(id);
+    let live = s.runner.follow(&s.store, id);
     let rx = live.as_ref().map(|l| l.events.subscribe());
     let row = s.store.mission(id).await?;
     let status = row.status()?;
@@ -829,6 +834,17 @@ pub async fn mission_civ(
             l.control.set_civ(&civ.behavior, civ.value);
             Ok((StatusCode::ACCEPTED, Json(row.record()?)).into_response())
         }
+        // Another replica runs it: the change goes there (its names are
+        // checked there; an unknown one changes nothing).
+        None if s.runner.is_shared() && row.status()? == MissionStatus::Running => {
+            s.runner.relay(super::relay::Relay::Civ {
+                r: s.runner.replica.to_string(),
+                m: id,
+                behavior: civ.behavior,
+                value: civ.value,
+            });
+            Ok((StatusCode::ACCEPTED, Json(row.record()?)).into_response())
+        }
         _ => Err(ApiError::Conflict {
             code: "not_running",
             message: format!("mission {id} is {}, not running", row.status),
@@ -869,11 +885,27 @@ pub(crate) async fn cancel(s: &AppState, id: i64) -> ApiResult<CancelAnswer> {
             "cancelled before it started",
         ));
     }
-    if let Some(live) = s.runner.live(id) {
+    let here = s
+        .runner
+        .live(id)
+        .filter(|l| !s.runner.is_shared() || l.running.load(std::sync::atomic::Ordering::Relaxed));
+    if let Some(live) = here {
         live.control.cancel();
         return Ok(answer(
             CancelState::Cancelling,
             "its worker stops it at the next step; it ends `cancelled`",
+        ));
+    }
+    // Another replica runs it: recorded (read when it renews its lease) and
+    // sent to it at once.
+    if s.runner.is_shared() && s.store.request_cancel(id).await? {
+        s.runner.relay(super::relay::Relay::Cancel {
+            r: s.runner.replica.to_string(),
+            m: id,
+        });
+        return Ok(answer(
+            CancelState::Cancelling,
+            "the replica running it stops it; it ends `cancelled`",
         ));
     }
     // Stored as running, yet no worker runs it here: end it now.

@@ -16,6 +16,7 @@
 //! without a live worker (docs/limits.md, "Faults").
 
 use super::observe::Metrics;
+use super::relay::{replica_id, Relay};
 use super::resolve::{bank_refs, resolve};
 use crate::engine::ksm::{Caps, Control, Observer};
 use crate::engine::mission::{self, RunOptions};
@@ -25,7 +26,7 @@ use mdle_wire::api::{MissionStatus, Progress};
 use mdle_wire::doc::{BankMode, Event, Execution, Outcome};
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::panic::AssertUnwindSafe;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 use tokio::sync::{broadcast, mpsc, watch};
@@ -63,7 +64,38 @@ pub struct Live {
     /// The behavior names its control interrupt vector knows, once it runs
     /// (`None` for a planner mission, whose behaviors are generated).
     pub behaviors: OnceLock<Option<HashSet<String>>>,
+    /// Whether this entry mirrors a mission another replica runs (its
+    /// messages arrive through the database, docs/limits.md "Many replicas").
+    pub remote: AtomicBool,
+    /// For a mission run here: until when (ms since the epoch) another
+    /// replica asked for its progress.
+    pub watched_until: AtomicU64,
 }
+
+impl Live {
+    fn watched(&self) -> bool {
+        self.watched_until.load(Ordering::Relaxed) > epoch_ms()
+    }
+}
+
+/// Milliseconds since the epoch, by this machine's clock (watches only; the
+/// leases use the database's clock).
+fn epoch_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as u64)
+        .unwrap_or(0)
+}
+
+/// How long a watch lasts unless renewed (renewed every third of it).
+const WATCH: Duration = Duration::from_secs(6);
+
+/// How often an idle worker looks for missions of the shared queue that no
+/// replica holds (submitted to a replica that stopped, or whose lease expired).
+const POLL: Duration = Duration::from_millis(250);
+
+/// Live messages waiting to be published (beyond, progress is dropped).
+const RELAY_QUEUE: usize = 4096;
 
 /// Settings of the runner.
 #[derive(Clone, Debug)]
@@ -78,6 +110,8 @@ pub struct RunnerConfig {
     pub caps: Caps,
     /// How long the end of a mission is retried when it cannot be stored.
     pub finish_retry: Duration,
+    /// The lease on a running mission (`limits::DEFAULT_LEASE_S`).
+    pub lease: Duration,
 }
 
 /// The queue, its workers and the registry of live missions.
@@ -92,13 +126,25 @@ pub struct Runner {
     pub config: RunnerConfig,
     /// The service's counters.
     pub metrics: Arc<Metrics>,
+    /// This process's replica id: the owner of its leases.
+    pub replica: Arc<str>,
+    /// Whether the database is shared with other replicas (set by `start`).
+    shared: AtomicBool,
+    /// Live messages for the other replicas, published by one task.
+    relay_tx: mpsc::Sender<String>,
+    relay_rx: Mutex<Option<mpsc::Receiver<String>>>,
 }
 
 impl Runner {
     /// A runner with an empty queue; call [`Runner::start`] to spawn its workers.
     pub fn new(config: RunnerConfig, metrics: Arc<Metrics>) -> Arc<Runner> {
         let (tx, rx) = mpsc::channel(config.queue_capacity.max(1));
+        let (relay_tx, relay_rx) = mpsc::channel(RELAY_QUEUE);
         Arc::new(Runner {
+            replica: replica_id().into(),
+            shared: AtomicBool::new(false),
+            relay_tx,
+            relay_rx: Mutex::new(Some(relay_rx)),
             tx,
             rx: tokio::sync::Mutex::new(rx),
             live: Mutex::new(HashMap::new()),
@@ -109,9 +155,11 @@ impl Runner {
         })
     }
 
-    /// Spawns the workers.
-    /// Spawns the workers and the sweeper of orphaned missions.
+    /// Spawns the workers and the sweeper of orphaned missions; with a
+    /// shared database also the lease renewer, the publisher and the
+    /// listener of live messages.
     pub fn start(self: &Arc<Self>, store: Store) -> Vec<tokio::task::JoinHandle<()>> {
+        self.shared.store(store.is_shared(), Ordering::Relaxed);
         let mut tasks: Vec<_> = (0..self.config.workers)
             .map(|_| {
                 let runner = self.clone();
@@ -119,9 +167,273 @@ impl Runner {
                 tokio::spawn(async move { runner.work(store).await })
             })
             .collect();
+        if self.is_shared() {
+            let (runner, st) = (self.clone(), store.clone());
+            tasks.push(tokio::spawn(async move { runner.renew(st).await }));
+            let (runner, st) = (self.clone(), store.clone());
+            tasks.push(tokio::spawn(async move { runner.listen(st).await }));
+            let rx = self
+                .relay_rx
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .take();
+            if let Some(rx) = rx {
+                let (runner, st) = (self.clone(), store.clone());
+                tasks.push(tokio::spawn(async move { runner.publish(st, rx).await }));
+            }
+        }
         let runner = self.clone();
         tasks.push(tokio::spawn(async move { runner.sweep(store).await }));
         tasks
+    }
+
+    /// Whether the database is shared with other replicas.
+    pub fn is_shared(&self) -> bool {
+        self.shared.load(Ordering::Relaxed)
+    }
+
+    fn lease_ms(&self) -> i64 {
+        i64::try_from(self.config.lease.as_millis()).unwrap_or(i64::MAX)
+    }
+
+    /// Queues a live message for the other replicas (dropped when the queue
+    /// is full: progress is best-effort, the end is stored).
+    pub fn relay(&self, msg: Relay) {
+        if self.is_shared() {
+            if let Some(p) = msg.payload() {
+                let _ = self.relay_tx.try_send(p);
+            }
+        }
+    }
+
+    /// Publishes the queued live messages, in order.
+    async fn publish(self: Arc<Self>, store: Store, mut rx: mpsc::Receiver<String>) {
+        let mut stop = self.shutdown.subscribe();
+        loop {
+            let payload = tokio::select! {
+                p = rx.recv() => p,
+                _ = stop.wait_for(|s| *s) => None,
+            };
+            let Some(payload) = payload else { return };
+            if let Err(e) = store.notify(&payload).await {
+                tracing::debug!(error = %e, "cannot publish a live message");
+            }
+        }
+    }
+
+    /// Every third of the lease: renews this replica's leases, cancels the
+    /// missions whose cancel was recorded by another replica, and stops
+    /// those whose lease it lost (another replica runs them now).
+    async fn renew(self: Arc<Self>, store: Store) {
+        let period = self.config.lease / 3;
+        let mut stop = self.shutdown.subscribe();
+        loop {
+            tokio::select! {
+                _ = tokio::time::sleep(period) => {}
+                _ = stop.wait_for(|s| *s) => return,
+            }
+            let held = match store.renew_leases(&self.replica, self.lease_ms()).await {
+                Ok(h) => h,
+                Err(e) => {
+                    tracing::warn!(error = %e, "cannot renew the leases of running missions");
+                    continue;
+                }
+            };
+            let held: HashMap<i64, bool> = held.into_iter().collect();
+            let running: Vec<(i64, Arc<Live>)> = self
+                .live
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .iter()
+                .filter(|(_, l)| l.running.load(Ordering::Relaxed))
+                .map(|(id, l)| (*id, l.clone()))
+                .collect();
+            for (id, live) in running {
+                match held.get(&id) {
+                    Some(true) => live.control.cancel(),
+                    Some(false) => {}
+                    None => {
+                        tracing::warn!(mission = id, "lease lost: another replica runs it now");
+                        live.control.cancel();
+                    }
+                }
+            }
+        }
+    }
+
+    /// Takes the live messages of the other replicas until shutdown,
+    /// listening again after a failure.
+    async fn listen(self: Arc<Self>, store: Store) {
+        let mut stop = self.shutdown.subscribe();
+        for attempt in 0u64.. {
+            if self.is_shutting_down() {
+                return;
+            }
+            if attempt > 0 {
+                tokio::select! {
+                    _ = tokio::time::sleep(Duration::from_secs(1)) => {}
+                    _ = stop.wait_for(|s| *s) => return,
+                }
+            }
+            let mut listener = match store.listen().await {
+                Ok(Some(l)) => l,
+                Ok(None) => return,
+                Err(e) => {
+                    tracing::warn!(error = %e, "cannot listen for live messages");
+                    continue;
+                }
+            };
+            loop {
+                let msg = tokio::select! {
+                    m = listener.recv() => m,
+                    _ = stop.wait_for(|s| *s) => return,
+                };
+                match msg {
+                    Ok(payload) => match serde_json::from_str::<Relay>(&payload) {
+                        Ok(m) if m.sender() != &*self.replica => self.on_relay(m),
+                        Ok(_) => {}
+                        Err(e) => tracing::debug!(error = %e, "unreadable live message"),
+                    },
+                    Err(e) => {
+                        tracing::warn!(error = %e, "live messages interrupted");
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Acts on one message of another replica.
+    fn on_relay(&self, msg: Relay) {
+        let here = |m: i64| self.live(m).filter(|l| l.running.load(Ordering::Relaxed));
+        let mirror = |m: i64| self.live(m).filter(|l| l.remote.load(Ordering::Relaxed));
+        match msg {
+            Relay::Status { m, status, .. } => {
+                if let Some(l) = mirror(m) {
+                    let _ = l.events.send(LiveMsg::Status(status));
+                }
+            }
+            Relay::Progress { m, p, .. } => {
+                if let Some(l) = mirror(m) {
+                    let _ = l.events.send(LiveMsg::Progress(p));
+                }
+            }
+            Relay::Node { m, n, e, .. } => {
+                if let Some(l) = mirror(m) {
+                    let e = Arc::new(e);
+                    push_backlog(&l, n, e.clone());
+                    let _ = l.events.send(LiveMsg::Node(n, e));
+                }
+            }
+            Relay::Finished { m, .. } => {
+                if mirror(m).is_some() {
+                    self.remove(m);
+                }
+            }
+            Relay::Watch { m, .. } => {
+                if let Some(l) = here(m) {
+                    let first = !l.watched();
+                    l.watched_until
+                        .store(epoch_ms() + WATCH.as_millis() as u64, Ordering::Relaxed);
+                    if first {
+                        self.relay(Relay::Status {
+                            r: self.replica.to_string(),
+                            m,
+                            status: MissionStatus::Running,
+                        });
+                        let backlog: Vec<(u64, Arc<Event>)> = l
+                            .backlog
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .iter()
+                            .cloned()
+                            .collect();
+                        for (n, e) in backlog {
+                            self.relay(Relay::Node {
+                                r: self.replica.to_string(),
+                                m,
+                                n,
+                                e: (*e).clone(),
+                            });
+                        }
+                    }
+                }
+            }
+            Relay::Cancel { m, .. } => {
+                if let Some(l) = here(m) {
+                    l.control.cancel();
+                }
+            }
+            Relay::Civ {
+                m, behavior, value, ..
+            } => {
+                if let Some(l) = here(m) {
+                    l.control.set_civ(&behavior, value);
+                }
+            }
+        }
+    }
+
+    /// The live view to follow mission `id` from here: its entry when it
+    /// runs here (or the database is not shared), else a mirror of the
+    /// replica that runs it ([`Runner::watch_remote`]).
+    pub fn follow(self: &Arc<Self>, store: &Store, id: i64) -> Option<Arc<Live>> {
+        match self.live(id) {
+            Some(l) if l.running.load(Ordering::Relaxed) || !self.is_shared() => Some(l),
+            _ if self.is_shared() => self.watch_remote(store, id),
+            other => other,
+        }
+    }
+
+    /// The live view of a mission another replica runs (or will run): a
+    /// mirror fed by that replica's messages, asked for and renewed while
+    /// someone here follows it, removed (ending its streams) once the
+    /// stored status is final. `None` when the database is not shared.
+    pub fn watch_remote(self: &Arc<Self>, store: &Store, id: i64) -> Option<Arc<Live>> {
+        if !self.is_shared() {
+            return None;
+        }
+        let live = self.register(id);
+        if live.running.load(Ordering::Relaxed) {
+            return Some(live);
+        }
+        if live.remote.swap(true, Ordering::Relaxed) {
+            return Some(live); // already watched
+        }
+        let (runner, store) = (self.clone(), store.clone());
+        tokio::spawn(async move { runner.keep_watching(store, id).await });
+        Some(live)
+    }
+
+    /// Renews the watch of a mirrored mission while it has followers and
+    /// its stored status is not final; then removes the mirror.
+    async fn keep_watching(self: Arc<Self>, store: Store, id: i64) {
+        let mut stop = self.shutdown.subscribe();
+        // Bounded by the mission's own bounds: it ends, or nobody follows.
+        loop {
+            self.relay(Relay::Watch {
+                r: self.replica.to_string(),
+                m: id,
+            });
+            tokio::select! {
+                _ = tokio::time::sleep(WATCH / 3) => {}
+                _ = stop.wait_for(|s| *s) => return,
+            }
+            let Some(live) = self.live(id) else { return };
+            if !live.remote.load(Ordering::Relaxed) {
+                return; // a worker here took it
+            }
+            let ended = match store.mission(id).await {
+                Ok(row) => row.status().map(|s| s.is_final()).unwrap_or(true),
+                Err(crate::store::StoreError::NotFound(_)) => true,
+                Err(_) => false,
+            };
+            if ended || live.events.receiver_count() == 0 {
+                live.remote.store(false, Ordering::Relaxed);
+                self.remove(id);
+                return;
+            }
+        }
     }
 
     /// Every few seconds until shutdown: a mission stored as `running` that
@@ -138,7 +450,7 @@ impl Runner {
                 _ = tokio::time::sleep(period) => {}
                 _ = stop.wait_for(|s| *s) => return,
             }
-            let Ok(running) = store.running_missions().await else {
+            let Ok(running) = store.running_missions(&self.replica).await else {
                 continue;
             };
             // Seen orphaned twice in a row, so that a worker between its
@@ -216,6 +528,8 @@ impl Runner {
                     running: AtomicBool::new(false),
                     backlog: Mutex::new(VecDeque::new()),
                     behaviors: OnceLock::new(),
+                    remote: AtomicBool::new(false),
+                    watched_until: AtomicU64::new(0),
                 })
             })
             .clone()
@@ -261,37 +575,106 @@ impl Runner {
         }
     }
 
+    /// One worker: takes missions from this replica's queue and, with a
+    /// shared database, when that is empty for [`POLL`], from the shared
+    /// queue; claims each (so that no two replicas run one mission) and runs it.
     async fn work(self: Arc<Self>, store: Store) {
         let mut stop = self.shutdown.subscribe();
+        let shared = self.is_shared();
         loop {
-            let id = {
+            let job = {
                 let mut rx = self.rx.lock().await;
                 tokio::select! {
-                    id = rx.recv() => id,
+                    id = rx.recv() => id.map(Job::Queued),
+                    _ = tokio::time::sleep(POLL), if shared => Some(Job::Poll),
                     _ = stop.wait_for(|s| *s) => None,
                 }
             };
-            let Some(id) = id else { break };
-            self.queued.fetch_sub(1, Ordering::Relaxed);
+            let Some(job) = job else { break };
+            if let Job::Queued(_) = job {
+                self.queued.fetch_sub(1, Ordering::Relaxed);
+            }
             if self.is_shutting_down() {
                 break;
             }
-            if let Err(e) = self.run_one(&store, id).await {
-                tracing::error!(mission = id, error = %e, "mission bookkeeping failed");
-            }
+            let claimed = match job {
+                Job::Queued(id) => store
+                    .start_mission(id, &self.replica, self.lease_ms())
+                    .await
+                    .map(|row| (id, row)),
+                Job::Poll => match store
+                    .claim_next(&self.replica, self.lease_ms(), MAX_ATTEMPTS)
+                    .await
+                {
+                    Ok((row, abandoned)) => {
+                        for a in abandoned {
+                            tracing::warn!(mission = a, "mission marked failed: the replica running it stopped, {MAX_ATTEMPTS} times");
+                            self.relay(Relay::Finished {
+                                r: self.replica.to_string(),
+                                m: a,
+                            });
+                        }
+                        match row {
+                            Some(row) => Ok((row.id, Some(row))),
+                            None => continue,
+                        }
+                    }
+                    Err(e) => {
+                        tracing::warn!(error = %e, "cannot claim from the shared queue");
+                        continue;
+                    }
+                },
+            };
+            let id = match claimed {
+                Ok((id, Some(row))) => {
+                    if let Err(e) = self.run_one(&store, row).await {
+                        tracing::error!(mission = id, error = %e, "mission bookkeeping failed");
+                    }
+                    id
+                }
+                Ok((id, None)) => {
+                    // Cancelled while queued, or another replica claimed it:
+                    // watchers here then follow it there.
+                    if shared && self.live(id).is_some_and(|l| l.events.receiver_count() > 0) {
+                        if let Ok(row) = store.mission(id).await {
+                            if row.status().is_ok_and(|s| !s.is_final()) {
+                                self.watch_remote(&store, id);
+                                continue;
+                            }
+                        }
+                    }
+                    id
+                }
+                Err(e) => {
+                    tracing::error!(error = %e, "cannot claim a mission");
+                    continue;
+                }
+            };
             if !self.is_shutting_down() {
                 self.remove(id);
+                self.relay(Relay::Finished {
+                    r: self.replica.to_string(),
+                    m: id,
+                });
             }
         }
     }
 
-    async fn run_one(&self, store: &Store, id: i64) -> Result<(), crate::store::StoreError> {
-        let Some(row) = store.start_mission(id).await? else {
-            return Ok(()); // cancelled while queued
-        };
+    async fn run_one(
+        &self,
+        store: &Store,
+        row: crate::store::MissionRow,
+    ) -> Result<(), crate::store::StoreError> {
+        let id = row.id;
         let live = self.register(id);
+        live.remote.store(false, Ordering::Relaxed);
         live.running.store(true, Ordering::Relaxed);
         let _ = live.events.send(LiveMsg::Status(MissionStatus::Running));
+        self.relay(Relay::Status {
+            r: self.replica.to_string(),
+            m: id,
+            status: MissionStatus::Running,
+        });
         let failed = |message: String| Finish {
             id,
             status: MissionStatus::Failed,
@@ -301,6 +684,7 @@ impl Runner {
             decisions: Vec::new(),
             world_memory: None,
             bank_used: Vec::new(),
+            owner: Some(self.replica.to_string()),
         };
         let doc = match row.doc() {
             Ok(d) => d,
@@ -339,6 +723,11 @@ impl Runner {
         caps.deadline = Some(Instant::now() + self.config.deadline);
         let control = live.control.clone();
         let observed = live.clone();
+        let relay = self.is_shared().then(|| RelayTo {
+            tx: self.relay_tx.clone(),
+            replica: self.replica.clone(),
+            mission: id,
+        });
         let max_time = doc.max_time;
         let bank_on = doc.bank == BankMode::Append;
         let began = Instant::now();
@@ -347,6 +736,7 @@ impl Runner {
             std::panic::catch_unwind(AssertUnwindSafe(|| {
                 let mut observer = LiveObserver {
                     live: observed,
+                    relay,
                     nodes: 0,
                     last: Instant::now(),
                     max_time,
@@ -385,7 +775,7 @@ impl Runner {
         let finish = match joined {
             Ok(Ok((mut execution, Ok(decisions)))) => {
                 bound_result(&mut execution, mdle_wire::limits::MAX_RESULT_BYTES);
-                finish_of(id, &doc, execution, decisions)
+                finish_of(id, &doc, execution, decisions, &self.replica)
             }
             Ok(Ok((_, Err(e)))) => {
                 tracing::error!(mission = id, error = %e, "the bank rule failed");
@@ -437,6 +827,7 @@ impl Runner {
                     decisions: Vec::new(),
                     world_memory: None,
                     bank_used: Vec::new(),
+                    owner: finish.owner.clone(),
                     id,
                 };
             }
@@ -448,6 +839,11 @@ impl Runner {
                     }
                     let status = finish.status;
                     let _ = live.events.send(LiveMsg::Status(status));
+                    self.relay(Relay::Status {
+                        r: self.replica.to_string(),
+                        m: id,
+                        status,
+                    });
                     tracing::debug!(mission = id, status = status.as_str(), "mission ended");
                     return Ok(());
                 }
@@ -474,6 +870,7 @@ impl Runner {
                             decisions: Vec::new(),
                             world_memory: None,
                             bank_used: Vec::new(),
+                            owner: finish.owner.clone(),
                             id,
                         };
                     } else if now >= until {
@@ -593,6 +990,7 @@ fn finish_of(
     doc: &mdle_wire::doc::MissionDoc,
     execution: Execution,
     decisions: Vec<bank::Decision>,
+    owner: &str,
 ) -> Finish {
     let outcome = execution.outcome.unwrap_or(Outcome::Error);
     let status = match outcome {
@@ -618,13 +1016,49 @@ fn finish_of(
         decisions,
         world_memory,
         bank_used,
+        owner: Some(owner.to_string()),
     }
+}
+
+/// Where a worker's next mission comes from.
+enum Job {
+    /// This replica's queue.
+    Queued(i64),
+    /// The shared queue (a shared database only).
+    Poll,
+}
+
+/// The publishing end of [`Runner::relay`] for one mission (used from the
+/// simulation's thread).
+struct RelayTo {
+    tx: mpsc::Sender<String>,
+    replica: Arc<str>,
+    mission: i64,
+}
+
+impl RelayTo {
+    fn send(&self, msg: Relay) {
+        if let Some(p) = msg.payload() {
+            let _ = self.tx.try_send(p);
+        }
+    }
+}
+
+/// Keeps at most `SSE_BACKLOG` node events of a live mission.
+fn push_backlog(live: &Live, n: u64, event: Arc<Event>) {
+    let mut backlog = live.backlog.lock().unwrap_or_else(|e| e.into_inner());
+    if backlog.len() >= mdle_wire::limits::SSE_BACKLOG {
+        backlog.pop_front();
+    }
+    backlog.push_back((n, event));
 }
 
 /// Forwards the engine's progress to the mission's watchers, and keeps the
 /// last node events for late subscribers.
 struct LiveObserver {
     live: Arc<Live>,
+    /// With a shared database: where to publish for watching replicas.
+    relay: Option<RelayTo>,
     nodes: u64,
     last: Instant,
     max_time: f64,
@@ -634,29 +1068,43 @@ impl Observer for LiveObserver {
     fn on_event(&mut self, event: &Event) {
         self.nodes += 1;
         let event = Arc::new(event.clone());
-        {
-            let mut backlog = self.live.backlog.lock().unwrap_or_else(|e| e.into_inner());
-            if backlog.len() >= mdle_wire::limits::SSE_BACKLOG {
-                backlog.pop_front();
-            }
-            backlog.push_back((self.nodes, event.clone()));
-        }
+        push_backlog(&self.live, self.nodes, event.clone());
         if self.live.events.receiver_count() > 0 {
-            let _ = self.live.events.send(LiveMsg::Node(self.nodes, event));
+            let _ = self
+                .live
+                .events
+                .send(LiveMsg::Node(self.nodes, event.clone()));
+        }
+        if let Some(r) = self.relay.as_ref().filter(|_| self.live.watched()) {
+            r.send(Relay::Node {
+                r: r.replica.to_string(),
+                m: r.mission,
+                n: self.nodes,
+                e: (*event).clone(),
+            });
         }
     }
 
     fn on_progress(&mut self, time: f64, state: &[f64], atom: &str) {
-        if self.live.events.receiver_count() > 0
+        let watched = self.relay.is_some() && self.live.watched();
+        if (self.live.events.receiver_count() > 0 || watched)
             && self.last.elapsed() >= Duration::from_millis(100)
         {
             self.last = Instant::now();
-            let _ = self.live.events.send(LiveMsg::Progress(Progress {
+            let p = Progress {
                 time,
                 state: state.to_vec(),
                 max_time: self.max_time,
                 atom: atom.to_string(),
-            }));
+            };
+            if let Some(r) = self.relay.as_ref().filter(|_| watched) {
+                r.send(Relay::Progress {
+                    r: r.replica.to_string(),
+                    m: r.mission,
+                    p: p.clone(),
+                });
+            }
+            let _ = self.live.events.send(LiveMsg::Progress(p));
         }
     }
 }

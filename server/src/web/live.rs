@@ -47,7 +47,7 @@ async fn finished(s: &AppState, id: i64) -> SseEvent {
 
 /// The events of mission `id` until it finishes.
 fn one(s: AppState, id: i64) -> BoxStream<'static, SseEvent> {
-    let Some(live) = s.runner.live(id) else {
+    let Some(live) = s.runner.follow(&s.store, id) else {
         return stream::once(async move { finished(&s, id).await }).boxed();
     };
     let rx = live.events.subscribe();

@@ -2,26 +2,17 @@
 //! mission by pages, and the repair of missions left `running` without a
 //! worker (docs/limits.md, "Faults").
 
-use super::codec::{from_json, from_name, id_cursor, parse_id_cursor};
-use super::error::Result;
-use super::Store;
+use super::dialect::NOW;
+use super::Backend;
+use crate::store::codec::{from_json, from_name, id_cursor, parse_id_cursor};
+use crate::store::error::Result;
+use crate::store::Stats;
 use mdle_wire::api::{BankLogRow, Page};
 use mdle_wire::doc::{DecisionReason, EntryKind};
 use sqlx::Row;
 use std::collections::BTreeMap;
 
-/// Counts read by `GET /metrics`.
-#[derive(Clone, Debug, Default)]
-pub struct Stats {
-    /// Missions by (status, outcome).
-    pub missions: Vec<(String, Option<String>, i64)>,
-    /// Bank entries by kind.
-    pub bank: Vec<(String, i64)>,
-    /// Decisions of the bank rule by reason.
-    pub decisions: Vec<(String, i64)>,
-}
-
-impl Store {
+impl Backend {
     /// Missions by status and outcome, bank entries by kind, decisions by reason.
     pub async fn stats(&self) -> Result<Stats> {
         let missions = sqlx::query(
@@ -64,7 +55,7 @@ impl Store {
         let after = cursor.map(parse_id_cursor).transpose()?.unwrap_or(0);
         let rows = sqlx::query(
             "SELECT id, mission_id, kind, name, path, reason, message, entry_id, created_at \
-             FROM bank_log WHERE mission_id = ? AND id > ? ORDER BY id LIMIT ?",
+             FROM bank_log WHERE mission_id = $1 AND id > $2 ORDER BY id LIMIT $3",
         )
         .bind(mission_id)
         .bind(after)
@@ -99,7 +90,7 @@ impl Store {
     /// How many decisions of each reason the bank rule took on a mission.
     pub async fn bank_log_summary(&self, mission_id: i64) -> Result<BTreeMap<String, i64>> {
         Ok(sqlx::query(
-            "SELECT reason, COUNT(*) FROM bank_log WHERE mission_id = ? GROUP BY reason",
+            "SELECT reason, COUNT(*) FROM bank_log WHERE mission_id = $1 GROUP BY reason",
         )
         .bind(mission_id)
         .fetch_all(&self.reader)
@@ -109,13 +100,14 @@ impl Store {
         .collect())
     }
 
-    /// Ids of the missions stored as `running`.
-    pub async fn running_missions(&self) -> Result<Vec<i64>> {
-        Ok(
-            sqlx::query_scalar("SELECT id FROM missions WHERE status = 'running' ORDER BY id")
-                .fetch_all(&self.writer)
-                .await?,
+    /// Ids of the missions stored as `running` under `owner`'s lease.
+    pub async fn running_missions(&self, owner: &str) -> Result<Vec<i64>> {
+        Ok(sqlx::query_scalar(
+            "SELECT id FROM missions WHERE status = 'running' AND lease_owner = $1 ORDER BY id",
         )
+        .bind(owner)
+        .fetch_all(&self.writer)
+        .await?)
     }
 
     /// Ends a mission still `running` that no worker runs any more: `failed`
@@ -127,11 +119,11 @@ impl Store {
         } else {
             ("failed", "error")
         };
-        let r = sqlx::query(
-            "UPDATE missions SET status = ?, outcome = ?, message = ?, \
-             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE id = ? AND status = 'running'",
-        )
+        let r = sqlx::query(&format!(
+            "UPDATE missions SET status = $1, outcome = $2, message = $3, \
+             finished_at = {NOW}, lease_owner = NULL \
+             WHERE id = $4 AND status = 'running'"
+        ))
         .bind(status)
         .bind(outcome)
         .bind(message)

@@ -2,25 +2,21 @@
 //! pages of entries with their source documents in id order for the export,
 //! and the merge of imported entries by canonical key.
 
-use super::codec::{from_json, to_json};
-use super::error::{Result, StoreError};
-use super::Store;
+use super::Backend;
+use super::{dialect, Db};
+use crate::store::codec::{from_json, to_json};
+use crate::store::error::{Result, StoreError};
+use crate::store::rows::CACHE_MAX;
+use crate::store::{push_error, ImportCache};
+use dialect::NOW;
 use mdle_wire::api::BankEntry;
 use mdle_wire::doc::{AlphabetDoc, MissionDoc, WorldDoc};
 use mdle_wire::transfer::{ExportEntry, ExportQuery, ImportError, ImportReport};
-use sqlx::{Acquire, QueryBuilder, Row, Sqlite, SqliteConnection};
+use sqlx::{Acquire, QueryBuilder, Row};
+
+/// A connection of the database.
+type Connection = <Db as sqlx::Database>::Connection;
 use std::collections::HashMap;
-
-/// Stored worlds and alphabets matched by content during one import
-/// (document JSON → id), so that each is looked up once.
-#[derive(Debug, Default)]
-pub struct ImportCache {
-    worlds: HashMap<String, i64>,
-    alphabets: HashMap<String, i64>,
-}
-
-/// Entries of the cache above at most; beyond, it is emptied (lookups stay correct).
-const CACHE_MAX: usize = 4096;
 
 /// What one imported line did.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,7 +26,7 @@ enum Applied {
     Unchanged,
 }
 
-impl Store {
+impl Backend {
     /// This store's identity, the `origin` of its exports.
     pub async fn identity(&self) -> Result<String> {
         Ok(sqlx::query_scalar("SELECT id FROM store_identity LIMIT 1")
@@ -46,7 +42,7 @@ impl Store {
         after: i64,
         limit: u32,
     ) -> Result<Vec<(BankEntry, MissionDoc)>> {
-        let mut b = QueryBuilder::<Sqlite>::new(
+        let mut b = QueryBuilder::<Db>::new(
             "SELECT e.id, m.document FROM bank_entries e JOIN missions m ON m.id = e.source_mission \
              WHERE e.id > ",
         );
@@ -145,17 +141,9 @@ impl Store {
     }
 }
 
-/// Counts a refused line and lists it while the list is short.
-pub fn push_error(report: &mut ImportReport, err: ImportError) {
-    report.failed += 1;
-    if report.errors.len() < mdle_wire::limits::MAX_IMPORT_ERRORS_LISTED {
-        report.errors.push(err);
-    }
-}
-
 /// The id of a stored document equal to `json` in `table`, stored if absent.
 async fn by_content(
-    conn: &mut SqliteConnection,
+    conn: &mut Connection,
     table: &str,
     name: &str,
     json: String,
@@ -166,7 +154,7 @@ async fn by_content(
         return Ok(*id);
     }
     let found: Option<i64> = sqlx::query_scalar(&format!(
-        "SELECT id FROM {table} WHERE document = ? ORDER BY id LIMIT 1"
+        "SELECT id FROM {table} WHERE document = $1 ORDER BY id LIMIT 1"
     ))
     .bind(&json)
     .fetch_optional(&mut *conn)
@@ -175,7 +163,7 @@ async fn by_content(
         Some(id) => id,
         None => {
             sqlx::query_scalar(&format!(
-                "INSERT INTO {table} (name, document) VALUES (?, ?) RETURNING id"
+                "INSERT INTO {table} (name, document) VALUES ($1, $2) RETURNING id"
             ))
             .bind(name)
             .bind(&json)
@@ -190,7 +178,7 @@ async fn by_content(
 /// Stores the replay document as the entry's source mission (ended, nothing
 /// to run), its stored world and alphabet matched by content.
 async fn source_mission(
-    conn: &mut SqliteConnection,
+    conn: &mut Connection,
     e: &ExportEntry,
     cache: &ImportCache,
     fresh: &mut ImportCache,
@@ -205,11 +193,11 @@ async fn source_mission(
     };
     let mut doc = e.replay.clone();
     doc.world_id = world_id;
-    let id: i64 = sqlx::query_scalar(
+    let id: i64 = sqlx::query_scalar(&format!(
         "INSERT INTO missions (name, document, status, outcome, message, world_id, alphabet_id, \
-         started_at, finished_at) VALUES (?, ?, 'succeeded', 'completed', ?, ?, NULL, \
-         strftime('%Y-%m-%dT%H:%M:%fZ', 'now'), strftime('%Y-%m-%dT%H:%M:%fZ', 'now')) RETURNING id",
-    )
+         started_at, finished_at) VALUES ($1, $2, 'succeeded', 'completed', $3, $4, NULL, \
+         {NOW}, {NOW}) RETURNING id"
+    ))
     .bind(&doc.name)
     .bind(to_json(&doc))
     .bind(format!(
@@ -223,7 +211,7 @@ async fn source_mission(
 }
 
 async fn world_id(
-    conn: &mut SqliteConnection,
+    conn: &mut Connection,
     w: &WorldDoc,
     cache: &ImportCache,
     fresh: &mut ImportCache,
@@ -240,7 +228,7 @@ async fn world_id(
 }
 
 async fn alphabet_id(
-    conn: &mut SqliteConnection,
+    conn: &mut Connection,
     a: &AlphabetDoc,
     cache: &ImportCache,
     fresh: &mut ImportCache,
@@ -260,20 +248,20 @@ async fn alphabet_id(
 /// counts; a known key gains the origin's `times_seen` not counted yet and
 /// takes the imported execution when its Θ is lower.
 async fn import_one(
-    conn: &mut SqliteConnection,
+    conn: &mut Connection,
     origin: &str,
     e: &ExportEntry,
     cache: &ImportCache,
     fresh: &mut ImportCache,
 ) -> Result<Applied> {
     let counted: Option<i64> = sqlx::query_scalar(
-        "SELECT times_seen FROM bank_imports WHERE origin = ? AND origin_entry = ?",
+        "SELECT times_seen FROM bank_imports WHERE origin = $1 AND origin_entry = $2",
     )
     .bind(origin)
     .bind(e.origin_id)
     .fetch_optional(&mut *conn)
     .await?;
-    let existing = sqlx::query("SELECT id, theta FROM bank_entries WHERE key = ?")
+    let existing = sqlx::query("SELECT id, theta FROM bank_entries WHERE key = $1")
         .bind(&e.key)
         .fetch_optional(&mut *conn)
         .await?;
@@ -285,7 +273,7 @@ async fn import_one(
                 "INSERT INTO bank_entries (key, kind, name, model, alphabet_id, world_id, body, \
                  performance, theta, effect, interrupts, source_mission, start_state, start_time, \
                  end_state, times_seen, times_used) \
-                 VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id",
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17) RETURNING id",
             )
             .bind(&e.key)
             .bind(e.kind.as_str())
@@ -314,7 +302,7 @@ async fn import_one(
             let delta = (seen - counted.unwrap_or(0)).max(0);
             let lower = e.performance.theta < theta;
             if delta > 0 {
-                sqlx::query("UPDATE bank_entries SET times_seen = times_seen + ? WHERE id = ?")
+                sqlx::query("UPDATE bank_entries SET times_seen = times_seen + $1 WHERE id = $2")
                     .bind(delta)
                     .bind(id)
                     .execute(&mut *conn)
@@ -323,9 +311,9 @@ async fn import_one(
             if lower {
                 let (mission, _, _) = source_mission(conn, e, cache, fresh).await?;
                 sqlx::query(
-                    "UPDATE bank_entries SET body = ?, performance = ?, theta = ?, effect = ?, \
-                     interrupts = ?, source_mission = ?, start_state = ?, start_time = ?, \
-                     end_state = ? WHERE id = ?",
+                    "UPDATE bank_entries SET body = $1, performance = $2, theta = $3, effect = $4, \
+                     interrupts = $5, source_mission = $6, start_state = $7, start_time = $8, \
+                     end_state = $9 WHERE id = $10",
                 )
                 .bind(to_json(&e.body))
                 .bind(to_json(&e.performance))
@@ -349,7 +337,7 @@ async fn import_one(
         }
     };
     sqlx::query(
-        "INSERT INTO bank_imports (origin, origin_entry, entry_id, times_seen) VALUES (?, ?, ?, ?) \
+        "INSERT INTO bank_imports (origin, origin_entry, entry_id, times_seen) VALUES ($1, $2, $3, $4) \
          ON CONFLICT (origin, origin_entry) DO UPDATE SET entry_id = excluded.entry_id, \
          times_seen = max(times_seen, excluded.times_seen)",
     )

@@ -4,44 +4,23 @@
 //! structure) and logged, for [`Store::apply_decisions`] and for the end of a
 //! mission ([`Store::finish_mission`]).
 
-use super::codec::to_json;
-use super::error::{Result, StoreError};
-use super::Store;
+use super::Backend;
+use super::{dialect, Db};
 use crate::engine::bank::{structure_of, Candidate, Decision};
+use crate::store::codec::to_json;
+use crate::store::error::{Result, StoreError};
+use crate::store::rows::heading_intervals;
+use crate::store::AppliedDecision;
+use dialect::ORDERED_JOIN;
 use mdle_wire::api::effect_distance;
 use mdle_wire::doc::{DecisionReason, Effect};
-use sqlx::{Row, Sqlite, SqlitePool, Transaction};
-
-/// The heading intervals, within [-π, π] widened by rounding, that hold every
-/// `dtheta` within `half` of `centre` (wrapped): one, or two across ±π.
-pub(super) fn heading_intervals(centre: f64, half: f64) -> Vec<(f64, f64)> {
-    use std::f64::consts::PI;
-    // Effects are wrapped to (-π, π]; the tree's rounding is outward.
-    let (lo_all, hi_all) = (-PI - 1e-6, PI + 1e-6);
-    if half >= PI {
-        return vec![(lo_all, hi_all)];
-    }
-    // A centre given unwrapped (a `near=` of 10 rad) is the same heading wrapped.
-    let centre = PI - (PI - centre).rem_euclid(2.0 * PI);
-    let (lo, hi) = (centre - half, centre + half);
-    let mut out = vec![(lo.max(lo_all), hi.min(hi_all))];
-    if hi > PI {
-        out.push((lo_all, hi - 2.0 * PI));
-    }
-    if lo < -PI {
-        out.push((lo + 2.0 * PI, hi_all));
-    }
-    out
-}
+use sqlx::{Row, Transaction};
 
 /// The entry of the candidate's structure and kind whose effect is nearest
 /// the candidate's, among those within its group tolerances: `(id, Θ,
 /// distance)`. Read from the R*Tree's box first (`CROSS JOIN` fixes the
 /// order: a structure may hold thousands of entries).
-async fn group_of(
-    tx: &mut Transaction<'_, Sqlite>,
-    c: &Candidate,
-) -> Result<Option<(i64, f64, f64)>> {
+async fn group_of(tx: &mut Transaction<'_, Db>, c: &Candidate) -> Result<Option<(i64, f64, f64)>> {
     let [tol_d, tol_t] = c.group;
     if tol_d <= 0.0 && tol_t <= 0.0 {
         return Ok(None);
@@ -51,9 +30,9 @@ async fn group_of(
     let mut best: Option<(i64, f64, f64)> = None;
     for (t0, t1) in heading_intervals(e.dtheta, tol_t) {
         let rows = sqlx::query(
-            "SELECT b.id, b.theta, b.effect FROM bank_effects r CROSS JOIN bank_entries b ON b.id = r.id \
-             WHERE r.dx0 <= ? AND r.dx1 >= ? AND r.dy0 <= ? AND r.dy1 >= ? \
-             AND r.dth0 <= ? AND r.dth1 >= ? AND b.structure = ?",
+            &format!("SELECT b.id, b.theta, b.effect FROM bank_effects r {ORDERED_JOIN} bank_entries b ON b.id = r.id \
+             WHERE r.dx0 <= $1 AND r.dx1 >= $2 AND r.dy0 <= $3 AND r.dy1 >= $4 \
+             AND r.dth0 <= $5 AND r.dth1 >= $6 AND b.structure = $7"),
         )
         .bind(e.dx + tol_d)
         .bind(e.dx - tol_d)
@@ -84,18 +63,58 @@ async fn group_of(
     Ok(best)
 }
 
+/// With a database shared by replicas, takes (in sorted order, so that two
+/// transactions never wait on each other in a cycle) a transaction-scoped
+/// advisory lock on the structure of every promoted candidate: the exact
+/// dedupe and the near-duplicate search of one structure are then serialized
+/// across replicas until the commit. (A key's structure is a function of the
+/// key, so two promotions of one program take the same lock; the insert's
+/// `ON CONFLICT (key)` is the backstop.) SQLite's single writer serializes
+/// them already.
+async fn lock_structures(tx: &mut Transaction<'_, Db>, decisions: &[Decision]) -> Result<()> {
+    if !dialect::SHARED {
+        return Ok(());
+    }
+    let mut locks: Vec<i64> = decisions
+        .iter()
+        .filter(|d| d.reason == DecisionReason::Promoted)
+        .filter_map(|d| d.candidate.as_ref())
+        .map(|c| structure_lock(&c.structure))
+        .collect();
+    locks.sort_unstable();
+    locks.dedup();
+    for key in locks {
+        sqlx::query("SELECT pg_advisory_xact_lock($1)")
+            .bind(key)
+            .execute(&mut **tx)
+            .await?;
+    }
+    Ok(())
+}
+
+/// The advisory lock of a structure: 64 bits of FNV-1a of its text (a
+/// collision only serializes two structures that need not be).
+fn structure_lock(structure: &str) -> i64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in structure.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h as i64
+}
+
 /// Replaces the body, measures, effect, source and key of entry `id` by the
 /// candidate's (a lower Θ now represents it).
 async fn replace_body(
-    tx: &mut Transaction<'_, Sqlite>,
+    tx: &mut Transaction<'_, Db>,
     id: i64,
     mission_id: i64,
     c: &Candidate,
 ) -> Result<()> {
     sqlx::query(
-        "UPDATE bank_entries SET key = ?, body = ?, performance = ?, theta = ?, effect = ?, \
-         interrupts = ?, source_mission = ?, start_state = ?, start_time = ?, \
-         end_state = ? WHERE id = ?",
+        "UPDATE bank_entries SET key = $1, body = $2, performance = $3, theta = $4, effect = $5, \
+         interrupts = $6, source_mission = $7, start_state = $8, start_time = $9, \
+         end_state = $10 WHERE id = $11",
     )
     .bind(&c.key)
     .bind(to_json(&c.body))
@@ -115,11 +134,11 @@ async fn replace_body(
 
 /// Gives every entry stored before near-duplicate groups existed its
 /// structure (from its canonical key), in bounded batches.
-pub(super) async fn backfill_structures(pool: &SqlitePool) -> Result<()> {
+pub(in crate::store) async fn backfill_structures(pool: &sqlx::Pool<Db>) -> Result<()> {
     const BATCH: i64 = 1000;
     // Each pass fills at least one row or ends: at most rows / BATCH + 1 passes.
     loop {
-        let rows = sqlx::query("SELECT id, key FROM bank_entries WHERE structure IS NULL LIMIT ?")
+        let rows = sqlx::query("SELECT id, key FROM bank_entries WHERE structure IS NULL LIMIT $1")
             .bind(BATCH)
             .fetch_all(pool)
             .await?;
@@ -130,7 +149,7 @@ pub(super) async fn backfill_structures(pool: &SqlitePool) -> Result<()> {
         for row in &rows {
             let id: i64 = row.get(0);
             let key: &str = row.get(1);
-            sqlx::query("UPDATE bank_entries SET structure = ? WHERE id = ?")
+            sqlx::query("UPDATE bank_entries SET structure = $1 WHERE id = $2")
                 .bind(structure_of(key))
                 .bind(id)
                 .execute(&mut *tx)
@@ -140,15 +159,6 @@ pub(super) async fn backfill_structures(pool: &SqlitePool) -> Result<()> {
     }
 }
 
-/// What became of one decision once applied.
-#[derive(Clone, Debug, PartialEq)]
-pub struct AppliedDecision {
-    /// The decision's reason after deduplication (`promoted` may become `duplicate`).
-    pub reason: DecisionReason,
-    /// The entry stored or updated.
-    pub entry_id: Option<i64>,
-}
-
 /// Applies decisions of the bank rule inside `tx`: a `promoted` candidate whose
 /// key exists becomes `duplicate` (`times_seen + 1`, the lower Θ kept); one
 /// whose structure and effect (within its mission's group tolerances) match an
@@ -156,19 +166,20 @@ pub struct AppliedDecision {
 /// the lower Θ represents the group); else it is inserted. Every decision is
 /// logged.
 pub(super) async fn apply_decisions_tx(
-    tx: &mut Transaction<'_, Sqlite>,
+    tx: &mut Transaction<'_, Db>,
     mission_id: i64,
     alphabet_id: Option<i64>,
     world_id: Option<i64>,
     decisions: &[Decision],
 ) -> Result<Vec<AppliedDecision>> {
+    lock_structures(tx, decisions).await?;
     let mut applied = Vec::with_capacity(decisions.len());
     for d in decisions {
         let mut reason = d.reason;
         let mut entry_id = None;
         let mut message = d.message.clone();
         if let (DecisionReason::Promoted, Some(c)) = (d.reason, &d.candidate) {
-            let existing = sqlx::query("SELECT id, theta FROM bank_entries WHERE key = ?")
+            let existing = sqlx::query("SELECT id, theta FROM bank_entries WHERE key = $1")
                 .bind(&c.key)
                 .fetch_optional(&mut **tx)
                 .await?;
@@ -191,10 +202,12 @@ pub(super) async fn apply_decisions_tx(
                             "the stored entry keeps its lower or equal Θ"
                         }
                     );
-                    sqlx::query("UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = ?")
-                        .bind(id)
-                        .execute(&mut **tx)
-                        .await?;
+                    sqlx::query(
+                        "UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = $1",
+                    )
+                    .bind(id)
+                    .execute(&mut **tx)
+                    .await?;
                     if lower {
                         replace_body(tx, id, mission_id, c).await?;
                     }
@@ -213,20 +226,23 @@ pub(super) async fn apply_decisions_tx(
                             "the representative keeps its lower or equal Θ"
                         }
                     );
-                    sqlx::query("UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = ?")
-                        .bind(id)
-                        .execute(&mut **tx)
-                        .await?;
+                    sqlx::query(
+                        "UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = $1",
+                    )
+                    .bind(id)
+                    .execute(&mut **tx)
+                    .await?;
                     if lower {
                         replace_body(tx, id, mission_id, c).await?;
                     }
                 }
                 (None, None) => {
-                    let id: i64 = sqlx::query_scalar(
+                    let (id, seen): (i64, i64) = sqlx::query_as(
                         "INSERT INTO bank_entries (key, kind, name, model, alphabet_id, world_id, body, \
                          performance, theta, effect, interrupts, source_mission, start_state, start_time, \
-                         end_state, structure) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) \
-                         RETURNING id",
+                         end_state, structure) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) \
+                         ON CONFLICT (key) DO UPDATE SET times_seen = bank_entries.times_seen + 1 \
+                         RETURNING id, times_seen",
                     )
                     .bind(&c.key)
                     .bind(d.kind.as_str())
@@ -246,13 +262,19 @@ pub(super) async fn apply_decisions_tx(
                     .bind(&c.structure)
                     .fetch_one(&mut **tx)
                     .await?;
+                    if seen > 1 {
+                        // Another writer stored the key first (the backstop of the lock).
+                        reason = DecisionReason::Duplicate;
+                        message =
+                            format!("same canonical key as bank entry {id}, stored meanwhile");
+                    }
                     entry_id = Some(id);
                 }
             }
         }
         sqlx::query(
             "INSERT INTO bank_log (mission_id, kind, name, path, reason, message, entry_id) \
-             VALUES (?, ?, ?, ?, ?, ?, ?)",
+             VALUES ($1, $2, $3, $4, $5, $6, $7)",
         )
         .bind(mission_id)
         .bind(d.kind.as_str())
@@ -268,7 +290,7 @@ pub(super) async fn apply_decisions_tx(
     Ok(applied)
 }
 
-impl Store {
+impl Backend {
     /// Applies decisions of the bank rule for a stored mission in their own
     /// transaction (the service does it inside [`Store::finish_mission`]).
     pub async fn apply_decisions(
@@ -277,7 +299,7 @@ impl Store {
         decisions: &[Decision],
     ) -> Result<Vec<AppliedDecision>> {
         let mut tx = self.writer.begin().await?;
-        let row = sqlx::query("SELECT world_id, alphabet_id FROM missions WHERE id = ?")
+        let row = sqlx::query("SELECT world_id, alphabet_id FROM missions WHERE id = $1")
             .bind(mission_id)
             .fetch_optional(&mut *tx)
             .await?

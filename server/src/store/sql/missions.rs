@@ -1,118 +1,21 @@
 //! Missions, their events, their results and their recovery after a restart.
 
-use super::codec::{from_json, from_name, id_cursor, parse_id_cursor, to_json};
-use super::decisions::{apply_decisions_tx, AppliedDecision};
-use super::error::{Result, StoreError};
-use super::Store;
-use crate::engine::bank::Decision;
+use super::decisions::apply_decisions_tx;
+use super::Backend;
+use super::{dialect, Db};
+use crate::store::codec::{from_json, id_cursor, parse_id_cursor, to_json};
+use crate::store::error::{Result, StoreError};
+use crate::store::rows::{MissionRow, NewMission, COLUMNS};
+use crate::store::{AppliedDecision, Finish};
+use dialect::{NOW, NOW_MS, SKIP_LOCKED};
 use mdle_wire::api::{MissionRecord, MissionResult, MissionStatus, Page};
-use mdle_wire::doc::{Event, Execution, MissionDoc, Outcome, Performance};
-use sqlx::{QueryBuilder, Row, Sqlite};
+use mdle_wire::doc::{Event, Execution, MissionDoc, Outcome};
+use sqlx::{QueryBuilder, Row};
 
 /// Events inserted by one statement (3 parameters each, well under SQLite's limit).
 const EVENTS_PER_STATEMENT: usize = 1000;
 
-/// A mission row as stored.
-#[derive(Clone, Debug, sqlx::FromRow)]
-pub struct MissionRow {
-    /// Id.
-    pub id: i64,
-    /// Name.
-    pub name: String,
-    /// The document (JSON).
-    pub document: String,
-    /// Status name.
-    pub status: String,
-    /// Outcome name.
-    pub outcome: Option<String>,
-    /// Note.
-    pub message: Option<String>,
-    /// The execution without its events (JSON).
-    pub result: Option<String>,
-    /// Stored world.
-    pub world_id: Option<i64>,
-    /// Stored alphabet.
-    pub alphabet_id: Option<i64>,
-    /// Times a worker started it.
-    pub attempts: i64,
-    /// Accepted at.
-    pub created_at: String,
-    /// Started at.
-    pub started_at: Option<String>,
-    /// Ended at.
-    pub finished_at: Option<String>,
-}
-
-const COLUMNS: &str =
-    "id, name, document, status, outcome, message, result, world_id, alphabet_id, \
-                       attempts, created_at, started_at, finished_at";
-
-impl MissionRow {
-    /// The mission's status.
-    pub fn status(&self) -> Result<MissionStatus> {
-        from_name("mission status", &self.status, MissionStatus::parse)
-    }
-
-    /// The stored document.
-    pub fn doc(&self) -> Result<MissionDoc> {
-        from_json("mission document", &self.document)
-    }
-
-    fn outcome(&self) -> Result<Option<Outcome>> {
-        self.outcome
-            .as_deref()
-            .map(|o| from_name("outcome", o, Outcome::parse))
-            .transpose()
-    }
-
-    fn execution(&self) -> Result<Option<Execution>> {
-        self.result
-            .as_deref()
-            .map(|r| from_json("mission result", r))
-            .transpose()
-    }
-
-    /// The list view of the row.
-    pub fn record(&self) -> Result<MissionRecord> {
-        let performance: Option<Performance> = self.execution()?.map(|e| e.performance);
-        Ok(MissionRecord {
-            id: self.id,
-            name: self.name.clone(),
-            status: self.status()?,
-            outcome: self.outcome()?,
-            message: self.message.clone(),
-            performance,
-            world_id: self.world_id,
-            alphabet_id: self.alphabet_id,
-            created_at: self.created_at.clone(),
-            started_at: self.started_at.clone(),
-            finished_at: self.finished_at.clone(),
-        })
-    }
-}
-
-/// Everything written when a mission ends, in one transaction.
-#[derive(Debug)]
-pub struct Finish {
-    /// The mission.
-    pub id: i64,
-    /// Its final status.
-    pub status: MissionStatus,
-    /// Its outcome.
-    pub outcome: Option<Outcome>,
-    /// A note on the outcome or the failure.
-    pub message: Option<String>,
-    /// What the engine reported (events included), when it ran.
-    pub execution: Option<Execution>,
-    /// Decisions of the bank rule to apply (empty with bank mode `off`).
-    pub decisions: Vec<Decision>,
-    /// New planner memory of the mission's stored world.
-    pub world_memory: Option<(i64, mdle_wire::planner::WorldMemory)>,
-    /// Bank entries a planner drew on (their `times_used` goes up).
-    pub bank_used: Vec<i64>,
-}
-
-impl Store {
+impl Backend {
     /// Stores a new queued mission. With an idempotency key already used, stores
     /// nothing and returns the first mission with `false`.
     ///
@@ -143,7 +46,7 @@ impl Store {
         }
         let sql = format!(
             "INSERT INTO missions (name, document, status, world_id, alphabet_id, idempotency_key) \
-             VALUES (?, ?, 'queued', ?, ?, ?) ON CONFLICT (idempotency_key) DO NOTHING RETURNING {COLUMNS}"
+             VALUES ($1, $2, 'queued', $3, $4, $5) ON CONFLICT (idempotency_key) DO NOTHING RETURNING {COLUMNS}"
         );
         let row: Option<MissionRow> = sqlx::query_as(&sql)
             .bind(&doc.name)
@@ -169,7 +72,7 @@ impl Store {
 
     /// The mission first submitted with an idempotency key.
     pub async fn mission_by_key(&self, key: &str) -> Result<Option<MissionRow>> {
-        let sql = format!("SELECT {COLUMNS} FROM missions WHERE idempotency_key = ?");
+        let sql = format!("SELECT {COLUMNS} FROM missions WHERE idempotency_key = $1");
         Ok(sqlx::query_as(&sql)
             .bind(key)
             .fetch_optional(&self.writer)
@@ -178,7 +81,7 @@ impl Store {
 
     /// One mission row.
     pub async fn mission(&self, id: i64) -> Result<MissionRow> {
-        let sql = format!("SELECT {COLUMNS} FROM missions WHERE id = ?");
+        let sql = format!("SELECT {COLUMNS} FROM missions WHERE id = $1");
         let row: Option<MissionRow> = sqlx::query_as(&sql)
             .bind(id)
             .fetch_optional(&self.reader)
@@ -195,8 +98,8 @@ impl Store {
     ) -> Result<Page<MissionRecord>> {
         let before = cursor.map(parse_id_cursor).transpose()?.unwrap_or(i64::MAX);
         let sql = format!(
-            "SELECT {COLUMNS} FROM missions WHERE id < ? AND (? IS NULL OR status = ?) \
-             ORDER BY id DESC LIMIT ?"
+            "SELECT {COLUMNS} FROM missions WHERE id < $1 AND ($2 IS NULL OR status = $3) \
+             ORDER BY id DESC LIMIT $4"
         );
         let mut rows: Vec<MissionRow> = sqlx::query_as(&sql)
             .bind(before)
@@ -220,7 +123,7 @@ impl Store {
     /// The stored events of a mission, in order.
     pub async fn mission_events(&self, id: i64) -> Result<Vec<Event>> {
         let rows =
-            sqlx::query("SELECT event FROM mission_events WHERE mission_id = ? ORDER BY seq")
+            sqlx::query("SELECT event FROM mission_events WHERE mission_id = $1 ORDER BY seq")
                 .bind(id)
                 .fetch_all(&self.reader)
                 .await?;
@@ -297,28 +200,105 @@ impl Store {
         }
     }
 
-    /// Marks a queued mission running; `None` if it is no longer queued
-    /// (cancelled meanwhile).
-    pub async fn start_mission(&self, id: i64) -> Result<Option<MissionRow>> {
+    /// Claims a queued mission for `owner` with a lease of `lease_ms`:
+    /// marks it running (one more attempt); `None` if it is no longer queued
+    /// (cancelled meanwhile, or claimed by another replica).
+    pub async fn start_mission(
+        &self,
+        id: i64,
+        owner: &str,
+        lease_ms: i64,
+    ) -> Result<Option<MissionRow>> {
         let sql = format!(
             "UPDATE missions SET status = 'running', attempts = attempts + 1, \
-             started_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE id = ? AND status = 'queued' RETURNING {COLUMNS}"
+             started_at = {NOW}, lease_owner = $2, lease_until = {NOW_MS} + $3 \
+             WHERE id = $1 AND status = 'queued' RETURNING {COLUMNS}"
         );
         Ok(sqlx::query_as(&sql)
             .bind(id)
+            .bind(owner)
+            .bind(lease_ms)
             .fetch_optional(&self.writer)
             .await?)
     }
 
+    /// Claims the oldest mission that waits for any replica: one queued, or
+    /// one whose replica's lease expired (it was killed), for `owner` with a
+    /// lease of `lease_ms`. Before, missions whose lease expired after
+    /// `max_attempts` starts are marked failed (their ids are returned too).
+    /// With PostgreSQL the row is taken `FOR UPDATE SKIP LOCKED`, so
+    /// replicas claiming at once never wait for nor take the same mission.
+    pub async fn claim_next(
+        &self,
+        owner: &str,
+        lease_ms: i64,
+        max_attempts: i64,
+    ) -> Result<(Option<MissionRow>, Vec<i64>)> {
+        let abandoned: Vec<i64> = sqlx::query_scalar(&format!(
+            "UPDATE missions SET status = 'failed', outcome = 'error', \
+             message = 'abandoned: the replica running it stopped, ' || attempts || ' times', \
+             finished_at = {NOW}, lease_owner = NULL \
+             WHERE status = 'running' AND lease_until < {NOW_MS} AND attempts >= $1 RETURNING id"
+        ))
+        .bind(max_attempts)
+        .fetch_all(&self.writer)
+        .await?;
+        let sql = format!(
+            "UPDATE missions SET status = 'running', attempts = attempts + 1, \
+             started_at = {NOW}, lease_owner = $1, lease_until = {NOW_MS} + $2 \
+             WHERE id = (SELECT id FROM missions WHERE status = 'queued' \
+                 OR (status = 'running' AND lease_until < {NOW_MS} AND attempts < $3) \
+                 ORDER BY id LIMIT 1{SKIP_LOCKED}) \
+             AND (status = 'queued' OR (status = 'running' AND lease_until < {NOW_MS})) \
+             RETURNING {COLUMNS}"
+        );
+        let row = sqlx::query_as(&sql)
+            .bind(owner)
+            .bind(lease_ms)
+            .bind(max_attempts)
+            .fetch_optional(&self.writer)
+            .await?;
+        Ok((row, abandoned))
+    }
+
+    /// Renews the leases of every mission `owner` runs, by `lease_ms` from
+    /// now; returns those it still holds with whether a cancel was asked for
+    /// each (from any replica).
+    pub async fn renew_leases(&self, owner: &str, lease_ms: i64) -> Result<Vec<(i64, bool)>> {
+        let rows = sqlx::query(&format!(
+            "UPDATE missions SET lease_until = {NOW_MS} + $2 \
+             WHERE lease_owner = $1 AND status = 'running' RETURNING id, cancel_requested"
+        ))
+        .bind(owner)
+        .bind(lease_ms)
+        .fetch_all(&self.writer)
+        .await?;
+        Ok(rows
+            .iter()
+            .map(|r| (r.get::<i64, _>(0), r.get::<i64, _>(1) != 0))
+            .collect())
+    }
+
+    /// Records a cancel for a running mission, for the replica running it
+    /// (which reads it when it renews its lease); `false` if it is not running.
+    pub async fn request_cancel(&self, id: i64) -> Result<bool> {
+        let r = sqlx::query(
+            "UPDATE missions SET cancel_requested = 1 WHERE id = $1 AND status = 'running'",
+        )
+        .bind(id)
+        .execute(&self.writer)
+        .await?;
+        Ok(r.rows_affected() == 1)
+    }
+
     /// Cancels a mission that is still queued; `false` if it is not queued.
     pub async fn cancel_queued(&self, id: i64) -> Result<bool> {
-        let r = sqlx::query(
+        let r = sqlx::query(&format!(
             "UPDATE missions SET status = 'cancelled', outcome = 'cancelled', \
              message = 'cancelled before it started', \
-             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE id = ? AND status = 'queued'",
-        )
+             finished_at = {NOW} \
+             WHERE id = $1 AND status = 'queued'"
+        ))
         .bind(id)
         .execute(&self.writer)
         .await?;
@@ -358,7 +338,7 @@ impl Store {
     }
 
     async fn finish_on(
-        conn: &mut sqlx::pool::PoolConnection<Sqlite>,
+        conn: &mut sqlx::pool::PoolConnection<Db>,
         f: &Finish,
         events: &[Event],
     ) -> Result<Vec<AppliedDecision>> {
@@ -367,16 +347,18 @@ impl Store {
         // serves every submission too: the status and the events take two.
         let mut tx = conn.begin().await?;
         let execution = &f.execution;
-        let row = sqlx::query(
-            "UPDATE missions SET status = ?, outcome = ?, message = ?, result = ?, \
-             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') WHERE id = ? \
-             RETURNING world_id, alphabet_id",
-        )
+        let row = sqlx::query(&format!(
+            "UPDATE missions SET status = $1, outcome = $2, message = $3, result = $4, \
+             finished_at = {NOW}, lease_owner = NULL, lease_until = NULL \
+             WHERE id = $5 AND (lease_owner IS NULL OR lease_owner = $6) \
+             RETURNING world_id, alphabet_id"
+        ))
         .bind(f.status.as_str())
         .bind(f.outcome.map(Outcome::as_str))
         .bind(&f.message)
         .bind(execution.as_ref().map(to_json))
         .bind(f.id)
+        .bind(&f.owner)
         .fetch_optional(&mut *tx)
         .await?
         .ok_or(StoreError::NotFound("mission"))?;
@@ -384,15 +366,15 @@ impl Store {
         let alphabet_id: Option<i64> = row.get(1);
         // A re-run after a restart replaces the events of the first attempt.
         let mut chunks = events.chunks(EVENTS_PER_STATEMENT).enumerate().peekable();
-        if chunks.peek().is_none() {
-            sqlx::query("DELETE FROM mission_events WHERE mission_id = ?")
+        if chunks.peek().is_none() || !dialect::MULTI_STATEMENT {
+            sqlx::query("DELETE FROM mission_events WHERE mission_id = $1")
                 .bind(f.id)
                 .execute(&mut *tx)
                 .await?;
         }
         for (c, chunk) in chunks {
-            let mut q = QueryBuilder::<Sqlite>::new("");
-            if c == 0 {
+            let mut q = QueryBuilder::<Db>::new("");
+            if c == 0 && dialect::MULTI_STATEMENT {
                 q.push("DELETE FROM mission_events WHERE mission_id = ")
                     .push_bind(f.id)
                     .push("; ");
@@ -409,11 +391,11 @@ impl Store {
         let applied =
             apply_decisions_tx(&mut tx, f.id, alphabet_id, world_id, &f.decisions).await?;
         if let Some((world, memory)) = &f.world_memory {
-            sqlx::query(
-                "INSERT INTO world_memory (world_id, memory, mission_id) VALUES (?, ?, ?) \
+            sqlx::query(&format!(
+                "INSERT INTO world_memory (world_id, memory, mission_id) VALUES ($1, $2, $3) \
                  ON CONFLICT (world_id) DO UPDATE SET memory = excluded.memory, \
-                 mission_id = excluded.mission_id, updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
-            )
+                 mission_id = excluded.mission_id, updated_at = {NOW}"
+            ))
             .bind(world)
             .bind(to_json(memory))
             .bind(f.id)
@@ -421,7 +403,7 @@ impl Store {
             .await?;
         }
         for id in &f.bank_used {
-            sqlx::query("UPDATE bank_entries SET times_used = times_used + 1 WHERE id = ?")
+            sqlx::query("UPDATE bank_entries SET times_used = times_used + 1 WHERE id = $1")
                 .bind(id)
                 .execute(&mut *tx)
                 .await?;
@@ -435,17 +417,17 @@ impl Store {
     /// failed (each logged as a warning). Returns the ids to run, oldest first.
     pub async fn recover(&self, max_attempts: i64) -> Result<Vec<i64>> {
         let mut tx = self.writer.begin().await?;
-        let abandoned = sqlx::query(
+        let abandoned = sqlx::query(&format!(
             "UPDATE missions SET status = 'failed', outcome = 'error', \
              message = 'abandoned: the server stopped while it ran, ' || attempts || ' times', \
-             finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now') \
-             WHERE status = 'running' AND attempts >= ? RETURNING id, attempts",
-        )
+             finished_at = {NOW} \
+             WHERE status = 'running' AND attempts >= $1 RETURNING id, attempts"
+        ))
         .bind(max_attempts)
         .fetch_all(&mut *tx)
         .await?;
         let rows = sqlx::query(
-            "UPDATE missions SET status = 'queued', started_at = NULL \
+            "UPDATE missions SET status = 'queued', started_at = NULL, lease_owner = NULL \
              WHERE status IN ('queued', 'running') RETURNING id",
         )
         .fetch_all(&mut *tx)
@@ -467,7 +449,7 @@ impl Store {
     /// Number of missions of a status.
     pub async fn count_missions(&self, status: MissionStatus) -> Result<i64> {
         Ok(
-            sqlx::query_scalar("SELECT COUNT(*) FROM missions WHERE status = ?")
+            sqlx::query_scalar("SELECT COUNT(*) FROM missions WHERE status = $1")
                 .bind(status.as_str())
                 .fetch_one(&self.reader)
                 .await?,
@@ -485,16 +467,6 @@ fn foreign_key_conflict(e: sqlx::Error) -> StoreError {
     }
 }
 
-/// A mission to store, waiting in the insert batcher.
-#[derive(Debug)]
-pub(super) struct NewMission {
-    name: String,
-    document: String,
-    world_id: Option<i64>,
-    alphabet_id: Option<i64>,
-    reply: tokio::sync::oneshot::Sender<Result<MissionRow>>,
-}
-
 /// Largest number of missions stored by one statement (5 parameters each).
 const INSERTS_PER_STATEMENT: usize = 64;
 
@@ -502,7 +474,7 @@ const INSERTS_PER_STATEMENT: usize = 64;
 /// stores it with one statement, answers each; never waits to fill a batch.
 /// Ends when every [`Store`] handle is dropped.
 pub(super) async fn insert_batcher(
-    writer: sqlx::SqlitePool,
+    writer: sqlx::Pool<Db>,
     mut rx: tokio::sync::mpsc::Receiver<NewMission>,
 ) {
     let mut batch = Vec::with_capacity(INSERTS_PER_STATEMENT);
@@ -535,8 +507,8 @@ pub(super) async fn insert_batcher(
     }
 }
 
-async fn insert_many(writer: &sqlx::SqlitePool, batch: &[NewMission]) -> Result<Vec<MissionRow>> {
-    let mut q = QueryBuilder::<Sqlite>::new(
+async fn insert_many(writer: &sqlx::Pool<Db>, batch: &[NewMission]) -> Result<Vec<MissionRow>> {
+    let mut q = QueryBuilder::<Db>::new(
         "INSERT INTO missions (name, document, status, world_id, alphabet_id) ",
     );
     q.push_values(batch, |mut b, m| {

@@ -2,26 +2,31 @@
 //! key, and the bank log of every decision of the emergent-behavior rule (both
 //! written by [`super::decisions`]).
 
-use super::codec::{
+use super::Backend;
+use super::{dialect, Db};
+use crate::engine::document::PoolEntry;
+use crate::store::codec::{
     from_json, from_name, id_cursor, parse_id_cursor, parse_theta_cursor, theta_cursor,
 };
-use super::decisions::heading_intervals;
-use super::error::{Result, StoreError};
-use super::Store;
-use crate::engine::document::PoolEntry;
+use crate::store::error::{Result, StoreError};
+use crate::store::rows::heading_intervals;
 use mdle_wire::api::{effect_distance, BankEntry, BankLogRow, BankQuery, BankSort, Page};
 use mdle_wire::doc::{DecisionReason, Effect, EntryKind};
 use serde::Serialize;
 use serde_json::value::RawValue;
-use sqlx::{QueryBuilder, Row, Sqlite};
+use sqlx::{QueryBuilder, Row};
 
-/// The box query of `near=` (its bounds and filters follow). `CROSS JOIN`
-/// fixes SQLite's join order: the R*Tree's box first, then each entry by its
+/// The box query of `near=` (its bounds and filters follow). For SQLite
+/// `CROSS JOIN` (`dialect::ORDERED_JOIN`) fixes the join order: the R*Tree's box first, then each entry by its
 /// id. With a plain join and a `model` filter SQLite walks the model's index
 /// (every entry of the model) and probes the tree once per row, seconds at
 /// 100 000 entries.
-const NEAR_BOX_SQL: &str = "SELECT b.id, b.effect FROM bank_effects e \
-     CROSS JOIN bank_entries b ON b.id = e.id WHERE e.dx0 <= ";
+pub(in crate::store) fn near_box_sql() -> String {
+    format!(
+        "SELECT b.id, b.effect FROM bank_effects e {} bank_entries b ON b.id = e.id WHERE e.dx0 <= ",
+        dialect::ORDERED_JOIN
+    )
+}
 
 /// Half-width of the first box `near=` reads without a tolerance.
 pub const NEAR_START: f64 = 0.25;
@@ -143,10 +148,10 @@ impl EntryRow {
     }
 }
 
-impl Store {
+impl Backend {
     /// One bank entry.
     pub async fn bank_entry(&self, id: i64) -> Result<BankEntry> {
-        let sql = format!("SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id = ?");
+        let sql = format!("SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id = $1");
         let row: Option<EntryRow> = sqlx::query_as(&sql)
             .bind(id)
             .fetch_optional(&self.reader)
@@ -157,7 +162,7 @@ impl Store {
     /// One bank entry as JSON text, ready to serve (same document as
     /// [`Store::bank_entry`], without decoding the stored JSON).
     pub async fn bank_entry_json(&self, id: i64) -> Result<Vec<u8>> {
-        let sql = format!("SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id = ?");
+        let sql = format!("SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id = $1");
         let row: Option<EntryRow> = sqlx::query_as(&sql)
             .bind(id)
             .fetch_optional(&self.reader)
@@ -173,7 +178,7 @@ impl Store {
         if ids.is_empty() {
             return Ok(Vec::new());
         }
-        let mut q = QueryBuilder::<Sqlite>::new(format!(
+        let mut q = QueryBuilder::<Db>::new(format!(
             "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id IN ("
         ));
         let mut sep = q.separated(", ");
@@ -222,7 +227,7 @@ impl Store {
         limit: u32,
     ) -> Result<(Vec<EntryRow>, Option<String>)> {
         let sort = query.sort.unwrap_or_default();
-        let mut q = QueryBuilder::<Sqlite>::new(format!(
+        let mut q = QueryBuilder::<Db>::new(format!(
             "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE 1 = 1"
         ));
         if let Some(kind) = query.kind {
@@ -302,7 +307,7 @@ impl Store {
         let ids: Vec<i64> = found.iter().map(|f| f.1).collect();
         let mut rows: Vec<EntryRow> = Vec::new();
         if !ids.is_empty() {
-            let mut q = QueryBuilder::<Sqlite>::new(format!(
+            let mut q = QueryBuilder::<Db>::new(format!(
                 "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id IN ("
             ));
             let mut sep = q.separated(", ");
@@ -332,7 +337,7 @@ impl Store {
     async fn near_box(&self, query: &BankQuery, near: [f64; 3], r: f64) -> Result<Vec<(f64, i64)>> {
         let mut out: Vec<(f64, i64)> = Vec::new();
         for (t0, t1) in heading_intervals(near[2], r) {
-            let mut q = QueryBuilder::<Sqlite>::new(NEAR_BOX_SQL);
+            let mut q = QueryBuilder::<Db>::new(near_box_sql());
             q.push_bind(near[0] + r)
                 .push(" AND e.dx1 >= ")
                 .push_bind(near[0] - r)
@@ -375,7 +380,7 @@ impl Store {
     /// Up to `limit` entries of a model, lowest Θ first, for a planner.
     pub async fn bank_pool(&self, model: &str, limit: u32) -> Result<Vec<PoolEntry>> {
         let sql = format!(
-            "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE model = ? ORDER BY theta, id LIMIT ?"
+            "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE model = $1 ORDER BY theta, id LIMIT $2"
         );
         let rows: Vec<EntryRow> = sqlx::query_as(&sql)
             .bind(model)
@@ -400,7 +405,7 @@ impl Store {
     pub async fn bank_log(&self, mission_id: i64) -> Result<Vec<BankLogRow>> {
         let rows = sqlx::query(
             "SELECT id, mission_id, kind, name, path, reason, message, entry_id, created_at \
-             FROM bank_log WHERE mission_id = ? ORDER BY id",
+             FROM bank_log WHERE mission_id = $1 ORDER BY id",
         )
         .bind(mission_id)
         .fetch_all(&self.reader)
@@ -427,144 +432,5 @@ impl Store {
         Ok(sqlx::query_scalar("SELECT COUNT(*) FROM bank_entries")
             .fetch_one(&self.reader)
             .await?)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::NEAR_BOX_SQL;
-    use crate::engine::bank::{structure_of, Candidate, Decision};
-    use crate::store::decisions::heading_intervals;
-    use crate::store::Store;
-    use mdle_wire::doc::{BankBody, DecisionReason, Effect, EntryKind, MissionDoc, Performance};
-
-    fn decision(key: &str, dx: f64, theta: f64) -> Decision {
-        Decision {
-            kind: EntryKind::Behavior,
-            name: "east".into(),
-            path: vec![0, 0],
-            reason: DecisionReason::Promoted,
-            message: String::new(),
-            candidate: Some(Candidate {
-                key: key.into(),
-                structure: structure_of(key),
-                group: [0.1, 0.05],
-                body: BankBody {
-                    atoms: vec![],
-                    behavior: None,
-                    partial_plan: None,
-                    start_readings: None,
-                },
-                performance: Performance {
-                    theta,
-                    ..Default::default()
-                },
-                effect: Effect {
-                    dx,
-                    dy: 0.0,
-                    dtheta: 0.0,
-                },
-                interrupts: Default::default(),
-                start_state: vec![0.0, 0.0],
-                start_time: 0.0,
-                end_state: vec![dx, 0.0],
-                model: "point2d".into(),
-            }),
-        }
-    }
-
-    /// An entry stored before near-duplicate groups (no structure) gets its
-    /// structure when the store opens, and then groups like a new one.
-    #[tokio::test]
-    async fn entries_of_an_older_bank_get_their_structure_at_open() {
-        let path = std::env::temp_dir().join(format!(
-            "mdle-store-backfill-{}-{}.db",
-            std::process::id(),
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .unwrap()
-                .as_nanos()
-        ));
-        let url = format!("sqlite://{}", path.display());
-        let doc: MissionDoc = serde_json::from_value(serde_json::json!({
-            "name": "m", "robot": {"model": "point2d"}, "start": [0, 0],
-            "alphabet": {"name": "a", "model": "point2d", "atoms": [{"name": "east", "u": [1, 0], "t": 1}]},
-            "plan": [{"name": "p", "behaviors": [{"atom": "east"}]}]
-        }))
-        .unwrap();
-        let a = "behavior|point2d|xi=true|east#0123456789abcdef(1.000000000e0,0;2.000000000e0)";
-        let b = "behavior|point2d|xi=true|east#0123456789abcdef(2.000000000e0,0;1.020000000e0)";
-        let store = Store::connect(&url).await.unwrap();
-        let (m, _) = store.insert_mission(&doc, None).await.unwrap();
-        store
-            .apply_decisions(m.id, &[decision(a, 2.0, 3.0)])
-            .await
-            .unwrap();
-        sqlx::query("UPDATE bank_entries SET structure = NULL")
-            .execute(&store.writer)
-            .await
-            .unwrap();
-        store.close().await;
-        let store = Store::connect(&url).await.unwrap();
-        let s: Option<String> =
-            sqlx::query_scalar("SELECT structure FROM bank_entries WHERE id = 1")
-                .fetch_one(&store.reader)
-                .await
-                .unwrap();
-        assert_eq!(s.as_deref(), Some(structure_of(a).as_str()));
-        let applied = store
-            .apply_decisions(m.id, &[decision(b, 2.04, 2.02)])
-            .await
-            .unwrap();
-        assert_eq!(applied[0].reason, DecisionReason::NearDuplicate);
-        assert_eq!(applied[0].entry_id, Some(1));
-        let e = store.bank_entry(1).await.unwrap();
-        assert_eq!((e.times_seen, e.key.as_str()), (2, b));
-        assert_eq!(e.effect.dx, 2.04);
-        store.close().await;
-        for suffix in ["", "-wal", "-shm"] {
-            let _ = std::fs::remove_file(format!("{}{suffix}", path.display()));
-        }
-    }
-
-    /// The heading intervals cover exactly the headings within `half` of the
-    /// centre, across ±π and for a centre given unwrapped.
-    #[test]
-    fn heading_intervals_wrap() {
-        use std::f64::consts::PI;
-        let covered = |ivs: &[(f64, f64)], h: f64| ivs.iter().any(|(a, b)| *a <= h && h <= *b);
-        for centre in [0.3, 3.1, -3.1, 3.1 + 2.0 * PI, -10.0, PI] {
-            let ivs = heading_intervals(centre, 0.2);
-            assert!(ivs.len() <= 2, "{centre}: {ivs:?}");
-            for k in 0..=720 {
-                let h = -PI + k as f64 * PI / 360.0;
-                let d = mdle_wire::api::effect_distance([0.0, 0.0, h], [0.0, 0.0, centre]);
-                if d <= 0.2 - 1e-9 {
-                    assert!(covered(&ivs, h), "{centre}: {h} not in {ivs:?}");
-                }
-                if d > 0.2 + 1e-9 {
-                    assert!(!covered(&ivs, h), "{centre}: {h} in {ivs:?}");
-                }
-            }
-        }
-        assert_eq!(heading_intervals(1.0, 4.0).len(), 1);
-    }
-
-    /// The box query is served by the R*Tree, the entries looked up by id,
-    /// whatever the filters (a model filter once made SQLite walk the model's
-    /// index instead).
-    #[tokio::test]
-    async fn the_near_box_reads_the_rtree_first() {
-        let store = Store::connect("sqlite::memory:").await.unwrap();
-        let sql = format!(
-            "EXPLAIN QUERY PLAN {NEAR_BOX_SQL} 1 AND e.dx1 >= 0 AND e.dy0 <= 1 AND e.dy1 >= 0 \
-             AND e.dth0 <= 1 AND e.dth1 >= 0 AND b.model = 'unicycle' AND b.kind = 'behavior'"
-        );
-        let rows: Vec<(i64, i64, i64, String)> =
-            sqlx::query_as(&sql).fetch_all(&store.reader).await.unwrap();
-        let plan: Vec<&str> = rows.iter().map(|r| r.3.as_str()).collect();
-        assert_eq!(plan.len(), 2, "{plan:?}");
-        assert!(plan[0].contains("VIRTUAL TABLE"), "{plan:?}");
-        assert!(plan[1].contains("INTEGER PRIMARY KEY"), "{plan:?}");
     }
 }

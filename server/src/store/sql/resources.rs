@@ -1,8 +1,8 @@
 //! Stored alphabets and worlds, and the per-world planner memory.
 
-use super::codec::{from_json, id_cursor, parse_id_cursor, to_json};
-use super::error::{Result, StoreError};
-use super::Store;
+use super::Backend;
+use crate::store::codec::{from_json, id_cursor, parse_id_cursor, to_json};
+use crate::store::error::{Result, StoreError};
 use mdle_wire::api::{Page, StoredAlphabet, StoredWorld};
 use mdle_wire::doc::{AlphabetDoc, WorldDoc};
 use mdle_wire::planner::WorldMemory;
@@ -16,11 +16,11 @@ struct DocRow {
     created_at: String,
 }
 
-impl Store {
+impl Backend {
     /// Stores an alphabet (already validated).
     pub async fn insert_alphabet(&self, doc: &AlphabetDoc) -> Result<StoredAlphabet> {
         let row: DocRow = sqlx::query_as(
-            "INSERT INTO alphabets (name, document) VALUES (?, ?) RETURNING id, name, document, created_at",
+            "INSERT INTO alphabets (name, document) VALUES ($1, $2) RETURNING id, name, document, created_at",
         )
         .bind(&doc.name)
         .bind(to_json(doc))
@@ -32,7 +32,7 @@ impl Store {
     /// One stored alphabet.
     pub async fn alphabet(&self, id: i64) -> Result<StoredAlphabet> {
         let row: Option<DocRow> =
-            sqlx::query_as("SELECT id, name, document, created_at FROM alphabets WHERE id = ?")
+            sqlx::query_as("SELECT id, name, document, created_at FROM alphabets WHERE id = $1")
                 .bind(id)
                 .fetch_optional(&self.reader)
                 .await?;
@@ -52,7 +52,7 @@ impl Store {
     /// Stores a world (already validated).
     pub async fn insert_world(&self, doc: &WorldDoc) -> Result<StoredWorld> {
         let row: DocRow = sqlx::query_as(
-            "INSERT INTO worlds (name, document) VALUES (?, ?) RETURNING id, name, document, created_at",
+            "INSERT INTO worlds (name, document) VALUES ($1, $2) RETURNING id, name, document, created_at",
         )
         .bind(&doc.name)
         .bind(to_json(doc))
@@ -64,7 +64,7 @@ impl Store {
     /// One stored world.
     pub async fn world(&self, id: i64) -> Result<StoredWorld> {
         let row: Option<DocRow> =
-            sqlx::query_as("SELECT id, name, document, created_at FROM worlds WHERE id = ?")
+            sqlx::query_as("SELECT id, name, document, created_at FROM worlds WHERE id = $1")
                 .bind(id)
                 .fetch_optional(&self.reader)
                 .await?;
@@ -79,7 +79,7 @@ impl Store {
 
     /// What planner missions learned in a stored world (§6.5.3), if anything.
     pub async fn world_memory(&self, world_id: i64) -> Result<Option<WorldMemory>> {
-        let row = sqlx::query("SELECT memory FROM world_memory WHERE world_id = ?")
+        let row = sqlx::query("SELECT memory FROM world_memory WHERE world_id = $1")
             .bind(world_id)
             .fetch_optional(&self.reader)
             .await?;
@@ -93,7 +93,7 @@ impl Store {
         let after = cursor.map(parse_id_cursor).transpose()?.unwrap_or(0);
         // `table` is one of two literals of this module, never user input.
         let sql = format!(
-            "SELECT id, name, document, created_at FROM {table} WHERE id > ? ORDER BY id LIMIT ?"
+            "SELECT id, name, document, created_at FROM {table} WHERE id > $1 ORDER BY id LIMIT $2"
         );
         Ok(sqlx::query_as(&sql)
             .bind(after)
