@@ -34,6 +34,8 @@ paths:
                 queue_capacity: 64
                 workers: 2
                 database: ok
+                database_kind: sqlite
+                replica: 5f0c1a9e3b7d2c41
         '500':
           $ref: '#/components/responses/Internal'
         '503':

@@ -15,12 +15,30 @@ pub struct TestApp {
     task: Option<tokio::task::JoinHandle<()>>,
 }
 
-/// A configuration for tests: in-memory database, two workers.
+/// A configuration for tests: a throwaway database, two workers. The
+/// database is SQLite in memory, or a new PostgreSQL database of its own
+/// when `MDLE_E2E_POSTGRES` gives a server (`postgres://user@host:port`):
+/// `.ci/test` runs the suite both ways.
 pub fn test_config() -> Config {
     Config {
-        database_url: "sqlite::memory:".into(),
+        database_url: test_database(),
         workers: 2,
         ..Config::default()
+    }
+}
+
+/// A new throwaway database URL (see [`test_config`]).
+pub fn test_database() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    match std::env::var("MDLE_E2E_POSTGRES") {
+        Ok(server) if !server.is_empty() => format!(
+            "{}/e2e_{}_{}",
+            server.trim_end_matches('/'),
+            std::process::id(),
+            NEXT.fetch_add(1, Ordering::Relaxed)
+        ),
+        _ => "sqlite::memory:".into(),
     }
 }
 

@@ -41,12 +41,48 @@ const CONNECTIONS: u32 = 10;
 /// takes an advisory lock, so replicas starting together migrate once).
 pub(super) async fn connect(url: &str) -> Result<sql::Backend> {
     let options = PgConnectOptions::from_str(url)?;
-    let pool = PgPoolOptions::new()
-        .max_connections(CONNECTIONS)
-        .acquire_timeout(Duration::from_secs(10))
-        .connect_with(options)
-        .await?;
+    let open = || {
+        PgPoolOptions::new()
+            .max_connections(CONNECTIONS)
+            .acquire_timeout(Duration::from_secs(10))
+            .connect_with(options.clone())
+    };
+    let pool = match open().await {
+        Err(e) if is_missing_database(&e) => {
+            create_database(&options).await?;
+            open().await?
+        }
+        other => other?,
+    };
     MIGRATOR.run(&pool).await?;
     sql::backfill_structures(&pool).await?;
     Ok(sql::Backend::new(pool.clone(), pool))
+}
+
+/// Whether connecting failed because the database does not exist (3D000).
+fn is_missing_database(e: &sqlx::Error) -> bool {
+    matches!(e, sqlx::Error::Database(d) if d.code().as_deref() == Some("3D000"))
+}
+
+/// Creates the database `options` names, connected to the server's
+/// `postgres` database: like the SQLite file, a new database is made on
+/// first use. Replicas starting together may race: "already exists"
+/// (42P04) is success.
+async fn create_database(options: &PgConnectOptions) -> Result<()> {
+    use sqlx::Connection;
+    let name = options.get_database().unwrap_or("mdle").to_string();
+    let mut conn = sqlx::PgConnection::connect_with(&options.clone().database("postgres")).await?;
+    let quoted = format!("\"{}\"", name.replace('"', "\"\""));
+    let created = sqlx::query(&format!("CREATE DATABASE {quoted}"))
+        .execute(&mut conn)
+        .await;
+    let _ = conn.close().await;
+    match created {
+        Err(sqlx::Error::Database(d)) if d.code().as_deref() == Some("42P04") => Ok(()),
+        Err(e) => Err(e.into()),
+        Ok(_) => {
+            tracing::info!(database = %name, "created the PostgreSQL database");
+            Ok(())
+        }
+    }
 }

@@ -339,7 +339,8 @@ async fn import_one(
     sqlx::query(
         "INSERT INTO bank_imports (origin, origin_entry, entry_id, times_seen) VALUES ($1, $2, $3, $4) \
          ON CONFLICT (origin, origin_entry) DO UPDATE SET entry_id = excluded.entry_id, \
-         times_seen = max(times_seen, excluded.times_seen)",
+         times_seen = CASE WHEN bank_imports.times_seen > excluded.times_seen \
+         THEN bank_imports.times_seen ELSE excluded.times_seen END",
     )
     .bind(origin)
     .bind(e.origin_id)
