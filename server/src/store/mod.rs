@@ -120,6 +120,15 @@ impl Store {
         }
     }
 
+    /// The SQLite backend, for the store's own tests.
+    #[cfg(test)]
+    fn sqlite(&self) -> Option<&sqlite::sql::Backend> {
+        match &self.db {
+            Db::Sqlite(b) => Some(b),
+            Db::Postgres(_) => None,
+        }
+    }
+
     /// Whether other processes may share this database (PostgreSQL): work
     /// is then claimed by leases and live messages go through the database.
     pub fn is_shared(&self) -> bool {

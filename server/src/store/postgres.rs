@@ -27,6 +27,8 @@ mod dialect {
     pub const MULTI_STATEMENT: bool = false;
     /// Row locking of a claim: replicas skip the rows others are claiming.
     pub const SKIP_LOCKED: &str = " FOR UPDATE SKIP LOCKED";
+    /// How a write transaction begins.
+    pub const BEGIN: &str = "BEGIN";
     /// Whether other processes share the database (leases, advisory locks).
     pub const SHARED: bool = true;
 }

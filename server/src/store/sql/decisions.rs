@@ -145,7 +145,7 @@ pub(in crate::store) async fn backfill_structures(pool: &sqlx::Pool<Db>) -> Resu
         if rows.is_empty() {
             return Ok(());
         }
-        let mut tx = pool.begin().await?;
+        let mut tx = pool.begin_with(dialect::BEGIN).await?;
         for row in &rows {
             let id: i64 = row.get(0);
             let key: &str = row.get(1);
@@ -298,7 +298,7 @@ impl Backend {
         mission_id: i64,
         decisions: &[Decision],
     ) -> Result<Vec<AppliedDecision>> {
-        let mut tx = self.writer.begin().await?;
+        let mut tx = self.writer.begin_with(dialect::BEGIN).await?;
         let row = sqlx::query("SELECT world_id, alphabet_id FROM missions WHERE id = $1")
             .bind(mission_id)
             .fetch_optional(&mut *tx)

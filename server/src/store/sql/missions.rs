@@ -331,7 +331,7 @@ impl Backend {
     async fn finish_tx(&self, f: &Finish, events: &[Event]) -> Result<Vec<AppliedDecision>> {
         let mut conn = self.writer.acquire().await?;
         let r = Self::finish_on(&mut conn, f, events).await;
-        if r.is_err() {
+        if matches!(r, Err(StoreError::Database(_) | StoreError::Full)) {
             let _ = conn.close().await;
         }
         r
@@ -345,7 +345,7 @@ impl Backend {
         use sqlx::Connection;
         // Every statement is a round trip to the writer's thread, and the writer
         // serves every submission too: the status and the events take two.
-        let mut tx = conn.begin().await?;
+        let mut tx = conn.begin_with(dialect::BEGIN).await?;
         let execution = &f.execution;
         let row = sqlx::query(&format!(
             "UPDATE missions SET status = $1, outcome = $2, message = $3, result = $4, \
@@ -416,7 +416,7 @@ impl Backend {
     /// except those already started `max_attempts` times, which are marked
     /// failed (each logged as a warning). Returns the ids to run, oldest first.
     pub async fn recover(&self, max_attempts: i64) -> Result<Vec<i64>> {
-        let mut tx = self.writer.begin().await?;
+        let mut tx = self.writer.begin_with(dialect::BEGIN).await?;
         let abandoned = sqlx::query(&format!(
             "UPDATE missions SET status = 'failed', outcome = 'error', \
              message = 'abandoned: the server stopped while it ran, ' || attempts || ' times', \

@@ -92,7 +92,7 @@ impl Backend {
         report: &mut ImportReport,
     ) -> Result<()> {
         let own = self.identity().await?;
-        let mut tx = self.writer.begin().await?;
+        let mut tx = self.writer.begin_with(dialect::BEGIN).await?;
         for (line, parsed) in lines {
             report.lines += 1;
             let e = match parsed {
