@@ -232,14 +232,8 @@ impl Runner {
                 _ = tokio::time::sleep(period) => {}
                 _ = stop.wait_for(|s| *s) => return,
             }
-            let held = match store.renew_leases(&self.replica, self.lease_ms()).await {
-                Ok(h) => h,
-                Err(e) => {
-                    tracing::warn!(error = %e, "cannot renew the leases of running missions");
-                    continue;
-                }
-            };
-            let held: HashMap<i64, bool> = held.into_iter().collect();
+            // Those running before the renewal: each was claimed (committed)
+            // before, so the renewal sees it unless the lease is lost.
             let running: Vec<(i64, Arc<Live>)> = self
                 .live
                 .lock()
@@ -248,6 +242,14 @@ impl Runner {
                 .filter(|(_, l)| l.running.load(Ordering::Relaxed))
                 .map(|(id, l)| (*id, l.clone()))
                 .collect();
+            let held = match store.renew_leases(&self.replica, self.lease_ms()).await {
+                Ok(h) => h,
+                Err(e) => {
+                    tracing::warn!(error = %e, "cannot renew the leases of running missions");
+                    continue;
+                }
+            };
+            let held: HashMap<i64, bool> = held.into_iter().collect();
             for (id, live) in running {
                 match held.get(&id) {
                     Some(true) => live.control.cancel(),

@@ -68,8 +68,7 @@ fn is_missing_database(e: &sqlx::Error) -> bool {
 
 /// Creates the database `options` names, connected to the server's
 /// `postgres` database: like the SQLite file, a new database is made on
-/// first use. Replicas starting together may race: "already exists"
-/// (42P04) is success.
+/// first use. Replicas starting together may race: losing it is success.
 async fn create_database(options: &PgConnectOptions) -> Result<()> {
     use sqlx::Connection;
     let name = options.get_database().unwrap_or("mdle").to_string();
@@ -80,7 +79,11 @@ async fn create_database(options: &PgConnectOptions) -> Result<()> {
         .await;
     let _ = conn.close().await;
     match created {
-        Err(sqlx::Error::Database(d)) if d.code().as_deref() == Some("42P04") => Ok(()),
+        // Made meanwhile by another replica: "already exists", or the
+        // catalog's unique index when both inserted at once.
+        Err(sqlx::Error::Database(d)) if matches!(d.code().as_deref(), Some("42P04" | "23505")) => {
+            Ok(())
+        }
         Err(e) => Err(e.into()),
         Ok(_) => {
             tracing::info!(database = %name, "created the PostgreSQL database");

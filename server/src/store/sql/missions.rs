@@ -349,7 +349,7 @@ impl Backend {
         let execution = &f.execution;
         let row = sqlx::query(&format!(
             "UPDATE missions SET status = $1, outcome = $2, message = $3, result = $4, \
-             finished_at = {NOW}, lease_owner = NULL, lease_until = NULL \
+             finished_at = {NOW}, lease_until = NULL \
              WHERE id = $5 AND (lease_owner IS NULL OR lease_owner = $6) \
              RETURNING world_id, alphabet_id"
         ))
