@@ -2,7 +2,7 @@
 # Starts a throwaway PostgreSQL cluster for the tests and prints its URL on
 # the last line: Debian's postgresql (installed when missing), initdb in a
 # temporary folder owned by a non-root user, a free port on 127.0.0.1.
-# Usage: url=$(bash .ci/postgres.sh DIR)   (stop: pg_ctl -D DIR/data stop)
+# Usage: url=$(bash .ci/postgres.sh DIR)   (stop: bash DIR/stop.sh)
 set -euo pipefail
 dir="${1:?usage: postgres.sh DIR}"
 bindir=$(ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -1 || true)
@@ -30,4 +30,5 @@ port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); p
 "${run[@]}" "$bindir/pg_ctl" -D "$dir/data" -l "$dir/server.log" -w \
   -o "-c listen_addresses=127.0.0.1 -p $port -k $dir -c max_connections=300 -c fsync=off -c synchronous_commit=off -c full_page_writes=off" \
   start >&2 || { cat "$dir/server.log" >&2; exit 1; }
+printf '%q ' "${run[@]}" "$bindir/pg_ctl" -D "$dir/data" -m immediate stop >"$dir/stop.sh"
 echo "postgres://mdle@127.0.0.1:$port/postgres"

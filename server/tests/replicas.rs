@@ -330,6 +330,70 @@ async fn three_replicas_share_one_queue_and_one_bank() {
     let bank = replicas[0].client.bank(&Default::default()).await.unwrap();
     assert_eq!(bank.items.len(), PROGRAMS * 2);
 
+    // Cancel and the live CIV sent to the replica that does not run the
+    // mission reach the one that does.
+    let cancel_me = replicas[0]
+        .client
+        .submit(&long(100), false, None)
+        .await
+        .unwrap()
+        .id();
+    let civ_me = replicas[0]
+        .client
+        .submit(&long(101), false, None)
+        .await
+        .unwrap()
+        .id();
+    let owners: Vec<String> = until("both running", Duration::from_secs(60), || {
+        let db = db.clone();
+        async move {
+            let rows: Vec<String> = sqlx::query_scalar(
+                "SELECT lease_owner FROM missions WHERE id IN ($1, $2) AND status = 'running' ORDER BY id",
+            )
+            .bind(cancel_me)
+            .bind(civ_me)
+            .fetch_all(&db)
+            .await
+            .unwrap();
+            (rows.len() == 2).then_some(rows)
+        }
+    })
+    .await;
+    let other = |owner: &str| {
+        replicas[..2]
+            .iter()
+            .find(|r| r.id != owner)
+            .map(|r| r.client.clone())
+            .expect("the other live replica")
+    };
+    let answer = other(&owners[0]).cancel(cancel_me).await.unwrap();
+    assert_eq!(answer.status, mdle_wire::api::CancelState::Cancelling);
+    other(&owners[1])
+        .civ(civ_me, "spinning", false)
+        .await
+        .unwrap();
+    for (id, want) in [(cancel_me, "cancelled"), (civ_me, "succeeded")] {
+        until("the mission's end", Duration::from_secs(60), || {
+            let db = db.clone();
+            async move {
+                let s: String = sqlx::query_scalar("SELECT status FROM missions WHERE id = $1")
+                    .bind(id)
+                    .fetch_one(&db)
+                    .await
+                    .unwrap();
+                (s != "running" && s != "queued").then_some(())
+            }
+        })
+        .await;
+        let r = replicas[0].client.mission(id).await.unwrap();
+        assert_eq!(r.status.as_str(), want, "mission {id}: {:?}", r.message);
+        assert!(
+            r.final_time < 400.0,
+            "mission {id} stopped early: {}",
+            r.final_time
+        );
+    }
+
     db.close().await;
     for r in replicas.iter_mut().take(2) {
         let _ = r.child.kill();

@@ -2,6 +2,9 @@
 //! migrations and how its connections are opened (see the module docs of
 //! [`crate::store`]).
 
+// The same SQL compiled for this database (see the module docs of `store`):
+// loading `sql/` once per database is the point.
+#[allow(clippy::duplicate_mod)]
 #[path = "sql/mod.rs"]
 pub(super) mod sql;
 

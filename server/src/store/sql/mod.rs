@@ -12,6 +12,7 @@ mod resources;
 mod transfer;
 
 #[cfg(test)]
+#[allow(unused_imports)] // read by the SQLite instance's tests only
 pub(in crate::store) use bank::near_box_sql;
 pub(in crate::store) use decisions::backfill_structures;
 
