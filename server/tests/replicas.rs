@@ -77,6 +77,14 @@ struct Replica {
     id: String,
 }
 
+impl Drop for Replica {
+    /// A failed assertion must not leave server processes behind.
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -120,19 +128,24 @@ async fn three_replicas_share_one_queue_and_one_bank() {
     let url = format!("{server}/replicas_{}", std::process::id());
     // Started together: the first creates the database, the migrator's lock
     // makes the others wait for its migrations.
-    let mut replicas = Vec::new();
-    for (child, client) in [spawn(&url), spawn(&url), spawn(&url)] {
+    let mut replicas: Vec<Replica> = (0..3)
+        .map(|_| {
+            let (child, client) = spawn(&url);
+            Replica {
+                child,
+                client,
+                id: String::new(),
+            }
+        })
+        .collect();
+    for r in &mut replicas {
         let health = until("a replica's /healthz", Duration::from_secs(60), || {
-            let c = client.clone();
+            let c = r.client.clone();
             async move { c.health().await.ok() }
         })
         .await;
         assert_eq!(health.database_kind, "postgres");
-        replicas.push(Replica {
-            child,
-            client,
-            id: health.replica,
-        });
+        r.id = health.replica;
     }
     let db = sqlx::PgPool::connect(&url).await.unwrap();
 
@@ -395,8 +408,4 @@ async fn three_replicas_share_one_queue_and_one_bank() {
     }
 
     db.close().await;
-    for r in replicas.iter_mut().take(2) {
-        let _ = r.child.kill();
-        let _ = r.child.wait();
-    }
 }

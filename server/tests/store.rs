@@ -316,7 +316,8 @@ async fn an_expired_lease_is_claimed_again_then_failed_after_three_attempts() {
     }
 }
 
-/// Renewal keeps a lease and carries a cancel recorded by any replica.
+/// Renewal keeps a lease and carries a cancel recorded by any replica; a
+/// mission whose replica stopped with a cancel recorded ends cancelled.
 #[tokio::test]
 async fn renewal_keeps_the_lease_and_reports_a_cancel() {
     for url in databases(false) {
@@ -336,6 +337,17 @@ async fn renewal_keeps_the_lease_and_reports_a_cancel() {
             vec![(m.id, true)]
         );
         assert!(store.renew_leases("b", 60_000).await.unwrap().is_empty());
+        // Its replica stops with the cancel recorded: it ends cancelled, not run again.
+        store.renew_leases("a", 1).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        let (none, ended) = store.claim_next("b", 60_000, 3).await.unwrap();
+        assert!(none.is_none(), "{url}");
+        assert_eq!(ended, vec![m.id], "{url}");
+        assert_eq!(
+            store.mission(m.id).await.unwrap().status,
+            "cancelled",
+            "{url}"
+        );
         store.close().await;
     }
 }

@@ -610,7 +610,7 @@ impl Runner {
                 {
                     Ok((row, abandoned)) => {
                         for a in abandoned {
-                            tracing::warn!(mission = a, "mission marked failed: the replica running it stopped, {MAX_ATTEMPTS} times");
+                            tracing::warn!(mission = a, "the replica running the mission stopped: ended (cancelled if asked, else failed after {MAX_ATTEMPTS} starts)");
                             self.relay(Relay::Finished {
                                 r: self.replica.to_string(),
                                 m: a,

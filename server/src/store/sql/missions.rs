@@ -224,8 +224,9 @@ impl Backend {
 
     /// Claims the oldest mission that waits for any replica: one queued, or
     /// one whose replica's lease expired (it was killed), for `owner` with a
-    /// lease of `lease_ms`. Before, missions whose lease expired after
-    /// `max_attempts` starts are marked failed (their ids are returned too).
+    /// lease of `lease_ms`. Before, missions whose lease expired are ended
+    /// if a cancel was asked for them (`cancelled`) or they were started
+    /// `max_attempts` times (`failed`); their ids are returned too.
     /// With PostgreSQL the row is taken `FOR UPDATE SKIP LOCKED`, so
     /// replicas claiming at once never wait for nor take the same mission.
     pub async fn claim_next(
@@ -234,7 +235,15 @@ impl Backend {
         lease_ms: i64,
         max_attempts: i64,
     ) -> Result<(Option<MissionRow>, Vec<i64>)> {
-        let abandoned: Vec<i64> = sqlx::query_scalar(&format!(
+        let mut abandoned: Vec<i64> = sqlx::query_scalar(&format!(
+            "UPDATE missions SET status = 'cancelled', outcome = 'cancelled', \
+             message = 'cancelled; the replica running it stopped', \
+             finished_at = {NOW} \
+             WHERE status = 'running' AND lease_until < {NOW_MS} AND cancel_requested = 1 RETURNING id"
+        ))
+        .fetch_all(&self.writer)
+        .await?;
+        let failed: Vec<i64> = sqlx::query_scalar(&format!(
             "UPDATE missions SET status = 'failed', outcome = 'error', \
              message = 'abandoned: the replica running it stopped, ' || attempts || ' times', \
              finished_at = {NOW}, lease_owner = NULL \
@@ -243,6 +252,7 @@ impl Backend {
         .bind(max_attempts)
         .fetch_all(&self.writer)
         .await?;
+        abandoned.extend(failed);
         let sql = format!(
             "UPDATE missions SET status = 'running', attempts = attempts + 1, \
              started_at = {NOW}, lease_owner = $1, lease_until = {NOW_MS} + $2 \
