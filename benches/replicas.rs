@@ -16,6 +16,9 @@
 //!   submission until the last one ended;
 //! - bank reads/s: `GET /v1/bank/{id}` by 32 clients over the replicas' entries.
 
+mod common;
+
+use common::server_binary;
 use mdle_client::Client;
 use mdle_wire::api::MissionStatus;
 use mdle_wire::doc::MissionDoc;
@@ -38,27 +41,6 @@ fn short(k: usize, i: usize) -> MissionDoc {
         "dt": 0.01, "max_time": 20, "bank": "append"
     }))
     .expect("mission")
-}
-
-fn server_binary() -> std::path::PathBuf {
-    let status = Command::new(env!("CARGO"))
-        .args([
-            "build",
-            "--release",
-            "--quiet",
-            "-p",
-            "mdle-server",
-            "--bin",
-            "mdle-server",
-        ])
-        .arg("--manifest-path")
-        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"))
-        .status()
-        .expect("run cargo build");
-    assert!(status.success(), "cargo build of mdle-server failed");
-    let exe = std::env::current_exe().expect("current exe");
-    let dir = exe.parent().and_then(|d| d.parent()).expect("target dir");
-    dir.join(format!("mdle-server{}", std::env::consts::EXE_SUFFIX))
 }
 
 fn free_port() -> u16 {

@@ -17,6 +17,9 @@
 //! - bank queries by effect (`near=`, the 10 nearest, or within a tolerance),
 //!   same bank, the entries' effects spread over [-6, 6]² × (-π, π].
 
+mod common;
+
+use common::server_binary;
 use mdle_client::Client;
 use mdle_server::engine::bank::{Candidate, Decision};
 use mdle_server::store::Store;
@@ -284,29 +287,6 @@ impl Server {
             }
         }
     }
-}
-
-/// Builds (if needed) the release `mdle-server` next to this bench binary and returns its path.
-fn server_binary() -> std::path::PathBuf {
-    let status = std::process::Command::new(env!("CARGO"))
-        .args([
-            "build",
-            "--release",
-            "--quiet",
-            "-p",
-            "mdle-server",
-            "--bin",
-            "mdle-server",
-        ])
-        .arg("--manifest-path")
-        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"))
-        .status()
-        .expect("run cargo build");
-    assert!(status.success(), "cargo build of mdle-server failed");
-    let exe = std::env::current_exe().expect("current exe");
-    // target/release/deps/service-… → target/release/mdle-server
-    let dir = exe.parent().and_then(|d| d.parent()).expect("target dir");
-    dir.join(format!("mdle-server{}", std::env::consts::EXE_SUFFIX))
 }
 
 async fn start_server(url: &str, in_process: bool) -> (Server, String) {

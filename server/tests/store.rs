@@ -423,3 +423,55 @@ async fn an_idempotency_key_is_unique_across_stores() {
         cleanup(&url);
     }
 }
+
+/// An entry stored before near-duplicate groups existed (no structure) gets
+/// its structure when the store opens, and then groups like a new one.
+#[tokio::test]
+async fn entries_of_an_older_bank_get_their_structure_at_open() {
+    for url in databases(true) {
+        let a = key(1.0, 2.0);
+        let store = Store::connect(&url).await.unwrap();
+        let (m, _) = store.insert_mission(&doc("m"), None).await.unwrap();
+        let id = store
+            .apply_decisions(m.id, &[decision(&a, 2.0, 3.0)])
+            .await
+            .unwrap()[0]
+            .entry_id
+            .unwrap();
+        store.close().await;
+        // The bank as an older version left it: no structures.
+        let clear = "UPDATE bank_entries SET structure = NULL";
+        let read = "SELECT structure FROM bank_entries";
+        if url.starts_with("sqlite:") {
+            let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
+            sqlx::query(clear).execute(&pool).await.unwrap();
+            pool.close().await;
+        } else {
+            let pool = sqlx::PgPool::connect(&url).await.unwrap();
+            sqlx::query(clear).execute(&pool).await.unwrap();
+            pool.close().await;
+        }
+        let store = Store::connect(&url).await.unwrap();
+        let s: Option<String> = if url.starts_with("sqlite:") {
+            let pool = sqlx::SqlitePool::connect(&url).await.unwrap();
+            sqlx::query_scalar(read).fetch_one(&pool).await.unwrap()
+        } else {
+            let pool = sqlx::PgPool::connect(&url).await.unwrap();
+            sqlx::query_scalar(read).fetch_one(&pool).await.unwrap()
+        };
+        assert_eq!(s.as_deref(), Some(structure_of(&a).as_str()), "{url}");
+        let applied = store
+            .apply_decisions(m.id, &[decision(&key(2.0, 1.02), 2.04, 2.02)])
+            .await
+            .unwrap();
+        assert_eq!(
+            (applied[0].reason, applied[0].entry_id),
+            (DecisionReason::NearDuplicate, Some(id)),
+            "{url}"
+        );
+        let e = store.bank_entry(id).await.unwrap();
+        assert_eq!((e.times_seen, e.effect.dx), (2, 2.04), "{url}");
+        store.close().await;
+        cleanup(&url);
+    }
+}

@@ -91,103 +91,12 @@ pub(super) async fn connect(url: &str) -> Result<sql::Backend> {
 #[cfg(test)]
 mod tests {
     use super::sql::near_box_sql;
-    use crate::engine::bank::{structure_of, Candidate, Decision};
     use crate::store::rows::heading_intervals;
     use crate::store::Store;
-    use mdle_wire::doc::{BankBody, DecisionReason, Effect, EntryKind, MissionDoc, Performance};
 
     /// The SQLite backend of a store opened on a SQLite URL.
     fn sqlite(store: &Store) -> &super::sql::Backend {
         store.sqlite().expect("a SQLite store")
-    }
-
-    fn decision(key: &str, dx: f64, theta: f64) -> Decision {
-        Decision {
-            kind: EntryKind::Behavior,
-            name: "east".into(),
-            path: vec![0, 0],
-            reason: DecisionReason::Promoted,
-            message: String::new(),
-            candidate: Some(Candidate {
-                key: key.into(),
-                structure: structure_of(key),
-                group: [0.1, 0.05],
-                body: BankBody {
-                    atoms: vec![],
-                    behavior: None,
-                    partial_plan: None,
-                    start_readings: None,
-                },
-                performance: Performance {
-                    theta,
-                    ..Default::default()
-                },
-                effect: Effect {
-                    dx,
-                    dy: 0.0,
-                    dtheta: 0.0,
-                },
-                interrupts: Default::default(),
-                start_state: vec![0.0, 0.0],
-                start_time: 0.0,
-                end_state: vec![dx, 0.0],
-                model: "point2d".into(),
-            }),
-        }
-    }
-
-    /// An entry stored before near-duplicate groups (no structure) gets its
-    /// structure when the store opens, and then groups like a new one.
-    #[tokio::test]
-    async fn entries_of_an_older_bank_get_their_structure_at_open() {
-        let path = std::env::temp_dir().join(format!(
-            "mdle-store-backfill-{}-{}.db",
-            std::process::id(),
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .unwrap()
-                .as_nanos()
-        ));
-        let url = format!("sqlite://{}", path.display());
-        let doc: MissionDoc = serde_json::from_value(serde_json::json!({
-            "name": "m", "robot": {"model": "point2d"}, "start": [0, 0],
-            "alphabet": {"name": "a", "model": "point2d", "atoms": [{"name": "east", "u": [1, 0], "t": 1}]},
-            "plan": [{"name": "p", "behaviors": [{"atom": "east"}]}]
-        }))
-        .unwrap();
-        let a = "behavior|point2d|xi=true|east#0123456789abcdef(1.000000000e0,0;2.000000000e0)";
-        let b = "behavior|point2d|xi=true|east#0123456789abcdef(2.000000000e0,0;1.020000000e0)";
-        let store = Store::connect(&url).await.unwrap();
-        let (m, _) = store.insert_mission(&doc, None).await.unwrap();
-        store
-            .apply_decisions(m.id, &[decision(a, 2.0, 3.0)])
-            .await
-            .unwrap();
-        sqlx::query("UPDATE bank_entries SET structure = NULL")
-            .execute(&sqlite(&store).writer)
-            .await
-            .unwrap();
-        store.close().await;
-        let store = Store::connect(&url).await.unwrap();
-        let s: Option<String> =
-            sqlx::query_scalar("SELECT structure FROM bank_entries WHERE id = 1")
-                .fetch_one(&sqlite(&store).reader)
-                .await
-                .unwrap();
-        assert_eq!(s.as_deref(), Some(structure_of(a).as_str()));
-        let applied = store
-            .apply_decisions(m.id, &[decision(b, 2.04, 2.02)])
-            .await
-            .unwrap();
-        assert_eq!(applied[0].reason, DecisionReason::NearDuplicate);
-        assert_eq!(applied[0].entry_id, Some(1));
-        let e = store.bank_entry(1).await.unwrap();
-        assert_eq!((e.times_seen, e.key.as_str()), (2, b));
-        assert_eq!(e.effect.dx, 2.04);
-        store.close().await;
-        for suffix in ["", "-wal", "-shm"] {
-            let _ = std::fs::remove_file(format!("{}{suffix}", path.display()));
-        }
     }
 
     /// The heading intervals cover exactly the headings within `half` of the
