@@ -840,6 +840,8 @@ impl Runner {
                         tracing::info!(mission = id, tries, "mission end stored after retries");
                     }
                     let status = finish.status;
+                    // Ended: no longer this replica's to renew or to stop.
+                    live.running.store(false, Ordering::Relaxed);
                     let _ = live.events.send(LiveMsg::Status(status));
                     self.relay(Relay::Status {
                         r: self.replica.to_string(),
