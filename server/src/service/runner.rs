@@ -654,10 +654,6 @@ impl Runner {
             };
             if !self.is_shutting_down() {
                 self.remove(id);
-                self.relay(Relay::Finished {
-                    r: self.replica.to_string(),
-                    m: id,
-                });
             }
         }
     }
@@ -847,6 +843,12 @@ impl Runner {
                         r: self.replica.to_string(),
                         m: id,
                         status,
+                    });
+                    // Only the run that stored the end says so: one that lost
+                    // its lease leaves the watchers to the run replacing it.
+                    self.relay(Relay::Finished {
+                        r: self.replica.to_string(),
+                        m: id,
                     });
                     tracing::debug!(mission = id, status = status.as_str(), "mission ended");
                     return Ok(());
