@@ -38,7 +38,8 @@
 //!
 //! `--verbose` prints every field; `--dump CLASS:K` prints field K's mission
 //! document and exits; `--inspect CLASS:K` runs field K alone, prints its
-//! partial plans and draws it as `inspect.svg` under `--svg-dir`. The
+//! partial plans and draws it as `inspect.svg` under `--svg-dir`;
+//! `--mission FILE` does the same for a mission document. The
 //! environment variable `PNMR_MAX_PLANS` overrides the planner's
 //! `max_partial_plans` (default 600) in every mission.
 
@@ -626,8 +627,52 @@ struct Case {
     execution: Execution,
 }
 
+/// Runs one mission alone, prints its partial plans and draws it as
+/// `inspect.svg` under `svg_dir`.
+fn inspect_doc(doc: &MissionDoc, svg_dir: &str) {
+    let r = run(doc, None);
+    println!("{:?} {:?} len {:.1}", r.outcome, r.message, r.distance);
+    for i in &r
+        .execution
+        .planner
+        .as_ref()
+        .expect("report")
+        .partial_plans_info
+    {
+        println!(
+            "p{} {:?} {:?} [{:.2},{:.2},{:.2}] -> [{:.2},{:.2},{:.2}] {:?} {:?} side {:?} f {:?} f_s {:?} cp {:?}",
+            i.p,
+            i.mode,
+            i.chosen,
+            i.start[0],
+            i.start[1],
+            i.start[2],
+            i.end[0],
+            i.end[1],
+            i.end[2],
+            i.reason,
+            i.level,
+            i.side,
+            i.f.map(|f| (f * 100.0).round() / 100.0),
+            i.f_s,
+            i.control_point
+        );
+    }
+    let m = document::prepare(doc, &Resolved::default()).expect("valid mission");
+    let svg = mdle_engine::svg::render(&m.world_doc, &r.execution, m.doc.goal.as_ref());
+    let _ = std::fs::write(format!("{svg_dir}/inspect.svg"), svg);
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(path) = arg(&args, "--mission") {
+        let text = std::fs::read_to_string(&path).expect("a mission file");
+        let doc: MissionDoc = serde_json::from_str(&text).expect("a mission document");
+        let svg_dir = arg(&args, "--svg-dir").unwrap_or_else(|| "target/pnmr-bench".into());
+        let _ = std::fs::create_dir_all(&svg_dir);
+        inspect_doc(&doc, &svg_dir);
+        return;
+    }
     let seed: u64 = arg(&args, "--seed")
         .and_then(|v| v.parse().ok())
         .unwrap_or(1);
@@ -683,26 +728,8 @@ fn main() {
                     k += 1;
                     continue;
                 }
-                let r = run(&doc, None);
-                println!(
-                    "{:?} {:?} len {:.1} oracle {shortest:.1}",
-                    r.outcome, r.message, r.distance
-                );
-                for i in &r
-                    .execution
-                    .planner
-                    .as_ref()
-                    .expect("report")
-                    .partial_plans_info
-                {
-                    println!(
-                        "p{} {:?} {:?} [{:.2},{:.2},{:.2}] -> [{:.2},{:.2},{:.2}] {:?} {:?} side {:?} cp {:?}",
-                        i.p, i.mode, i.chosen, i.start[0], i.start[1], i.start[2], i.end[0], i.end[1], i.end[2], i.reason, i.level, i.side, i.control_point
-                    );
-                }
-                let m = document::prepare(&doc, &Resolved::default()).expect("valid mission");
-                let svg = mdle_engine::svg::render(&m.world_doc, &r.execution, m.doc.goal.as_ref());
-                let _ = std::fs::write(format!("{svg_dir}/inspect.svg"), svg);
+                print!("oracle {shortest:.1}: ");
+                inspect_doc(&doc, &svg_dir);
                 return;
             }
             let r1 = run(&doc, None);
