@@ -321,8 +321,22 @@ impl Planner<'_> {
                 }
             }
             let extra = self.map_near(x, d_w + step + self.prm.clearance());
-            let Some(t) = trace::next_point(&scan, side, d_w, step, self.prm.clearance(), &extra)
-            else {
+            // A gap narrower than twice the offset (a wall's end near another
+            // boundary) blocks the step at d_w: pass it at the tight offset.
+            let tight = self.prm.tight_offset();
+            // At the tight offset, after a step that ξ_nc cut where it began
+            // (round a corner the rays did not read exactly, the corner lies
+            // within radius + ε of the move's line), the next one keeps a
+            // quarter unit more.
+            let d_now = if d_w <= tight {
+                d_w + 0.25 * stuck as f64
+            } else {
+                d_w
+            };
+            let c = self.prm.clearance();
+            let Some(t) = trace::next_point(&scan, side, d_now, step, c, &extra).or_else(|| {
+                (d_w > tight).then(|| trace::next_point(&scan, side, tight, step, c, &extra))?
+            }) else {
                 return TraceEnd::Blocked;
             };
             let field = Field::at(&scan, self.goal, self.charges());
@@ -370,25 +384,39 @@ impl Planner<'_> {
 
     /// Remark 6.5.2: runs the reversals of partial plans `from..` (latest
     /// first), which brings the robot back to `start`; a last exact
-    /// turn-move-turn corrects any residual left by an interrupt.
+    /// turn-move-turn corrects any residual left by an interrupt. The
+    /// reversals of up to [`RETRACE_CHUNK`] partial plans run as one partial
+    /// plan (the same atoms in the same reverse order, each still guarded by
+    /// its ξ_nc), so that retracing a long trace does not spend the bound of
+    /// partial plans the trace itself already counted.
     pub(super) fn retrace(&mut self, sim: &mut Ksm, from: usize, start: (f64, f64, f64)) -> bool {
         let to = self.plans.len();
-        for p in (from..to).rev() {
+        let mut p = to;
+        for _ in 0..to.saturating_sub(from) {
+            if p <= from {
+                break;
+            }
             if sim.is_over() || self.cap_reached() {
                 return false;
             }
-            let Some(steps) = reversal(sim, p) else {
-                self.gave_up = Some(format!(
-                    "partial plan {p} has no reversal in the PNMR alphabet"
-                ));
-                return false;
-            };
+            let lo = p.saturating_sub(RETRACE_CHUNK).max(from);
+            let mut steps = Vec::new();
+            for q in (lo..p).rev() {
+                let Some(rev) = reversal(sim, q) else {
+                    self.gave_up = Some(format!(
+                        "partial plan {q} has no reversal in the PNMR alphabet"
+                    ));
+                    return false;
+                };
+                steps.extend(rev);
+            }
+            p = lo;
             if steps.is_empty() {
                 continue;
             }
             let planned = theta(&steps, self.prm.tau);
             let info = PartialPlanInfo {
-                retraces: Some(p),
+                retraces: Some(lo),
                 planned_theta: Some(planned),
                 ..Default::default()
             };

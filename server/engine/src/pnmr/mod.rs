@@ -17,9 +17,10 @@
 //!    ξ_nc reads the ring's forward rays (a swept-corridor test, see
 //!    [`alphabet::Ring::xi_nc`]) and, when the robot has one, a proximity
 //!    sensor. A thin wall met edge-on between two rays stays in a blind spot
-//!    of the ring (the paper's footnote 7), so a free step's move is preceded,
-//!    in its partial plan, by a sweep of the rays over those wedges, under a
-//!    ξ^p that certifies the corridor the move sweeps (`Planner::corridor_xi`).
+//!    of the ring (the paper's footnote 7), so the move of a free or trace
+//!    step is preceded, in its partial plan, by a sweep of the rays over
+//!    those wedges, under a ξ^p that certifies the corridor the move sweeps
+//!    (`Planner::corridor_xi`).
 //!
 //! When the disk falls below the **critical radius** (or the field makes no
 //! progress), the robot traces the boundary ([`trace`], §6.5.2): the heuristic
@@ -85,6 +86,8 @@ pub const STALL_STEPS: usize = 4;
 /// Most partial plans run for one move whose sweep finds its corridor
 /// occupied (each after the first with a shorter move).
 pub const MAX_SWEEPS: usize = 3;
+/// Most partial plans whose reversals one retracing partial plan runs.
+pub const RETRACE_CHUNK: usize = 16;
 /// Shortest move worth a sweep, m.
 pub const MIN_MOVE: f64 = 0.05;
 
@@ -349,8 +352,9 @@ impl Planner<'_> {
     // ----- execution ---------------------------------------------------------
 
     /// Builds partial plan p from `steps` and runs it; records it for the report.
-    /// Outside retracing (which runs paths known free), the word's first
-    /// forward σ_move is preceded by a sweep of the rays over its corridor and
+    /// In free and trace steps (retracing runs paths known free), the word's
+    /// first forward σ_move is preceded by a sweep of the rays over its
+    /// corridor ([`Planner::sweep_to`]) and
     /// the partial plan's ξ^p certifies that corridor ([`Planner::corridor_xi`]);
     /// a sweep that finds a point in it is run again for a move cut short of
     /// that point (at most [`MAX_SWEEPS`] times, each shorter).
@@ -362,50 +366,40 @@ impl Planner<'_> {
         info: PartialPlanInfo,
     ) -> Option<PartialPlanEnd> {
         let first = steps.iter().position(|s| s.atom == alphabet::MOVE);
-        // Free steps and the leave move of a trace head into space not yet
-        // read closely; the trace steps themselves follow a boundary read.
-        let leave = info.chosen.as_deref() == Some("leave");
-        let Some(i) = first.filter(|_| mode == PlanMode::Free || leave) else {
+        // Free steps, the steps along a traced boundary and the leave move of
+        // a trace head into space the rays' blind wedges may hide; the trace
+        // again at the tight offset follows the loop already traced.
+        let tight = self.offset <= self.prm.tight_offset();
+        let swept = mode == PlanMode::Free || (mode == PlanMode::Trace && !tight);
+        let Some(i) = first.filter(|_| swept) else {
             return self.exec_word(sim, steps, mode, info, None);
         };
         let pose = sim.pose();
         let h = predict(pose, &steps[..i]).2;
         let v = steps[i].alpha[0];
         let mut length = v * steps[i].beta;
-        let half = 0.5 * std::f64::consts::TAU / self.ring.count as f64;
-        let w = self.sweep_rate(sim);
-        let mut head: Vec<Step> = steps[..i].to_vec();
         let mut info = info;
+        let mut th = pose.2;
         let mut tries = 0;
         loop {
             tries += 1;
-            let mut word = head.clone();
-            word.extend([
-                Step::turn(half, w),
-                Step::turn(-2.0 * half, w),
-                Step::turn(half, w),
-            ]);
+            let mut word = self.sweep_to(th, h, sim);
             word.push(Step::forward(length, v));
             word.extend(steps[i + 1..].iter().cloned());
             let xi = self.corridor_xi((pose.0, pose.1), h, length);
             let e = self.exec_word(sim, &word, mode, info.clone(), Some(xi))?;
-            let (x, y, th) = sim.pose();
+            let (x, y, now) = sim.pose();
+            th = now;
             let moved = (x - pose.0).hypot(y - pose.1) > 1e-9;
             if e.mission_over || e.reason != Reason::Interrupt || moved || e.level != Some(2) {
                 return Some(e);
             }
             // The sweep found a point in the corridor: the robot faces it.
             self.scan(sim);
-            length = length.min(self.corridor_free(sim, h));
+            length = length.min(self.corridor_free(sim, h, length));
             if length < MIN_MOVE || tries >= MAX_SWEEPS {
                 return Some(e);
             }
-            let back = wrap(h - th);
-            head = if back.abs() > 1e-12 {
-                vec![Step::turn(back, self.prm.v_max)]
-            } else {
-                Vec::new()
-            };
             info = PartialPlanInfo {
                 chosen: Some("move (cut by the sweep)".into()),
                 ..info
@@ -413,27 +407,46 @@ impl Planner<'_> {
         }
     }
 
+    /// The turns of a sweep from heading `th` to the move's heading h: fast
+    /// to h ∓ δ/2, slowly across δ (the ray spacing) to h ± δ/2, fast back to
+    /// h, the sign that of the turn (a disk turning in place comes nowhere
+    /// near anything). Every ray covers the wedge it shares with a
+    /// neighbour, so every direction passes under some ray.
+    fn sweep_to(&self, th: f64, h: f64, sim: &Ksm) -> Vec<Step> {
+        let half = 0.5 * std::f64::consts::TAU / self.ring.count as f64;
+        let psi = wrap(h - th);
+        let s = if psi < 0.0 { -1.0 } else { 1.0 };
+        let fast = self.prm.v_max;
+        let mut word = Vec::new();
+        let lead = psi - s * half;
+        if lead.abs() > 1e-12 {
+            word.push(Step::turn(lead, fast));
+        }
+        word.push(Step::turn(2.0 * s * half, self.sweep_rate(sim)));
+        word.push(Step::turn(-s * half, fast));
+        word
+    }
+
     /// Turn rate of the sweep: slow enough that the rays' directions advance by
-    /// at most 0.3° per integration step, so that a thin wall met edge-on
+    /// at most 0.15° per integration step, so that a thin wall met edge-on
     /// (subtending well under a degree) is read by some sample.
     fn sweep_rate(&self, sim: &Ksm) -> f64 {
-        (0.005 / sim.mission().dt.max(1e-6)).min(self.prm.v_max)
+        (0.0025 / sim.mission().dt.max(1e-6)).min(self.prm.v_max)
     }
 
     /// ξ^p of a partial plan whose move of `length` leaves `from` along the
-    /// heading h, preceded by a sweep: in place, turn by +δ/2, −δ, +δ/2 (δ the
-    /// ray spacing; a disk turning in place sweeps nothing), so that every
+    /// heading h, preceded by a sweep across h ± δ/2 (δ the ray spacing;
+    /// a disk turning in place sweeps nothing), so that every
     /// direction ahead passes under some ray, the blind wedges between rays
     /// included (the paper's footnote 7: a thin wall edge-on between two
     /// rays). It is eq. (11) for the region the move sweeps, fixed in the
     /// world: it falls when a ray k (reading d at world angle θ + φ_k) reads a
-    /// point (x + d cos, y + d sin) less than radius + ε beside the line from
-    /// `from` along h and between `from` and `length + radius + ε/2` ahead of
-    /// it. A partial plan that gets past its sweep has its corridor certified
+    /// point (x + d cos, y + d sin) ahead of `from` and less than radius + ε
+    /// from the segment of the move (the region the disk sweeps, widened by
+    /// ε). A partial plan that gets past its sweep has its corridor certified
     /// free, and the guard holds on during the move.
     fn corridor_xi(&self, from: (f64, f64), h: f64, length: f64) -> String {
         let c = self.prm.clearance();
-        let far = length + self.prm.radius + 0.5 * self.prm.epsilon;
         let reach = self.ring.max_range - 1e-6;
         let (sh, ch) = h.sin_cos();
         // In the frame of the move: ahead = (x − x0) cos h + (y − y0) sin h +
@@ -442,28 +455,27 @@ impl Planner<'_> {
         let a0 = from.0 * ch + from.1 * sh;
         let s0 = from.1 * ch - from.0 * sh;
         // Only rays that can look ahead during the sweep (|φ_k| < 90° + δ/2)
-        // can read a point of the corridor; `ahead` is tested as
-        // |ahead − far/2| ≥ far/2 (outside 0 < ahead < far), which keeps the
-        // expression within the contract's length.
+        // can read a point of the corridor.
         let half = 0.5 * std::f64::consts::TAU / self.ring.count as f64;
-        let m = 0.5 * far;
         (0..self.ring.count)
             .filter(|&k| wrap(self.ring.angle(k)).abs() < std::f64::consts::FRAC_PI_2 + half)
             .map(|k| {
                 let r = &self.ring.rays[k];
                 let b = wrap(self.ring.angle(k) - h);
-                let ahead = format!("x*{ch:.6}+y*{sh:.6}-{:.6}+{r}*cos(theta+{b:.6})", a0 + m);
+                let ahead = format!("x*{ch:.6}+y*{sh:.6}-{a0:.6}+{r}*cos(theta+{b:.6})");
                 let side = format!("y*{ch:.6}-x*{sh:.6}-{s0:.6}+{r}*sin(theta+{b:.6})");
-                format!("({r}>={reach:.5}||abs({side})>={c:.5}||abs({ahead})>={m:.6})")
+                format!(
+                    "({r}>={reach:.5}||{ahead}<=0||hypot(max({ahead}-{length:.6},0),{side})>={c:.5})"
+                )
             })
             .collect::<Vec<_>>()
             .join(" && ")
     }
 
     /// The longest move along h whose corridor ends a clearance short of every
-    /// point the rays read now in it (after an interrupted sweep the robot
-    /// faces one).
-    fn corridor_free(&self, sim: &Ksm, h: f64) -> f64 {
+    /// point the rays read now in the corridor of a move of `length` (after
+    /// an interrupted sweep the robot faces one).
+    fn corridor_free(&self, sim: &Ksm, h: f64, length: f64) -> f64 {
         let scan = Scan::read(sim, &self.ring);
         let c = self.prm.clearance();
         let (s, co) = h.sin_cos();
@@ -472,10 +484,15 @@ impl Planner<'_> {
             let q = p - scan.at();
             let ahead = q.x * co + q.y * s;
             let side = -q.x * s + q.y * co;
-            if side.abs() < c && ahead > 0.0 {
+            if ahead > 0.0 && (ahead - length).max(0.0).hypot(side) < c {
                 // A boundary through that point may cross the corridor
-                // slanted, nearer at its side: stop a clearance short of it.
-                free = free.min(ahead - self.prm.radius - 0.5 * self.prm.epsilon - c);
+                // slanted, nearer at its side (stop a clearance short of it),
+                // or, a thin wall nearly in the line of sight, reach back
+                // toward the robot between the sweep's samples: go at most
+                // half way and sweep again from there, where it subtends twice
+                // the angle.
+                let short = ahead - self.prm.radius - 0.5 * self.prm.epsilon - c;
+                free = free.min(short.min(0.5 * ahead));
             }
         }
         free.max(0.0)

@@ -8,6 +8,10 @@
 use super::super::geometry::Point;
 use super::local::Scan;
 
+/// How much nearer than the rays' nearest hit a world-map point must be to
+/// be traced instead (the map keeps one point per 0.25 m cell).
+const MAP_NEARER: f64 = 0.1;
+
 /// The side the traced boundary is kept on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
@@ -159,7 +163,9 @@ pub fn next_point(
     let x = scan.at();
     let hits: Vec<(usize, Point)> = scan.hits().collect();
     // The nearest boundary point, from the rays or from the world map (a thin
-    // wall's end seen edge-on slips between the rays).
+    // wall's end seen edge-on slips between the rays). A map point only a
+    // little nearer than the rays' nearest hit is the same boundary: the hit,
+    // with its neighbours, gives the boundary's tangent.
     let from_map = extra
         .iter()
         .map(|q| (usize::MAX, *q))
@@ -169,7 +175,7 @@ pub fn next_point(
         .copied()
         .min_by(|a, b| (a.1 - x).norm().total_cmp(&(b.1 - x).norm()));
     let (k, p) = match (from_scan, from_map) {
-        (Some(a), Some(b)) if (b.1 - x).norm() < (a.1 - x).norm() - 1e-9 => b,
+        (Some(a), Some(b)) if (b.1 - x).norm() < (a.1 - x).norm() - MAP_NEARER => b,
         (Some(a), _) => a,
         (None, Some(b)) => b,
         (None, None) => return None,
