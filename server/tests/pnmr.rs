@@ -534,3 +534,51 @@ fn thin_walls_met_edge_on_are_not_touched() {
         assert_no_collision(&m2, &ex2);
     }
 }
+
+/// A benchmark field (seed 1 of `pnmr_bench`, thin-walls, field 67 of 120)
+/// where a step along a traced boundary ran into a second thin wall met
+/// nearly edge-on: the trace followed the wall from (14.4, 8.8) to
+/// (24.0, 12.5) on its right, and the wall from (18.2, 12.2), converging on
+/// it, lay within 7° of the step's heading, between ray 0 and ray 15 of the
+/// ring. Trace steps are swept now: the step's partial plan carries the
+/// corridor ξ^p, and the robot reaches its goal without touching it.
+#[test]
+fn a_thin_wall_met_edge_on_during_a_trace_is_found_by_the_sweep() {
+    let walls = json!([
+        {"type": "segment", "from": [0.0, 0.0], "to": [60.0, 0.0]},
+        {"type": "segment", "from": [60.0, 0.0], "to": [60.0, 30.0]},
+        {"type": "segment", "from": [60.0, 30.0], "to": [0.0, 30.0]},
+        {"type": "segment", "from": [0.0, 30.0], "to": [0.0, 0.0]},
+        {"type": "segment", "from": [32.77834374837717, 10.989470409871632], "to": [44.800850149059784, 10.606139746658915]},
+        {"type": "segment", "from": [18.23966877445089, 12.219584282327649], "to": [29.24405090876821, 15.761884319089578]},
+        {"type": "segment", "from": [38.70514202534807, 10.975283295561914], "to": [46.15185834948879, 10.718983966646258]},
+        {"type": "segment", "from": [14.35930652161171, 8.812109040529496], "to": [24.004627587404226, 12.470671382011204]},
+        {"type": "polygon", "points": [[31.726713667467354, 21.53284833485619], [33.937778163319145, 21.94027581124775], [33.73121364740772, 23.061278919039154], [31.520149151555938, 22.653851442647593]]},
+        {"type": "circle", "center": [20.82991785010193, 18.154721263827575], "radius": 1.5791714281488596},
+        {"type": "circle", "center": [20.352207932014007, 2.869789421206006], "radius": 1.623326881179947}
+    ]);
+    let mut doc = mission(
+        walls,
+        [2.418950852620184, 8.383165829035018, 0.0],
+        [56.541658972102105, 15.39611351300212],
+        json!({"sensor": "sonar", "v_max": 2}),
+    );
+    doc.robot.sensors = vec![serde_json::from_value(
+        json!({"name": "sonar", "type": "ring", "count": 16, "max_range": 6}),
+    )
+    .unwrap()];
+    doc.dt = 0.02;
+    doc.max_time = 6000.0;
+    let (m, ex) = run(&doc, &Resolved::default());
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
+    assert_no_collision(&m, &ex);
+    let rep = report(&ex);
+    let plans = rep["partial_plans"].as_array().unwrap();
+    let swept_traces = infos(&ex)
+        .iter()
+        .filter(|i| i["mode"] == "trace" && i["chosen"] != "leave")
+        .filter(|i| plans[i["p"].as_u64().unwrap() as usize]["xi"].is_string())
+        .count();
+    assert!(swept_traces > 0, "trace steps carry the sweep's ξ^p");
+    assert_report_validates(&m, &ex);
+}
