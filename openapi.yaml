@@ -3263,7 +3263,7 @@ components:
               message: internal server error
               details: null
     Unavailable:
-      description: Mission queue full, server overloaded or shutting down, or the request timed out.
+      description: Mission queue full, server overloaded or shutting down, the request timed out, or the database does not answer (`database_unavailable`).
       content:
         application/json:
           schema:

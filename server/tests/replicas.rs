@@ -409,3 +409,86 @@ async fn three_replicas_share_one_queue_and_one_bank() {
 
     db.close().await;
 }
+
+/// A PostgreSQL server that goes away under a running replica: `/healthz`
+/// and a submission answer 503 `database_unavailable` (nothing is accepted
+/// that is not stored), and once the server is back the replica serves and
+/// runs missions again without a restart. Uses a cluster of its own
+/// (`.ci/postgres.sh`), since it stops it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_replica_says_when_its_database_is_gone_and_recovers() {
+    if server().is_none() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("mdle-pg-down-{}", std::process::id()));
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../.ci/postgres.sh");
+    let out = Command::new("bash").arg(script).arg(&dir).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let cluster = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .last()
+        .unwrap()
+        .to_string();
+    let url = cluster.replace("/postgres", "/down");
+    let pg = |what: &str| {
+        let s = Command::new("bash").arg(dir.join(what)).output().unwrap();
+        assert!(
+            s.status.success(),
+            "{what}: {}",
+            String::from_utf8_lossy(&s.stderr)
+        );
+    };
+    let (child, client) = spawn(&url);
+    let mut replica = Replica {
+        child,
+        client,
+        id: String::new(),
+    };
+    let h = until("/healthz", Duration::from_secs(60), || {
+        let c = replica.client.clone();
+        async move { c.health().await.ok() }
+    })
+    .await;
+    replica.id = h.replica;
+    let first = replica
+        .client
+        .submit(&short(1, 0), true, None)
+        .await
+        .unwrap();
+    assert!(matches!(first, mdle_client::client::Submitted::Finished(_)));
+
+    pg("stop.sh");
+    let base = replica.client.base().to_string();
+    let http = reqwest::Client::new();
+    let health = http.get(format!("{base}/healthz")).send().await.unwrap();
+    assert_eq!(health.status().as_u16(), 503);
+    let body: serde_json::Value = health.json().await.unwrap();
+    assert_eq!(body["error"]["code"], "database_unavailable", "{body}");
+    let refused = http
+        .post(format!("{base}/v1/missions"))
+        .json(&short(2, 0))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(refused.status().as_u16(), 503, "{:?}", refused.text().await);
+
+    pg("start.sh");
+    until("/healthz again", Duration::from_secs(60), || {
+        let c = replica.client.clone();
+        async move { c.health().await.ok() }
+    })
+    .await;
+    let again = replica
+        .client
+        .submit(&short(3, 0), true, None)
+        .await
+        .unwrap();
+    assert!(matches!(again, mdle_client::client::Submitted::Finished(_)));
+    drop(replica);
+    pg("stop.sh");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -163,6 +163,11 @@ impl From<StoreError> for ApiError {
                 message: m,
             },
             StoreError::Full => ApiError::StorageFull,
+            StoreError::Unavailable(e) => ApiError::Unavailable {
+                code: "database_unavailable",
+                message: format!("the database does not answer: {e}"),
+                retry_after: 1,
+            },
             StoreError::InvalidCursor => {
                 ApiError::bad_request("invalid_cursor", "cursor is not one this server handed out")
             }

@@ -18,6 +18,10 @@ pub enum StoreError {
     /// The disk (or the database's size limit) is full: nothing was written.
     #[error("database or disk is full")]
     Full,
+    /// The database cannot be reached (connection refused or lost, no
+    /// connection free in time): worth retrying, answered 503.
+    #[error("the database does not answer: {0}")]
+    Unavailable(sqlx::Error),
     /// The database failed (I/O, lock timeout, closed pool...).
     #[error("database error: {0}")]
     Database(sqlx::Error),
@@ -28,10 +32,14 @@ pub enum StoreError {
 
 impl From<sqlx::Error> for StoreError {
     /// `SQLITE_FULL` (13) becomes [`StoreError::Full`], so that callers can
-    /// answer 507 and retry instead of treating it as a bug.
+    /// answer 507 and retry instead of treating it as a bug; a database that
+    /// cannot be reached (a PostgreSQL server down) becomes
+    /// [`StoreError::Unavailable`], answered 503.
     fn from(e: sqlx::Error) -> Self {
         if is_full(&e) {
             StoreError::Full
+        } else if matches!(e, sqlx::Error::Io(_) | sqlx::Error::PoolTimedOut) {
+            StoreError::Unavailable(e)
         } else {
             StoreError::Database(e)
         }

@@ -341,7 +341,10 @@ impl Backend {
     async fn finish_tx(&self, f: &Finish, events: &[Event]) -> Result<Vec<AppliedDecision>> {
         let mut conn = self.writer.acquire().await?;
         let r = Self::finish_on(&mut conn, f, events).await;
-        if matches!(r, Err(StoreError::Database(_) | StoreError::Full)) {
+        if matches!(
+            r,
+            Err(StoreError::Database(_) | StoreError::Full | StoreError::Unavailable(_))
+        ) {
             let _ = conn.close().await;
         }
         r
