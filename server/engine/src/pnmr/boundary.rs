@@ -104,6 +104,31 @@ impl Planner<'_> {
                             return Episode::Left;
                         }
                     }
+                    TraceEnd::Circled(best) => {
+                        // Bug1 on the circled boundary: go round it to its
+                        // point nearest the goal and leave there; when there
+                        // is no room, or it is no nearer than X_init, this
+                        // direction went wrong: retrace, as for f ≥ f_s.
+                        match self.trace_direction(sim, side, (x_init, d_hit, f_s), Some(best)) {
+                            TraceEnd::Leave => return Episode::Left,
+                            TraceEnd::Over => return Episode::Over,
+                            TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
+                            _ => {}
+                        }
+                        let (x, y, _) = sim.pose();
+                        if (self.goal - Point::new(x, y)).norm() < d_hit - 0.25 {
+                            return Episode::Left;
+                        }
+                        if !self.retrace(sim, from, start_pose) {
+                            return if sim.is_over() {
+                                Episode::Over
+                            } else {
+                                Episode::GaveUp(
+                                    self.gave_up.clone().unwrap_or_else(|| self.cap_message()),
+                                )
+                            };
+                        }
+                    }
                     TraceEnd::Exceeded | TraceEnd::Blocked => {
                         if !self.retrace(sim, from, start_pose) {
                             return if sim.is_over() {
@@ -319,6 +344,9 @@ impl Planner<'_> {
                 if went_far && f < 0.75 * step {
                     return TraceEnd::Loop;
                 }
+                if let Some(n) = self.circled(side, step) {
+                    return TraceEnd::Circled(n);
+                }
             }
             let extra = self.map_near(x, d_w + step + self.prm.clearance());
             // A gap narrower than twice the offset (a wall's end near another
@@ -380,6 +408,46 @@ impl Planner<'_> {
             }
         }
         TraceEnd::Exceeded
+    }
+
+    /// Whether the trace, now at the last point of `loop_path`, is back
+    /// within 0.75 `step` of an earlier point (not X_init, tested apart) after
+    /// going more than 2 `step` away from it: it has gone round a boundary.
+    /// Then the number of steps from that earlier point to the loop's point
+    /// nearest the goal (the same number of steps ahead of the robot, which
+    /// goes round the same way). The latest such point: the smallest loop.
+    fn circled(&self, side: Side, step: f64) -> Option<usize> {
+        let path = &self.loop_path;
+        let n = path.len();
+        let x = *path.last()?;
+        // Twice the signed area of the loop j..n: round an obstacle with the
+        // boundary on the left it is positive (counter-clockwise). A way into
+        // a dead end and out again encloses next to nothing.
+        let area2 = |j: usize| -> f64 {
+            (j..n)
+                .map(|i| {
+                    let (a, b) = (path[i], path[if i + 1 < n { i + 1 } else { j }]);
+                    a.x * b.y - b.x * a.y
+                })
+                .sum()
+        };
+        let sign = match side {
+            Side::Left => 1.0,
+            Side::Right => -1.0,
+        };
+        let j = (1..n.saturating_sub(4)).rev().find(|&j| {
+            (path[j] - x).norm() < 0.75 * step
+                && path[j + 1..n - 1]
+                    .iter()
+                    .any(|p| (p - path[j]).norm() > 2.0 * step)
+                && sign * area2(j) > 2.0 * 2.0 * step * step
+        })?;
+        let best = (j..n - 1).min_by(|&a, &b| {
+            (self.goal - path[a])
+                .norm()
+                .total_cmp(&(self.goal - path[b]).norm())
+        })?;
+        Some(best - j)
     }
 
     /// Remark 6.5.2: runs the reversals of partial plans `from..` (latest

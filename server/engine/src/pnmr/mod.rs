@@ -195,6 +195,12 @@ enum TraceEnd {
     Blocked,
     /// Back at X_init after going round: the boundary closes on itself.
     Loop,
+    /// Back at an earlier point of the trace other than X_init, after going
+    /// round: the trace circles a boundary beside the way (a small obstacle
+    /// it latched onto), which would never bring it back to X_init. Carries
+    /// the number of steps from here to the circled loop's point nearest the
+    /// goal.
+    Circled(usize),
     /// The partial plan bound was reached.
     Cap,
 }
