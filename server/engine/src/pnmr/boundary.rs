@@ -344,7 +344,7 @@ impl Planner<'_> {
                 if went_far && f < 0.75 * step {
                     return TraceEnd::Loop;
                 }
-                if let Some(n) = self.circled(side, step) {
+                if let Some(n) = trace::circled(&self.loop_path, self.goal, side, step) {
                     return TraceEnd::Circled(n);
                 }
             }
@@ -408,46 +408,6 @@ impl Planner<'_> {
             }
         }
         TraceEnd::Exceeded
-    }
-
-    /// Whether the trace, now at the last point of `loop_path`, is back
-    /// within 0.75 `step` of an earlier point (not X_init, tested apart) after
-    /// going more than 2 `step` away from it: it has gone round a boundary.
-    /// Then the number of steps from that earlier point to the loop's point
-    /// nearest the goal (the same number of steps ahead of the robot, which
-    /// goes round the same way). The latest such point: the smallest loop.
-    fn circled(&self, side: Side, step: f64) -> Option<usize> {
-        let path = &self.loop_path;
-        let n = path.len();
-        let x = *path.last()?;
-        // Twice the signed area of the loop j..n: round an obstacle with the
-        // boundary on the left it is positive (counter-clockwise). A way into
-        // a dead end and out again encloses next to nothing.
-        let area2 = |j: usize| -> f64 {
-            (j..n)
-                .map(|i| {
-                    let (a, b) = (path[i], path[if i + 1 < n { i + 1 } else { j }]);
-                    a.x * b.y - b.x * a.y
-                })
-                .sum()
-        };
-        let sign = match side {
-            Side::Left => 1.0,
-            Side::Right => -1.0,
-        };
-        let j = (1..n.saturating_sub(4)).rev().find(|&j| {
-            (path[j] - x).norm() < 0.75 * step
-                && path[j + 1..n - 1]
-                    .iter()
-                    .any(|p| (p - path[j]).norm() > 2.0 * step)
-                && sign * area2(j) > 2.0 * 2.0 * step * step
-        })?;
-        let best = (j..n - 1).min_by(|&a, &b| {
-            (self.goal - path[a])
-                .norm()
-                .total_cmp(&(self.goal - path[b]).norm())
-        })?;
-        Some(best - j)
     }
 
     /// Remark 6.5.2: runs the reversals of partial plans `from..` (latest

@@ -15,9 +15,10 @@ const MAP_NEARER: f64 = 0.1;
 /// The side the traced boundary is kept on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
-    /// Boundary on the robot's left (it goes round the obstacle clockwise).
+    /// Boundary on the robot's left (it goes round an obstacle
+    /// counter-clockwise).
     Left,
-    /// Boundary on the robot's right (counter-clockwise).
+    /// Boundary on the robot's right (clockwise).
     Right,
 }
 
@@ -98,6 +99,40 @@ pub fn path_clear(
             let now = segment_distance(e.0, e.1, a);
             segments_distance(a, b, e.0, e.1) >= clearance.min(now - 1e-9)
         })
+}
+
+/// Whether a trace along `path` (the robot's centres, one per step of about
+/// `step`, the last one where it is now) with the boundary on `side` is back
+/// within 0.75 `step` of an earlier point (not the first, X_init, which the
+/// caller tests apart) after going more than 2 `step` away from it, round a
+/// loop that encloses more than 2 `step`² the way `side` implies (boundary
+/// on the left: counter-clockwise): it has gone round a boundary. A way into
+/// a dead end and out again, or a chatter, encloses next to nothing. Then
+/// the number of steps from that earlier point to the loop's point nearest
+/// `goal` (the same number of steps ahead of the robot, which goes round the
+/// same way again). The latest such point: the smallest loop.
+pub fn circled(path: &[Point], goal: Point, side: Side, step: f64) -> Option<usize> {
+    let n = path.len();
+    let x = *path.last()?;
+    // Twice the signed area of the loop j..n (positive counter-clockwise).
+    let area2 = |j: usize| -> f64 {
+        (j..n)
+            .map(|i| {
+                let (a, b) = (path[i], path[if i + 1 < n { i + 1 } else { j }]);
+                a.x * b.y - b.x * a.y
+            })
+            .sum()
+    };
+    let j = (1..n.saturating_sub(4)).rev().find(|&j| {
+        (path[j] - x).norm() < 0.75 * step
+            && path[j + 1..n - 1]
+                .iter()
+                .any(|p| (p - path[j]).norm() > 2.0 * step)
+            && side.sign() * area2(j) > 4.0 * step * step
+    })?;
+    let best =
+        (j..n - 1).min_by(|&a, &b| (goal - path[a]).norm().total_cmp(&(goal - path[b]).norm()))?;
+    Some(best - j)
 }
 
 /// Winding number of the closed polygon `poly` around `q` (0: outside).
@@ -297,6 +332,38 @@ mod tests {
         let wall = [(Point::new(3.0, -2.0), Point::new(3.0, 9.0))];
         let s = scan_of(&wall, (0.0, 0.0, 0.0), 16);
         assert_eq!(first_side(&s, Point::new(10.0, 0.0), 2.0), Side::Left);
+    }
+
+    #[test]
+    fn a_trace_round_a_small_obstacle_beside_the_way_has_circled() {
+        let goal = Point::new(20.0, 10.0);
+        // Two steps along a wall from X_init, then once round a point at
+        // (4, 0) at radius 2 from (2, 0), counter-clockwise (boundary on the
+        // left), in twelve steps of about 1.
+        let mut path = vec![
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(2.0, 0.0),
+        ];
+        for k in 1..=12 {
+            let a = std::f64::consts::PI + TAU * k as f64 / 12.0;
+            path.push(Point::new(4.0 + 2.0 * a.cos(), 2.0 * a.sin()));
+        }
+        // Back at (2, 0): the loop's point nearest the goal is the one at
+        // 30° about (4, 0), 7 steps on from (2, 0).
+        let n = circled(&path, goal, Side::Left, 1.0).expect("circled");
+        assert_eq!(n, 7);
+        // Going round the same loop the other way, with the boundary on the
+        // left, is not a circumnavigation.
+        assert_eq!(circled(&path, goal, Side::Right, 1.0), None);
+        // Half way round, not yet.
+        assert_eq!(circled(&path[..9], goal, Side::Left, 1.0), None);
+        // Into a dead end and out the same way: back near an earlier point,
+        // having gone far, but enclosing nothing.
+        let mut dead: Vec<Point> = (-3..=7).map(|k| Point::new(k as f64, 0.0)).collect();
+        dead.extend((-1..=6).rev().map(|k| Point::new(k as f64, 0.2)));
+        assert_eq!(circled(&dead, goal, Side::Left, 1.0), None);
+        assert_eq!(circled(&dead, goal, Side::Right, 1.0), None);
     }
 
     #[test]
