@@ -104,6 +104,31 @@ impl Planner<'_> {
                             return Episode::Left;
                         }
                     }
+                    TraceEnd::Circled(best) => {
+                        // Bug1 on the circled boundary: go round it to its
+                        // point nearest the goal and leave there; when there
+                        // is no room, or it is no nearer than X_init, this
+                        // direction went wrong: retrace, as for f ≥ f_s.
+                        match self.trace_direction(sim, side, (x_init, d_hit, f_s), Some(best)) {
+                            TraceEnd::Leave => return Episode::Left,
+                            TraceEnd::Over => return Episode::Over,
+                            TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
+                            _ => {}
+                        }
+                        let (x, y, _) = sim.pose();
+                        if (self.goal - Point::new(x, y)).norm() < d_hit - 0.25 {
+                            return Episode::Left;
+                        }
+                        if !self.retrace(sim, from, start_pose) {
+                            return if sim.is_over() {
+                                Episode::Over
+                            } else {
+                                Episode::GaveUp(
+                                    self.gave_up.clone().unwrap_or_else(|| self.cap_message()),
+                                )
+                            };
+                        }
+                    }
                     TraceEnd::Exceeded | TraceEnd::Blocked => {
                         if !self.retrace(sim, from, start_pose) {
                             return if sim.is_over() {
@@ -318,6 +343,9 @@ impl Planner<'_> {
                 }
                 if went_far && f < 0.75 * step {
                     return TraceEnd::Loop;
+                }
+                if let Some(n) = trace::circled(&self.loop_path, self.goal, side, step) {
+                    return TraceEnd::Circled(n);
                 }
             }
             let extra = self.map_near(x, d_w + step + self.prm.clearance());
