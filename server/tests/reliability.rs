@@ -8,6 +8,9 @@
 //! Every wait is bounded; no assertion is on a duration (the suite prints
 //! what it measured). `cargo test -p mdle-server --test reliability -- --nocapture`.
 
+mod common;
+
+use common::free_port;
 use mdle_client::Client;
 use mdle_wire::api::{CancelState, MissionStatus};
 use mdle_wire::doc::MissionDoc;
@@ -23,14 +26,6 @@ struct Server {
     child: Child,
     addr: String,
     log: Arc<Mutex<Vec<String>>>,
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 impl Server {

@@ -9,6 +9,9 @@
 //! set by `.ci/test`, which starts a throwaway cluster); skipped without it
 //! unless `MDLE_REQUIRE_POSTGRES=1`.
 
+mod common;
+
+use common::free_port;
 use futures::StreamExt;
 use mdle_client::client::MissionEvent;
 use mdle_client::Client;
@@ -83,14 +86,6 @@ impl Drop for Replica {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 fn spawn(url: &str) -> (Child, Client) {

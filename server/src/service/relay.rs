@@ -18,49 +18,40 @@ use mdle_wire::api::{MissionStatus, Progress};
 use mdle_wire::doc::Event;
 use serde::{Deserialize, Serialize};
 
-/// One message between replicas; `r` is the sender's replica id, `m` the mission.
+/// One message between replicas: who sends it (`r`, a replica id), about
+/// which mission (`m`), and what.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Relay {
+    /// The sender's replica id.
+    pub r: String,
+    /// The mission.
+    pub m: i64,
+    /// What it says.
+    #[serde(flatten)]
+    pub msg: Msg,
+}
+
+/// What a [`Relay`] says.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(tag = "k", rename_all = "snake_case")]
-pub enum Relay {
+pub enum Msg {
     /// The running replica: the mission's status changed.
-    Status {
-        r: String,
-        m: i64,
-        status: MissionStatus,
-    },
+    Status { status: MissionStatus },
     /// The running replica: simulated time advanced (only while watched).
-    Progress { r: String, m: i64, p: Progress },
+    Progress { p: Progress },
     /// The running replica: node `n` ended (only while watched).
-    Node { r: String, m: i64, n: u64, e: Event },
+    Node { n: u64, e: Event },
     /// The running replica: the mission's end is stored.
-    Finished { r: String, m: i64 },
+    Finished,
     /// A watching replica: send this mission's progress for a while.
-    Watch { r: String, m: i64 },
+    Watch,
     /// Any replica: cancel the mission.
-    Cancel { r: String, m: i64 },
+    Cancel,
     /// Any replica: change the mission's live control interrupt vector.
-    Civ {
-        r: String,
-        m: i64,
-        behavior: String,
-        value: bool,
-    },
+    Civ { behavior: String, value: bool },
 }
 
 impl Relay {
-    /// The sender's replica id.
-    pub fn sender(&self) -> &str {
-        match self {
-            Relay::Status { r, .. }
-            | Relay::Progress { r, .. }
-            | Relay::Node { r, .. }
-            | Relay::Finished { r, .. }
-            | Relay::Watch { r, .. }
-            | Relay::Cancel { r, .. }
-            | Relay::Civ { r, .. } => r,
-        }
-    }
-
     /// The payload, `None` when over PostgreSQL's bound (a huge node event:
     /// the watcher sees a gap in the node numbers, and the stored events
     /// once the mission ends).
@@ -88,26 +79,30 @@ mod tests {
 
     #[test]
     fn messages_round_trip_and_oversized_ones_are_not_sent() {
-        let m = Relay::Civ {
+        let m = Relay {
             r: "a".into(),
             m: 7,
-            behavior: "b".into(),
-            value: false,
+            msg: Msg::Civ {
+                behavior: "b".into(),
+                value: false,
+            },
         };
         let back: Relay = serde_json::from_str(&m.payload().unwrap()).unwrap();
-        assert!(matches!(
-            back,
-            Relay::Civ {
-                m: 7,
-                value: false,
-                ..
-            }
-        ));
-        assert_eq!(back.sender(), "a");
-        let huge = Relay::Status {
+        assert!(matches!(back.msg, Msg::Civ { value: false, .. }));
+        assert_eq!((back.r.as_str(), back.m), ("a", 7));
+        let finished = Relay {
+            r: "a".into(),
+            m: 8,
+            msg: Msg::Finished,
+        };
+        let back: Relay = serde_json::from_str(&finished.payload().unwrap()).unwrap();
+        assert!(matches!(back.msg, Msg::Finished));
+        let huge = Relay {
             r: "x".repeat(9000),
             m: 1,
-            status: MissionStatus::Running,
+            msg: Msg::Status {
+                status: MissionStatus::Running,
+            },
         };
         assert!(huge.payload().is_none());
         assert_ne!(replica_id(), replica_id());

@@ -837,12 +837,13 @@ pub async fn mission_civ(
         // Another replica runs it: the change goes there (its names are
         // checked there; an unknown one changes nothing).
         None if s.runner.is_shared() && row.status()? == MissionStatus::Running => {
-            s.runner.relay(super::relay::Relay::Civ {
-                r: s.runner.replica.to_string(),
-                m: id,
-                behavior: civ.behavior,
-                value: civ.value,
-            });
+            s.runner.relay(
+                id,
+                super::relay::Msg::Civ {
+                    behavior: civ.behavior,
+                    value: civ.value,
+                },
+            );
             Ok((StatusCode::ACCEPTED, Json(row.record()?)).into_response())
         }
         _ => Err(ApiError::Conflict {
@@ -899,10 +900,7 @@ pub(crate) async fn cancel(s: &AppState, id: i64) -> ApiResult<CancelAnswer> {
     // Another replica runs it: recorded (read when it renews its lease) and
     // sent to it at once.
     if s.runner.is_shared() && s.store.request_cancel(id).await? {
-        s.runner.relay(super::relay::Relay::Cancel {
-            r: s.runner.replica.to_string(),
-            m: id,
-        });
+        s.runner.relay(id, super::relay::Msg::Cancel);
         return Ok(answer(
             CancelState::Cancelling,
             "the replica running it stops it; it ends `cancelled`",

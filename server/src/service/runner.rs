@@ -16,7 +16,7 @@
 //! without a live worker (docs/limits.md, "Faults").
 
 use super::observe::Metrics;
-use super::relay::{replica_id, Relay};
+use super::relay::{replica_id, Msg, Relay};
 use super::resolve::{bank_refs, resolve};
 use crate::engine::ksm::{Caps, Control, Observer};
 use crate::engine::mission::{self, RunOptions};
@@ -198,9 +198,14 @@ impl Runner {
 
     /// Queues a live message for the other replicas (dropped when the queue
     /// is full: progress is best-effort, the end is stored).
-    pub fn relay(&self, msg: Relay) {
+    pub fn relay(&self, m: i64, msg: Msg) {
         if self.is_shared() {
-            if let Some(p) = msg.payload() {
+            let relay = Relay {
+                r: self.replica.to_string(),
+                m,
+                msg,
+            };
+            if let Some(p) = relay.payload() {
                 let _ = self.relay_tx.try_send(p);
             }
         }
@@ -292,7 +297,7 @@ impl Runner {
                 };
                 match msg {
                     Ok(payload) => match serde_json::from_str::<Relay>(&payload) {
-                        Ok(m) if m.sender() != &*self.replica => self.on_relay(m),
+                        Ok(m) if m.r != *self.replica => self.on_relay(m),
                         Ok(_) => {}
                         Err(e) => tracing::debug!(error = %e, "unreadable live message"),
                     },
@@ -306,43 +311,44 @@ impl Runner {
     }
 
     /// Acts on one message of another replica.
-    fn on_relay(&self, msg: Relay) {
+    fn on_relay(&self, Relay { m, msg, .. }: Relay) {
         let here = |m: i64| self.live(m).filter(|l| l.running.load(Ordering::Relaxed));
         let mirror = |m: i64| self.live(m).filter(|l| l.remote.load(Ordering::Relaxed));
         match msg {
-            Relay::Status { m, status, .. } => {
+            Msg::Status { status } => {
                 if let Some(l) = mirror(m) {
                     let _ = l.events.send(LiveMsg::Status(status));
                 }
             }
-            Relay::Progress { m, p, .. } => {
+            Msg::Progress { p } => {
                 if let Some(l) = mirror(m) {
                     let _ = l.events.send(LiveMsg::Progress(p));
                 }
             }
-            Relay::Node { m, n, e, .. } => {
+            Msg::Node { n, e } => {
                 if let Some(l) = mirror(m) {
                     let e = Arc::new(e);
                     push_backlog(&l, n, e.clone());
                     let _ = l.events.send(LiveMsg::Node(n, e));
                 }
             }
-            Relay::Finished { m, .. } => {
+            Msg::Finished => {
                 if mirror(m).is_some() {
                     self.remove(m);
                 }
             }
-            Relay::Watch { m, .. } => {
+            Msg::Watch => {
                 if let Some(l) = here(m) {
                     let first = !l.watched();
                     l.watched_until
                         .store(epoch_ms() + WATCH.as_millis() as u64, Ordering::Relaxed);
                     if first {
-                        self.relay(Relay::Status {
-                            r: self.replica.to_string(),
+                        self.relay(
                             m,
-                            status: MissionStatus::Running,
-                        });
+                            Msg::Status {
+                                status: MissionStatus::Running,
+                            },
+                        );
                         let backlog: Vec<(u64, Arc<Event>)> = l
                             .backlog
                             .lock()
@@ -351,24 +357,17 @@ impl Runner {
                             .cloned()
                             .collect();
                         for (n, e) in backlog {
-                            self.relay(Relay::Node {
-                                r: self.replica.to_string(),
-                                m,
-                                n,
-                                e: (*e).clone(),
-                            });
+                            self.relay(m, Msg::Node { n, e: (*e).clone() });
                         }
                     }
                 }
             }
-            Relay::Cancel { m, .. } => {
+            Msg::Cancel => {
                 if let Some(l) = here(m) {
                     l.control.cancel();
                 }
             }
-            Relay::Civ {
-                m, behavior, value, ..
-            } => {
+            Msg::Civ { behavior, value } => {
                 if let Some(l) = here(m) {
                     l.control.set_civ(&behavior, value);
                 }
@@ -413,10 +412,7 @@ impl Runner {
         let mut stop = self.shutdown.subscribe();
         // Bounded by the mission's own bounds: it ends, or nobody follows.
         loop {
-            self.relay(Relay::Watch {
-                r: self.replica.to_string(),
-                m: id,
-            });
+            self.relay(id, Msg::Watch);
             tokio::select! {
                 _ = tokio::time::sleep(WATCH / 3) => {}
                 _ = stop.wait_for(|s| *s) => return,
@@ -611,10 +607,7 @@ impl Runner {
                     Ok((row, abandoned)) => {
                         for a in abandoned {
                             tracing::warn!(mission = a, "the replica running the mission stopped: ended (cancelled if asked, else failed after {MAX_ATTEMPTS} starts)");
-                            self.relay(Relay::Finished {
-                                r: self.replica.to_string(),
-                                m: a,
-                            });
+                            self.relay(a, Msg::Finished);
                         }
                         match row {
                             Some(row) => Ok((row.id, Some(row))),
@@ -668,21 +661,15 @@ impl Runner {
         live.remote.store(false, Ordering::Relaxed);
         live.running.store(true, Ordering::Relaxed);
         let _ = live.events.send(LiveMsg::Status(MissionStatus::Running));
-        self.relay(Relay::Status {
-            r: self.replica.to_string(),
-            m: id,
-            status: MissionStatus::Running,
-        });
-        let failed = |message: String| Finish {
+        self.relay(
             id,
-            status: MissionStatus::Failed,
-            outcome: Some(Outcome::Error),
-            message: Some(message),
-            execution: None,
-            decisions: Vec::new(),
-            world_memory: None,
-            bank_used: Vec::new(),
-            owner: Some(self.replica.to_string()),
+            Msg::Status {
+                status: MissionStatus::Running,
+            },
+        );
+        let failed = |message: String| {
+            let owner = Some(self.replica.to_string());
+            Finish::without_result(id, MissionStatus::Failed, Outcome::Error, message, owner)
         };
         let doc = match row.doc() {
             Ok(d) => d,
@@ -817,17 +804,13 @@ impl Runner {
             // A cancel asked while the end could not be stored wins over it.
             if tries > 0 && !cancelled && live.control.is_cancelled() {
                 cancelled = true;
-                finish = Finish {
-                    status: MissionStatus::Cancelled,
-                    outcome: Some(Outcome::Cancelled),
-                    message: Some("cancelled while its end could not be stored".into()),
-                    execution: None,
-                    decisions: Vec::new(),
-                    world_memory: None,
-                    bank_used: Vec::new(),
-                    owner: finish.owner.clone(),
+                finish = Finish::without_result(
                     id,
-                };
+                    MissionStatus::Cancelled,
+                    Outcome::Cancelled,
+                    "cancelled while its end could not be stored".into(),
+                    finish.owner.take(),
+                );
             }
             tries += 1;
             match store.finish_mission(&mut finish).await {
@@ -839,17 +822,10 @@ impl Runner {
                     // Ended: no longer this replica's to renew or to stop.
                     live.running.store(false, Ordering::Relaxed);
                     let _ = live.events.send(LiveMsg::Status(status));
-                    self.relay(Relay::Status {
-                        r: self.replica.to_string(),
-                        m: id,
-                        status,
-                    });
+                    self.relay(id, Msg::Status { status });
                     // Only the run that stored the end says so: one that lost
                     // its lease leaves the watchers to the run replacing it.
-                    self.relay(Relay::Finished {
-                        r: self.replica.to_string(),
-                        m: id,
-                    });
+                    self.relay(id, Msg::Finished);
                     tracing::debug!(mission = id, status = status.as_str(), "mission ended");
                     return Ok(());
                 }
@@ -868,17 +844,13 @@ impl Runner {
                     if now >= until && !degraded && !cancelled {
                         degraded = true;
                         until = now + self.config.finish_retry;
-                        finish = Finish {
-                            status: MissionStatus::Failed,
-                            outcome: Some(Outcome::Error),
-                            message: Some(format!("its result could not be stored: {e}")),
-                            execution: None,
-                            decisions: Vec::new(),
-                            world_memory: None,
-                            bank_used: Vec::new(),
-                            owner: finish.owner.clone(),
+                        finish = Finish::without_result(
                             id,
-                        };
+                            MissionStatus::Failed,
+                            Outcome::Error,
+                            format!("its result could not be stored: {e}"),
+                            finish.owner.take(),
+                        );
                     } else if now >= until {
                         degraded = true;
                         until = now + self.config.finish_retry;
@@ -1043,8 +1015,13 @@ struct RelayTo {
 }
 
 impl RelayTo {
-    fn send(&self, msg: Relay) {
-        if let Some(p) = msg.payload() {
+    fn send(&self, msg: Msg) {
+        let relay = Relay {
+            r: self.replica.to_string(),
+            m: self.mission,
+            msg,
+        };
+        if let Some(p) = relay.payload() {
             let _ = self.tx.try_send(p);
         }
     }
@@ -1082,9 +1059,7 @@ impl Observer for LiveObserver {
                 .send(LiveMsg::Node(self.nodes, event.clone()));
         }
         if let Some(r) = self.relay.as_ref().filter(|_| self.live.watched()) {
-            r.send(Relay::Node {
-                r: r.replica.to_string(),
-                m: r.mission,
+            r.send(Msg::Node {
                 n: self.nodes,
                 e: (*event).clone(),
             });
@@ -1104,11 +1079,7 @@ impl Observer for LiveObserver {
                 atom: atom.to_string(),
             };
             if let Some(r) = self.relay.as_ref().filter(|_| watched) {
-                r.send(Relay::Progress {
-                    r: r.replica.to_string(),
-                    m: r.mission,
-                    p: p.clone(),
-                });
+                r.send(Msg::Progress { p: p.clone() });
             }
             let _ = self.live.events.send(LiveMsg::Progress(p));
         }

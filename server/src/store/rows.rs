@@ -112,6 +112,30 @@ pub struct Finish {
     pub owner: Option<String>,
 }
 
+impl Finish {
+    /// An end with no result to store (the mission failed or was cancelled
+    /// before or while its result could be stored): nothing for the bank.
+    pub fn without_result(
+        id: i64,
+        status: MissionStatus,
+        outcome: Outcome,
+        message: String,
+        owner: Option<String>,
+    ) -> Finish {
+        Finish {
+            id,
+            status,
+            outcome: Some(outcome),
+            message: Some(message),
+            execution: None,
+            decisions: Vec::new(),
+            world_memory: None,
+            bank_used: Vec::new(),
+            owner,
+        }
+    }
+}
+
 /// A mission to store, waiting in the insert batcher.
 #[derive(Debug)]
 pub(super) struct NewMission {

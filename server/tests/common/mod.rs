@@ -1,6 +1,7 @@
 //! Helpers shared by the engine-level tests (`mod common;` in each test file):
 //! building a mission from JSON or from `examples/`, preparing and running it,
-//! finding its events. Each test file uses some of them.
+//! finding its events; a free port for tests that start server processes.
+//! Each test file uses some of them.
 #![allow(dead_code)]
 
 use mdle_server::engine::document::{self, Mission, Resolved};
@@ -55,4 +56,13 @@ pub fn events(ex: &Execution, kind: NodeKind) -> Vec<&Event> {
 /// The atom events, in order.
 pub fn atoms(ex: &Execution) -> Vec<&Event> {
     events(ex, NodeKind::Atom)
+}
+
+/// A port free on 127.0.0.1 now, for a server process a test starts.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }

@@ -2,6 +2,7 @@
 //! key, and the bank log of every decision of the emergent-behavior rule (both
 //! written by [`super::decisions`]).
 
+use super::ops::{log_row, LOG_COLUMNS};
 use super::Backend;
 use super::{dialect, Db};
 use crate::engine::document::PoolEntry;
@@ -11,7 +12,7 @@ use crate::store::codec::{
 use crate::store::error::{Result, StoreError};
 use crate::store::rows::heading_intervals;
 use mdle_wire::api::{effect_distance, BankEntry, BankLogRow, BankQuery, BankSort, Page};
-use mdle_wire::doc::{DecisionReason, Effect, EntryKind};
+use mdle_wire::doc::{Effect, EntryKind};
 use serde::Serialize;
 use serde_json::value::RawValue;
 use sqlx::{QueryBuilder, Row};
@@ -403,28 +404,13 @@ impl Backend {
 
     /// The bank log of a mission, in order.
     pub async fn bank_log(&self, mission_id: i64) -> Result<Vec<BankLogRow>> {
-        let rows = sqlx::query(
-            "SELECT id, mission_id, kind, name, path, reason, message, entry_id, created_at \
-             FROM bank_log WHERE mission_id = $1 ORDER BY id",
-        )
+        let rows = sqlx::query(&format!(
+            "SELECT {LOG_COLUMNS} FROM bank_log WHERE mission_id = $1 ORDER BY id"
+        ))
         .bind(mission_id)
         .fetch_all(&self.reader)
         .await?;
-        rows.iter()
-            .map(|r| {
-                Ok(BankLogRow {
-                    id: r.get(0),
-                    mission_id: r.get(1),
-                    kind: from_name("entry kind", r.get(2), EntryKind::parse)?,
-                    name: r.get(3),
-                    path: from_json("bank log path", r.get::<&str, _>(4))?,
-                    reason: from_name("bank log reason", r.get(5), DecisionReason::parse)?,
-                    message: r.get(6),
-                    entry_id: r.get(7),
-                    created_at: r.get(8),
-                })
-            })
-            .collect()
+        rows.iter().map(log_row).collect()
     }
 
     /// Number of bank entries.

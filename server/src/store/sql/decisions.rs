@@ -103,6 +103,27 @@ fn structure_lock(structure: &str) -> i64 {
     h as i64
 }
 
+/// Counts candidate `c` into entry `id` (of measure `theta`): one more
+/// `times_seen`, and `c`'s execution replaces the entry's when its Θ is
+/// lower (returned). Shared by exact duplicates and near-duplicates.
+async fn join_entry(
+    tx: &mut Transaction<'_, Db>,
+    id: i64,
+    theta: f64,
+    mission_id: i64,
+    c: &Candidate,
+) -> Result<bool> {
+    sqlx::query("UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = $1")
+        .bind(id)
+        .execute(&mut **tx)
+        .await?;
+    let lower = c.performance.theta < theta;
+    if lower {
+        replace_body(tx, id, mission_id, c).await?;
+    }
+    Ok(lower)
+}
+
 /// Replaces the body, measures, effect, source and key of entry `id` by the
 /// candidate's (a lower Θ now represents it).
 async fn replace_body(
@@ -189,11 +210,10 @@ pub(super) async fn apply_decisions_tx(
             };
             match (existing, group) {
                 (Some(row), _) => {
-                    let id: i64 = row.get(0);
-                    let theta: f64 = row.get(1);
+                    let (id, theta): (i64, f64) = (row.get(0), row.get(1));
+                    let lower = join_entry(tx, id, theta, mission_id, c).await?;
                     reason = DecisionReason::Duplicate;
                     entry_id = Some(id);
-                    let lower = c.performance.theta < theta;
                     message = format!(
                         "same canonical key as bank entry {id}; {}",
                         if lower {
@@ -202,20 +222,11 @@ pub(super) async fn apply_decisions_tx(
                             "the stored entry keeps its lower or equal Θ"
                         }
                     );
-                    sqlx::query(
-                        "UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = $1",
-                    )
-                    .bind(id)
-                    .execute(&mut **tx)
-                    .await?;
-                    if lower {
-                        replace_body(tx, id, mission_id, c).await?;
-                    }
                 }
                 (None, Some((id, theta, dist))) => {
+                    let lower = join_entry(tx, id, theta, mission_id, c).await?;
                     reason = DecisionReason::NearDuplicate;
                     entry_id = Some(id);
-                    let lower = c.performance.theta < theta;
                     message = format!(
                         "same structure as bank entry {id}, effect {dist:.3e} from it (within {} and {} rad); {}",
                         c.group[0],
@@ -226,15 +237,6 @@ pub(super) async fn apply_decisions_tx(
                             "the representative keeps its lower or equal Θ"
                         }
                     );
-                    sqlx::query(
-                        "UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = $1",
-                    )
-                    .bind(id)
-                    .execute(&mut **tx)
-                    .await?;
-                    if lower {
-                        replace_body(tx, id, mission_id, c).await?;
-                    }
                 }
                 (None, None) => {
                     let (id, seen): (i64, i64) = sqlx::query_as(

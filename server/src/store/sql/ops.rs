@@ -4,6 +4,7 @@
 
 use super::dialect::NOW;
 use super::Backend;
+use super::Db;
 use crate::store::codec::{from_json, from_name, id_cursor, parse_id_cursor};
 use crate::store::error::Result;
 use crate::store::Stats;
@@ -53,31 +54,15 @@ impl Backend {
         cursor: Option<&str>,
     ) -> Result<Page<BankLogRow>> {
         let after = cursor.map(parse_id_cursor).transpose()?.unwrap_or(0);
-        let rows = sqlx::query(
-            "SELECT id, mission_id, kind, name, path, reason, message, entry_id, created_at \
-             FROM bank_log WHERE mission_id = $1 AND id > $2 ORDER BY id LIMIT $3",
-        )
+        let rows = sqlx::query(&format!(
+            "SELECT {LOG_COLUMNS} FROM bank_log WHERE mission_id = $1 AND id > $2 ORDER BY id LIMIT $3"
+        ))
         .bind(mission_id)
         .bind(after)
         .bind(i64::from(limit) + 1)
         .fetch_all(&self.reader)
         .await?;
-        let mut items = rows
-            .iter()
-            .map(|r| {
-                Ok(BankLogRow {
-                    id: r.get(0),
-                    mission_id: r.get(1),
-                    kind: from_name("entry kind", r.get(2), EntryKind::parse)?,
-                    name: r.get(3),
-                    path: from_json("bank log path", r.get::<&str, _>(4))?,
-                    reason: from_name("bank log reason", r.get(5), DecisionReason::parse)?,
-                    message: r.get(6),
-                    entry_id: r.get(7),
-                    created_at: r.get(8),
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let mut items = rows.iter().map(log_row).collect::<Result<Vec<_>>>()?;
         let next = if items.len() > limit as usize {
             items.truncate(limit as usize);
             items.last().map(|r| id_cursor(r.id))
@@ -132,4 +117,23 @@ impl Backend {
         .await?;
         Ok(r.rows_affected() == 1)
     }
+}
+
+/// The columns of a bank log row, in the order [`log_row`] reads them.
+pub(super) const LOG_COLUMNS: &str =
+    "id, mission_id, kind, name, path, reason, message, entry_id, created_at";
+
+/// A bank log row selected with [`LOG_COLUMNS`].
+pub(super) fn log_row(r: &<Db as sqlx::Database>::Row) -> Result<BankLogRow> {
+    Ok(BankLogRow {
+        id: r.get(0),
+        mission_id: r.get(1),
+        kind: from_name("entry kind", r.get(2), EntryKind::parse)?,
+        name: r.get(3),
+        path: from_json("bank log path", r.get::<&str, _>(4))?,
+        reason: from_name("bank log reason", r.get(5), DecisionReason::parse)?,
+        message: r.get(6),
+        entry_id: r.get(7),
+        created_at: r.get(8),
+    })
 }
