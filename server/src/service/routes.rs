@@ -376,14 +376,7 @@ async fn submit(
         }
     }
     validate(s, &doc, size).await?;
-    let permit = s.runner.reserve().ok_or_else(|| ApiError::Unavailable {
-        code: "queue_full",
-        message: format!(
-            "the mission queue is full ({} waiting); retry later",
-            s.runner.config.queue_capacity
-        ),
-        retry_after: 1,
-    })?;
+    let permit = reserve(s)?;
     let (row, new) = s.store.insert_mission(&doc, key.as_deref()).await?;
     if !new {
         drop(permit);
@@ -398,17 +391,22 @@ async fn submit(
     }
 }
 
-/// Validates, stores and queues a mission document from a web page; its id.
-pub(crate) async fn queue(s: &AppState, doc: MissionDoc, size: Option<usize>) -> ApiResult<i64> {
-    validate(s, &doc, size).await?;
-    let permit = s.runner.reserve().ok_or_else(|| ApiError::Unavailable {
+/// A slot of the mission queue, or 503 `queue_full` (before anything is stored).
+fn reserve(s: &AppState) -> ApiResult<tokio::sync::mpsc::Permit<'_, i64>> {
+    s.runner.reserve().ok_or_else(|| ApiError::Unavailable {
         code: "queue_full",
         message: format!(
             "the mission queue is full ({} waiting); retry later",
             s.runner.config.queue_capacity
         ),
         retry_after: 1,
-    })?;
+    })
+}
+
+/// Validates, stores and queues a mission document from a web page; its id.
+pub(crate) async fn queue(s: &AppState, doc: MissionDoc, size: Option<usize>) -> ApiResult<i64> {
+    validate(s, &doc, size).await?;
+    let permit = reserve(s)?;
     let (row, _) = s.store.insert_mission(&doc, None).await?;
     drop(s.runner.enqueue(permit, row.id));
     Ok(row.id)
