@@ -39,11 +39,18 @@ impl Planner<'_> {
             });
         }
         let mut f_s = self.prm.trace_distance;
-        for _ in 0..MAX_TRACE_GROWTHS {
+        let entry = self.plans.len();
+        for round in 0..MAX_TRACE_GROWTHS {
+            let mut blocked = 0;
+            self.trace_far = 0.0;
             for side in [first, first.other()] {
                 let from = self.plans.len();
                 let start_pose = sim.pose();
-                match self.trace_direction(sim, side, (x_init, d_hit, f_s), None) {
+                let end = self.trace_direction(sim, side, (x_init, d_hit, f_s), None);
+                if end == TraceEnd::Blocked {
+                    blocked += 1;
+                }
+                match end {
                     TraceEnd::Leave => return Episode::Left,
                     TraceEnd::Over => return Episode::Over,
                     TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
@@ -146,6 +153,17 @@ impl Planner<'_> {
                     }
                 }
             }
+            // Blocked both ways before getting anywhere: a pocket too narrow
+            // to trace (a wedge the robot entered). Growing f_s would only
+            // repeat that; the way out is the way in.
+            if round == 0 && blocked == 2 && self.trace_far < reach {
+                if self.back_out(sim, x_init, entry) {
+                    return Episode::Left;
+                }
+                if sim.is_over() {
+                    return Episode::Over;
+                }
+            }
             f_s *= self.prm.trace_growth;
         }
         Episode::GaveUp(format!(
@@ -245,6 +263,7 @@ impl Planner<'_> {
         };
         let mut went_far = false;
         let mut stuck = 0usize;
+        let mut gap_steps = 0usize;
         self.loop_best = (f64::INFINITY, 0);
         if to_best.is_none() {
             self.loop_path.clear();
@@ -334,6 +353,7 @@ impl Planner<'_> {
                 return TraceEnd::Loop;
             }
             let f = (x - x_init).norm();
+            self.trace_far = self.trace_far.max(f);
             if f > 2.0 * step {
                 went_far = true;
             }
@@ -361,12 +381,35 @@ impl Planner<'_> {
             } else {
                 d_w
             };
-            let c = self.prm.clearance();
-            let Some(t) = trace::next_point(&scan, side, d_now, step, c, &extra).or_else(|| {
-                (d_w > tight).then(|| trace::next_point(&scan, side, tight, step, c, &extra))?
-            }) else {
-                return TraceEnd::Blocked;
+            let c = (self.prm.clearance(), 2.0 * self.prm.epsilon);
+            let usual = trace::next_point(&scan, side, d_now, step, c, &extra);
+            let close = (d_w > tight)
+                .then(|| trace::next_point(&scan, side, tight, step, c, &extra))
+                .flatten();
+            // A gap toward the goal narrower than twice d_w (between a wall's
+            // end and another boundary) turns the trace at d_w away from it:
+            // when the step at the tight offset comes nearer the goal by
+            // half a step than the usual one, and nearer than the robot is,
+            // take the gap at the tight offset, and keep that offset for the
+            // next few steps, until it is passed.
+            let gains = |a: Point, b: Point| {
+                let (ga, gb) = ((self.goal - a).norm(), (self.goal - b).norm());
+                ga < gb - 0.5 * step && ga < dg
             };
+            // (Not after a step ξ_nc cut where it began: that gap is too
+            // narrow.)
+            let t = match (usual, close) {
+                (Some(u), Some(t)) if stuck == 0 && (gap_steps > 0 || gains(t, u)) => {
+                    if gains(t, u) {
+                        gap_steps = GAP_STEPS;
+                    }
+                    t
+                }
+                (Some(u), _) => u,
+                (None, Some(t)) => t,
+                (None, None) => return TraceEnd::Blocked,
+            };
+            gap_steps = gap_steps.saturating_sub(1);
             let field = Field::at(&scan, self.goal, self.charges());
             let (v, w) = self.speeds(&field);
             let steps = turn_move(scan.pose, (t.x, t.y), v, w);
@@ -400,6 +443,7 @@ impl Planner<'_> {
             let (nx, ny, _) = sim.pose();
             if (Point::new(nx, ny) - x).norm() < 0.02 {
                 stuck += 1;
+                gap_steps = 0;
                 if stuck >= 2 {
                     return TraceEnd::Blocked;
                 }
@@ -408,6 +452,53 @@ impl Planner<'_> {
             }
         }
         TraceEnd::Exceeded
+    }
+
+    /// Leaves a pocket too narrow to trace by the way the robot came in: the
+    /// hit point `x_init` is plugged in the world map (the leave corridors,
+    /// the disk and the trace then treat it as a boundary), and the
+    /// partial plans before `entry` are reversed one by one (latest first,
+    /// at most [`MAX_BACK_OUT`]) until the robot is a trace offset from the
+    /// plug. False when there was nothing to reverse.
+    pub(super) fn back_out(&mut self, sim: &mut Ksm, x_init: Point, entry: usize) -> bool {
+        let r = 0.5 * self.prm.radius;
+        for k in 0..8 {
+            let a = std::f64::consts::TAU * k as f64 / 8.0;
+            let q = x_init + r * Point::new(a.cos(), a.sin());
+            self.map
+                .insert(((q.x / 0.25).floor() as i64, (q.y / 0.25).floor() as i64), q);
+        }
+        let mut q = entry;
+        let mut reversed = 0;
+        while q > 0 && reversed < MAX_BACK_OUT {
+            if sim.is_over() || self.cap_reached() {
+                return false;
+            }
+            q -= 1;
+            let Some(steps) = reversal(sim, q) else {
+                return reversed > 0;
+            };
+            reversed += 1;
+            if steps.is_empty() {
+                continue;
+            }
+            let info = PartialPlanInfo {
+                retraces: Some(q),
+                planned_theta: Some(theta(&steps, self.prm.tau)),
+                chosen: Some("back out of a pocket".into()),
+                ..Default::default()
+            };
+            match self.exec(sim, &steps, PlanMode::Retrace, info) {
+                None => return false,
+                Some(e) if e.mission_over => return false,
+                Some(_) => {}
+            }
+            let (x, y, _) = sim.pose();
+            if (Point::new(x, y) - x_init).norm() >= self.prm.trace_offset() {
+                break;
+            }
+        }
+        reversed > 0
     }
 
     /// Remark 6.5.2: runs the reversals of partial plans `from..` (latest

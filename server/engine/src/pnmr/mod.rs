@@ -88,6 +88,11 @@ pub const STALL_STEPS: usize = 4;
 pub const MAX_SWEEPS: usize = 3;
 /// Most partial plans whose reversals one retracing partial plan runs.
 pub const RETRACE_CHUNK: usize = 16;
+/// Trace steps kept at the tight offset after it was taken for a gap
+/// toward the goal.
+pub const GAP_STEPS: usize = 3;
+/// Most partial plans reversed to back out of a pocket too narrow to trace.
+pub const MAX_BACK_OUT: usize = 8;
 /// Shortest move worth a sweep, m.
 pub const MIN_MOVE: f64 = 0.05;
 
@@ -259,6 +264,8 @@ struct Planner<'m> {
     proximity: Option<(String, f64)>,
     /// Back-offs after the proximity floor stopped a move.
     backoffs: usize,
+    /// Farthest f of the trace directions of the current round.
+    trace_far: f64,
 }
 
 /// A report of a mission the planner could not start.
@@ -345,6 +352,7 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         unusable: Vec::new(),
         proximity,
         backoffs: 0,
+        trace_far: 0.0,
     };
     pl.offset = pl.prm.trace_offset();
     if pl.prm.learn && !memory.disks.is_empty() {

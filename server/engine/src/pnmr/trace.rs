@@ -186,13 +186,16 @@ pub fn segment_distance(a: Point, b: Point, p: Point) -> f64 {
 /// misses) it rotates about the nearest hit P by `step / d_w` (at most 0.6 rad)
 /// at radius d_w. The step is halved until the straight move keeps `clearance`
 /// from every detected point (or does not get closer to one already nearer).
-/// `None` when no boundary is in sight or no step fits.
+/// A step fits when its move, extended by `brake` (the distance ahead that
+/// ξ_nc also keeps clear), keeps `clearance`: a step that ξ_nc would cut
+/// where it begins is no step. `None` when no boundary is in sight or no
+/// step fits.
 pub fn next_point(
     scan: &Scan,
     side: Side,
     d_w: f64,
     step: f64,
-    clearance: f64,
+    (clearance, brake): (f64, f64),
     extra: &[Point],
 ) -> Option<Point> {
     let x = scan.at();
@@ -243,28 +246,56 @@ pub fn next_point(
         .chain(extra.iter().copied())
         .collect();
     let edges = scan.edges(2.0 * clearance + 0.5);
-    let ok = |t: Point| path_clear(x, t, &pts, &edges, clearance);
-    let mut len = step;
-    for _ in 0..6 {
-        let t = match tangent {
-            Some(tg) => {
-                // Normal toward the robot, tangent oriented to keep the wall on `side`.
-                let mut nrm = Point::new(-tg.y, tg.x);
-                if nrm.dot(&n) < 0.0 {
-                    nrm = -nrm;
-                }
-                let dir = Point::new(nrm.y, -nrm.x) * -side.sign();
-                let h = n.dot(&nrm);
-                let corr = (d_w - h).clamp(-0.5 * len, 0.5 * len);
-                x + len * dir + corr * nrm
-            }
-            None => {
-                let a0 = n.y.atan2(n.x);
-                let delta = (len / d_w).min(0.6);
-                let a = a0 + side.sign() * delta;
-                p + d_w * Point::new(a.cos(), a.sin())
-            }
+    let ok = |t: Point| {
+        let u = t - x;
+        let ahead = if u.norm() > 1e-12 {
+            t + brake * u / u.norm()
+        } else {
+            t
         };
+        path_clear(x, ahead, &pts, &edges, clearance)
+    };
+    // Normal toward the robot and tangent oriented to keep the wall on `side`.
+    let frame = tangent.map(|tg| {
+        let mut nrm = Point::new(-tg.y, tg.x);
+        if nrm.dot(&n) < 0.0 {
+            nrm = -nrm;
+        }
+        (Point::new(nrm.y, -nrm.x) * -side.sign(), nrm)
+    });
+    let base = |len: f64| match frame {
+        Some((dir, nrm)) => {
+            let h = n.dot(&nrm);
+            let corr = (d_w - h).clamp(-0.5 * len, 0.5 * len);
+            x + len * dir + corr * nrm
+        }
+        None => {
+            let a0 = n.y.atan2(n.x);
+            let delta = (len / d_w).min(0.6);
+            let a = a0 + side.sign() * delta;
+            p + d_w * Point::new(a.cos(), a.sin())
+        }
+    };
+    let mut len = step;
+    for attempt in 0..6 {
+        let t = base(len);
+        if attempt == 2 {
+            // Only short steps fit the way along the boundary: another
+            // boundary lies ahead (a concave corner, nearer than the traced
+            // one at the tight offset; a dead end). Turn away from the
+            // traced wall, by 15° at a time, up to turning back.
+            let u = t - x;
+            if u.norm() > 1e-9 {
+                let a0 = u.y.atan2(u.x);
+                for k in 1..=12 {
+                    let a = a0 - side.sign() * (15.0 * k as f64).to_radians();
+                    let r = x + len * Point::new(a.cos(), a.sin());
+                    if ok(r) {
+                        return Some(r);
+                    }
+                }
+            }
+        }
         if ok(t) {
             return Some(t);
         }
@@ -315,10 +346,10 @@ mod tests {
         // Wall y = 0 below the robot at 1.5; boundary on the right: go +x.
         let wall = [(Point::new(-50.0, 0.0), Point::new(50.0, 0.0))];
         let s = scan_of(&wall, (0.0, 1.5, 0.0), 16);
-        let t = next_point(&s, Side::Right, 2.0, 1.5, 0.75, &[]).unwrap();
+        let t = next_point(&s, Side::Right, 2.0, 1.5, (0.75, 0.0), &[]).unwrap();
         assert!(t.x > 1.0, "advances along the wall: {t:?}");
         assert!((t.y - 2.0).abs() < 0.3, "toward the trace distance: {t:?}");
-        let t = next_point(&s, Side::Left, 2.0, 1.5, 0.75, &[]).unwrap();
+        let t = next_point(&s, Side::Left, 2.0, 1.5, (0.75, 0.0), &[]).unwrap();
         assert!(t.x < -1.0, "the other way: {t:?}");
     }
 
