@@ -128,7 +128,10 @@ impl Alphabet {
     /// `name > floor`: eq. (11) read literally (no boundary point within ε of
     /// the robot's disk, in any direction), which also catches the thin walls
     /// that slip between the rays. σ_move⁻ only retraces paths already run, so
-    /// its rear rays suffice.
+    /// its rear rays suffice, and with no brake: a retrace must reach the
+    /// point a move began at, which may lie within the brake of a boundary
+    /// behind it (a move away from a wall), or the retrace falls short and
+    /// what follows it runs from the wrong place.
     pub fn new(
         sim: &Ksm,
         ring: &Ring,
@@ -157,7 +160,7 @@ impl Alphabet {
             atom(
                 MOVE_BACK,
                 [-1.0, 0.0],
-                Some(ring.xi_nc(false, clearance, brake)),
+                Some(ring.xi_nc(false, clearance, 0.0)),
                 "PNMR reversed move (−α scaling of move, Remark 6.5.2), ξ_nc on the rear rays",
             ),
             atom(TURN, [0.0, 1.0], None, "PNMR turn in place"),
