@@ -582,3 +582,69 @@ fn a_thin_wall_met_edge_on_during_a_trace_is_found_by_the_sweep() {
     assert!(swept_traces > 0, "trace steps carry the sweep's ξ^p");
     assert_report_validates(&m, &ex);
 }
+
+/// Benchmark fields (`pnmr_bench --seed 1`, thin walls) the trace used to
+/// lose. Each reaches its goal without collision now:
+/// - `pnmr-wedge-pocket.json` (field 11): a leave step took the robot into
+///   a wedge between two walls too narrow to trace either way, and every
+///   f_s after repeated the same two blocked traces until "no path found".
+///   A step that finds no room along the wall now turns away from it, up to
+///   turning back, and the trace comes out of the wedge along its other side.
+/// - `pnmr-gap-across-a-barrier.json` (field 2): the only way on is a 2.1 m
+///   gap between a barrier's end and a thin wall across it, which the trace
+///   at its usual offset (2 m) turned away from until the bound of partial
+///   plans. It takes the gap at the tight offset.
+/// - `pnmr-barrier-gap-far-side.json` (field 33): the gap is at the far end
+///   of the barrier; the tight trace round the enclosure crept into a corner
+///   of the fence, each step cut by ξ_nc where it began, until the bound.
+///   It turns along the wall ahead.
+#[test]
+fn fields_the_trace_used_to_lose_reach_their_goal() {
+    for name in [
+        "pnmr-wedge-pocket.json",
+        "pnmr-gap-across-a-barrier.json",
+        "pnmr-barrier-gap-far-side.json",
+    ] {
+        let (m, ex) = run(&bench_field(name), &Resolved::default());
+        assert_eq!(
+            ex.outcome,
+            Some(Outcome::GoalReached),
+            "{name}: {:?}",
+            ex.message
+        );
+        assert_no_collision(&m, &ex);
+        assert_report_validates(&m, &ex);
+    }
+    // Through the gap: the barrier's lower part ends at (24.39, 18.99), the
+    // thin wall crosses its line at y = 21.14.
+    let (_, ex) = run(
+        &bench_field("pnmr-gap-across-a-barrier.json"),
+        &Resolved::default(),
+    );
+    let crossed = ex.trajectory.windows(2).any(|w| {
+        let line = |y: f64| 22.038 + 0.1239 * y;
+        let (a, b) = (&w[0], &w[1]);
+        a[1] < line(a[2]) && b[1] >= line(b[2]) && b[2] > 18.99 && b[2] < 21.14
+    });
+    assert!(crossed, "the robot crossed the barrier through its gap");
+}
+
+/// `pnmr_bench --seed 3`, thin walls, field 26: a trace step turned back at
+/// a dead end, moving away from a wall 1 m behind it; the retrace of that
+/// trace (σ_move⁻, guarded on the rear rays) stopped short of where that
+/// move began, within the margin ξ_nc keeps ahead, and the rest of its chunk
+/// of reversals ran from the wrong place into a wall. σ_move⁻ keeps a
+/// narrower corridor and no margin ahead now, so the retraces end where they
+/// began, and a retrace that still ends off its path stops there.
+#[test]
+fn a_retrace_after_a_turn_back_at_a_dead_end_does_not_touch_a_wall() {
+    let (m, ex) = run(
+        &bench_field("pnmr-retrace-after-turning-back.json"),
+        &Resolved::default(),
+    );
+    assert_ne!(ex.outcome, Some(Outcome::Collision), "{:?}", ex.message);
+    assert_no_collision(&m, &ex);
+    let rep = report(&ex);
+    let err = rep["retrace_error"].as_f64().unwrap_or(0.0);
+    assert!(err < 1e-3, "retraces end where they began: {err}");
+}

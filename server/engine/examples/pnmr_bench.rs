@@ -38,7 +38,8 @@
 //!
 //! `--verbose` prints every field; `--dump CLASS:K` prints field K's mission
 //! document and exits; `--inspect CLASS:K` runs field K alone, prints its
-//! partial plans and draws it as `inspect.svg` under `--svg-dir`;
+//! partial plans and draws it as `inspect.svg` under `--svg-dir` (with
+//! `--second`, the second mission in the world memory the first left);
 //! `--mission FILE` does the same for a mission document. The
 //! environment variable `PNMR_MAX_PLANS` overrides the planner's
 //! `max_partial_plans` (default 600) in every mission.
@@ -630,7 +631,15 @@ struct Case {
 /// Runs one mission alone, prints its partial plans and draws it as
 /// `inspect.svg` under `svg_dir`.
 fn inspect_doc(doc: &MissionDoc, svg_dir: &str) {
-    let r = run(doc, None);
+    let mut r = run(doc, None);
+    if std::env::args().any(|a| a == "--second") {
+        // The second mission, in the world memory the first one left.
+        println!(
+            "first: {:?} {:?} len {:.1}",
+            r.outcome, r.message, r.distance
+        );
+        r = run(doc, r.memory.clone());
+    }
     println!("{:?} {:?} len {:.1}", r.outcome, r.message, r.distance);
     for i in &r
         .execution

@@ -123,20 +123,21 @@ pub struct Alphabet {
 }
 
 impl Alphabet {
-    /// σ_move, σ_move⁻ and σ_turn with ξ_nc at `clearance` (and `brake` ahead).
+    /// σ_move, σ_move⁻ and σ_turn with ξ_nc at `clearance` (and `brake` ahead;
+    /// σ_move⁻ at `back`, no brake).
     /// With a proximity sensor `(name, floor)`, σ_move's ξ_nc also requires
     /// `name > floor`: eq. (11) read literally (no boundary point within ε of
     /// the robot's disk, in any direction), which also catches the thin walls
     /// that slip between the rays. σ_move⁻ only retraces paths already run, so
-    /// its rear rays suffice, and with no brake: a retrace must reach the
-    /// point a move began at, which may lie within the brake of a boundary
-    /// behind it (a move away from a wall), or the retrace falls short and
-    /// what follows it runs from the wrong place.
+    /// its rear rays suffice, with a narrower corridor and no brake: a retrace
+    /// must get back to where a move began, which may lie within the brake of
+    /// a boundary behind it (a move away from a wall) or just inside the
+    /// corridor of a point beside it, or the retrace falls short and what
+    /// follows it runs from the wrong place.
     pub fn new(
         sim: &Ksm,
         ring: &Ring,
-        clearance: f64,
-        brake: f64,
+        (clearance, brake, back): (f64, f64, f64),
         proximity: Option<(&str, f64)>,
     ) -> Result<Alphabet, String> {
         let mut front = ring.xi_nc(true, clearance, brake);
@@ -160,7 +161,7 @@ impl Alphabet {
             atom(
                 MOVE_BACK,
                 [-1.0, 0.0],
-                Some(ring.xi_nc(false, clearance, 0.0)),
+                Some(ring.xi_nc(false, back, 0.0)),
                 "PNMR reversed move (−α scaling of move, Remark 6.5.2), ξ_nc on the rear rays",
             ),
             atom(TURN, [0.0, 1.0], None, "PNMR turn in place"),

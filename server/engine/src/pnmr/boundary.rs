@@ -31,7 +31,12 @@ impl Planner<'_> {
             }
             h.first = h.first.other();
             first = h.first;
+            // Back at a hit point: what the gaps toward the goal (and the
+            // steps kept clear of ξ_nc's brake) led to did not get the robot
+            // closer; every other visit traces without them.
+            self.take_gaps = h.visits % 2 == 1;
         } else {
+            self.take_gaps = true;
             self.hits.push(Hit {
                 at: x_init,
                 first,
@@ -39,18 +44,11 @@ impl Planner<'_> {
             });
         }
         let mut f_s = self.prm.trace_distance;
-        let entry = self.plans.len();
-        for round in 0..MAX_TRACE_GROWTHS {
-            let mut blocked = 0;
-            self.trace_far = 0.0;
+        for _ in 0..MAX_TRACE_GROWTHS {
             for side in [first, first.other()] {
                 let from = self.plans.len();
                 let start_pose = sim.pose();
-                let end = self.trace_direction(sim, side, (x_init, d_hit, f_s), None);
-                if end == TraceEnd::Blocked {
-                    blocked += 1;
-                }
-                match end {
+                match self.trace_direction(sim, side, (x_init, d_hit, f_s), None) {
                     TraceEnd::Leave => return Episode::Left,
                     TraceEnd::Over => return Episode::Over,
                     TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
@@ -151,17 +149,6 @@ impl Planner<'_> {
                             };
                         }
                     }
-                }
-            }
-            // Blocked both ways before getting anywhere: a pocket too narrow
-            // to trace (a wedge the robot entered). Growing f_s would only
-            // repeat that; the way out is the way in.
-            if round == 0 && blocked == 2 && self.trace_far < reach {
-                if self.back_out(sim, x_init, entry) {
-                    return Episode::Left;
-                }
-                if sim.is_over() {
-                    return Episode::Over;
                 }
             }
             f_s *= self.prm.trace_growth;
@@ -353,7 +340,6 @@ impl Planner<'_> {
                 return TraceEnd::Loop;
             }
             let f = (x - x_init).norm();
-            self.trace_far = self.trace_far.max(f);
             if f > 2.0 * step {
                 went_far = true;
             }
@@ -381,8 +367,13 @@ impl Planner<'_> {
             } else {
                 d_w
             };
+            // A step fits when ξ_nc will not cut it where it begins (its
+            // brake ahead clear too); on the other visits of a hit point
+            // (`take_gaps` false) the steps at the usual offset only keep
+            // the clearance, as the paper's trace does.
             let c = (self.prm.clearance(), 2.0 * self.prm.epsilon);
-            let usual = trace::next_point(&scan, side, d_now, step, c, &extra);
+            let cu = if self.take_gaps { c } else { (c.0, 0.0) };
+            let usual = trace::next_point(&scan, side, d_now, step, cu, &extra);
             let close = (d_w > tight)
                 .then(|| trace::next_point(&scan, side, tight, step, c, &extra))
                 .flatten();
@@ -399,7 +390,9 @@ impl Planner<'_> {
             // (Not after a step ξ_nc cut where it began: that gap is too
             // narrow.)
             let t = match (usual, close) {
-                (Some(u), Some(t)) if stuck == 0 && (gap_steps > 0 || gains(t, u)) => {
+                (Some(u), Some(t))
+                    if self.take_gaps && stuck == 0 && (gap_steps > 0 || gains(t, u)) =>
+                {
                     if gains(t, u) {
                         gap_steps = GAP_STEPS;
                     }
@@ -454,53 +447,6 @@ impl Planner<'_> {
         TraceEnd::Exceeded
     }
 
-    /// Leaves a pocket too narrow to trace by the way the robot came in: the
-    /// hit point `x_init` is plugged in the world map (the leave corridors,
-    /// the disk and the trace then treat it as a boundary), and the
-    /// partial plans before `entry` are reversed one by one (latest first,
-    /// at most [`MAX_BACK_OUT`]) until the robot is a trace offset from the
-    /// plug. False when there was nothing to reverse.
-    pub(super) fn back_out(&mut self, sim: &mut Ksm, x_init: Point, entry: usize) -> bool {
-        let r = 0.5 * self.prm.radius;
-        for k in 0..8 {
-            let a = std::f64::consts::TAU * k as f64 / 8.0;
-            let q = x_init + r * Point::new(a.cos(), a.sin());
-            self.map
-                .insert(((q.x / 0.25).floor() as i64, (q.y / 0.25).floor() as i64), q);
-        }
-        let mut q = entry;
-        let mut reversed = 0;
-        while q > 0 && reversed < MAX_BACK_OUT {
-            if sim.is_over() || self.cap_reached() {
-                return false;
-            }
-            q -= 1;
-            let Some(steps) = reversal(sim, q) else {
-                return reversed > 0;
-            };
-            reversed += 1;
-            if steps.is_empty() {
-                continue;
-            }
-            let info = PartialPlanInfo {
-                retraces: Some(q),
-                planned_theta: Some(theta(&steps, self.prm.tau)),
-                chosen: Some("back out of a pocket".into()),
-                ..Default::default()
-            };
-            match self.exec(sim, &steps, PlanMode::Retrace, info) {
-                None => return false,
-                Some(e) if e.mission_over => return false,
-                Some(_) => {}
-            }
-            let (x, y, _) = sim.pose();
-            if (Point::new(x, y) - x_init).norm() >= self.prm.trace_offset() {
-                break;
-            }
-        }
-        reversed > 0
-    }
-
     /// Remark 6.5.2: runs the reversals of partial plans `from..` (latest
     /// first), which brings the robot back to `start`; a last exact
     /// turn-move-turn corrects any residual left by an interrupt. The
@@ -543,6 +489,17 @@ impl Planner<'_> {
                 None => return false,
                 Some(e) if e.mission_over => return false,
                 Some(_) => {}
+            }
+            // A reversal cut short by its ξ_nc leaves the robot off the path,
+            // and the reversals after it would run from the wrong place (into
+            // a wall): stop retracing there; the trace goes on from where the
+            // robot is.
+            let [ex, ey, _] = self.infos[lo].start;
+            let (x, y, _) = sim.pose();
+            let off = (x - ex).hypot(y - ey);
+            if off > RETRACE_OFF_PATH {
+                self.retrace_error = self.retrace_error.max(off);
+                return !sim.is_over();
             }
         }
         let (x, y, th) = sim.pose();

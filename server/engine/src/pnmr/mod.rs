@@ -91,8 +91,9 @@ pub const RETRACE_CHUNK: usize = 16;
 /// Trace steps kept at the tight offset after it was taken for a gap
 /// toward the goal.
 pub const GAP_STEPS: usize = 3;
-/// Most partial plans reversed to back out of a pocket too narrow to trace.
-pub const MAX_BACK_OUT: usize = 8;
+/// How far from where the reversed partial plans began a retrace may end
+/// before it stops (a reversal cut short by its ξ_nc), m.
+pub const RETRACE_OFF_PATH: f64 = 0.1;
 /// Shortest move worth a sweep, m.
 pub const MIN_MOVE: f64 = 0.05;
 
@@ -264,8 +265,10 @@ struct Planner<'m> {
     proximity: Option<(String, f64)>,
     /// Back-offs after the proximity floor stopped a move.
     backoffs: usize,
-    /// Farthest f of the trace directions of the current round.
-    trace_far: f64,
+    /// Whether this episode's traces take narrow gaps toward the goal at
+    /// the tight offset and keep ξ_nc's brake clear at the usual offset
+    /// (every other visit of a hit point they do not).
+    take_gaps: bool,
 }
 
 /// A report of a mission the planner could not start.
@@ -318,7 +321,12 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         .find(|s| matches!(s.kind, SensorKind::Proximity))
         .map(|s| (s.name.clone(), prm.radius + 0.5 * prm.epsilon));
     let prox_ref = proximity.as_ref().map(|(n, f)| (n.as_str(), *f));
-    let alpha = match Alphabet::new(sim, &ring, prm.clearance(), 2.0 * prm.epsilon, prox_ref) {
+    let guards = (
+        prm.clearance(),
+        2.0 * prm.epsilon,
+        prm.radius + 0.5 * prm.epsilon,
+    );
+    let alpha = match Alphabet::new(sim, &ring, guards, prox_ref) {
         Ok(a) => a,
         Err(e) => return refused(sim, e),
     };
@@ -352,7 +360,7 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         unusable: Vec::new(),
         proximity,
         backoffs: 0,
-        trace_far: 0.0,
+        take_gaps: true,
     };
     pl.offset = pl.prm.trace_offset();
     if pl.prm.learn && !memory.disks.is_empty() {

@@ -12,6 +12,10 @@ use super::local::Scan;
 /// be traced instead (the map keeps one point per 0.25 m cell).
 const MAP_NEARER: f64 = 0.1;
 
+/// How much farther than the nearest hit a hit on the traced side may be
+/// and still be the boundary traced.
+const SIDE_NEARER: f64 = 0.5;
+
 /// The side the traced boundary is kept on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
@@ -186,9 +190,9 @@ pub fn segment_distance(a: Point, b: Point, p: Point) -> f64 {
 /// misses) it rotates about the nearest hit P by `step / d_w` (at most 0.6 rad)
 /// at radius d_w. The step is halved until the straight move keeps `clearance`
 /// from every detected point (or does not get closer to one already nearer).
-/// A step fits when its move, extended by `brake` (the distance ahead that
-/// ξ_nc also keeps clear), keeps `clearance`: a step that ξ_nc would cut
-/// where it begins is no step. `None` when no boundary is in sight or no
+/// A step fits when its move keeps `clearance`, and so does the first
+/// `brake` + 0.1 of its way (`brake` the distance ahead that ξ_nc also keeps
+/// clear): a step that ξ_nc would cut where it begins is no step. `None` when no boundary is in sight or no
 /// step fits.
 pub fn next_point(
     scan: &Scan,
@@ -208,10 +212,28 @@ pub fn next_point(
         .iter()
         .map(|q| (usize::MAX, *q))
         .min_by(|a, b| (a.1 - x).norm().total_cmp(&(b.1 - x).norm()));
-    let from_scan = hits
+    let nearest = |h: &[(usize, Point)]| {
+        h.iter()
+            .copied()
+            .min_by(|a, b| (a.1 - x).norm().total_cmp(&(b.1 - x).norm()))
+    };
+    // In a passage narrower than twice d_w both walls are near: the one on
+    // `side` of the heading (the robot faces the way it traced) is the one
+    // traced, unless it is much farther; otherwise the nearest boundary
+    // flips from wall to wall and the trace goes back and forth.
+    let (sh, ch) = scan.pose.2.sin_cos();
+    let beside: Vec<(usize, Point)> = hits
         .iter()
         .copied()
-        .min_by(|a, b| (a.1 - x).norm().total_cmp(&(b.1 - x).norm()));
+        .filter(|h| {
+            let q = h.1 - x;
+            side.sign() * (ch * q.y - sh * q.x) > 0.0
+        })
+        .collect();
+    let from_scan = match (nearest(&hits), nearest(&beside)) {
+        (Some(a), Some(b)) if (b.1 - x).norm() <= (a.1 - x).norm() + SIDE_NEARER => Some(b),
+        (a, _) => a,
+    };
     let (k, p) = match (from_scan, from_map) {
         (Some(a), Some(b)) if (b.1 - x).norm() < (a.1 - x).norm() - MAP_NEARER => b,
         (Some(a), _) => a,
@@ -248,12 +270,10 @@ pub fn next_point(
     let edges = scan.edges(2.0 * clearance + 0.5);
     let ok = |t: Point| {
         let u = t - x;
-        let ahead = if u.norm() > 1e-12 {
-            t + brake * u / u.norm()
-        } else {
-            t
-        };
-        path_clear(x, ahead, &pts, &edges, clearance)
+        if u.norm() <= 1e-12 {
+            return false;
+        }
+        path_clear(x, t + brake * u / u.norm(), &pts, &edges, clearance)
     };
     // Normal toward the robot and tangent oriented to keep the wall on `side`.
     let frame = tangent.map(|tg| {
@@ -351,6 +371,40 @@ mod tests {
         assert!((t.y - 2.0).abs() < 0.3, "toward the trace distance: {t:?}");
         let t = next_point(&s, Side::Left, 2.0, 1.5, (0.75, 0.0), &[]).unwrap();
         assert!(t.x < -1.0, "the other way: {t:?}");
+    }
+
+    #[test]
+    fn in_a_concave_corner_at_the_tight_offset_the_trace_turns_along_the_wall_ahead() {
+        // The corner of a fence: top wall y = 30, left wall x = 0. The robot
+        // traces the top wall westward (on its right) at the tight offset 1,
+        // 1.25 from the left wall: within the 0.75 + 0.5 that ξ_nc keeps
+        // clear ahead, so any step westward would be cut where it begins.
+        let walls = [
+            (Point::new(0.0, 30.0), Point::new(40.0, 30.0)),
+            (Point::new(0.0, 0.0), Point::new(0.0, 30.0)),
+        ];
+        let s = scan_of(&walls, (1.25, 29.0, std::f64::consts::PI), 16);
+        let t = next_point(&s, Side::Right, 1.0, 1.0, (0.75, 0.5), &[]).expect("a step");
+        let x = Point::new(1.25, 29.0);
+        assert!(t.y < 28.8, "turns down along the left wall: {t:?}");
+        assert!((t - x).norm() > 0.2, "a step, not a creep: {t:?}");
+        // The step with the brake ahead keeps the clearance from both walls.
+        let ahead = t + 0.5 * (t - x) / (t - x).norm();
+        assert!(ahead.x >= 0.75 && ahead.y <= 29.25, "{ahead:?}");
+    }
+
+    #[test]
+    fn at_a_dead_end_the_trace_turns_back_along_its_other_side() {
+        // A corridor 2.2 wide (walls y = ±1.1) closed at x = 1.5; the robot
+        // at its end traces the lower wall eastward (on its right).
+        let walls = [
+            (Point::new(-20.0, -1.1), Point::new(1.5, -1.1)),
+            (Point::new(-20.0, 1.1), Point::new(1.5, 1.1)),
+            (Point::new(1.5, -1.1), Point::new(1.5, 1.1)),
+        ];
+        let s = scan_of(&walls, (0.0, 0.0, 0.0), 16);
+        let t = next_point(&s, Side::Right, 1.0, 1.0, (0.75, 0.5), &[]).expect("a step");
+        assert!(t.x < -0.2, "back out of the dead end: {t:?}");
     }
 
     #[test]
