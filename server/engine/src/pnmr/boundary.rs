@@ -63,27 +63,36 @@ impl Planner<'_> {
                             let round: f64 = (0..n)
                                 .map(|i| (self.loop_path[(i + 1) % n] - self.loop_path[i]).norm())
                                 .sum();
-                            let end = self.trace_direction(
-                                sim,
-                                side,
-                                (x_init, d_hit, f_s.max(round)),
-                                None,
-                            );
-                            let separates = end == TraceEnd::Loop && self.loop_separates_goal();
+                            // The rays may miss a gap's edge from one side
+                            // (a box corner between two rays): before "goal
+                            // unreachable" the loop is traced both ways.
+                            for way in [side, side.other()] {
+                                let end = self.trace_direction(
+                                    sim,
+                                    way,
+                                    (x_init, d_hit, f_s.max(round)),
+                                    None,
+                                );
+                                let separates = end == TraceEnd::Loop && self.loop_separates_goal();
+                                match end {
+                                    TraceEnd::Leave => {
+                                        self.offset = self.prm.trace_offset();
+                                        return Episode::Left;
+                                    }
+                                    TraceEnd::Over => return Episode::Over,
+                                    TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
+                                    _ => {}
+                                }
+                                if !separates {
+                                    // Not closed this close: the tight trace
+                                    // went elsewhere (a gap the usual offset
+                                    // did not pass); the reactive planner
+                                    // carries on from where it ended.
+                                    self.offset = self.prm.trace_offset();
+                                    return Episode::Left;
+                                }
+                            }
                             self.offset = self.prm.trace_offset();
-                            match end {
-                                TraceEnd::Leave => return Episode::Left,
-                                TraceEnd::Over => return Episode::Over,
-                                TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
-                                _ => {}
-                            }
-                            if !separates {
-                                // Not closed this close: the tight trace went
-                                // elsewhere (a gap the usual offset did not
-                                // pass); the reactive planner carries on
-                                // from where it ended.
-                                return Episode::Left;
-                            }
                         }
                         if self.loop_separates_goal() {
                             return Episode::GaveUp(format!(

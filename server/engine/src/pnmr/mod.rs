@@ -94,6 +94,9 @@ pub const GAP_STEPS: usize = 3;
 /// How far from where the reversed partial plans began a retrace may end
 /// before it stops (a reversal cut short by its ξ_nc), m.
 pub const RETRACE_OFF_PATH: f64 = 0.1;
+/// Half-width of the window round a move's heading that its sweep crosses
+/// four times slower (1.5°).
+pub const SWEEP_WINDOW: f64 = 0.026;
 /// Shortest move worth a sweep, m.
 pub const MIN_MOVE: f64 = 0.05;
 
@@ -430,8 +433,8 @@ impl Planner<'_> {
     }
 
     /// The turns of a sweep from heading `th` to the move's heading h: fast
-    /// to h ∓ δ/2, slowly across δ (the ray spacing) to h ± δ/2, fast back to
-    /// h, the sign that of the turn (a disk turning in place comes nowhere
+    /// to h ∓ δ/2, slowly across δ (the ray spacing) to h ± δ/2 (slower yet
+    /// within [`SWEEP_WINDOW`] of h), fast back to h, the sign that of the turn (a disk turning in place comes nowhere
     /// near anything). Every ray covers the wedge it shares with a
     /// neighbour, so every direction passes under some ray.
     fn sweep_to(&self, th: f64, h: f64, sim: &Ksm) -> Vec<Step> {
@@ -444,7 +447,14 @@ impl Planner<'_> {
         if lead.abs() > 1e-12 {
             word.push(Step::turn(lead, fast));
         }
-        word.push(Step::turn(2.0 * s * half, self.sweep_rate(sim)));
+        // Across the window round h, four times slower still: a thin wall
+        // in the line of the move, seen from near its line, subtends a
+        // fraction of a degree there.
+        let slow = self.sweep_rate(sim);
+        let w = SWEEP_WINDOW.min(half);
+        word.push(Step::turn(s * (half - w), slow));
+        word.push(Step::turn(2.0 * s * w, 0.25 * slow));
+        word.push(Step::turn(s * (half - w), slow));
         word.push(Step::turn(-s * half, fast));
         word
     }

@@ -303,13 +303,15 @@ pub fn next_point(
             // Only short steps fit the way along the boundary: another
             // boundary lies ahead (a concave corner, nearer than the traced
             // one at the tight offset; a dead end). Turn away from the
-            // traced wall, by 15° at a time, up to turning back.
-            let u = t - x;
+            // traced wall, by 15° at a time, up to turning back, a whole
+            // step (shorter ones would only creep).
+            // From the tangent (the way along the wall), else the step's way.
+            let u = frame.map_or(t - x, |(dir, _)| dir);
             if u.norm() > 1e-9 {
                 let a0 = u.y.atan2(u.x);
                 for k in 1..=12 {
                     let a = a0 - side.sign() * (15.0 * k as f64).to_radians();
-                    let r = x + len * Point::new(a.cos(), a.sin());
+                    let r = x + step * Point::new(a.cos(), a.sin());
                     if ok(r) {
                         return Some(r);
                     }
