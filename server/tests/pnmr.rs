@@ -635,7 +635,9 @@ fn fields_the_trace_used_to_lose_reach_their_goal() {
 /// move began, within the margin ξ_nc keeps ahead, and the rest of its chunk
 /// of reversals ran from the wrong place into a wall. σ_move⁻ keeps a
 /// narrower corridor and no margin ahead now, so the retraces end where they
-/// began, and a retrace that still ends off its path stops there.
+/// began, and a retrace that still ends off its path stops there. (With the
+/// old guard the field no longer collides, the trace having changed since,
+/// but its retraces end 5 cm off: the second assertion fails.)
 #[test]
 fn a_retrace_after_a_turn_back_at_a_dead_end_does_not_touch_a_wall() {
     let (m, ex) = run(
