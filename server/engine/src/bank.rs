@@ -252,6 +252,51 @@ pub fn structure_of(key: &str) -> String {
         i += 1;
     }
     out.push_str(&key[copied..]);
+    numbers_as_parameters(&out)
+}
+
+/// Every numeric literal of `s` outside identifiers (atom identities,
+/// sensor names like `sonar_3`) replaced by `N`: the constants of a ξ or a
+/// goal are parameters of a structure as α and β are (the PNMR sweep's ξ^p
+/// holds the coordinates of the corridor it certifies, new at every step).
+fn numbers_as_parameters(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = String::with_capacity(s.len());
+    let mut i = 0;
+    let ident = |c: u8| c.is_ascii_alphanumeric() || c == b'_';
+    while i < b.len() {
+        let c = b[i];
+        if c == b'#' && i + 17 <= b.len() && b[i + 1..i + 17].iter().all(|c| c.is_ascii_hexdigit())
+        {
+            out.push_str(&s[i..i + 17]);
+            i += 17;
+            continue;
+        }
+        let starts =
+            c.is_ascii_digit() || (c == b'.' && b.get(i + 1).is_some_and(|d| d.is_ascii_digit()));
+        if starts && (i == 0 || !ident(b[i - 1])) {
+            while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
+                i += 1;
+            }
+            if i < b.len() && (b[i] == b'e' || b[i] == b'E') {
+                let mut j = i + 1;
+                if j < b.len() && (b[j] == b'+' || b[j] == b'-') {
+                    j += 1;
+                }
+                if j < b.len() && b[j].is_ascii_digit() {
+                    i = j;
+                    while i < b.len() && b[i].is_ascii_digit() {
+                        i += 1;
+                    }
+                }
+            }
+            out.push('N');
+            continue;
+        }
+        let ch = s[i..].chars().next().expect("a char");
+        out.push(ch);
+        i += ch.len_utf8();
+    }
     out
 }
 
@@ -722,22 +767,30 @@ pub fn replay_document(
 mod tests {
     use super::structure_of;
 
-    /// The structure drops every atom's `(α;β)` and keeps the rest: kind,
-    /// model, ξ (parentheses included) and the atom identities in order.
+    /// The structure drops every atom's `(α;β)` and the constants of ξ and
+    /// goal, and keeps the rest: kind, model, the form of ξ (parentheses,
+    /// sensor names included) and the atom identities in order.
     #[test]
-    fn the_structure_is_the_key_without_alpha_and_beta() {
+    fn the_structure_is_the_key_without_alpha_beta_and_constants() {
         let key = "behavior|unicycle|xi=(range > 10)|forward#1d080a74996ed344(5.000000000e0,0;3.800000000e1) \
                    turn#3c376e232ea69c53(0,-1.745329252e-2;9.000000000e1)";
         assert_eq!(
             structure_of(key),
-            "behavior|unicycle|xi=(range > 10)|forward#1d080a74996ed344 turn#3c376e232ea69c53"
+            "behavior|unicycle|xi=(range > N)|forward#1d080a74996ed344 turn#3c376e232ea69c53"
         );
         let pp = "partial_plan|point2d|xi=true|goal=1.000000000e0,0,1.000000000e0|\
                   [xi=min(x, y) > 0|east#0123456789abcdef(1.000000000e0,0;2.000000000e0)]";
         assert_eq!(
             structure_of(pp),
-            "partial_plan|point2d|xi=true|goal=1.000000000e0,0,1.000000000e0|\
-             [xi=min(x, y) > 0|east#0123456789abcdef]"
+            "partial_plan|point2d|xi=true|goal=N,N,N|[xi=min(x, y) > N|east#0123456789abcdef]"
+        );
+        // A sweep's corridor ξ^p: sensor names and the hex of identities
+        // stay, the corridor's coordinates go.
+        let sweep = "partial_plan|unicycle|xi=(sonar_0>=5.99999||x*0.998+y*0.05-12.5+sonar_0*cos(theta+0)<=0)|goal=|\
+                     [xi=true|move#00000000000000a1(1,0;2.5e0)]";
+        assert_eq!(
+            structure_of(sweep),
+            "partial_plan|unicycle|xi=(sonar_0>=N||x*N+y*N-N+sonar_0*cos(theta+N)<=N)|goal=|[xi=true|move#00000000000000a1]"
         );
         // Two keys that differ only in α and β share their structure.
         let a = "behavior|point2d|xi=true|east#0123456789abcdef(1.000000000e0,0;2.000000000e0)";

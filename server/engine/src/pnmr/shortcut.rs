@@ -14,7 +14,8 @@ impl Planner<'_> {
     /// Follows the plan built from the world memory (§6.5.3). A leg cut by
     /// ξ_nc means a remembered disk was not free after all (an obstacle in a
     /// blind spot when it was seen): the disks holding what the rays now see
-    /// are dropped and the plan is rebuilt from here, at most
+    /// are dropped (if none holds one, those within ξ_nc's margin ahead of
+    /// one) and the plan is rebuilt from here, at most
     /// [`MAX_REPLANS`] times; then the reactive planner takes over.
     pub(super) fn follow_memory(&mut self, sim: &mut Ksm, mem: &WorldMemory) {
         let mut disks = memory::prune(mem.disk_list(), memory::MAX_DISKS);
@@ -85,6 +86,14 @@ impl Planner<'_> {
                     let c = self.prm.clearance();
                     let before = disks.len();
                     disks.retain(|d| seen.iter().all(|p| (p - d.c()).norm() >= d.r + c - 1e-9));
+                    if disks.len() == before {
+                        // Nothing seen inside a disk: ξ_nc's margin ahead
+                        // cut the leg (a boundary just beyond the disks the
+                        // leg ends in). The same plan would be cut again:
+                        // drop the disks within that margin of what is seen.
+                        let m = c + 2.0 * self.prm.epsilon;
+                        disks.retain(|d| seen.iter().all(|p| (p - d.c()).norm() >= d.r + m));
+                    }
                     dropped += before - disks.len();
                     // The part of the leg just run is known free: a link back.
                     links.push((Point::new(pose.0, pose.1), Point::new(x, y)));

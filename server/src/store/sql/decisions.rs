@@ -153,8 +153,9 @@ async fn replace_body(
     Ok(())
 }
 
-/// Gives every entry stored before near-duplicate groups existed its
-/// structure (from its canonical key), in bounded batches.
+/// Gives every entry without a structure (stored before near-duplicate
+/// groups existed, or cleared by a migration that changed its definition)
+/// its structure from its canonical key, in bounded batches.
 pub(in crate::store) async fn backfill_structures(pool: &sqlx::Pool<Db>) -> Result<()> {
     const BATCH: i64 = 1000;
     // Each pass fills at least one row or ends: at most rows / BATCH + 1 passes.
