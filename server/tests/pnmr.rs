@@ -650,3 +650,32 @@ fn a_retrace_after_a_turn_back_at_a_dead_end_does_not_touch_a_wall() {
     let err = rep["retrace_error"].as_f64().unwrap_or(0.0);
     assert!(err < 1e-3, "retraces end where they began: {err}");
 }
+
+/// `pnmr_bench --seed 2`, dense clutter, field 17: in the second mission a
+/// leg of the remembered plan ended where ξ_nc's margin ahead (2ε beyond the
+/// corridor) met a boundary just outside the remembered disks. No disk held
+/// what the rays saw, so none was dropped and every replan was cut at the
+/// same place; the reactive trace from there ran 12.5 times the first
+/// mission's path (Θ 268 → 5207). Now the disks within that margin are
+/// dropped and the replan goes round.
+#[test]
+fn a_remembered_leg_cut_by_the_margin_of_xi_nc_is_replanned() {
+    let doc = bench_field("pnmr-remembered-leg-cut.json");
+    let (_, first) = run(&doc, &Resolved::default());
+    assert_eq!(
+        first.outcome,
+        Some(Outcome::GoalReached),
+        "{:?}",
+        first.message
+    );
+    let memory = report(&first)["world_memory"].clone();
+    let second = Resolved {
+        world_memory: Some(serde_json::from_value(memory).expect("a world memory")),
+        ..Default::default()
+    };
+    let (m2, ex2) = run(&doc, &second);
+    assert_eq!(ex2.outcome, Some(Outcome::GoalReached), "{:?}", ex2.message);
+    assert_no_collision(&m2, &ex2);
+    let (d1, d2) = (first.performance.distance, ex2.performance.distance);
+    assert!(d2 < 2.0 * d1, "second mission {d2:.1} m against {d1:.1} m");
+}
