@@ -185,10 +185,7 @@ fn a_second_mission_in_the_same_world_is_cheaper_in_theta() {
         1,
         "the successful plan is kept"
     );
-    let resolved = Resolved {
-        world_memory: Some(serde_json::from_value(memory).expect("a world memory")),
-        ..Default::default()
-    };
+    let resolved = remembered(&first);
     let (m, second) = run(&doc, &resolved);
     assert_eq!(
         second.outcome,
@@ -390,6 +387,36 @@ fn assert_no_collision(m: &Mission, ex: &Execution) {
     }
 }
 
+/// Runs `name` of `server/tests/data/` and checks that it reaches its goal
+/// without collision with a report that rebuilds.
+fn reaches_its_goal(name: &str) -> (Mission, Execution) {
+    let (m, ex) = run(&bench_field(name), &Resolved::default());
+    assert_eq!(
+        ex.outcome,
+        Some(Outcome::GoalReached),
+        "{name}: {:?}",
+        ex.message
+    );
+    assert_no_collision(&m, &ex);
+    assert_report_validates(&m, &ex);
+    (m, ex)
+}
+
+/// What a second mission in the same world is given: the first one's world
+/// memory (§6.5.3).
+fn remembered(first: &Execution) -> Resolved {
+    Resolved {
+        world_memory: Some(
+            first
+                .planner
+                .as_ref()
+                .and_then(|p| p.world_memory.clone())
+                .expect("a world memory"),
+        ),
+        ..Default::default()
+    }
+}
+
 /// Three benchmark fields (60 x 30 m in a fence, 16-ray sonar of range 6) in
 /// which a passage at least 2 m wide leads to the goal (the benchmark's
 /// oracle), and which ended `completed` with a false "goal unreachable"
@@ -402,15 +429,7 @@ fn fields_once_given_up_as_unreachable_reach_their_goal() {
         "pnmr-nested-u.json",
         "pnmr-baffles.json",
     ] {
-        let (m, ex) = run(&bench_field(name), &Resolved::default());
-        assert_eq!(
-            ex.outcome,
-            Some(Outcome::GoalReached),
-            "{name}: {:?}",
-            ex.message
-        );
-        assert_no_collision(&m, &ex);
-        assert_report_validates(&m, &ex);
+        reaches_its_goal(name);
     }
 }
 
@@ -511,21 +530,8 @@ fn thin_walls_met_edge_on_are_not_touched() {
         "pnmr-thin-wall-after-leave.json",
         "pnmr-thin-wall-parallel.json",
     ] {
-        let (m, ex) = run(&bench_field(name), &Resolved::default());
-        assert_eq!(
-            ex.outcome,
-            Some(Outcome::GoalReached),
-            "{name}: {:?}",
-            ex.message
-        );
-        assert_no_collision(&m, &ex);
-        assert_report_validates(&m, &ex);
-        let memory = report(&ex)["world_memory"].clone();
-        let second = Resolved {
-            world_memory: Some(serde_json::from_value(memory).expect("a world memory")),
-            ..Default::default()
-        };
-        let (m2, ex2) = run(&bench_field(name), &second);
+        let (_, ex) = reaches_its_goal(name);
+        let (m2, ex2) = run(&bench_field(name), &remembered(&ex));
         assert_ne!(
             ex2.outcome,
             Some(Outcome::Collision),
@@ -605,28 +611,19 @@ fn fields_the_trace_used_to_lose_reach_their_goal() {
         "pnmr-gap-across-a-barrier.json",
         "pnmr-barrier-gap-far-side.json",
     ] {
-        let (m, ex) = run(&bench_field(name), &Resolved::default());
-        assert_eq!(
-            ex.outcome,
-            Some(Outcome::GoalReached),
-            "{name}: {:?}",
-            ex.message
-        );
-        assert_no_collision(&m, &ex);
-        assert_report_validates(&m, &ex);
+        let (_, ex) = reaches_its_goal(name);
+        if name != "pnmr-gap-across-a-barrier.json" {
+            continue;
+        }
+        // Through the gap: the barrier's lower part ends at (24.39, 18.99),
+        // the thin wall crosses its line at y = 21.14.
+        let crossed = ex.trajectory.windows(2).any(|w| {
+            let line = |y: f64| 22.038 + 0.1239 * y;
+            let (a, b) = (&w[0], &w[1]);
+            a[1] < line(a[2]) && b[1] >= line(b[2]) && b[2] > 18.99 && b[2] < 21.14
+        });
+        assert!(crossed, "the robot crossed the barrier through its gap");
     }
-    // Through the gap: the barrier's lower part ends at (24.39, 18.99), the
-    // thin wall crosses its line at y = 21.14.
-    let (_, ex) = run(
-        &bench_field("pnmr-gap-across-a-barrier.json"),
-        &Resolved::default(),
-    );
-    let crossed = ex.trajectory.windows(2).any(|w| {
-        let line = |y: f64| 22.038 + 0.1239 * y;
-        let (a, b) = (&w[0], &w[1]);
-        a[1] < line(a[2]) && b[1] >= line(b[2]) && b[2] > 18.99 && b[2] < 21.14
-    });
-    assert!(crossed, "the robot crossed the barrier through its gap");
 }
 
 /// `pnmr_bench --seed 3`, thin walls, field 26: a trace step turned back at
@@ -646,8 +643,7 @@ fn a_retrace_after_a_turn_back_at_a_dead_end_does_not_touch_a_wall() {
     );
     assert_ne!(ex.outcome, Some(Outcome::Collision), "{:?}", ex.message);
     assert_no_collision(&m, &ex);
-    let rep = report(&ex);
-    let err = rep["retrace_error"].as_f64().unwrap_or(0.0);
+    let err = ex.planner.as_ref().expect("a planner report").retrace_error;
     assert!(err < 1e-3, "retraces end where they began: {err}");
 }
 
@@ -668,12 +664,7 @@ fn a_remembered_leg_cut_by_the_margin_of_xi_nc_is_replanned() {
         "{:?}",
         first.message
     );
-    let memory = report(&first)["world_memory"].clone();
-    let second = Resolved {
-        world_memory: Some(serde_json::from_value(memory).expect("a world memory")),
-        ..Default::default()
-    };
-    let (m2, ex2) = run(&doc, &second);
+    let (m2, ex2) = run(&doc, &remembered(&first));
     assert_eq!(ex2.outcome, Some(Outcome::GoalReached), "{:?}", ex2.message);
     assert_no_collision(&m2, &ex2);
     let (d1, d2) = (first.performance.distance, ex2.performance.distance);

@@ -237,11 +237,7 @@ pub fn structure_of(key: &str) -> String {
     let mut i = 0;
     let mut copied = 0;
     while i < b.len() {
-        if b[i] == b'#'
-            && i + 17 < b.len()
-            && b[i + 1..i + 17].iter().all(|c| c.is_ascii_hexdigit())
-            && b[i + 17] == b'('
-        {
+        if is_identity(b, i) && b.get(i + 17) == Some(&b'(') {
             if let Some(close) = key[i + 17..].find(')') {
                 out.push_str(&key[copied..i + 17]);
                 i += 17 + close + 1;
@@ -255,6 +251,11 @@ pub fn structure_of(key: &str) -> String {
     numbers_as_parameters(&out)
 }
 
+/// Whether `b[i..]` begins the hash of an atom identity, `#` and 16 hex digits.
+fn is_identity(b: &[u8], i: usize) -> bool {
+    b[i] == b'#' && b.len() >= i + 17 && b[i + 1..i + 17].iter().all(|c| c.is_ascii_hexdigit())
+}
+
 /// Every numeric literal of `s` outside identifiers (atom identities,
 /// sensor names like `sonar_3`) replaced by `N`: the constants of a ξ or a
 /// goal are parameters of a structure as α and β are (the PNMR sweep's ξ^p
@@ -266,8 +267,7 @@ fn numbers_as_parameters(s: &str) -> String {
     let ident = |c: u8| c.is_ascii_alphanumeric() || c == b'_';
     while i < b.len() {
         let c = b[i];
-        if c == b'#' && i + 17 <= b.len() && b[i + 1..i + 17].iter().all(|c| c.is_ascii_hexdigit())
-        {
+        if is_identity(b, i) {
             out.push_str(&s[i..i + 17]);
             i += 17;
             continue;

@@ -48,51 +48,19 @@ impl Planner<'_> {
             for side in [first, first.other()] {
                 let from = self.plans.len();
                 let start_pose = sim.pose();
-                match self.trace_direction(sim, side, (x_init, d_hit, f_s), None) {
-                    TraceEnd::Leave => return Episode::Left,
-                    TraceEnd::Over => return Episode::Over,
-                    TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
+                let trace = (x_init, d_hit, f_s);
+                let end = self.trace_direction(sim, side, trace, None);
+                if let Some(ep) = self.ended(end) {
+                    return ep;
+                }
+                match end {
                     TraceEnd::Loop => {
                         // Bug1: a closed trace proves the goal unreachable only
                         // when the traced boundary separates robot and goal.
                         if self.loop_separates_goal() && self.offset > self.prm.tight_offset() {
-                            // Closer to the boundary, the trace passes narrower gaps.
-                            self.offset = self.prm.tight_offset();
-                            // f_s: long enough to go round the loop once more.
-                            let n = self.loop_path.len();
-                            let round: f64 = (0..n)
-                                .map(|i| (self.loop_path[(i + 1) % n] - self.loop_path[i]).norm())
-                                .sum();
-                            // The rays may miss a gap's edge from one side
-                            // (a box corner between two rays): before "goal
-                            // unreachable" the loop is traced both ways.
-                            for way in [side, side.other()] {
-                                let end = self.trace_direction(
-                                    sim,
-                                    way,
-                                    (x_init, d_hit, f_s.max(round)),
-                                    None,
-                                );
-                                let separates = end == TraceEnd::Loop && self.loop_separates_goal();
-                                match end {
-                                    TraceEnd::Leave => {
-                                        self.offset = self.prm.trace_offset();
-                                        return Episode::Left;
-                                    }
-                                    TraceEnd::Over => return Episode::Over,
-                                    TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
-                                    _ => {}
-                                }
-                                if !separates {
-                                    // Not closed this close: the tight trace
-                                    // went elsewhere (a gap the usual offset
-                                    // did not pass); the reactive planner
-                                    // carries on from where it ended.
-                                    self.offset = self.prm.trace_offset();
-                                    return Episode::Left;
-                                }
+                            if let Some(ep) = self.trace_tight(sim, side, trace) {
+                                return ep;
                             }
-                            self.offset = self.prm.trace_offset();
                         }
                         if self.loop_separates_goal() {
                             return Episode::GaveUp(format!(
@@ -103,19 +71,12 @@ impl Planner<'_> {
                         // Otherwise, at the loop's point nearest the goal, the
                         // goal lies off the traced boundary: go round again to
                         // it and leave there (what blocks the way next is
-                        // another boundary, a new hit point).
+                        // another boundary, a new hit point). With no room
+                        // toward the goal there, the reactive planner starts
+                        // a new episode from this nearer point.
                         let best = self.loop_best.1;
-                        match self.trace_direction(sim, side, (x_init, d_hit, f_s), Some(best)) {
-                            TraceEnd::Leave => return Episode::Left,
-                            TraceEnd::Over => return Episode::Over,
-                            TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
-                            _ => {}
-                        }
-                        // No room toward the goal there: the reactive planner
-                        // starts a new episode from this nearer point.
-                        let (x, y, _) = sim.pose();
-                        if (self.goal - Point::new(x, y)).norm() < d_hit - 0.25 {
-                            return Episode::Left;
+                        if let Some(ep) = self.leave_at(sim, side, trace, best) {
+                            return ep;
                         }
                     }
                     TraceEnd::Circled(best) => {
@@ -123,39 +84,16 @@ impl Planner<'_> {
                         // point nearest the goal and leave there; when there
                         // is no room, or it is no nearer than X_init, this
                         // direction went wrong: retrace, as for f ≥ f_s.
-                        match self.trace_direction(sim, side, (x_init, d_hit, f_s), Some(best)) {
-                            TraceEnd::Leave => return Episode::Left,
-                            TraceEnd::Over => return Episode::Over,
-                            TraceEnd::Cap => return Episode::GaveUp(self.cap_message()),
-                            _ => {}
+                        if let Some(ep) = self.leave_at(sim, side, trace, best) {
+                            return ep;
                         }
-                        let (x, y, _) = sim.pose();
-                        if (self.goal - Point::new(x, y)).norm() < d_hit - 0.25 {
-                            return Episode::Left;
-                        }
-                        if !self.retrace(sim, from, start_pose) {
-                            return if sim.is_over() {
-                                Episode::Over
-                            } else {
-                                Episode::GaveUp(
-                                    self.gave_up.clone().unwrap_or_else(|| self.cap_message()),
-                                )
-                            };
+                        if let Some(ep) = self.retrace_or_end(sim, from, start_pose) {
+                            return ep;
                         }
                     }
-                    TraceEnd::Exceeded | TraceEnd::Blocked => {
-                        if !self.retrace(sim, from, start_pose) {
-                            return if sim.is_over() {
-                                Episode::Over
-                            } else {
-                                Episode::GaveUp(self.gave_up.clone().unwrap_or_else(|| {
-                                    if self.cap_reached() {
-                                        self.cap_message()
-                                    } else {
-                                        "retracing failed".to_string()
-                                    }
-                                }))
-                            };
+                    _ => {
+                        if let Some(ep) = self.retrace_or_end(sim, from, start_pose) {
+                            return ep;
                         }
                     }
                 }
@@ -169,6 +107,92 @@ impl Planner<'_> {
             f_s / self.prm.trace_growth,
             self.nearest_note()
         ))
+    }
+
+    /// The episode's end when a trace direction ended it: a leave, the end
+    /// of the mission, the bound of partial plans.
+    fn ended(&self, end: TraceEnd) -> Option<Episode> {
+        match end {
+            TraceEnd::Leave => Some(Episode::Left),
+            TraceEnd::Over => Some(Episode::Over),
+            TraceEnd::Cap => Some(Episode::GaveUp(self.cap_message())),
+            _ => None,
+        }
+    }
+
+    /// Before "goal unreachable", the closed loop traced again at the tight
+    /// offset, once each way (the rays may miss a gap's edge from one side:
+    /// a box corner between two rays), f_s long enough to go round it once
+    /// more. `None` when both loops close and separate robot and goal;
+    /// otherwise how the episode ends: a tight trace that does not close
+    /// went elsewhere (a gap the usual offset did not pass) and the reactive
+    /// planner carries on from where it ended.
+    fn trace_tight(
+        &mut self,
+        sim: &mut Ksm,
+        side: Side,
+        (x_init, d_hit, f_s): (Point, f64, f64),
+    ) -> Option<Episode> {
+        self.offset = self.prm.tight_offset();
+        let n = self.loop_path.len();
+        let round: f64 = (0..n)
+            .map(|i| (self.loop_path[(i + 1) % n] - self.loop_path[i]).norm())
+            .sum();
+        let mut out = None;
+        for way in [side, side.other()] {
+            let end = self.trace_direction(sim, way, (x_init, d_hit, f_s.max(round)), None);
+            let separates = end == TraceEnd::Loop && self.loop_separates_goal();
+            out = self.ended(end).or((!separates).then_some(Episode::Left));
+            if out.is_some() {
+                break;
+            }
+        }
+        self.offset = self.prm.trace_offset();
+        out
+    }
+
+    /// Goes round the traced loop again for `best` steps, to its point
+    /// nearest the goal, and leaves there; `Some(Left)` also when there was
+    /// no room to leave but that point is nearer the goal than X_init by
+    /// 0.25 (a new episode starts there). `None`: no nearer, the direction
+    /// went wrong.
+    fn leave_at(
+        &mut self,
+        sim: &mut Ksm,
+        side: Side,
+        trace: (Point, f64, f64),
+        best: usize,
+    ) -> Option<Episode> {
+        let end = self.trace_direction(sim, side, trace, Some(best));
+        if let Some(ep) = self.ended(end) {
+            return Some(ep);
+        }
+        let (x, y, _) = sim.pose();
+        ((self.goal - Point::new(x, y)).norm() < trace.1 - 0.25).then_some(Episode::Left)
+    }
+
+    /// Retraces to where the direction began (Remark 6.5.2); `None` when
+    /// that worked, otherwise how the episode ends.
+    fn retrace_or_end(
+        &mut self,
+        sim: &mut Ksm,
+        from: usize,
+        start_pose: (f64, f64, f64),
+    ) -> Option<Episode> {
+        if self.retrace(sim, from, start_pose) {
+            return None;
+        }
+        Some(if sim.is_over() {
+            Episode::Over
+        } else {
+            Episode::GaveUp(self.gave_up.clone().unwrap_or_else(|| {
+                if self.cap_reached() {
+                    self.cap_message()
+                } else {
+                    "retracing failed".to_string()
+                }
+            }))
+        })
     }
 
     pub(super) fn cap_message(&self) -> String {
