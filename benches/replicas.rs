@@ -18,37 +18,16 @@
 
 mod common;
 
+use common::fixtures::{east_mission as short, free_port};
 use common::server_binary;
 use mdle_client::Client;
 use mdle_wire::api::MissionStatus;
-use mdle_wire::doc::MissionDoc;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 const CLIENTS: usize = 32;
-
-fn short(k: usize, i: usize) -> MissionDoc {
-    serde_json::from_value(serde_json::json!({
-        "name": format!("east-{k}-{i}"),
-        "world": {"name": "empty", "obstacles": []},
-        "robot": {"model": "point2d", "radius": 0, "sensors": []},
-        "start": [0, 0],
-        "alphabet": {"name": "a", "model": "point2d",
-                     "atoms": [{"name": "east", "u": [1, 0], "xi": "true", "t": k}]},
-        "plan": [{"name": "p", "behaviors": [{"atom": "east"}]}],
-        "dt": 0.01, "max_time": 20, "bank": "append"
-    }))
-    .expect("mission")
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
 
 struct Replicas {
     children: Vec<Child>,

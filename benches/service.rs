@@ -307,11 +307,7 @@ async fn start_server(url: &str, in_process: bool) -> (Server, String) {
         return (Server::Task(stop, task), base);
     }
     let binary = server_binary();
-    // A free port: bind :0, note it, release it for the child.
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("free port")
-        .port();
+    let port = common::fixtures::free_port();
     let listen = format!("127.0.0.1:{port}");
     let child = std::process::Command::new(&binary)
         .args([

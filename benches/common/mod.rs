@@ -1,5 +1,9 @@
 //! What the benchmarks share.
 
+#[allow(dead_code)]
+#[path = "../../server/tests/common/fixtures.rs"]
+pub mod fixtures;
+
 /// Builds (if needed) the release `mdle-server` next to this bench binary and returns its path.
 pub fn server_binary() -> std::path::PathBuf {
     let status = std::process::Command::new(env!("CARGO"))

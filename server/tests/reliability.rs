@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::free_port;
+use common::{free_port, spin_mission};
 use mdle_client::Client;
 use mdle_wire::api::{CancelState, MissionStatus};
 use mdle_wire::doc::MissionDoc;
@@ -106,25 +106,6 @@ fn runtime() -> tokio::runtime::Runtime {
         .enable_all()
         .build()
         .unwrap()
-}
-
-/// A mission that runs for seconds of wall clock in a debug build (a unicycle
-/// spinning on the spot with a small step).
-fn long_mission(max_time: f64) -> MissionDoc {
-    serde_json::from_value(serde_json::json!({
-        "name": "spin",
-        "world": {"name": "empty", "obstacles": []},
-        "robot": {"model": "unicycle", "radius": 0, "sensors": []},
-        "start": [0, 0, 0],
-        "alphabet": {"name": "spin", "model": "unicycle",
-                     "atoms": [{"name": "turn", "u": [0, 1], "xi": "true", "t": 1}]},
-        "plan": [{"name": "p", "behaviors": [
-            {"name": "spinning", "repeat": true, "t": max_time, "atoms": [{"atom": "turn"}]}]}],
-        "dt": 0.0001,
-        "max_time": max_time,
-        "bank": "off"
-    }))
-    .unwrap()
 }
 
 fn small_mission(i: usize) -> MissionDoc {
@@ -267,7 +248,7 @@ fn a_mission_crashed_three_times_ends_failed_and_is_logged() {
         rt.block_on(async {
             if round == 0 {
                 id = c
-                    .submit(&long_mission(1000.0), false, None)
+                    .submit(&spin_mission("spin", 1000.0), false, None)
                     .await
                     .unwrap()
                     .id();
@@ -318,7 +299,7 @@ fn sigterm_with_requests_in_flight_answers_them_and_exits_cleanly() {
     let pid = server.pid();
     let (id, waited, streamed) = rt.block_on(async {
         let id = c
-            .submit(&long_mission(300.0), false, None)
+            .submit(&spin_mission("spin", 300.0), false, None)
             .await
             .unwrap()
             .id();
@@ -478,12 +459,12 @@ fn disk_full_during_a_run_recovers_when_space_is_back() {
     let rt = runtime();
     rt.block_on(async {
         let a = c
-            .submit(&long_mission(60.0), false, None)
+            .submit(&spin_mission("spin", 60.0), false, None)
             .await
             .unwrap()
             .id();
         let b = c
-            .submit(&long_mission(60.0), false, None)
+            .submit(&spin_mission("spin", 60.0), false, None)
             .await
             .unwrap()
             .id();
@@ -544,7 +525,7 @@ fn disk_full_past_the_retry_budget_ends_failed_not_running() {
     let rt = runtime();
     rt.block_on(async {
         let a = c
-            .submit(&long_mission(30.0), false, None)
+            .submit(&spin_mission("spin", 30.0), false, None)
             .await
             .unwrap()
             .id();
@@ -743,7 +724,7 @@ fn json_logs_name_the_request_and_a_full_queue_is_a_warning() {
     let base = server.url();
     rt.block_on(async {
         let http = reqwest::Client::new();
-        let body = serde_json::to_vec(&long_mission(2000.0)).unwrap();
+        let body = serde_json::to_vec(&spin_mission("spin", 2000.0)).unwrap();
         let post = |rid: &'static str| {
             http.post(format!("{base}/v1/missions"))
                 .header("content-type", "application/json")

@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::free_port;
+use common::{east_mission as short, free_port, spin_mission};
 use futures::StreamExt;
 use mdle_client::client::MissionEvent;
 use mdle_client::Client;
@@ -44,34 +44,9 @@ fn server() -> Option<String> {
     }
 }
 
-fn short(k: usize, i: usize) -> MissionDoc {
-    serde_json::from_value(serde_json::json!({
-        "name": format!("east-{k}-{i}"),
-        "world": {"name": "empty", "obstacles": []},
-        "robot": {"model": "point2d", "radius": 0, "sensors": []},
-        "start": [0, 0],
-        "alphabet": {"name": "a", "model": "point2d",
-                     "atoms": [{"name": "east", "u": [1, 0], "xi": "true", "t": k}]},
-        "plan": [{"name": "p", "behaviors": [{"atom": "east"}]}],
-        "dt": 0.01, "max_time": 20, "bank": "append"
-    }))
-    .unwrap()
-}
-
 /// About 4 s of a debug build's simulation: 4 million steps of a spin.
 fn long(i: usize) -> MissionDoc {
-    serde_json::from_value(serde_json::json!({
-        "name": format!("spin-{i}"),
-        "world": {"name": "empty", "obstacles": []},
-        "robot": {"model": "unicycle", "radius": 0, "sensors": []},
-        "start": [0, 0, 0],
-        "alphabet": {"name": "spin", "model": "unicycle",
-                     "atoms": [{"name": "turn", "u": [0, 1], "xi": "true", "t": 1}]},
-        "plan": [{"name": "p", "behaviors": [
-            {"name": "spinning", "repeat": true, "t": 400, "atoms": [{"atom": "turn"}]}]}],
-        "dt": 0.0001, "max_time": 400, "bank": "off"
-    }))
-    .unwrap()
+    spin_mission(&format!("spin-{i}"), 400.0)
 }
 
 struct Replica {

@@ -9,6 +9,9 @@ use mdle_server::engine::mission::{self, RunOptions};
 use mdle_wire::doc::{Event, Execution, MissionDoc, NodeKind};
 use serde_json::Value;
 
+mod fixtures;
+pub use fixtures::{east_mission, free_port, spin_mission};
+
 /// A mission document from JSON.
 pub fn mission(v: Value) -> MissionDoc {
     serde_json::from_value(v).expect("mission document")
@@ -56,13 +59,4 @@ pub fn events(ex: &Execution, kind: NodeKind) -> Vec<&Event> {
 /// The atom events, in order.
 pub fn atoms(ex: &Execution) -> Vec<&Event> {
     events(ex, NodeKind::Atom)
-}
-
-/// A port free on 127.0.0.1 now, for a server process a test starts.
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
