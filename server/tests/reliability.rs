@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::{free_port, spin_mission};
+use common::fixtures::{free_port, spin_mission};
 use mdle_client::Client;
 use mdle_wire::api::{CancelState, MissionStatus};
 use mdle_wire::doc::MissionDoc;

@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{east_mission as short, free_port, spin_mission};
+use common::fixtures::{east_mission as short, free_port, spin_mission};
 use futures::StreamExt;
 use mdle_client::client::MissionEvent;
 use mdle_client::Client;

@@ -9,8 +9,7 @@ use mdle_server::engine::mission::{self, RunOptions};
 use mdle_wire::doc::{Event, Execution, MissionDoc, NodeKind};
 use serde_json::Value;
 
-mod fixtures;
-pub use fixtures::{east_mission, free_port, spin_mission};
+pub mod fixtures;
 
 /// A mission document from JSON.
 pub fn mission(v: Value) -> MissionDoc {
