@@ -662,6 +662,35 @@ pub struct PnmrDoc {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[serde(deserialize_with = "some")]
     pub use_bank: Option<bool>,
+    /// How each free step picks its control point: `map` (the default: on the
+    /// shortest path through what the robot has seen) or `potential` (the
+    /// paper's Coulomb-like field of §6.5.1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub guide: Option<Guide>,
+}
+
+/// The rule a PNMR free step picks its control point by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Guide {
+    /// The shortest path through the known map (hit points inflated by the
+    /// robot's clearance, unknown space taken as free), cut to what the rays
+    /// certify free.
+    Map,
+    /// The paper's rule (§6.5.1): the resultant of the Coulomb-like field
+    /// meets the obstacle-free disk's circumference.
+    Potential,
+}
+
+impl Guide {
+    /// The name used in documents and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Guide::Map => "map",
+            Guide::Potential => "potential",
+        }
+    }
 }
 
 fn one() -> f64 {

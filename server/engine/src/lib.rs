@@ -23,6 +23,7 @@ pub mod bank;
 pub mod bounds;
 pub mod document;
 pub mod expr;
+pub mod fields;
 pub mod geometry;
 pub mod ksm;
 pub mod language;

@@ -945,6 +945,17 @@ impl<'a> Parser<'a> {
                         d.max_partial_plans = Some(self.integer("max_partial_plans")?);
                         continue;
                     }
+                    "guide" => {
+                        self.pos += w.len();
+                        let g = self.peek_word();
+                        d.guide = Some(match g {
+                            "map" => crate::doc::Guide::Map,
+                            "potential" => crate::doc::Guide::Potential,
+                            _ => return self.err("the guide (`map` or `potential`)"),
+                        });
+                        self.pos += g.len();
+                        continue;
+                    }
                     "learn" | "use_bank" => {
                         self.pos += w.len();
                         let v = Some(self.boolean(w)?);

@@ -431,6 +431,9 @@ fn planner_lines(p: &PlannerDoc) -> Vec<String> {
                     s.push_str(&format!(" {k} {v}"));
                 }
             }
+            if let Some(g) = d.guide {
+                s.push_str(&format!(" guide {}", g.as_str()));
+            }
             vec![s]
         }
     }

@@ -403,9 +403,10 @@ fn planner_doc() -> BoxedStrategy<PlannerDoc> {
             opt(0usize..5000),
             opt(any::<bool>()),
             opt(any::<bool>()),
+            opt(prop_oneof![Just(Guide::Map), Just(Guide::Potential)]),
         )
             .prop_map(
-                |(sensor, v_max, k, epsilon, max_partial_plans, learn, use_bank)| {
+                |(sensor, v_max, k, epsilon, max_partial_plans, learn, use_bank, guide)| {
                     PlannerDoc::Pnmr(PnmrDoc {
                         sensor,
                         v_max,
@@ -417,6 +418,7 @@ fn planner_doc() -> BoxedStrategy<PlannerDoc> {
                         max_partial_plans,
                         learn,
                         use_bank,
+                        guide,
                     })
                 }
             ),

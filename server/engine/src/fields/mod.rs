@@ -1,0 +1,1 @@
+//! Seeded benchmark worlds (placeholder: being written on the `fields` branch).
