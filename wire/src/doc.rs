@@ -683,7 +683,18 @@ pub enum Guide {
     Potential,
 }
 
+impl Default for Guide {
+    fn default() -> Self {
+        Guide::Map
+    }
+}
+
 impl Guide {
+    /// The paper's rule (for reports stored before the map guide).
+    pub fn potential() -> Guide {
+        Guide::Potential
+    }
+
     /// The name used in documents and reports.
     pub fn as_str(self) -> &'static str {
         match self {

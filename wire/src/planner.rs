@@ -2,7 +2,7 @@
 //! typed, so that the bank rule and the service read named fields, and
 //! serialized only at the edge (in a mission's result under `planner`).
 
-use crate::doc::{AtomDoc, Outcome, PartialPlanDoc, Reason};
+use crate::doc::{AtomDoc, Guide, Outcome, PartialPlanDoc, Reason};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -92,6 +92,10 @@ pub struct PnmrParams {
     pub learn: bool,
     /// Whether the bank is drawn on.
     pub use_bank: bool,
+    /// How free steps pick their control point (reports stored before the
+    /// map guide existed read `potential`).
+    #[serde(default = "Guide::potential")]
+    pub guide: Guide,
 }
 
 /// The planning modes of PNMR.

@@ -223,6 +223,7 @@ impl Ksm<'_> {
             }
             let (x, y, _) = self.pose();
             self.rec.distance += (x - x0p).hypot(y - y0p);
+            self.log_step();
             if self.time >= self.rec.next_traj {
                 self.sample(false);
             }

@@ -21,12 +21,14 @@ mod conditions;
 pub mod control;
 mod hierarchy;
 pub mod integrator;
+mod log;
 mod recorder;
 mod sensing;
 pub mod zeno;
 
 pub use control::{Caps, Control, NoObserver, Observer};
 pub use integrator::LOCATE_TOL;
+pub use log::LoggedReading;
 pub use zeno::ZENO_ATOMS;
 
 use crate::document::Mission;
@@ -151,6 +153,8 @@ pub struct Ksm<'m> {
     stop: Option<Stop>,
     /// A planner's reason for giving up.
     note: Option<String>,
+    /// The sensor log a planner asked for, if any.
+    log: Option<log::ReadingLog>,
 }
 
 impl<'m> Ksm<'m> {
@@ -188,6 +192,43 @@ impl<'m> Ksm<'m> {
             pending: None,
             stop: None,
             note: None,
+            log: None,
+        }
+    }
+
+    /// Starts logging the `count` values from identifier `first` on (a ring's
+    /// rays `sonar_0 … sonar_15`) along the way, one reading per `spacing` m
+    /// moved or `turn` rad turned, at most `cap` held. A planner takes them
+    /// with [`Ksm::take_log`] between partial plans: what the robot read while
+    /// it moved, not only where it stopped. `false` for an unknown identifier.
+    pub fn log_readings(
+        &mut self,
+        first: &str,
+        count: usize,
+        spacing: f64,
+        turn: f64,
+        cap: usize,
+    ) -> bool {
+        let Some(slot) = self.m.scope.slot(first) else {
+            return false;
+        };
+        if slot + count > self.env.len() {
+            return false;
+        }
+        self.log = Some(log::ReadingLog::new(slot, count, spacing, turn, cap));
+        true
+    }
+
+    /// The readings logged since the last call (empty without a log).
+    pub fn take_log(&mut self) -> Vec<LoggedReading> {
+        self.log.as_mut().map(|l| l.take()).unwrap_or_default()
+    }
+
+    /// Offers the current readings to the log (after each accepted step).
+    fn log_step(&mut self) {
+        if let Some(l) = self.log.as_mut() {
+            let pose = self.m.model.pose_of(&self.env);
+            l.offer(pose, &self.env);
         }
     }
 

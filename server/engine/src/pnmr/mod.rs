@@ -46,7 +46,9 @@
 pub mod alphabet;
 mod boundary;
 mod free;
+mod guide;
 pub mod local;
+pub mod map;
 pub mod memory;
 mod shortcut;
 pub mod trace;
@@ -59,7 +61,7 @@ use crate::sensors::SensorKind;
 use alphabet::{partial_plan_doc, predict, Alphabet, Ring, Step};
 use local::{Charges, Disk, Field, Scan};
 use mdle_wire::doc::Reason;
-use mdle_wire::doc::{BehaviorItem, EntryKind, Outcome, PartialPlanDoc, PnmrDoc};
+use mdle_wire::doc::{BehaviorItem, EntryKind, Guide, Outcome, PartialPlanDoc, PnmrDoc};
 use mdle_wire::planner::{
     CandidateInfo, HitPoint, PartialPlanInfo, PlanMode, PlannerReport, PnmrParams, Reuse,
     StoredPlan, WorldMemory,
@@ -125,6 +127,8 @@ pub struct Params {
     pub use_bank: bool,
     /// τ of Θ.
     pub tau: f64,
+    /// How a free step picks its control point (default: the map).
+    pub guide: Guide,
 }
 
 impl Params {
@@ -144,6 +148,7 @@ impl Params {
             learn: cfg.learn.unwrap_or(true),
             use_bank: cfg.use_bank.unwrap_or(true),
             tau: m.tau,
+            guide: cfg.guide.unwrap_or(Guide::Map),
         }
     }
 
@@ -179,6 +184,7 @@ impl Params {
             trace_offset: self.trace_offset(),
             learn: self.learn,
             use_bank: self.use_bank,
+            guide: self.guide,
         }
     }
 }
@@ -272,6 +278,10 @@ struct Planner<'m> {
     /// the tight offset and keep ξ_nc's brake clear at the usual offset
     /// (every other visit of a hit point they do not).
     take_gaps: bool,
+    /// The known map of the map guide (none with the paper's rule).
+    known: Option<map::KnownMap>,
+    /// Map-guided steps in a row that did not move.
+    map_stuck: usize,
 }
 
 /// A report of a mission the planner could not start.
@@ -364,8 +374,13 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         proximity,
         backoffs: 0,
         take_gaps: true,
+        known: None,
+        map_stuck: 0,
     };
     pl.offset = pl.prm.trace_offset();
+    if pl.prm.guide == Guide::Map {
+        pl.start_map(sim);
+    }
     if pl.prm.learn && !memory.disks.is_empty() {
         pl.follow_memory(sim, &memory);
     }
@@ -389,6 +404,19 @@ impl Planner<'_> {
         steps: &[Step],
         mode: PlanMode,
         info: PartialPlanInfo,
+    ) -> Option<PartialPlanEnd> {
+        self.exec_swept(sim, steps, mode, info, MAX_SWEEPS)
+    }
+
+    /// [`Planner::exec`] with at most `max_tries` partial plans for a move
+    /// whose sweep finds its corridor occupied.
+    fn exec_swept(
+        &mut self,
+        sim: &mut Ksm,
+        steps: &[Step],
+        mode: PlanMode,
+        info: PartialPlanInfo,
+        max_tries: usize,
     ) -> Option<PartialPlanEnd> {
         let first = steps.iter().position(|s| s.atom == alphabet::MOVE);
         // Free steps, the steps along a traced boundary and the leave move of
@@ -422,7 +450,7 @@ impl Planner<'_> {
             // The sweep found a point in the corridor: the robot faces it.
             self.scan(sim);
             length = length.min(self.corridor_free(sim, h, length));
-            if length < MIN_MOVE || tries >= MAX_SWEEPS {
+            if length < MIN_MOVE || tries >= max_tries {
                 return Some(e);
             }
             info = PartialPlanInfo {
@@ -622,6 +650,12 @@ impl Planner<'_> {
         let (x0, y0, t0) = sim.pose();
         let time0 = sim.time();
         let end = sim.run_partial_plan(p, &pp);
+        self.ingest(sim);
+        if self.known.is_some() {
+            // What the rays read where it ended (the log may have skipped it).
+            let s = Scan::read(sim, &self.ring);
+            self.add_reading(s.pose, &s.d);
+        }
         let (x1, y1, t1) = sim.pose();
         info.p = p;
         info.name = doc.name.clone();
@@ -726,6 +760,27 @@ impl Planner<'_> {
                 self.best_goal_distance = dg;
                 self.best_at = x;
                 self.stall = 0;
+            }
+            if self.known.is_some() {
+                match self.map_step(sim, &scan, disk) {
+                    guide::MapStep::Ran => continue,
+                    guide::MapStep::Over => return,
+                    // No straight move along the path fits: one step of the
+                    // paper's field (from there the map plans again).
+                    guide::MapStep::Stuck if disk.r >= self.prm.critical_radius => {
+                        if !self.free_step(sim, &scan, disk) {
+                            return;
+                        }
+                        continue;
+                    }
+                    // Too near a boundary for that: the paper's planner
+                    // (boundary tracing) takes over, as where the map has no
+                    // path.
+                    guide::MapStep::Stuck => {}
+                    // The known map separates robot and goal: the paper's
+                    // planner, boundary tracing and its Bug1 test, decides.
+                    guide::MapStep::NoPath => {}
+                }
             }
             let stuck = self.stall >= STALL_STEPS;
             if dg > disk.r && (disk.r < self.prm.critical_radius || stuck) {
