@@ -22,6 +22,8 @@ pub const LOG_SPACING: f64 = 0.25;
 pub const LOG_TURN: f64 = 0.035;
 /// Most readings the log holds between two partial plans.
 pub const LOG_CAP: usize = 8192;
+/// What a map-guided move keeps beyond the clearance from known points, m.
+pub const MARGIN: f64 = 0.1;
 /// Path points tried past the last one in sight before the search stops.
 const SIGHT_MISSES: usize = 12;
 
@@ -149,6 +151,15 @@ impl Planner<'_> {
         // the free step's is: nearer, the hits are denser.
         let end = self.exec(sim, &steps, PlanMode::Free, info);
         let (x1, y1, _) = sim.pose();
+        if std::env::var("PNMR_DEBUG").is_ok() {
+            let s2 = Scan::read(sim, &self.ring);
+            let d = (target - x).norm();
+            let u = (target - x) / d;
+            let bad: Vec<_> = s2.hits().map(|(_, p)| p).filter(|p| !corridor_clear(x, u, d, &[*p], self.prm.clearance())).collect();
+            let known = self.known.as_ref().unwrap();
+            let kb: Vec<_> = known.points_near(x, target, 1.0).into_iter().filter(|p| !corridor_clear(x, u, d, &[*p], self.prm.clearance())).collect();
+            eprintln!("map step {x:?} -> {target:?} moved {:.2}: scan points in corridor {bad:?}; known in corridor {kb:?}", (x1 - x.x).hypot(y1 - x.y));
+        }
         match end {
             Some(e) if !e.mission_over => {
                 // A step that did not move (ξ_nc cut it where it began) twice
@@ -203,6 +214,9 @@ impl Planner<'_> {
         // sweep's ξ^p judges it: a move either guard would cut where it
         // begins is no move.
         let brake = 2.0 * self.prm.epsilon + 0.25;
+        // A margin over the clearance: between two known points the boundary
+        // may bulge toward the move (more after a step that did not move).
+        let c = c + MARGIN + MARGIN * self.map_stuck as f64;
         let chosen = sight.into_iter().rev().find(|q| {
             let d = (*q - x).norm();
             if d < MIN_MOVE {

@@ -21,8 +21,9 @@ use std::collections::{BinaryHeap, HashMap};
 pub const CELL: f64 = 0.2;
 /// Cells are blocked within the clearance plus this of a point, m: between
 /// two unblocked cell centres a path keeps the clearance (the chord of a
-/// diagonal step of 0.2 m passes at most 0.04 m nearer than its ends).
-pub const SLACK: f64 = 0.05;
+/// diagonal step of 0.2 m passes at most 0.04 m nearer than its ends), and
+/// the boundary between two known points may bulge toward it.
+pub const SLACK: f64 = 0.15;
 /// The grid extends this far beyond everything known (start, goal, robot,
 /// points), m: room to plan round what was seen.
 pub const MARGIN: f64 = 12.0;

@@ -448,7 +448,12 @@ impl Planner<'_> {
                 return Some(e);
             }
             // The sweep found a point in the corridor: the robot faces it.
-            self.scan(sim);
+            let sc = self.scan(sim);
+            if std::env::var("PNMR_DEBUG").is_ok() {
+                let u = Point::new(h.cos(), h.sin());
+                let bad: Vec<_> = sc.hits().map(|(k, p)| (k, p)).filter(|(_, p)| !guide::corridor_clear(Point::new(pose.0, pose.1), u, length, &[*p], self.prm.clearance())).collect();
+                eprintln!("  sweep cut at {:?} (from {:?} h {h:.3} len {length:.2}): {bad:?} d {:?}", sim.pose(), pose, sc.d);
+            }
             length = length.min(self.corridor_free(sim, h, length));
             if length < MIN_MOVE || tries >= max_tries {
                 return Some(e);
@@ -689,6 +694,7 @@ impl Planner<'_> {
             let key = ((p.x / 0.25).floor() as i64, (p.y / 0.25).floor() as i64);
             self.map.entry(key).or_insert(p);
         }
+        self.add_reading(s.pose, &s.d);
         s
     }
 
