@@ -46,6 +46,9 @@ pub struct PlannerReport {
     /// Back-offs after the proximity floor stopped a move.
     #[serde(default)]
     pub backoffs: usize,
+    /// The known map of the map guide, when it steered.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub known_map: Option<KnownMapReport>,
     /// What it reused of the world memory (§6.5.3).
     #[serde(default)]
     pub reused: Reuse,
@@ -67,6 +70,19 @@ pub struct PlannerReport {
     /// Why the goal was not reached, when it was not.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub message: Option<String>,
+}
+
+/// What the map guide's known map held at the end, and what its searches cost.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct KnownMapReport {
+    /// Boundary points known (one per 0.1 m square).
+    pub points: usize,
+    /// Cells of its grid.
+    pub cells: usize,
+    /// Shortest-path searches run (the cached path was reused otherwise).
+    pub searches: usize,
+    /// Cells those searches expanded.
+    pub expansions: usize,
 }
 
 /// PNMR's parameters after defaults.

@@ -155,9 +155,17 @@ impl Planner<'_> {
             let s2 = Scan::read(sim, &self.ring);
             let d = (target - x).norm();
             let u = (target - x) / d;
-            let bad: Vec<_> = s2.hits().map(|(_, p)| p).filter(|p| !corridor_clear(x, u, d, &[*p], self.prm.clearance())).collect();
+            let bad: Vec<_> = s2
+                .hits()
+                .map(|(_, p)| p)
+                .filter(|p| !corridor_clear(x, u, d, &[*p], self.prm.clearance()))
+                .collect();
             let known = self.known.as_ref().unwrap();
-            let kb: Vec<_> = known.points_near(x, target, 1.0).into_iter().filter(|p| !corridor_clear(x, u, d, &[*p], self.prm.clearance())).collect();
+            let kb: Vec<_> = known
+                .points_near(x, target, 1.0)
+                .into_iter()
+                .filter(|p| !corridor_clear(x, u, d, &[*p], self.prm.clearance()))
+                .collect();
             eprintln!("map step {x:?} -> {target:?} moved {:.2}: scan points in corridor {bad:?}; known in corridor {kb:?}", (x1 - x.x).hypot(y1 - x.y));
         }
         match end {

@@ -54,6 +54,13 @@ pub struct KnownMap {
     on_path: Vec<bool>,
     /// A newly blocked cell lies on the cached path.
     dirty: bool,
+    /// The search's scratch, reused: g, parent, and the search that last
+    /// set each cell's g (`opened`) or closed it (`closed`).
+    g: Vec<f64>,
+    parent: Vec<u32>,
+    opened: Vec<u32>,
+    closed: Vec<u32>,
+    stamp: u32,
     /// Searches run and cells expanded (the report).
     pub searches: usize,
     pub expansions: usize,
@@ -76,6 +83,11 @@ impl KnownMap {
             path: Vec::new(),
             on_path: Vec::new(),
             dirty: true,
+            g: Vec::new(),
+            parent: Vec::new(),
+            opened: Vec::new(),
+            closed: Vec::new(),
+            stamp: 0,
             searches: 0,
             expansions: 0,
         };
@@ -88,6 +100,16 @@ impl KnownMap {
     /// The blocking radius of a point.
     pub fn inflate(&self) -> f64 {
         self.inflate
+    }
+
+    /// What the map holds and what its searches cost, for the report.
+    pub fn report(&self) -> mdle_wire::planner::KnownMapReport {
+        mdle_wire::planner::KnownMapReport {
+            points: self.points.len(),
+            cells: self.nx * self.ny,
+            searches: self.searches,
+            expansions: self.expansions,
+        }
     }
 
     /// Number of boundary points known.
@@ -150,6 +172,11 @@ impl KnownMap {
         self.ny = ny;
         self.blocked = vec![false; nx * ny];
         self.on_path = vec![false; nx * ny];
+        self.g = vec![f64::INFINITY; nx * ny];
+        self.parent = vec![u32::MAX; nx * ny];
+        self.opened = vec![0; nx * ny];
+        self.closed = vec![0; nx * ny];
+        self.stamp = 0;
         self.path.clear();
         self.dirty = true;
         let pts: Vec<Point> = self.points.values().copied().collect();
@@ -166,7 +193,9 @@ impl KnownMap {
             && p.x + m <= self.x0 + self.nx as f64 * CELL
             && p.y + m <= self.y0 + self.ny as f64 * CELL;
         if !inside && self.nx * self.ny < MAX_CELLS {
-            self.resize(p, p);
+            // Room for the next stretch too: each growth rebuilds the grid.
+            let room = Point::new(MARGIN, MARGIN);
+            self.resize(p - room, p + room);
         }
     }
 
@@ -291,9 +320,13 @@ impl KnownMap {
     fn search(&mut self, start: usize, from: Point) -> Option<Vec<usize>> {
         self.searches += 1;
         let n = self.nx * self.ny;
-        let mut g = vec![f64::INFINITY; n];
-        let mut parent = vec![u32::MAX; n];
-        let mut closed = vec![false; n];
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.opened.iter_mut().for_each(|v| *v = 0);
+            self.closed.iter_mut().for_each(|v| *v = 0);
+            self.stamp = 1;
+        }
+        let stamp = self.stamp;
         let escape = self.blocked[start];
         let passable = |m: &KnownMap, k: usize| {
             !m.blocked[k] || (escape && (m.centre(k) - from).norm() <= m.inflate)
@@ -309,10 +342,14 @@ impl KnownMap {
             let oct = dx.max(dy) + (std::f64::consts::SQRT_2 - 1.0) * dx.min(dy);
             (oct - slack).max(0.0) * CELL
         };
-        let key = |f: f64| Reverse((f * 1e6) as u64);
+        // Least f first; among equal f the deepest (largest g), which in open
+        // space follows one line instead of opening the octile plateau.
+        let key = |f: f64, g: f64| Reverse(((f * 1e6) as u64, Reverse((g * 1e6) as u64)));
         let mut heap = BinaryHeap::new();
-        g[start] = 0.0;
-        heap.push((key(h(start, self.nx)), start));
+        self.g[start] = 0.0;
+        self.parent[start] = u32::MAX;
+        self.opened[start] = stamp;
+        heap.push((key(h(start, self.nx), 0.0), start));
         let (nx, ny) = (self.nx as i64, self.ny as i64);
         const D: f64 = std::f64::consts::SQRT_2 * CELL;
         let moves: [(i64, i64, f64); 8] = [
@@ -327,17 +364,17 @@ impl KnownMap {
         ];
         let mut expanded = 0usize;
         while let Some((_, k)) = heap.pop() {
-            if closed[k] {
+            if self.closed[k] == stamp {
                 continue;
             }
-            closed[k] = true;
+            self.closed[k] = stamp;
             expanded += 1;
             if self.is_goal(k) {
                 self.expansions += expanded;
                 let mut cells = vec![k];
                 let mut c = k;
-                while parent[c] != u32::MAX && cells.len() <= n {
-                    c = parent[c] as usize;
+                while self.parent[c] != u32::MAX && cells.len() <= n {
+                    c = self.parent[c] as usize;
                     cells.push(c);
                 }
                 cells.reverse();
@@ -350,7 +387,7 @@ impl KnownMap {
                     continue;
                 }
                 let q = (b * nx + a) as usize;
-                if closed[q] || !passable(self, q) {
+                if self.closed[q] == stamp || !passable(self, q) {
                     continue;
                 }
                 if di != 0 && dj != 0 {
@@ -360,11 +397,12 @@ impl KnownMap {
                         continue;
                     }
                 }
-                let nd = g[k] + cost;
-                if nd < g[q] {
-                    g[q] = nd;
-                    parent[q] = k as u32;
-                    heap.push((key(nd + h(q, self.nx)), q));
+                let nd = self.g[k] + cost;
+                if self.opened[q] != stamp || nd < self.g[q] {
+                    self.opened[q] = stamp;
+                    self.g[q] = nd;
+                    self.parent[q] = k as u32;
+                    heap.push((key(nd + h(q, self.nx), nd), q));
                 }
             }
         }

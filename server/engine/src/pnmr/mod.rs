@@ -385,6 +385,11 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         pl.follow_memory(sim, &memory);
     }
     pl.reactive(sim);
+    if std::env::var("PNMR_DEBUG").is_ok() {
+        if let Some(k) = &pl.known {
+            eprintln!("known map: {:?}, plans {}", k.report(), pl.plans.len());
+        }
+    }
     pl.report(sim, memory)
 }
 
@@ -451,8 +456,25 @@ impl Planner<'_> {
             let sc = self.scan(sim);
             if std::env::var("PNMR_DEBUG").is_ok() {
                 let u = Point::new(h.cos(), h.sin());
-                let bad: Vec<_> = sc.hits().map(|(k, p)| (k, p)).filter(|(_, p)| !guide::corridor_clear(Point::new(pose.0, pose.1), u, length, &[*p], self.prm.clearance())).collect();
-                eprintln!("  sweep cut at {:?} (from {:?} h {h:.3} len {length:.2}): {bad:?} d {:?}", sim.pose(), pose, sc.d);
+                let bad: Vec<_> = sc
+                    .hits()
+                    .map(|(k, p)| (k, p))
+                    .filter(|(_, p)| {
+                        !guide::corridor_clear(
+                            Point::new(pose.0, pose.1),
+                            u,
+                            length,
+                            &[*p],
+                            self.prm.clearance(),
+                        )
+                    })
+                    .collect();
+                eprintln!(
+                    "  sweep cut at {:?} (from {:?} h {h:.3} len {length:.2}): {bad:?} d {:?}",
+                    sim.pose(),
+                    pose,
+                    sc.d
+                );
             }
             length = length.min(self.corridor_free(sim, h, length));
             if length < MIN_MOVE || tries >= max_tries {
@@ -876,6 +898,7 @@ impl Planner<'_> {
             retrace_error: self.retrace_error,
             proximity: self.proximity.as_ref().map(|p| p.0.clone()),
             backoffs: self.backoffs,
+            known_map: self.known.as_ref().map(|k| k.report()),
             reused: self.reused,
             bank_used: self.bank_used,
             planned_theta,
