@@ -217,24 +217,31 @@ impl Planner<'_> {
         if path.len() == 1 && (self.goal - x).norm() <= reach {
             sight.push(self.goal);
         }
-        // The farthest in sight whose move, extended by the brake ξ_nc keeps
-        // clear ahead (and a quarter unit), is clear of what is known, as the
-        // sweep's ξ^p judges it: a move either guard would cut where it
-        // begins is no move.
-        let brake = 2.0 * self.prm.epsilon + 0.25;
-        // A margin over the clearance: between two known points the boundary
-        // may bulge toward the move (more after a step that did not move).
-        let c = c + MARGIN + MARGIN * self.map_stuck as f64;
-        let chosen = sight.into_iter().rev().find(|q| {
+        // The farthest in sight whose move is clear of what is known, as the
+        // guards judge it: extended by the brake ξ_nc keeps clear ahead, it
+        // keeps the clearance (a move ξ_nc would cut where it begins is no
+        // move), and along the move itself a margin more (between two known
+        // points the boundary may bulge toward it; more after a step that
+        // did not move). Where no such point is in sight (a narrow gap, a
+        // corner near the path), the margin is left out.
+        let brake = 2.0 * self.prm.epsilon;
+        let margin = MARGIN * (1 + self.map_stuck) as f64;
+        let fits = |q: &Point, margin: f64| {
             let d = (*q - x).norm();
             if d < MIN_MOVE {
                 return false;
             }
             let u = (*q - x) / d;
-            let mut pts = known.points_near(x, *q + u * brake, c + 0.1);
+            let mut pts = known.points_near(x, *q + u * brake, c + margin + 0.1);
             pts.extend(hits.iter().copied());
-            corridor_clear(x, u, d + brake, &pts, c)
-        });
+            corridor_clear(x, u, d + brake, &pts, c) && corridor_clear(x, u, d, &pts, c + margin)
+        };
+        let chosen = sight
+            .iter()
+            .rev()
+            .find(|q| fits(q, margin))
+            .or_else(|| sight.iter().rev().find(|q| fits(q, 0.0)))
+            .copied();
         if chosen.is_some() {
             return chosen;
         }

@@ -24,6 +24,9 @@ pub const CELL: f64 = 0.2;
 /// diagonal step of 0.2 m passes at most 0.04 m nearer than its ends), and
 /// the boundary between two known points may bulge toward it.
 pub const SLACK: f64 = 0.15;
+/// The tight blocking radius exceeds the clearance by this, m, for a search
+/// where the usual radius leaves no path.
+pub const TIGHT_SLACK: f64 = 0.02;
 /// The grid extends this far beyond everything known (start, goal, robot,
 /// points), m: room to plan round what was seen.
 pub const MARGIN: f64 = 12.0;
@@ -45,7 +48,12 @@ pub struct KnownMap {
     y0: f64,
     nx: usize,
     ny: usize,
-    blocked: Vec<bool>,
+    /// Distance from each cell's centre to the nearest known point (capped:
+    /// infinite beyond the blocking radius).
+    near: Vec<f32>,
+    /// The blocking radius the cached path was found with (the usual one,
+    /// or the tight one when the usual left no path).
+    radius: f64,
     /// Boundary points, one per [`POINT_KEY`] square.
     points: HashMap<(i64, i64), Point>,
     /// The cached path (cell indices from near the robot to a goal cell) and
@@ -78,7 +86,8 @@ impl KnownMap {
             y0: 0.0,
             nx: 0,
             ny: 0,
-            blocked: Vec::new(),
+            near: Vec::new(),
+            radius: clearance + SLACK,
             points: HashMap::new(),
             path: Vec::new(),
             on_path: Vec::new(),
@@ -170,7 +179,7 @@ impl KnownMap {
         self.y0 = lo.y;
         self.nx = nx;
         self.ny = ny;
-        self.blocked = vec![false; nx * ny];
+        self.near = vec![f32::INFINITY; nx * ny];
         self.on_path = vec![false; nx * ny];
         self.g = vec![f64::INFINITY; nx * ny];
         self.parent = vec![u32::MAX; nx * ny];
@@ -210,9 +219,10 @@ impl KnownMap {
         for j in j0..j1 {
             for i in i0..i1 {
                 let k = j * self.nx + i;
-                if !self.blocked[k] && (self.centre(k) - p).norm() <= r {
-                    self.blocked[k] = true;
-                    if self.on_path[k] {
+                let d = (self.centre(k) - p).norm();
+                if d <= r && (d as f32) < self.near[k] {
+                    self.near[k] = d as f32;
+                    if self.on_path[k] && d <= self.radius {
                         self.dirty = true;
                     }
                 }
@@ -266,8 +276,13 @@ impl KnownMap {
         (0..=n).all(|s| {
             let f = s as f64 / n as f64;
             let p = a + (b - a) * f;
-            f * d <= self.inflate || self.cell_of(p).is_none_or(|k| !self.blocked[k])
+            f * d <= self.inflate || self.cell_of(p).is_none_or(|k| !self.blocked(k, self.radius))
         })
+    }
+
+    /// Whether cell `k` lies within `radius` of a known point.
+    fn blocked(&self, k: usize, radius: f64) -> bool {
+        f64::from(self.near[k]) <= radius
     }
 
     /// Whether cell `k` lies in the goal disk.
@@ -295,7 +310,16 @@ impl KnownMap {
                 return Some(self.points_of(from, &cells));
             }
         }
-        let cells = self.search(start, from)?;
+        // The usual blocking radius; where it leaves no path, the tight one
+        // (the clearance alone), which passes gaps down to twice the
+        // clearance, as the tight trace offset does.
+        let usual = self.inflate;
+        let tight = self.inflate - SLACK + TIGHT_SLACK;
+        let (cells, radius) = match self.search(start, from, usual) {
+            Some(c) => (c, usual),
+            None => (self.search(start, from, tight)?, tight),
+        };
+        self.radius = radius;
         for &k in &self.path {
             self.on_path[k] = false;
         }
@@ -317,7 +341,7 @@ impl KnownMap {
     /// impassable except within one clearance of the robot when its own cell
     /// is blocked (it stopped near a wall and must leave it; the exact test
     /// of the step keeps it from getting nearer).
-    fn search(&mut self, start: usize, from: Point) -> Option<Vec<usize>> {
+    fn search(&mut self, start: usize, from: Point, radius: f64) -> Option<Vec<usize>> {
         self.searches += 1;
         let n = self.nx * self.ny;
         self.stamp = self.stamp.wrapping_add(1);
@@ -327,9 +351,9 @@ impl KnownMap {
             self.stamp = 1;
         }
         let stamp = self.stamp;
-        let escape = self.blocked[start];
+        let escape = self.blocked(start, radius);
         let passable = |m: &KnownMap, k: usize| {
-            !m.blocked[k] || (escape && (m.centre(k) - from).norm() <= m.inflate)
+            !m.blocked(k, radius) || (escape && (m.centre(k) - from).norm() <= m.inflate)
         };
         let (gi, gj) = (
             (self.goal.x - self.x0) / CELL - 0.5,

@@ -1,0 +1,153 @@
+//! The map-guided PNMR step (`"guide": "map"`, docs/planners.md) on fields
+//! where the paper's potential field goes the long way: a slalom of walls, a
+//! wall longer than the sensor's range, a pocket that is a dead end. Each path
+//! is checked against a length derived by hand (the shortest way round what
+//! the field holds, and what a robot that sees only 6 m must add), and against
+//! the paper's rule on the same field.
+
+use mdle_engine::document::{self, Resolved};
+use mdle_engine::mission::{self, RunOptions};
+use mdle_wire::doc::{Execution, Guide, MissionDoc, Outcome, PlannerDoc};
+use serde_json::{json, Value};
+
+fn seg(a: [f64; 2], b: [f64; 2]) -> Value {
+    json!({"type": "segment", "from": a, "to": b})
+}
+
+fn fence(w: f64, h: f64) -> Vec<Value> {
+    vec![
+        seg([0.0, 0.0], [w, 0.0]),
+        seg([w, 0.0], [w, h]),
+        seg([w, h], [0.0, h]),
+        seg([0.0, h], [0.0, 0.0]),
+    ]
+}
+
+fn mission(obstacles: Vec<Value>, start: [f64; 3], goal: [f64; 2], guide: Guide) -> MissionDoc {
+    serde_json::from_value(json!({
+        "name": "map-guide",
+        "world": {"name": "w", "obstacles": obstacles},
+        "robot": {"model": "unicycle", "radius": 0.5,
+                  "sensors": [{"name": "sonar", "type": "ring", "count": 16, "max_range": 6}]},
+        "start": start,
+        "goal": {"x": goal[0], "y": goal[1], "radius": 1},
+        "planner": {"kind": "pnmr", "v_max": 2, "guide": guide.as_str()},
+        "dt": 0.02,
+        "max_time": 6000
+    }))
+    .expect("a mission document")
+}
+
+fn run(doc: &MissionDoc) -> Execution {
+    let m = document::prepare(doc, &Resolved::default()).expect("a valid mission");
+    mission::simulate(&m, RunOptions::default())
+}
+
+/// Runs the field with both guides; returns (map path, potential path) after
+/// checking that the map guide reached the goal without a collision.
+fn both(obstacles: Vec<Value>, start: [f64; 3], goal: [f64; 2]) -> (f64, f64, Execution) {
+    let map = run(&mission(obstacles.clone(), start, goal, Guide::Map));
+    assert_eq!(
+        map.outcome,
+        Some(Outcome::GoalReached),
+        "map guide: {:?}",
+        map.message
+    );
+    let rep = map.planner.as_ref().expect("a report");
+    assert_eq!(rep.params.as_ref().map(|p| p.guide), Some(Guide::Map));
+    let known = rep.known_map.as_ref().expect("the known map is reported");
+    assert!(known.points > 0 && known.searches >= 1, "{known:?}");
+    let pot = run(&mission(obstacles, start, goal, Guide::Potential));
+    assert_ne!(pot.outcome, Some(Outcome::Collision));
+    let prep = pot.planner.as_ref().expect("a report");
+    assert!(prep.known_map.is_none(), "the paper's rule keeps no known map");
+    assert_eq!(prep.params.as_ref().map(|p| p.guide), Some(Guide::Potential));
+    (map.performance.distance, pot.performance.distance, map)
+}
+
+#[test]
+fn a_slalom_of_walls_is_threaded_close_to_its_shortest_way() {
+    // 40 x 20 m, walls across at x = 10, 20, 30 leaving a 3 m gap at the top,
+    // the bottom, the top. Start (3, 10), goal (37, 10).
+    let mut obs = fence(40.0, 20.0);
+    obs.push(seg([10.0, 0.0], [10.0, 17.0]));
+    obs.push(seg([20.0, 3.0], [20.0, 20.0]));
+    obs.push(seg([30.0, 0.0], [30.0, 17.0]));
+    let (map, pot, _) = both(obs, [3.0, 10.0, 0.0], [37.0, 10.0]);
+    // By hand: the shortest way for the centre keeping 0.75 from the wall
+    // ends passes (10, 17.75), (20, 2.25), (30, 17.75), and stops at the goal
+    // disk (radius 1): legs 10.44 + 18.45 + 18.45 + 10.44 - 1 = 56.8.
+    let shortest = 2.0 * (7.0f64).hypot(7.75) + 2.0 * (10.0f64).hypot(15.5) - 1.0;
+    assert!(map >= shortest - 0.5, "{map} shorter than the shortest {shortest}");
+    // A robot that sees 6 m finds each gap only near its wall and may try
+    // the wrong end first; within a quarter of the shortest way.
+    assert!(map <= 1.25 * shortest, "map guide {map} against {shortest}");
+    assert!(map < pot, "map guide {map} not shorter than the potential field's {pot}");
+}
+
+#[test]
+fn a_wall_longer_than_the_sensor_range_is_gone_round_once() {
+    // A wall x = 15 from y = 2 to y = 26 in a 30 x 40 m field: the way round
+    // its top end is open, the bottom end is 2 m from the fence (a gap the
+    // robot passes too). Start (5, 12), goal (25, 12).
+    let mut obs = fence(30.0, 40.0);
+    obs.push(seg([15.0, 2.0], [15.0, 26.0]));
+    let (map, pot, _) = both(obs, [5.0, 12.0, 0.0], [25.0, 12.0]);
+    // By hand: round the bottom end, through (15, 1.25): 2 hypot(10, 10.75)
+    // - 1 = 28.4; round the top end: 2 hypot(10, 14.75) - 1 = 34.6. A robot
+    // that sees 6 m drives to within sight of the wall (4 m), picks a side,
+    // follows the wall to its end (at most 14.75 m) and on to the goal:
+    // 4 + 14.75 + hypot(10, 14.75) ≈ 36.6 round the top, less round the bottom.
+    let shortest = 2.0 * (10.0f64).hypot(10.75) - 1.0;
+    assert!(map >= shortest - 0.5, "{map} < {shortest}");
+    assert!(map <= 4.0 + 14.75 + (10.0f64).hypot(14.75) + 2.0, "map guide {map}");
+    assert!(map < pot, "map guide {map} not shorter than the potential field's {pot}");
+}
+
+#[test]
+fn a_dead_end_pocket_is_left_the_way_in_and_not_entered_again() {
+    // A pocket open toward the start: walls y = 6 and y = 14 from x = 10 to
+    // x = 22, closed at x = 22; the goal lies behind it at (32, 10). The
+    // robot drives in (it cannot see the back wall until 6 m from it),
+    // turns back at the closed end and goes round the pocket.
+    let mut obs = fence(40.0, 20.0);
+    obs.push(seg([10.0, 6.0], [22.0, 6.0]));
+    obs.push(seg([10.0, 14.0], [22.0, 14.0]));
+    obs.push(seg([22.0, 6.0], [22.0, 14.0]));
+    let (map, pot, ex) = both(obs, [3.0, 10.0, 0.0], [32.0, 10.0]);
+    // By hand: in to within sight of the back wall (x = 16, 13 m), out to
+    // the mouth (x = 10, 6 m) and round a corner of the pocket, through
+    // (10, 14.75) and (22, 14.75) (wall ends kept 0.75 off): from (10, 10)
+    // 4.75 + 12 + hypot(10, 4.75) - 1 = 26.8: about 45.8 m, against 30.6
+    // for the shortest way that knew the pocket.
+    let explored = 13.0 + 6.0 + 4.75 + 12.0 + (10.0f64).hypot(4.75) - 1.0;
+    assert!(map <= explored + 6.0, "map guide {map} against {explored}");
+    // The pocket is entered once: after leaving it, the robot never comes
+    // back between its walls beyond its mouth.
+    let traj = &ex.trajectory;
+    let inside = |r: &[f64; 4]| r[1] > 11.0 && r[1] < 21.0 && r[2] > 6.5 && r[2] < 13.5;
+    let first_out = traj
+        .iter()
+        .position(|r| r[1] < 10.5 && traj.iter().any(|q| q[0] < r[0] && inside(q)))
+        .expect("it left the pocket");
+    assert!(
+        !traj[first_out..].iter().any(inside),
+        "the robot entered the pocket again"
+    );
+    assert!(map < pot, "map guide {map} not shorter than the potential field's {pot}");
+}
+
+#[test]
+fn the_map_guide_is_the_default_and_the_paper_rule_stays_selectable() {
+    let mut doc = mission(fence(20.0, 10.0), [2.0, 5.0, 0.0], [17.0, 5.0], Guide::Map);
+    if let Some(PlannerDoc::Pnmr(p)) = &mut doc.planner {
+        p.guide = None;
+    }
+    let ex = run(&doc);
+    assert_eq!(ex.outcome, Some(Outcome::GoalReached));
+    let rep = ex.planner.expect("a report");
+    assert_eq!(rep.params.map(|p| p.guide), Some(Guide::Map));
+    // In free space the way is one straight partial plan per reach of the
+    // rays (15 m - 1 m of goal disk at most 5.25 m a step: 3 partial plans).
+    assert!(rep.partial_plans.len() <= 3, "{}", rep.partial_plans.len());
+}
