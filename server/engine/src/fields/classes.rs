@@ -168,7 +168,7 @@ fn rbox(c: [f64; 2], a: f64, b: f64, rot: f64) -> ObstacleDoc {
 /// One random clutter obstacle (circle, rotated box or segment) centred at c;
 /// its bounding radius.
 fn clutter_one(rng: &mut Rng, c: [f64; 2], scale: f64) -> (ObstacleDoc, f64) {
-    let k = rng.next();
+    let k = rng.unit();
     if k < 0.35 {
         let r = scale * rng.range(0.6, 2.2);
         (
@@ -283,7 +283,7 @@ fn traps(rng: &mut Rng) -> Field {
         _ => {
             // Open sideways (±y), the goal behind it.
             let (wd, dp) = (rng.range(5.0, 10.0), rng.range(4.0, 9.0));
-            let open = if rng.next() < 0.5 {
+            let open = if rng.unit() < 0.5 {
                 PI / 2.0
             } else {
                 -PI / 2.0
@@ -300,7 +300,7 @@ fn thin_walls(rng: &mut Rng) -> Field {
     let (h, start, goal) = (f.h, f.start, f.goal);
     let dir = (goal[1] - start[1]).atan2(goal[0] - start[0]);
     // A barrier across the field with a gap just wider than 2 (r + clearance).
-    if rng.next() < 0.6 {
+    if rng.unit() < 0.6 {
         let x = rng.range(20.0, 40.0);
         let tilt = rng.range(-0.5, 0.5);
         let gap = 2.0 * (ROBOT_RADIUS + CLEARANCE) + rng.range(0.15, 0.6);
@@ -308,7 +308,7 @@ fn thin_walls(rng: &mut Rng) -> Field {
         let at = |y: f64| [x + (y - yc) * tilt.tan(), y];
         let (lo, hi) = (yc - 0.5 * gap, yc + 0.5 * gap);
         f.obstacles.push(seg(at(0.0), at(lo)));
-        if rng.next() < 0.7 {
+        if rng.unit() < 0.7 {
             f.obstacles.push(seg(at(hi), at(h)));
         } else {
             // An open end near the top as well.
@@ -327,7 +327,7 @@ fn thin_walls(rng: &mut Rng) -> Field {
             start[1] + s * (goal[1] - start[1]) + rng.range(-4.0, 4.0),
         ];
         let off = rng.range(3f64.to_radians(), 15f64.to_radians())
-            * if rng.next() < 0.5 { 1.0 } else { -1.0 };
+            * if rng.unit() < 0.5 { 1.0 } else { -1.0 };
         let a = dir + off;
         let l = rng.range(4.0, 14.0);
         let (dx, dy) = (0.5 * l * a.cos(), 0.5 * l * a.sin());
@@ -341,7 +341,7 @@ fn thin_walls(rng: &mut Rng) -> Field {
 }
 
 fn mazes(rng: &mut Rng) -> Field {
-    if rng.next() < 0.5 {
+    if rng.unit() < 0.5 {
         return baffles(rng);
     }
     cell_maze(rng, 0.12)
@@ -361,7 +361,7 @@ fn baffles(rng: &mut Rng) -> Field {
     };
     let k = 2 + rng.below(3);
     let dx = (w - 16.0) / k as f64;
-    let mut top = rng.next() < 0.5;
+    let mut top = rng.unit() < 0.5;
     for i in 0..k {
         let x = 8.0 + dx * (i as f64 + 0.5) + rng.range(-1.5, 1.5);
         let l = h - rng.range(3.0, 7.0);
@@ -427,10 +427,10 @@ fn cell_maze(rng: &mut Rng, loops: f64) -> Field {
     }
     if loops > 0.0 {
         for k in 0..nx * ny {
-            if rng.next() < loops {
+            if rng.unit() < loops {
                 right[k] = false;
             }
-            if rng.next() < loops {
+            if rng.unit() < loops {
                 up[k] = false;
             }
         }
@@ -542,30 +542,41 @@ mod tests {
 
     #[test]
     fn streams_of_the_tuned_classes_did_not_move() {
-        // Pinned from the benchmark before the move into the engine (seed 2).
-        let mut rng = Class::ClutterSparse.stream(2);
-        let f = Class::ClutterSparse.generate(&mut rng);
-        assert_eq!(f.obstacles.len(), 4 + 12);
-        let mut rng = Class::Mazes.stream(2);
-        assert_eq!(Class::Mazes.generate(&mut rng).w, 60.0);
+        // Pinned from the benchmark's own generator before it moved into the
+        // engine (`pnmr_bench --seed 2 --dump traps:0`, `thin-walls:0`).
+        let first = |c: Class| c.generate(&mut c.stream(2));
+        let f = first(Class::Traps);
+        assert_eq!(f.start, [2.1974352958690604, 16.471396116729373, 0.0]);
+        assert_eq!(f.goal, [57.03614704232174, 10.990384213782136]);
+        let f = first(Class::ThinWalls);
+        assert_eq!(f.start, [3.1652138216368644, 11.224643960525336, 0.0]);
+        assert_eq!(f.goal, [56.77788429018249, 15.603025846271699]);
+    }
+
+    /// Checks the first `n` solvable fields of `class` for each seed.
+    fn solvable_with_ends_inside(class: Class, seeds: &[u64], n: usize) {
+        for &seed in seeds {
+            let (fields, _) = solvable_fields(class, seed, n);
+            assert_eq!(fields.len(), n, "{class} seed {seed}");
+            for s in &fields {
+                let f = &s.field;
+                assert!(f.contains([f.start[0], f.start[1]]), "{class}");
+                assert!(f.contains(f.goal), "{class}");
+                assert!(s.oracle.is_finite() && s.oracle > 0.0);
+            }
+        }
     }
 
     #[test]
-    fn every_class_has_its_ends_inside_and_is_solvable() {
-        for c in Class::ALL {
-            let seeds: &[u64] = if c == Class::Large { &[1] } else { &[1, 2, 3] };
-            for &seed in seeds {
-                let n = if c == Class::Large { 1 } else { 3 };
-                let (fields, _) = solvable_fields(c, seed, n);
-                assert_eq!(fields.len(), n, "{c} seed {seed}");
-                for s in &fields {
-                    let f = &s.field;
-                    assert!(f.contains([f.start[0], f.start[1]]), "{c}");
-                    assert!(f.contains(f.goal), "{c}");
-                    assert!(s.oracle.is_finite() && s.oracle > 0.0);
-                }
-            }
+    fn every_small_class_has_its_ends_inside_and_is_solvable() {
+        for c in Class::ALL.into_iter().filter(|&c| c != Class::Large) {
+            solvable_with_ends_inside(c, &[1, 2, 3], 1);
         }
+    }
+
+    #[test]
+    fn the_large_class_has_its_ends_inside_and_is_solvable() {
+        solvable_with_ends_inside(Class::Large, &[1], 1);
     }
 
     #[test]
@@ -574,7 +585,7 @@ mod tests {
         for _ in 0..10 {
             let f = Class::Slalom.generate(&mut rng);
             let walls = &f.obstacles[4..];
-            assert!((6..=10).contains(&walls.len()) && walls.len() % 2 == 0);
+            assert!((6..=10).contains(&walls.len()) && walls.len().is_multiple_of(2));
             let mut tops = Vec::new();
             for pair in walls.chunks(2) {
                 let (

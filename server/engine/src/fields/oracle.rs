@@ -46,10 +46,7 @@ pub fn shortest_on(field: &Field, world: &Obstacles, c: f64) -> Option<f64> {
     if field.start[0] < 0.0 || field.start[1] < 0.0 {
         return None;
     }
-    let (si, sj) = (
-        (field.start[0] / c) as usize,
-        (field.start[1] / c) as usize,
-    );
+    let (si, sj) = ((field.start[0] / c) as usize, (field.start[1] / c) as usize);
     if si >= nx || sj >= ny || !free[sj * nx + si] {
         return None;
     }
@@ -144,7 +141,10 @@ mod tests {
         let f = open(20.0, 10.0, [2.05, 2.05], [16.05, 9.05]);
         let d = shortest(&f).expect("a path");
         let exact = (14f64).hypot(7.0) - 1.0;
-        assert!(d >= exact - 0.15 && d <= exact * 1.027 + 0.15, "{d} {exact}");
+        assert!(
+            d >= exact - 0.15 && d <= exact * 1.027 + 0.15,
+            "{d} {exact}"
+        );
     }
 
     #[test]

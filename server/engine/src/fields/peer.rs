@@ -140,7 +140,8 @@ impl Map {
     /// them was free.
     fn block_around(&mut self, q: Point, r: f64) -> bool {
         let lo = |v: f64| ((v - r) / CELL - 0.5).ceil().max(0.0) as usize;
-        let hi = |v: f64, n: usize| (((v + r) / CELL - 0.5).floor().max(-1.0) as i64).min(n as i64 - 1);
+        let hi =
+            |v: f64, n: usize| (((v + r) / CELL - 0.5).floor().max(-1.0) as i64).min(n as i64 - 1);
         let mut changed = false;
         let (i1, j1) = (hi(q.x, self.nx), hi(q.y, self.ny));
         for j in lo(q.y) as i64..=j1 {
@@ -425,7 +426,13 @@ mod tests {
     use super::*;
     use mdle_wire::doc::ObstacleDoc;
 
-    fn field(w: f64, h: f64, start: [f64; 3], goal: [f64; 2], obstacles: Vec<ObstacleDoc>) -> Field {
+    fn field(
+        w: f64,
+        h: f64,
+        start: [f64; 3],
+        goal: [f64; 2],
+        obstacles: Vec<ObstacleDoc>,
+    ) -> Field {
         Field {
             w,
             h,
@@ -503,8 +510,15 @@ mod tests {
         assert!(r.replans >= 1);
         // No shorter than over the wall's end: 2 · hypot(7.875, 4.875) − 1.
         let lower = 2.0 * 7.875f64.hypot(4.875) - 1.0;
-        assert!(r.distance >= lower && r.distance <= 1.5 * lower, "{}", r.distance);
-        assert!(r.path.iter().any(|p| p[0] > 9.0 && p[0] < 11.0 && p[1] > 7.0));
+        assert!(
+            r.distance >= lower && r.distance <= 1.5 * lower,
+            "{}",
+            r.distance
+        );
+        assert!(r
+            .path
+            .iter()
+            .any(|p| p[0] > 9.0 && p[0] < 11.0 && p[1] > 7.0));
     }
 
     #[test]
