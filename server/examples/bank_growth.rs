@@ -6,13 +6,14 @@
 //! is driven through `mdle_client`, so the bank rule, its thresholds, the
 //! near-duplicate groups, the planner's bank pool and `times_used` are the
 //! service's own. Every mission is a first PNMR mission (inline world, no
-//! world memory) on a seeded 60 x 30 m field inside a fence, a 1 m robot with
-//! a 16-ray sonar of range 6 and a goal disk of radius 1. Four classes of
-//! field, in turn: clutter (circles, rotated boxes, segments), U traps (open
-//! toward the start or sideways), thin walls at random angles, corridors
-//! (walls across the field with one gap each). A field is kept only when a
-//! grid search (cell 0.25 m) finds a path for the robot's disk with 0.1 m of
-//! clearance; otherwise the next sub-seed is drawn.
+//! world memory) on a seeded field of `mdle_engine::fields` (the benchmark's
+//! generator and oracle, `fields::mission_doc`: a 1 m robot with a 16-ray
+//! sonar of range 6 and a goal disk of radius 1). Four classes of field, in
+//! turn: `clutter-dense` (clutter: circles, rotated boxes, segments),
+//! `traps` (U traps open toward the start or sideways), `thin-walls` (walls
+//! at grazing angles, barriers with one narrow gap), `slalom` (walls across
+//! the field with one gap each). Field k of a run is of class k mod 4, the
+//! (k div 4)-th field of that class's stream that the oracle solves.
 //!
 //! Growth: `--fields N` missions in N fields, once with the bank's default
 //! thresholds and groups and once with every threshold and tolerance 0 (the
@@ -33,243 +34,56 @@ use mdle_client::client::Submitted;
 use mdle_client::Client;
 use mdle_server::engine::bank::structure_of;
 use mdle_server::engine::document::{self, PoolEntry, Resolved};
-use mdle_server::engine::geometry::{Obstacles, Point, Shape};
+use mdle_server::engine::fields::{self, Class, Field, MissionOptions};
 use mdle_server::engine::mission::{self, RunOptions};
 use mdle_server::Config;
 use mdle_wire::api::{BankEntry, BankQuery, MissionResult};
-use mdle_wire::doc::{MissionDoc, ObstacleDoc, Outcome};
-use std::collections::{BTreeMap, VecDeque};
+use mdle_wire::doc::{MissionDoc, Outcome};
+use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::time::Instant;
 
-/// xorshift64*: small, seeded, reproducible.
-struct Rng(u64);
-impl Rng {
-    fn new(seed: u64) -> Rng {
-        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.next()
-    }
+/// The classes of a run, in turn.
+const CLASSES: [Class; 4] = [
+    Class::ClutterDense,
+    Class::Traps,
+    Class::ThinWalls,
+    Class::Slalom,
+];
+
+/// The first `n` fields of a run for `seed`: field k is of class
+/// `CLASSES[k % 4]`, the (k / 4)-th field of that class the oracle solves.
+fn run_fields(seed: u64, n: usize) -> Vec<(Class, Field)> {
+    let mut per_class: Vec<std::vec::IntoIter<fields::Sample>> = CLASSES
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| {
+            let count = (n + CLASSES.len() - 1 - i) / CLASSES.len();
+            let (samples, _) = fields::solvable_fields(c, seed, count);
+            assert_eq!(
+                samples.len(),
+                count,
+                "no {count} solvable {c} fields for seed {seed}"
+            );
+            samples.into_iter()
+        })
+        .collect();
+    (0..n)
+        .map(|k| {
+            let i = k % CLASSES.len();
+            let s = per_class[i].next().expect("counted above");
+            (CLASSES[i], s.field)
+        })
+        .collect()
 }
 
-const W: f64 = 60.0;
-const H: f64 = 30.0;
-const RADIUS: f64 = 0.5;
-const CLEARANCE: f64 = 0.1;
-const CLASSES: [&str; 4] = ["clutter", "traps", "walls", "corridors"];
-
-/// A field of class `class`: obstacles (fence included), start and goal.
-fn field(class: usize, rng: &mut Rng) -> (Vec<ObstacleDoc>, [f64; 2], [f64; 2]) {
-    let start = [3.0, rng.range(7.0, H - 7.0)];
-    let goal = [W - 3.0, rng.range(7.0, H - 7.0)];
-    let seg = |a: [f64; 2], b: [f64; 2]| ObstacleDoc::Segment { from: a, to: b };
-    let mut obs = vec![
-        seg([0.0, 0.0], [W, 0.0]),
-        seg([W, 0.0], [W, H]),
-        seg([W, H], [0.0, H]),
-        seg([0.0, H], [0.0, 0.0]),
-    ];
-    let clear = |c: [f64; 2], r: f64| {
-        let d = |p: [f64; 2]| (p[0] - c[0]).hypot(p[1] - c[1]);
-        d(start) > r + 2.5 && d(goal) > r + 2.5
-    };
-    let clutter = |rng: &mut Rng, obs: &mut Vec<ObstacleDoc>, n: usize| {
-        let mut placed = 0;
-        for _ in 0..20 * n {
-            if placed == n {
-                break;
-            }
-            let c = [rng.range(8.0, W - 8.0), rng.range(2.0, H - 2.0)];
-            let k = rng.next();
-            if k < 0.4 {
-                let r = rng.range(0.8, 2.5);
-                if clear(c, r) {
-                    obs.push(ObstacleDoc::Circle {
-                        center: c,
-                        radius: r,
-                    });
-                    placed += 1;
-                }
-            } else if k < 0.75 {
-                let (w, h, a) = (rng.range(1.0, 4.0), rng.range(1.0, 4.0), rng.range(0.0, PI));
-                let (s, co) = a.sin_cos();
-                let points = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-                    .iter()
-                    .map(|(u, v)| {
-                        let (x, y) = (0.5 * w * u, 0.5 * h * v);
-                        [c[0] + co * x - s * y, c[1] + s * x + co * y]
-                    })
-                    .collect();
-                if clear(c, 0.5 * w.hypot(h)) {
-                    obs.push(ObstacleDoc::Polygon { points });
-                    placed += 1;
-                }
-            } else {
-                let (l, a) = (rng.range(2.0, 6.0), rng.range(0.0, PI));
-                let (dx, dy) = (0.5 * l * a.cos(), 0.5 * l * a.sin());
-                if clear(c, 0.5 * l) {
-                    obs.push(seg([c[0] - dx, c[1] - dy], [c[0] + dx, c[1] + dy]));
-                    placed += 1;
-                }
-            }
-        }
-    };
-    match class {
-        0 => clutter(rng, &mut obs, 22),
-        1 => {
-            // U traps: the bottom at c, open toward −x (the start) or ±y.
-            for _ in 0..60 {
-                if obs.len() >= 4 + 3 * 3 {
-                    break;
-                }
-                let c = [rng.range(15.0, W - 12.0), rng.range(6.0, H - 6.0)];
-                let (w, depth) = (rng.range(3.5, 6.0), rng.range(3.5, 6.0));
-                if !clear(c, depth.max(w)) {
-                    continue;
-                }
-                // Direction the U opens toward: −x, +y or −y.
-                let open = match (rng.next() * 3.0) as usize {
-                    0 => (-1.0, 0.0),
-                    1 => (0.0, 1.0),
-                    _ => (0.0, -1.0),
-                };
-                let (ox, oy): (f64, f64) = open;
-                let (nx, ny) = (-oy, ox);
-                let p = |a: f64, b: f64| [c[0] + ox * a + nx * b, c[1] + oy * a + ny * b];
-                obs.push(seg(p(0.0, -0.5 * w), p(0.0, 0.5 * w)));
-                obs.push(seg(p(0.0, -0.5 * w), p(depth, -0.5 * w)));
-                obs.push(seg(p(0.0, 0.5 * w), p(depth, 0.5 * w)));
-            }
-            clutter(rng, &mut obs, 8);
-        }
-        2 => {
-            for _ in 0..200 {
-                if obs.len() >= 4 + 10 {
-                    break;
-                }
-                let c = [rng.range(8.0, W - 8.0), rng.range(3.0, H - 3.0)];
-                let (l, a) = (rng.range(6.0, 14.0), rng.range(-0.6, 0.6));
-                // Mostly along the way to the goal: met at grazing angles.
-                let (dx, dy) = (0.5 * l * a.cos(), 0.5 * l * a.sin());
-                if clear(c, 0.5 * l) {
-                    obs.push(seg([c[0] - dx, c[1] - dy], [c[0] + dx, c[1] + dy]));
-                }
-            }
-        }
-        _ => {
-            // Walls across the field, each with one gap of 2.2 to 3 m.
-            let n = 3 + (rng.next() * 2.0) as usize;
-            for k in 0..n {
-                let x = 10.0 + (W - 20.0) * (k as f64 + 0.5) / n as f64;
-                let g = rng.range(2.2, 3.0);
-                let y0 = rng.range(2.0, H - 2.0 - g);
-                obs.push(seg([x, 0.0], [x, y0]));
-                obs.push(seg([x, y0 + g], [x, H]));
-            }
-            clutter(rng, &mut obs, 4);
-        }
-    }
-    (obs, start, goal)
-}
-
-fn shapes(obs: &[ObstacleDoc]) -> Obstacles {
-    Obstacles::new(
-        obs.iter()
-            .map(|o| match o {
-                ObstacleDoc::Segment { from, to } => Shape::Segment {
-                    a: Point::new(from[0], from[1]),
-                    b: Point::new(to[0], to[1]),
-                },
-                ObstacleDoc::Circle { center, radius } => Shape::Circle {
-                    center: Point::new(center[0], center[1]),
-                    radius: *radius,
-                },
-                ObstacleDoc::Polygon { points } => Shape::Polygon {
-                    points: points.iter().map(|p| Point::new(p[0], p[1])).collect(),
-                },
-            })
-            .collect(),
-    )
-}
-
-/// Whether a 4-connected grid search (cell 0.25 m) finds a way for the
-/// robot's disk, grown by the clearance, from the start into the goal disk.
-fn solvable(obs: &[ObstacleDoc], start: [f64; 2], goal: [f64; 2]) -> bool {
-    let world = shapes(obs);
-    let c = 0.25;
-    let (nx, ny) = ((W / c) as usize, (H / c) as usize);
-    let centre = |i: usize, j: usize| Point::new((i as f64 + 0.5) * c, (j as f64 + 0.5) * c);
-    let cell = |p: [f64; 2]| ((p[0] / c) as usize, (p[1] / c) as usize);
-    let mut seen = vec![false; nx * ny];
-    let (si, sj) = cell(start);
-    let mut queue = VecDeque::from([(si, sj)]);
-    seen[sj * nx + si] = true;
-    let g = Point::new(goal[0], goal[1]);
-    // Each cell enters the queue at most once.
-    while let Some((i, j)) = queue.pop_front() {
-        if (centre(i, j) - g).norm() <= 1.0 {
-            return true;
-        }
-        for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-            let (a, b) = (i as i64 + di, j as i64 + dj);
-            if a < 0 || b < 0 || a >= nx as i64 || b >= ny as i64 {
-                continue;
-            }
-            let (a, b) = (a as usize, b as usize);
-            if seen[b * nx + a] || world.disk_collides(centre(a, b), RADIUS + CLEARANCE) {
-                continue;
-            }
-            seen[b * nx + a] = true;
-            queue.push_back((a, b));
-        }
-    }
-    false
-}
-
-/// Field `k` of a run: its class (k mod 4) and a solvable field from the
-/// sub-seeds of `seed`.
-fn solvable_field(seed: u64, k: usize) -> (usize, Vec<ObstacleDoc>, [f64; 2], [f64; 2]) {
-    let class = k % CLASSES.len();
-    for sub in 0..50u64 {
-        let mut rng = Rng::new(seed.wrapping_mul(1_000_003) ^ (k as u64 * 7919 + sub));
-        let (obs, s, g) = field(class, &mut rng);
-        if solvable(&obs, s, g) {
-            return (class, obs, s, g);
-        }
-    }
-    panic!(
-        "no solvable field of class {} for seed {seed}, field {k}",
-        CLASSES[class]
-    );
-}
-
-fn mission(
-    name: String,
-    obs: Vec<ObstacleDoc>,
-    start: [f64; 2],
-    goal: [f64; 2],
-    bank: serde_json::Value,
-) -> MissionDoc {
-    serde_json::from_value(serde_json::json!({
-        "name": name,
-        "world": {"name": "field", "obstacles": obs},
-        "robot": {"model": "unicycle", "radius": RADIUS,
-                  "sensors": [{"name": "sonar", "type": "ring", "count": 16, "max_range": 6}]},
-        "start": [start[0], start[1], 0.0],
-        "goal": {"x": goal[0], "y": goal[1], "radius": 1},
-        "planner": {"kind": "pnmr", "sensor": "sonar", "v_max": 2},
-        "dt": 0.02,
-        "max_time": 3000,
-        "bank": bank
-    }))
-    .expect("benchmark mission")
+/// The benchmark's PNMR mission on `field`, with the bank options `bank`
+/// (`"append"`, `"off"` or an object of thresholds).
+fn mission(name: String, field: &Field, bank: serde_json::Value) -> MissionDoc {
+    let doc = fields::mission_doc(field, &name, &MissionOptions::default());
+    let mut v = serde_json::to_value(&doc).expect("a mission serializes");
+    v["bank"] = bank;
+    serde_json::from_value(v).expect("benchmark mission")
 }
 
 /// A service in this process on 127.0.0.1, in-memory database, one worker.
@@ -345,9 +159,8 @@ async fn growth(seed: u64, n: usize, rule: &str, bank: serde_json::Value, verbos
     let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
     let (mut reached, mut collisions) = (0, 0);
     let mut sizes = Vec::new();
-    for k in 0..n {
-        let (class, obs, s, g) = solvable_field(seed, k);
-        let doc = mission(format!("{}-{k}", CLASSES[class]), obs, s, g, bank.clone());
+    for (k, (class, field)) in run_fields(seed, n).iter().enumerate() {
+        let doc = mission(format!("{class}-{k}"), field, bank.clone());
         let r = submit(&client, &doc).await;
         reached += usize::from(r.outcome == Some(Outcome::GoalReached));
         collisions += usize::from(r.outcome == Some(Outcome::Collision));
@@ -400,15 +213,8 @@ async fn growth(seed: u64, n: usize, rule: &str, bank: serde_json::Value, verbos
 async fn transfer(seed: u64, per_class: usize) {
     let learned = service().await;
     let t0 = Instant::now();
-    for k in 0..50 {
-        let (class, obs, s, g) = solvable_field(seed.wrapping_add(1000), k);
-        let doc = mission(
-            format!("learn-{}-{k}", CLASSES[class]),
-            obs,
-            s,
-            g,
-            "append".into(),
-        );
+    for (k, (class, field)) in run_fields(seed.wrapping_add(1000), 50).iter().enumerate() {
+        let doc = mission(format!("learn-{class}-{k}"), field, "append".into());
         submit(&learned, &doc).await;
     }
     let size = all_entries(&learned).await.len();
@@ -432,6 +238,7 @@ async fn transfer(seed: u64, per_class: usize) {
         " last column: a pool of {} entries chosen by effect (near=), Θ / Θ empty mean/median (reached))",
         by_effect.len()
     );
+    let tests = run_fields(seed.wrapping_add(2000), per_class * CLASSES.len());
     let mut all = Vec::new();
     for (class, name) in CLASSES.iter().enumerate() {
         let mut ratios = Vec::new();
@@ -439,8 +246,7 @@ async fn transfer(seed: u64, per_class: usize) {
         let (mut ratios_x, mut reached_x) = (Vec::new(), 0);
         for j in 0..per_class {
             let k = j * CLASSES.len() + class;
-            let (_, obs, s, g) = solvable_field(seed.wrapping_add(2000), k);
-            let doc = mission(format!("test-{name}-{j}"), obs, s, g, "off".into());
+            let doc = mission(format!("test-{name}-{j}"), &tests[k].1, "off".into());
             let with = submit(&learned, &doc).await;
             let without = submit(&empty, &doc).await;
             let used = with
