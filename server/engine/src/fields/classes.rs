@@ -568,6 +568,25 @@ mod tests {
     }
 
     #[test]
+    fn every_generated_field_has_its_ends_inside_and_clear() {
+        for c in Class::ALL {
+            for seed in 1..=3 {
+                let mut rng = c.stream(seed);
+                for _ in 0..10 {
+                    let f = c.generate(&mut rng);
+                    let world = f.world();
+                    let (s, g) = ([f.start[0], f.start[1]], f.goal);
+                    assert!(f.contains(s) && f.contains(g), "{c} seed {seed}");
+                    for p in [s, g] {
+                        let p = crate::geometry::Point::new(p[0], p[1]);
+                        assert!(!world.disk_collides(p, ROBOT_RADIUS), "{c} seed {seed}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn every_small_class_has_its_ends_inside_and_is_solvable() {
         for c in Class::ALL.into_iter().filter(|&c| c != Class::Large) {
             solvable_with_ends_inside(c, &[1, 2, 3], 1);
