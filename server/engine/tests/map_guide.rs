@@ -60,8 +60,14 @@ fn both(obstacles: Vec<Value>, start: [f64; 3], goal: [f64; 2]) -> (f64, f64, Ex
     let pot = run(&mission(obstacles, start, goal, Guide::Potential));
     assert_ne!(pot.outcome, Some(Outcome::Collision));
     let prep = pot.planner.as_ref().expect("a report");
-    assert!(prep.known_map.is_none(), "the paper's rule keeps no known map");
-    assert_eq!(prep.params.as_ref().map(|p| p.guide), Some(Guide::Potential));
+    assert!(
+        prep.known_map.is_none(),
+        "the paper's rule keeps no known map"
+    );
+    assert_eq!(
+        prep.params.as_ref().map(|p| p.guide),
+        Some(Guide::Potential)
+    );
     (map.performance.distance, pot.performance.distance, map)
 }
 
@@ -78,11 +84,17 @@ fn a_slalom_of_walls_is_threaded_close_to_its_shortest_way() {
     // ends passes (10, 17.75), (20, 2.25), (30, 17.75), and stops at the goal
     // disk (radius 1): legs 10.44 + 18.45 + 18.45 + 10.44 - 1 = 56.8.
     let shortest = 2.0 * (7.0f64).hypot(7.75) + 2.0 * (10.0f64).hypot(15.5) - 1.0;
-    assert!(map >= shortest - 0.5, "{map} shorter than the shortest {shortest}");
+    assert!(
+        map >= shortest - 0.5,
+        "{map} shorter than the shortest {shortest}"
+    );
     // A robot that sees 6 m finds each gap only near its wall and may try
     // the wrong end first; within a quarter of the shortest way.
     assert!(map <= 1.25 * shortest, "map guide {map} against {shortest}");
-    assert!(map < pot, "map guide {map} not shorter than the potential field's {pot}");
+    assert!(
+        map < pot,
+        "map guide {map} not shorter than the potential field's {pot}"
+    );
 }
 
 #[test]
@@ -100,8 +112,14 @@ fn a_wall_longer_than_the_sensor_range_is_gone_round_once() {
     // 4 + 14.75 + hypot(10, 14.75) ≈ 36.6 round the top, less round the bottom.
     let shortest = 2.0 * (10.0f64).hypot(10.75) - 1.0;
     assert!(map >= shortest - 0.5, "{map} < {shortest}");
-    assert!(map <= 4.0 + 14.75 + (10.0f64).hypot(14.75) + 2.0, "map guide {map}");
-    assert!(map < pot, "map guide {map} not shorter than the potential field's {pot}");
+    assert!(
+        map <= 4.0 + 14.75 + (10.0f64).hypot(14.75) + 2.0,
+        "map guide {map}"
+    );
+    assert!(
+        map < pot,
+        "map guide {map} not shorter than the potential field's {pot}"
+    );
 }
 
 #[test]
@@ -134,7 +152,10 @@ fn a_dead_end_pocket_is_left_the_way_in_and_not_entered_again() {
         !traj[first_out..].iter().any(inside),
         "the robot entered the pocket again"
     );
-    assert!(map < pot, "map guide {map} not shorter than the potential field's {pot}");
+    assert!(
+        map < pot,
+        "map guide {map} not shorter than the potential field's {pot}"
+    );
 }
 
 #[test]

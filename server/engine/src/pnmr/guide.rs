@@ -22,6 +22,12 @@ pub const LOG_SPACING: f64 = 0.25;
 pub const LOG_TURN: f64 = 0.035;
 /// Most readings the log holds between two partial plans.
 pub const LOG_CAP: usize = 8192;
+/// A map-guided move is at most this share of the rays' reach. Its sweep
+/// certifies the corridor by sampling directions, and a thin wall met end-on
+/// whose end lies near the reach subtends almost nothing from the start (it
+/// reaches on past the rays' range): from half the range, a wall end 0.01 m
+/// beside the line of the move subtends more than the sweep's step (0.04°).
+pub const REACH: f64 = 0.55;
 /// What a map-guided move keeps beyond the clearance from known points, m.
 pub const MARGIN: f64 = 0.1;
 /// Path points tried past the last one in sight before the search stops.
@@ -194,7 +200,7 @@ impl Planner<'_> {
     fn map_target(&mut self, scan: &Scan) -> Option<Point> {
         let x = scan.at();
         let c = self.prm.clearance();
-        let reach = (self.ring.max_range - c).max(MIN_MOVE);
+        let reach = (REACH * self.ring.max_range).max(MIN_MOVE);
         let hits: Vec<Point> = scan.hits().map(|(_, p)| p).collect();
         let known = self.known.as_mut()?;
         let path = known.path(x)?;

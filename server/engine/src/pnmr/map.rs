@@ -276,7 +276,10 @@ impl KnownMap {
         (0..=n).all(|s| {
             let f = s as f64 / n as f64;
             let p = a + (b - a) * f;
-            f * d <= self.inflate || self.cell_of(p).is_none_or(|k| !self.blocked(k, self.radius))
+            f * d <= self.inflate
+                || self
+                    .cell_of(p)
+                    .is_none_or(|k| !self.blocked(k, self.radius))
         })
     }
 

@@ -99,6 +99,11 @@ pub const RETRACE_OFF_PATH: f64 = 0.1;
 /// Half-width of the window round a move's heading that its sweep crosses
 /// four times slower (1.5°).
 pub const SWEEP_WINDOW: f64 = 0.026;
+/// The same window for the map guide's moves (4°): they follow straight
+/// stretches of the known path, so a thin wall nearly parallel to one, whose
+/// end lies in its corridor, is met a few degrees off the move's line from
+/// where it starts (and not at the varied headings of the field's steps).
+pub const MAP_SWEEP_WINDOW: f64 = 0.07;
 /// Shortest move worth a sweep, m.
 pub const MIN_MOVE: f64 = 0.05;
 
@@ -506,7 +511,12 @@ impl Planner<'_> {
         // in the line of the move, seen from near its line, subtends a
         // fraction of a degree there.
         let slow = self.sweep_rate(sim);
-        let w = SWEEP_WINDOW.min(half);
+        let window = if self.known.is_some() {
+            MAP_SWEEP_WINDOW
+        } else {
+            SWEEP_WINDOW
+        };
+        let w = window.min(half);
         word.push(Step::turn(s * (half - w), slow));
         word.push(Step::turn(2.0 * s * w, 0.25 * slow));
         word.push(Step::turn(s * (half - w), slow));
