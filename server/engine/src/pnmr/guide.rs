@@ -30,6 +30,8 @@ pub const LOG_CAP: usize = 8192;
 pub const REACH: f64 = 0.55;
 /// What a map-guided move keeps beyond the clearance from known points, m.
 pub const MARGIN: f64 = 0.1;
+/// Directions tried for a short move when no path point in sight fits.
+const FAN: usize = 24;
 /// Path points tried past the last one in sight before the search stops.
 const SIGHT_MISSES: usize = 12;
 
@@ -123,11 +125,7 @@ impl Planner<'_> {
         let x = scan.at();
         let pose = scan.pose;
         let Some(target) = self.map_target(scan) else {
-            return if self.known.as_mut().and_then(|k| k.path(x)).is_none() {
-                MapStep::NoPath
-            } else {
-                MapStep::Stuck
-            };
+            return self.stuck_at(x);
         };
         let v = self.prm.v_max;
         let steps = turn_move(pose, (target.x, target.y), v, v);
@@ -182,7 +180,7 @@ impl Planner<'_> {
                     self.map_stuck += 1;
                     if self.map_stuck >= 2 {
                         self.map_stuck = 0;
-                        return MapStep::Stuck;
+                        return self.stuck_at(Point::new(x1, y1));
                     }
                 } else {
                     self.map_stuck = 0;
@@ -191,6 +189,26 @@ impl Planner<'_> {
             }
             _ => MapStep::Over,
         }
+    }
+
+    /// No move along the known path fits from `x` (a passage the guards do
+    /// not let the robot into): the path's way in is marked blocked in the
+    /// known map, a point a little beyond the robot's own blocking radius on
+    /// it, as a D* Lite robot marks an edge it could not traverse, so the
+    /// next search takes another way (or finds none, and the paper's planner
+    /// decides). Bounded: one point per step.
+    fn stuck_at(&mut self, x: Point) -> MapStep {
+        let Some(known) = self.known.as_mut() else {
+            return MapStep::Stuck;
+        };
+        let Some(path) = known.path(x) else {
+            return MapStep::NoPath;
+        };
+        let beyond = known.inflate() + 2.0 * map::CELL;
+        if let Some(p) = path.iter().find(|p| (**p - x).norm() >= beyond) {
+            known.add(*p);
+        }
+        MapStep::Stuck
     }
 
     /// The control point: the farthest point of the known shortest path that
@@ -238,9 +256,9 @@ impl Planner<'_> {
                 return false;
             }
             let u = (*q - x) / d;
-            let mut pts = known.points_near(x, *q + u * brake, c + margin + 0.1);
+            let mut pts = known.points_near(x, *q + u * (c + brake), c + margin + 0.1);
             pts.extend(hits.iter().copied());
-            corridor_clear(x, u, d + brake, &pts, c) && corridor_clear(x, u, d, &pts, c + margin)
+            brake_clear(x, u, d + c + brake, &pts, c) && corridor_clear(x, u, d, &pts, c + margin)
         };
         let chosen = sight
             .iter()
@@ -250,6 +268,33 @@ impl Planner<'_> {
             .copied();
         if chosen.is_some() {
             return chosen;
+        }
+        // None in sight fits (a channel the path enters at an angle the
+        // guards refuse): the short move in any direction that fits and ends
+        // nearest a point farthest along the path.
+        let mut best: Option<(f64, Point)> = None;
+        for k in 0..FAN {
+            let a = std::f64::consts::TAU * k as f64 / FAN as f64;
+            for len in [0.25, 0.5, 1.0, 1.5] {
+                let q = x + Point::new(a.cos(), a.sin()) * len;
+                if !fits(&q, 0.0) {
+                    continue;
+                }
+                let along = path
+                    .iter()
+                    .enumerate()
+                    .skip(1)
+                    .map(|(i, p)| (i, (*p - q).norm()))
+                    .filter(|(_, d)| *d <= 0.6)
+                    .map(|(i, d)| i as f64 * map::CELL - d)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if along > 0.0 && best.is_none_or(|b| along > b.0) {
+                    best = Some((along, q));
+                }
+            }
+        }
+        if let Some((_, q)) = best {
+            return Some(q);
         }
         // Stopped within the clearance of a point (the path leaves past it):
         // first straight away from the points that near, out to the clearance.
@@ -271,9 +316,9 @@ impl Planner<'_> {
         }
         let u = away / away.norm();
         let d = (c + 0.1 - closest).max(MIN_MOVE);
-        let mut pts = known.points_near(x, x + u * (d + brake), c + 0.1);
+        let mut pts = known.points_near(x, x + u * (d + c + brake), c + 0.1);
         pts.extend(hits.iter().copied());
-        corridor_clear(x, u, d + brake, &pts, c).then_some(x + u * d)
+        brake_clear(x, u, d + c + brake, &pts, c).then_some(x + u * d)
     }
 }
 
@@ -288,5 +333,19 @@ pub fn corridor_clear(from: Point, u: Point, length: f64, pts: &[Point], clearan
         let ahead = q.x * u.x + q.y * u.y;
         let side = q.y * u.x - q.x * u.y;
         ahead <= 0.0 || (ahead - length).max(0.0).hypot(side) >= clearance
+    })
+}
+
+/// Whether a straight move from `from` along `u` keeps every point of `pts`
+/// out of the box ξ_nc of the move atom guards ahead of the robot (less than
+/// `clearance` beside its line and less than clearance + brake ahead, from
+/// each position of the move, [`super::alphabet::Ring::xi_nc`]): the
+/// rectangle `reach` = length + clearance + brake long ahead of `from`.
+pub fn brake_clear(from: Point, u: Point, reach: f64, pts: &[Point], clearance: f64) -> bool {
+    pts.iter().all(|p| {
+        let q = *p - from;
+        let ahead = q.x * u.x + q.y * u.y;
+        let side = q.y * u.x - q.x * u.y;
+        ahead <= 0.0 || ahead > reach || side.abs() >= clearance
     })
 }
