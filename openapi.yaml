@@ -2224,6 +2224,12 @@ components:
             type: boolean
           use_bank:
             type: boolean
+          guide:
+            type: string
+            enum:
+            - map
+            - potential
+            description: How a free step picks its control point (docs/planners.md); default `map`.
     Mission:
       type: object
       additionalProperties: false

@@ -14,9 +14,15 @@ fn shared_example() -> MissionDoc {
     load("pnmr-field.json")
 }
 
+/// A PNMR mission on `world`; the paper's rule (`"guide": "potential"`)
+/// unless `planner` names a guide: these tests pin the behaviour of §6.5's
+/// field, boundary tracing and retracing.
 fn mission(world: Value, start: [f64; 3], goal: [f64; 2], planner: Value) -> MissionDoc {
     let mut planner = planner;
     planner["kind"] = json!("pnmr");
+    if planner.get("guide").is_none() {
+        planner["guide"] = json!("potential");
+    }
     serde_json::from_value(json!({
         "name": "pnmr-test",
         "world": {"name": "w", "obstacles": world},
@@ -373,11 +379,53 @@ fn a_thin_wall_between_two_rays_is_caught_by_the_proximity_floor_of_xi_nc() {
     assert_report_validates(&m, &ex);
 }
 
-/// A field of `server/tests/data/` (from `pnmr_bench --dump`).
+/// A field of `server/tests/data/` (from `pnmr_bench --dump`), run with the
+/// paper's rule (`"guide": "potential"`): the tests below pin what §6.5's
+/// tracing does on them. [`map_guided_field`] runs them with the map guide.
 fn bench_field(name: &str) -> MissionDoc {
+    let mut doc = map_guided_field(name);
+    if let Some(mdle_wire::doc::PlannerDoc::Pnmr(p)) = &mut doc.planner {
+        p.guide = Some(mdle_wire::doc::Guide::Potential);
+    }
+    doc
+}
+
+/// A field of `server/tests/data/` as dumped (the default guide, the map).
+fn map_guided_field(name: &str) -> MissionDoc {
     let path = format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// Every regression field of `server/tests/data/` (each once lost, or
+/// collided, with the paper's rule) reaches its goal with the map guide too,
+/// without touching anything, with a report that rebuilds and a known map.
+#[test]
+fn the_regression_fields_reach_their_goal_with_the_map_guide() {
+    let dir = format!("{}/tests/data", env!("CARGO_MANIFEST_DIR"));
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .expect("the data folder")
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.starts_with("pnmr-") && n.ends_with(".json"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 10, "{names:?}");
+    for name in names {
+        let (m, ex) = run(&map_guided_field(&name), &Resolved::default());
+        assert_eq!(
+            ex.outcome,
+            Some(Outcome::GoalReached),
+            "{name}: {:?}",
+            ex.message
+        );
+        assert_no_collision(&m, &ex);
+        assert_report_validates(&m, &ex);
+        let rep = ex.planner.as_ref().expect("a report");
+        assert!(
+            rep.known_map.as_ref().is_some_and(|k| k.points > 0),
+            "{name}"
+        );
+    }
 }
 
 fn assert_no_collision(m: &Mission, ex: &Execution) {
