@@ -1,11 +1,14 @@
 //! The map-guided PNMR step (`"guide": "map"`, docs/planners.md) on fields
 //! where the paper's potential field goes the long way: a slalom of walls, a
 //! wall longer than the sensor's range, a pocket that is a dead end. Each path
-//! is checked against a length derived by hand (the shortest way round what
-//! the field holds, and what a robot that sees only 6 m must add), and against
-//! the paper's rule on the same field.
+//! is checked against the peer a navigation-stack user would run instead
+//! (grid A* replanning with the same ring, `mdle_engine::fields::peer`: at
+//! most 1.1 times its path), against a length derived by hand (never shorter
+//! than the shortest way round what the field holds), and against the
+//! paper's rule on the same field (shorter).
 
 use mdle_engine::document::{self, Resolved};
+use mdle_engine::fields::{peer, Field};
 use mdle_engine::mission::{self, RunOptions};
 use mdle_wire::doc::{Execution, Guide, MissionDoc, Outcome, PlannerDoc};
 use serde_json::{json, Value};
@@ -43,6 +46,24 @@ fn run(doc: &MissionDoc) -> Execution {
     mission::simulate(&m, RunOptions::default())
 }
 
+/// The peer's path on the field (w x h, fenced by the caller's obstacles).
+fn peer_path(obstacles: &[Value], w: f64, h: f64, start: [f64; 3], goal: [f64; 2]) -> f64 {
+    let field = Field {
+        w,
+        h,
+        obstacles: obstacles
+            .iter()
+            .map(|o| serde_json::from_value(o.clone()).expect("an obstacle"))
+            .collect(),
+        start,
+        goal,
+    };
+    let run = peer::run(&field);
+    println!("peer {:.1} m", run.distance);
+    assert!(run.reached && !run.collided, "the peer: {:?}", run.stop);
+    run.distance
+}
+
 /// Runs the field with both guides; returns (map path, potential path) after
 /// checking that the map guide reached the goal without a collision.
 fn both(obstacles: Vec<Value>, start: [f64; 3], goal: [f64; 2]) -> (f64, f64, Execution) {
@@ -58,6 +79,10 @@ fn both(obstacles: Vec<Value>, start: [f64; 3], goal: [f64; 2]) -> (f64, f64, Ex
     let known = rep.known_map.as_ref().expect("the known map is reported");
     assert!(known.points > 0 && known.searches >= 1, "{known:?}");
     let pot = run(&mission(obstacles, start, goal, Guide::Potential));
+    println!(
+        "map {:.1} m, potential {:.1} m",
+        map.performance.distance, pot.performance.distance
+    );
     assert_ne!(pot.outcome, Some(Outcome::Collision));
     let prep = pot.planner.as_ref().expect("a report");
     assert!(
@@ -72,13 +97,14 @@ fn both(obstacles: Vec<Value>, start: [f64; 3], goal: [f64; 2]) -> (f64, f64, Ex
 }
 
 #[test]
-fn a_slalom_of_walls_is_threaded_close_to_its_shortest_way() {
+fn a_slalom_of_walls_is_threaded_as_short_as_the_peer_does() {
     // 40 x 20 m, walls across at x = 10, 20, 30 leaving a 3 m gap at the top,
     // the bottom, the top. Start (3, 10), goal (37, 10).
     let mut obs = fence(40.0, 20.0);
     obs.push(seg([10.0, 0.0], [10.0, 17.0]));
     obs.push(seg([20.0, 3.0], [20.0, 20.0]));
     obs.push(seg([30.0, 0.0], [30.0, 17.0]));
+    let peer = peer_path(&obs, 40.0, 20.0, [3.0, 10.0, 0.0], [37.0, 10.0]);
     let (map, pot, _) = both(obs, [3.0, 10.0, 0.0], [37.0, 10.0]);
     // By hand: the shortest way for the centre keeping 0.75 from the wall
     // ends passes (10, 17.75), (20, 2.25), (30, 17.75), and stops at the goal
@@ -89,8 +115,11 @@ fn a_slalom_of_walls_is_threaded_close_to_its_shortest_way() {
         "{map} shorter than the shortest {shortest}"
     );
     // A robot that sees 6 m finds each gap only near its wall and may try
-    // the wrong end first; within a quarter of the shortest way.
-    assert!(map <= 1.25 * shortest, "map guide {map} against {shortest}");
+    // the wrong end first, as the peer may.
+    assert!(
+        map <= 1.1 * peer,
+        "map guide {map} against the peer's {peer}"
+    );
     assert!(
         map < pot,
         "map guide {map} not shorter than the potential field's {pot}"
@@ -104,7 +133,12 @@ fn a_wall_longer_than_the_sensor_range_is_gone_round_once() {
     // robot passes too). Start (5, 12), goal (25, 12).
     let mut obs = fence(30.0, 40.0);
     obs.push(seg([15.0, 2.0], [15.0, 26.0]));
+    let peer = peer_path(&obs, 30.0, 40.0, [5.0, 12.0, 0.0], [25.0, 12.0]);
     let (map, pot, _) = both(obs, [5.0, 12.0, 0.0], [25.0, 12.0]);
+    assert!(
+        map <= 1.1 * peer,
+        "map guide {map} against the peer's {peer}"
+    );
     // By hand: round the bottom end, through (15, 1.25): 2 hypot(10, 10.75)
     // - 1 = 28.4; round the top end: 2 hypot(10, 14.75) - 1 = 34.6. A robot
     // that sees 6 m drives to within sight of the wall (4 m), picks a side,
@@ -132,7 +166,12 @@ fn a_dead_end_pocket_is_left_the_way_in_and_not_entered_again() {
     obs.push(seg([10.0, 6.0], [22.0, 6.0]));
     obs.push(seg([10.0, 14.0], [22.0, 14.0]));
     obs.push(seg([22.0, 6.0], [22.0, 14.0]));
+    let peer = peer_path(&obs, 40.0, 20.0, [3.0, 10.0, 0.0], [32.0, 10.0]);
     let (map, pot, ex) = both(obs, [3.0, 10.0, 0.0], [32.0, 10.0]);
+    assert!(
+        map <= 1.1 * peer,
+        "map guide {map} against the peer's {peer}"
+    );
     // By hand: in to within sight of the back wall (x = 16, 13 m), out to
     // the mouth (x = 10, 6 m) and round a corner of the pocket, through
     // (10, 14.75) and (22, 14.75) (wall ends kept 0.75 off): from (10, 10)
@@ -168,7 +207,8 @@ fn the_map_guide_is_the_default_and_the_paper_rule_stays_selectable() {
     assert_eq!(ex.outcome, Some(Outcome::GoalReached));
     let rep = ex.planner.expect("a report");
     assert_eq!(rep.params.map(|p| p.guide), Some(Guide::Map));
-    // In free space the way is one straight partial plan per reach of the
-    // rays (15 m - 1 m of goal disk at most 5.25 m a step: 3 partial plans).
-    assert!(rep.partial_plans.len() <= 3, "{}", rep.partial_plans.len());
+    // In free space the way is one straight partial plan per certified
+    // stretch: 15 m less 1 m of goal disk, at most 0.55 x 6 = 3.3 m a step,
+    // 5 partial plans, each one sweep-turn word and one move.
+    assert!(rep.partial_plans.len() <= 5, "{}", rep.partial_plans.len());
 }
