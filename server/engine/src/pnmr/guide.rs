@@ -30,6 +30,8 @@ pub const LOG_CAP: usize = 8192;
 pub const REACH: f64 = 0.55;
 /// What a map-guided move keeps beyond the clearance from known points, m.
 pub const MARGIN: f64 = 0.1;
+/// Largest lateral offset of a map move's end from the grid path, m.
+pub const JITTER: f64 = 0.08;
 /// Directions tried for a short move when no path point in sight fits.
 const FAN: usize = 24;
 /// Path points tried past the last one in sight before the search stops.
@@ -266,8 +268,21 @@ impl Planner<'_> {
             .find(|q| fits(q, margin))
             .or_else(|| sight.iter().rev().find(|q| fits(q, 0.0)))
             .copied();
-        if chosen.is_some() {
-            return chosen;
+        if let Some(q) = chosen {
+            // Off the grid's rows: a path along a row of cell centres runs,
+            // step after step, along one line, and a thin wall on that line
+            // met end-on is seen by no ray and no sweep from points on it.
+            // A small lateral offset, different at each step, keeps the
+            // points the robot sweeps from off any one line.
+            let d = (q - x).norm();
+            let n = Point::new(-(q.y - x.y), q.x - x.x) / d.max(1e-9);
+            let k = self.plans.len() as f64;
+            let off = JITTER * (std::f64::consts::TAU * (0.618_034 * k).fract()).sin();
+            let jittered = q + n * off;
+            if fits(&jittered, margin) {
+                return Some(jittered);
+            }
+            return Some(q);
         }
         // None in sight fits (a channel the path enters at an angle the
         // guards refuse): the short move in any direction that fits and ends
