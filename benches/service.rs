@@ -267,7 +267,7 @@ enum Server {
     Process(std::process::Child),
     Task(
         tokio::sync::oneshot::Sender<()>,
-        tokio::task::JoinHandle<Result<(), mdle_server::service::LaunchError>>,
+        tokio::task::JoinHandle<Result<(), mdle_server::LaunchError>>,
     ),
 }
 

@@ -4,8 +4,8 @@
 use futures::stream::{self, BoxStream, StreamExt};
 use mdle_wire::api::{
     BankEntry, BankLogRow, BankQuery, CancelAnswer, CivRequest, ErrorBody, Health, MissionRecord,
-    MissionResult, MissionStatus, Page, Progress, ReplayRequest, StatusEvent, StoredAlphabet,
-    StoredWorld,
+    MissionResult, MissionStatus, Page, Progress, ReplayRequest, ResultPart, StatusEvent,
+    StoredAlphabet, StoredWorld,
 };
 use mdle_wire::doc::{AlphabetDoc, Event, MissionDoc, WorldDoc};
 use reqwest::{Method, RequestBuilder, StatusCode};
@@ -404,12 +404,11 @@ impl Client {
     }
 
     /// `GET /v1/missions/{id}?include=…`: only the named heavy parts
-    /// (`events`, `trajectory`, `planner`, `promoted`, `bank_log`); the others
-    /// come back empty.
-    pub async fn mission_with(&self, id: i64, include: &[&str]) -> Result<MissionResult> {
+    /// ([`ResultPart`]); the others come back empty.
+    pub async fn mission_with(&self, id: i64, include: &[ResultPart]) -> Result<MissionResult> {
         self.json(
             self.request(Method::GET, &format!("/v1/missions/{id}"))
-                .query(&[("include", include.join(","))]),
+                .query(&[("include", ResultPart::include(include))]),
         )
         .await
     }

@@ -8,7 +8,7 @@ use crate::helpers::{small_mission, test_config, TestApp};
 use futures::StreamExt;
 use mdle_client::client::MissionEvent;
 use mdle_server::Config;
-use mdle_wire::api::{MissionStatus, Page};
+use mdle_wire::api::{MissionStatus, Page, ResultPart};
 use mdle_wire::doc::MissionDoc;
 use std::time::Duration;
 
@@ -218,7 +218,11 @@ async fn include_etag_compression_and_bank_log_pages() {
     let bad = get("?include=everything").await.unwrap();
     assert_eq!(bad.status(), 400);
     // The client reads a trimmed result.
-    let trimmed = app.client.mission_with(id, &["events"]).await.unwrap();
+    let trimmed = app
+        .client
+        .mission_with(id, &[ResultPart::Events])
+        .await
+        .unwrap();
     assert!(trimmed.trajectory.is_empty() && !trimmed.events.is_empty());
 
     // ETag: the same answer, then 304 with it.

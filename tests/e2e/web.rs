@@ -760,3 +760,45 @@ async fn web_bank_searches_by_effect() {
     assert!(bad.text().await.unwrap().contains("effect"));
     app.stop().await;
 }
+
+/// One bearer check for the API and the pages: a form posted with the token
+/// in `Authorization` (no token field) is accepted whatever the case of the
+/// scheme (RFC 9110), as the API accepts it; a wrong token is refused.
+#[tokio::test]
+async fn web_forms_take_the_bearer_scheme_in_any_case() {
+    let app = TestApp::spawn_with(mdle_server::Config {
+        token: Some("s3cret".into()),
+        ..test_config()
+    })
+    .await;
+    let base = app.client.base().to_string();
+    let doc = serde_json::to_value(small_mission()).unwrap().to_string();
+    let http = reqwest::Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .build()
+        .unwrap();
+    for (authorization, accepted) in [
+        ("bearer s3cret", true),
+        ("BEARER s3cret", true),
+        ("Bearer s3cret", true),
+        ("bearer wrong", false),
+    ] {
+        let r = http
+            .post(format!("{base}/submit"))
+            .header("Authorization", authorization)
+            .form(&[("document", doc.as_str())])
+            .send()
+            .await
+            .unwrap();
+        if accepted {
+            assert!(
+                r.status().is_redirection(),
+                "{authorization}: {}",
+                r.status()
+            );
+        } else {
+            assert_eq!(r.status(), 401, "{authorization}");
+        }
+    }
+    app.stop().await;
+}

@@ -156,6 +156,96 @@ pub struct MissionRecord {
     pub finished_at: Option<String>,
 }
 
+/// A heavy part of a [`MissionResult`] that `GET /v1/missions/{id}?include=`
+/// selects; the parts not named are left out, the others are always sent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResultPart {
+    /// `events`.
+    Events,
+    /// `trajectory`.
+    Trajectory,
+    /// `planner`.
+    Planner,
+    /// `promoted`.
+    Promoted,
+    /// `bank_log` (with `bank_log_next`).
+    BankLog,
+}
+
+impl ResultPart {
+    /// Every part, in the order of the result.
+    pub const ALL: [ResultPart; 5] = [
+        ResultPart::Events,
+        ResultPart::Trajectory,
+        ResultPart::Planner,
+        ResultPart::Promoted,
+        ResultPart::BankLog,
+    ];
+
+    /// Its name in `include=`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ResultPart::Events => "events",
+            ResultPart::Trajectory => "trajectory",
+            ResultPart::Planner => "planner",
+            ResultPart::Promoted => "promoted",
+            ResultPart::BankLog => "bank_log",
+        }
+    }
+
+    /// The part of a name, if it is one.
+    pub fn parse(name: &str) -> Option<ResultPart> {
+        ResultPart::ALL.into_iter().find(|p| p.as_str() == name)
+    }
+
+    /// The fields of a [`MissionResult`] this part is made of.
+    pub fn fields(self) -> &'static [&'static str] {
+        match self {
+            ResultPart::BankLog => &["bank_log", "bank_log_next"],
+            ResultPart::Events => &["events"],
+            ResultPart::Trajectory => &["trajectory"],
+            ResultPart::Planner => &["planner"],
+            ResultPart::Promoted => &["promoted"],
+        }
+    }
+
+    /// `include=` of these parts.
+    pub fn include(parts: &[ResultPart]) -> String {
+        let names: Vec<&str> = parts.iter().map(|p| p.as_str()).collect();
+        names.join(",")
+    }
+
+    /// The parts to leave out of a result: every part not named by
+    /// `include` (none without it); an error for an unknown part or a list
+    /// over 64 characters.
+    pub fn excluded(include: Option<&str>) -> Result<Vec<ResultPart>, String> {
+        let Some(list) = include else {
+            return Ok(Vec::new());
+        };
+        if list.len() > 64 {
+            return Err("include: at most 64 characters (each part once)".into());
+        }
+        let mut named = Vec::new();
+        for part in list.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            match ResultPart::parse(part) {
+                Some(p) => named.push(p),
+                None => {
+                    let all: Vec<&str> = ResultPart::ALL.iter().map(|p| p.as_str()).collect();
+                    return Err(format!(
+                        "include: unknown part `{part}`, expected some of {}",
+                        all.join(", ")
+                    ));
+                }
+            }
+        }
+        Ok(ResultPart::ALL
+            .into_iter()
+            .filter(|p| !named.contains(p))
+            .collect())
+    }
+}
+
 /// A mission with everything it produced (docs/mission.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MissionResult {

@@ -227,14 +227,14 @@ pub async fn metrics(State(s): State<AppState>) -> Response {
         "mdle_queue_capacity",
         "Capacity of the mission queue.",
         "gauge",
-        s.runner.config.queue_capacity.to_string(),
+        s.runner.queue_capacity().to_string(),
     );
     gauge(
         &mut out,
         "mdle_workers",
         "Simulation workers.",
         "gauge",
-        s.runner.config.workers.to_string(),
+        s.runner.workers().to_string(),
     );
     gauge(
         &mut out,

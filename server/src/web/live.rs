@@ -50,7 +50,7 @@ fn one(s: AppState, id: i64) -> BoxStream<'static, SseEvent> {
     let Some(live) = s.runner.follow(&s.store, id) else {
         return stream::once(async move { finished(&s, id).await }).boxed();
     };
-    let rx = live.events.subscribe();
+    let rx = live.subscribe();
     drop(live);
     stream::unfold(Some((rx, s)), move |state| async move {
         let (mut rx, s) = state?;

@@ -13,6 +13,7 @@ mod live;
 mod pages;
 mod timeline;
 
+use crate::service::auth;
 use crate::service::error::ApiError;
 use crate::service::AppState;
 use axum::extract::DefaultBodyLimit;
@@ -261,16 +262,11 @@ pub(crate) fn check_write(
         }
     }
     if let Some(expected) = &state.config.token {
+        // The form's field, else the header the API reads (one check, `auth`).
         let given = token
             .filter(|t| !t.is_empty())
-            .or_else(|| text(header::AUTHORIZATION).and_then(|v| v.strip_prefix("Bearer ")));
-        let ok = given.is_some_and(|g| {
-            g.len() == expected.len()
-                && g.bytes()
-                    .zip(expected.bytes())
-                    .fold(0u8, |acc, (x, y)| acc | (x ^ y))
-                    == 0
-        });
+            .or_else(|| auth::bearer_of(headers));
+        let ok = auth::accepts(expected, given);
         if !ok {
             return Err(PageError::new(
                 StatusCode::UNAUTHORIZED,

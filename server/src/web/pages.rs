@@ -5,9 +5,9 @@ use super::{
     PageResult, Section,
 };
 use crate::engine::svg;
+use crate::service::app;
 use crate::service::error::ApiError;
 use crate::service::extract::parse_json;
-use crate::service::routes;
 use crate::service::AppState;
 use axum::extract::{Form, Path, Query, State};
 use axum::http::{HeaderMap, StatusCode};
@@ -282,7 +282,7 @@ fn bank_row(e: &BankEntry) -> Markup {
 /// `GET /bank/{id}/thumbnail.svg`: the small picture of the bank list.
 pub async fn thumbnail(State(s): State<AppState>, Path(raw): Path<String>) -> PageResult {
     let id = parse_id(&raw)?;
-    let svg = routes::bank_picture(&s, id, true).await?;
+    let svg = app::bank_picture(&s, id, true).await?;
     Ok((
         [
             (axum::http::header::CONTENT_TYPE, "image/svg+xml"),
@@ -308,7 +308,7 @@ pub async fn entry(
 ) -> PageResult {
     let id = parse_id(&raw)?;
     let e = s.store.bank_entry(id).await?;
-    let picture = routes::bank_picture(&s, id, false).await?;
+    let picture = app::bank_picture(&s, id, false).await?;
     let log: Vec<_> = s
         .store
         .bank_log(e.source_mission)
@@ -449,8 +449,8 @@ pub async fn replay(
 ) -> PageResult {
     check_write(&s, &headers, f.token.as_deref())?;
     let id = parse_id(&raw)?;
-    let doc = routes::replay_doc(&s, id, None).await?;
-    let mission = routes::queue(&s, doc, None).await?;
+    let doc = app::replay_doc(&s, id, None).await?;
+    let mission = app::queue(&s, doc, None).await?;
     Ok(Redirect::to(&format!("/bank/{id}?replay={mission}")).into_response())
 }
 
@@ -540,7 +540,7 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
 pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> PageResult {
     let id = parse_id(&raw)?;
     let r = s.store.mission_result(id).await?;
-    let picture = routes::mission_picture(&s, id).await?;
+    let picture = app::mission_picture(&s, id).await?;
     let live = !r.status.is_final();
     let horizon = r.document.max_time;
     let tl = timeline::render(&r.events, if live { horizon } else { r.final_time });
@@ -681,7 +681,7 @@ pub async fn cancel(
 ) -> PageResult {
     check_write(&s, &headers, f.token.as_deref())?;
     let id = parse_id(&raw)?;
-    match routes::cancel(&s, id).await {
+    match app::cancel(&s, id).await {
         Ok(_) | Err(ApiError::Conflict { .. }) => {
             Ok(Redirect::to(&format!("/missions/{id}")).into_response())
         }
@@ -888,7 +888,7 @@ pub async fn submit(
         ));
     }
     let result = match parse_json::<MissionDoc>(f.document.as_bytes()) {
-        Ok(doc) => routes::queue(&s, doc, Some(f.document.len())).await,
+        Ok(doc) => app::queue(&s, doc, Some(f.document.len())).await,
         Err(e) => Err(e),
     };
     match result {
