@@ -15,6 +15,10 @@
 //! canonical key without α and β: the same atoms in the same order) and the
 //! mission's group tolerances, by which the store gathers near-duplicates.
 
+mod groups;
+
+pub use groups::{nearest, place, stored_meanwhile, Found, Placement};
+
 use super::document::Mission;
 use super::language::{Atom, PartialPlan};
 use crate::angle::wrap;

@@ -1,35 +1,45 @@
 //! Writing the behavior bank: the decisions of the emergent-behavior rule
-//! applied inside a transaction (a promoted candidate is stored, deduplicated
-//! by canonical key, or joins the near-duplicate group of an entry of its
-//! structure) and logged, for [`Store::apply_decisions`] and for the end of a
+//! applied inside a transaction (the store finds the entry of a promoted
+//! candidate's key and the entries of its structure near its effect; the
+//! engine's [`bank::place`] decides whether it is a duplicate, a
+//! near-duplicate or new) and logged, for [`Store::apply_decisions`] and for the end of a
 //! mission ([`Store::finish_mission`]).
 
 use super::Backend;
 use super::{dialect, Db};
-use crate::engine::bank::{structure_of, Candidate, Decision};
+use crate::engine::bank::{self, structure_of, Candidate, Decision, Found, Placement};
 use crate::store::codec::to_json;
 use crate::store::error::{Result, StoreError};
 use crate::store::rows::heading_intervals;
 use crate::store::AppliedDecision;
 use dialect::ORDERED_JOIN;
-use mdle_wire::api::effect_distance;
 use mdle_wire::doc::{DecisionReason, Effect};
 use sqlx::{Row, Transaction};
 
-/// The entry of the candidate's structure and kind whose effect is nearest
-/// the candidate's, among those within its group tolerances: `(id, Θ,
-/// distance)`. Read from the R*Tree's box first (`CROSS JOIN` fixes the
-/// order: a structure may hold thousands of entries).
-async fn group_of(tx: &mut Transaction<'_, Db>, c: &Candidate) -> Result<Option<(i64, f64, f64)>> {
-    let [tol_d, tol_t] = c.group;
-    if tol_d <= 0.0 && tol_t <= 0.0 {
-        return Ok(None);
+/// The entry with the candidate's canonical key, if any.
+async fn exact_of(tx: &mut Transaction<'_, Db>, c: &Candidate) -> Result<Option<Found>> {
+    let row: Option<FoundRow> =
+        sqlx::query_as("SELECT id, theta, effect FROM bank_entries WHERE key = $1")
+            .bind(&c.key)
+            .fetch_optional(&mut **tx)
+            .await?;
+    row.map(FoundRow::found).transpose()
+}
+
+/// The entries of the candidate's structure whose effect lies in the box of
+/// its group tolerances around its own (for [`bank::place`] to choose from;
+/// none when its mission gathers no near-duplicates). Read from the R*Tree's
+/// box first (`CROSS JOIN` fixes the order: a structure may hold thousands of
+/// entries).
+async fn nearby_of(tx: &mut Transaction<'_, Db>, c: &Candidate) -> Result<Vec<Found>> {
+    if !c.groups() {
+        return Ok(Vec::new());
     }
+    let [tol_d, tol_t] = c.group;
     let e = &c.effect;
-    let me = [e.dx, e.dy, e.dtheta];
-    let mut best: Option<(i64, f64, f64)> = None;
+    let mut out = Vec::new();
     for (t0, t1) in heading_intervals(e.dtheta, tol_t) {
-        let rows = sqlx::query(
+        let rows: Vec<FoundRow> = sqlx::query_as(
             &format!("SELECT b.id, b.theta, b.effect FROM bank_effects r {ORDERED_JOIN} bank_entries b ON b.id = r.id \
              WHERE r.dx0 <= $1 AND r.dx1 >= $2 AND r.dy0 <= $3 AND r.dy1 >= $4 \
              AND r.dth0 <= $5 AND r.dth1 >= $6 AND b.structure = $7"),
@@ -44,23 +54,10 @@ async fn group_of(tx: &mut Transaction<'_, Db>, c: &Candidate) -> Result<Option<
         .fetch_all(&mut **tx)
         .await?;
         for row in rows {
-            let id: i64 = row.get(0);
-            let theta: f64 = row.get(1);
-            let other: Effect = serde_json::from_str(row.get::<&str, _>(2))
-                .map_err(|err| StoreError::Corrupt(format!("bank effect of entry {id}: {err}")))?;
-            let o = [other.dx, other.dy, other.dtheta];
-            let planar = (o[0] - me[0]).hypot(o[1] - me[1]);
-            let turn = effect_distance([0.0, 0.0, o[2]], [0.0, 0.0, me[2]]);
-            if planar > tol_d || turn > tol_t {
-                continue;
-            }
-            let d = effect_distance(o, me);
-            if best.is_none_or(|(bid, _, bd)| (d, id) < (bd, bid)) {
-                best = Some((id, theta, d));
-            }
+            out.push(row.found()?);
         }
     }
-    Ok(best)
+    Ok(out)
 }
 
 /// With a database shared by replicas, takes (in sorted order, so that two
@@ -103,25 +100,24 @@ fn structure_lock(structure: &str) -> i64 {
     h as i64
 }
 
-/// Counts candidate `c` into entry `id` (of measure `theta`): one more
-/// `times_seen`, and `c`'s execution replaces the entry's when its Θ is
-/// lower (returned). Shared by exact duplicates and near-duplicates.
+/// Counts candidate `c` into entry `id` (one more `times_seen`), and with
+/// `replaces` puts `c`'s execution in its place. Shared by exact duplicates
+/// and near-duplicates.
 async fn join_entry(
     tx: &mut Transaction<'_, Db>,
     id: i64,
-    theta: f64,
+    replaces: bool,
     mission_id: i64,
     c: &Candidate,
-) -> Result<bool> {
+) -> Result<()> {
     sqlx::query("UPDATE bank_entries SET times_seen = times_seen + 1 WHERE id = $1")
         .bind(id)
         .execute(&mut **tx)
         .await?;
-    let lower = c.performance.theta < theta;
-    if lower {
+    if replaces {
         replace_body(tx, id, mission_id, c).await?;
     }
-    Ok(lower)
+    Ok(())
 }
 
 /// Replaces the body, measures, effect, source and key of entry `id` by the
@@ -153,6 +149,65 @@ async fn replace_body(
     Ok(())
 }
 
+/// Stores candidate `c` of decision `d` as a new entry (or counts it into
+/// the entry another writer stored with its key meanwhile): its id and
+/// `times_seen`.
+async fn insert_entry(
+    tx: &mut Transaction<'_, Db>,
+    d: &Decision,
+    c: &Candidate,
+    mission_id: i64,
+    alphabet_id: Option<i64>,
+    world_id: Option<i64>,
+) -> Result<(i64, i64)> {
+    Ok(sqlx::query_as(
+        "INSERT INTO bank_entries (key, kind, name, model, alphabet_id, world_id, body, \
+         performance, theta, effect, interrupts, source_mission, start_state, start_time, \
+         end_state, structure) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) \
+         ON CONFLICT (key) DO UPDATE SET times_seen = bank_entries.times_seen + 1 \
+         RETURNING id, times_seen",
+    )
+    .bind(&c.key)
+    .bind(d.kind.as_str())
+    .bind(&d.name)
+    .bind(&c.model)
+    .bind(alphabet_id)
+    .bind(world_id)
+    .bind(to_json(&c.body))
+    .bind(to_json(&c.performance))
+    .bind(c.performance.theta)
+    .bind(to_json(&c.effect))
+    .bind(to_json(&c.interrupts))
+    .bind(mission_id)
+    .bind(to_json(&c.start_state))
+    .bind(c.start_time)
+    .bind(to_json(&c.end_state))
+    .bind(&c.structure)
+    .fetch_one(&mut **tx)
+    .await?)
+}
+
+/// An entry found for a candidate, as read.
+#[derive(sqlx::FromRow)]
+struct FoundRow {
+    id: i64,
+    theta: f64,
+    effect: String,
+}
+
+impl FoundRow {
+    fn found(self) -> Result<Found> {
+        let effect: Effect = serde_json::from_str(&self.effect).map_err(|err| {
+            StoreError::Corrupt(format!("bank effect of entry {}: {err}", self.id))
+        })?;
+        Ok(Found {
+            id: self.id,
+            theta: self.theta,
+            effect,
+        })
+    }
+}
+
 /// Gives every entry without a structure (stored before near-duplicate
 /// groups existed, or cleared by a migration that changed its definition)
 /// its structure from its canonical key, in bounded batches.
@@ -181,12 +236,11 @@ pub(in crate::store) async fn backfill_structures(pool: &sqlx::Pool<Db>) -> Resu
     }
 }
 
-/// Applies decisions of the bank rule inside `tx`: a `promoted` candidate whose
-/// key exists becomes `duplicate` (`times_seen + 1`, the lower Θ kept); one
-/// whose structure and effect (within its mission's group tolerances) match an
-/// entry becomes `near_duplicate` of the nearest such entry (`times_seen + 1`,
-/// the lower Θ represents the group); else it is inserted. Every decision is
-/// logged.
+/// Applies decisions of the bank rule inside `tx`: for a `promoted`
+/// candidate the store finds the entry of its key and the entries of its
+/// structure near its effect, [`bank::place`] decides (`duplicate`,
+/// `near_duplicate` of the nearest, or new) and the store writes it. Every
+/// decision is logged.
 pub(super) async fn apply_decisions_tx(
     tx: &mut Transaction<'_, Db>,
     mission_id: i64,
@@ -201,75 +255,27 @@ pub(super) async fn apply_decisions_tx(
         let mut entry_id = None;
         let mut message = d.message.clone();
         if let (DecisionReason::Promoted, Some(c)) = (d.reason, &d.candidate) {
-            let existing = sqlx::query("SELECT id, theta FROM bank_entries WHERE key = $1")
-                .bind(&c.key)
-                .fetch_optional(&mut **tx)
-                .await?;
-            let group = match existing {
-                Some(_) => None,
-                None => group_of(tx, c).await?,
+            let exact = exact_of(tx, c).await?;
+            let nearby = match exact {
+                Some(_) => Vec::new(),
+                None => nearby_of(tx, c).await?,
             };
-            match (existing, group) {
-                (Some(row), _) => {
-                    let (id, theta): (i64, f64) = (row.get(0), row.get(1));
-                    let lower = join_entry(tx, id, theta, mission_id, c).await?;
-                    reason = DecisionReason::Duplicate;
-                    entry_id = Some(id);
-                    message = format!(
-                        "same canonical key as bank entry {id}; {}",
-                        if lower {
-                            "this execution has a lower Θ and replaces its body"
-                        } else {
-                            "the stored entry keeps its lower or equal Θ"
-                        }
-                    );
+            match bank::place(c, exact.as_ref(), &nearby) {
+                Placement::Join {
+                    id,
+                    reason: r,
+                    replaces,
+                    message: m,
+                } => {
+                    join_entry(tx, id, replaces, mission_id, c).await?;
+                    (reason, message, entry_id) = (r, m, Some(id));
                 }
-                (None, Some((id, theta, dist))) => {
-                    let lower = join_entry(tx, id, theta, mission_id, c).await?;
-                    reason = DecisionReason::NearDuplicate;
-                    entry_id = Some(id);
-                    message = format!(
-                        "same structure as bank entry {id}, effect {dist:.3e} from it (within {} and {} rad); {}",
-                        c.group[0],
-                        c.group[1],
-                        if lower {
-                            "this execution has a lower Θ and now represents the group"
-                        } else {
-                            "the representative keeps its lower or equal Θ"
-                        }
-                    );
-                }
-                (None, None) => {
-                    let (id, seen): (i64, i64) = sqlx::query_as(
-                        "INSERT INTO bank_entries (key, kind, name, model, alphabet_id, world_id, body, \
-                         performance, theta, effect, interrupts, source_mission, start_state, start_time, \
-                         end_state, structure) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) \
-                         ON CONFLICT (key) DO UPDATE SET times_seen = bank_entries.times_seen + 1 \
-                         RETURNING id, times_seen",
-                    )
-                    .bind(&c.key)
-                    .bind(d.kind.as_str())
-                    .bind(&d.name)
-                    .bind(&c.model)
-                    .bind(alphabet_id)
-                    .bind(world_id)
-                    .bind(to_json(&c.body))
-                    .bind(to_json(&c.performance))
-                    .bind(c.performance.theta)
-                    .bind(to_json(&c.effect))
-                    .bind(to_json(&c.interrupts))
-                    .bind(mission_id)
-                    .bind(to_json(&c.start_state))
-                    .bind(c.start_time)
-                    .bind(to_json(&c.end_state))
-                    .bind(&c.structure)
-                    .fetch_one(&mut **tx)
-                    .await?;
+                Placement::New => {
+                    let (id, seen) =
+                        insert_entry(tx, d, c, mission_id, alphabet_id, world_id).await?;
                     if seen > 1 {
                         // Another writer stored the key first (the backstop of the lock).
-                        reason = DecisionReason::Duplicate;
-                        message =
-                            format!("same canonical key as bank entry {id}, stored meanwhile");
+                        (reason, message) = bank::stored_meanwhile(id);
                     }
                     entry_id = Some(id);
                 }
