@@ -34,7 +34,8 @@ use std::sync::Arc;
 pub struct Candidate {
     /// Canonical key for deduplication (atom identities, α, β rounded to 1e-9 relative).
     pub key: String,
-    /// The key without α and β ([`structure_of`]): near-duplicates share it.
+    /// The key without α and β (written with it; [`structure_of`] of the
+    /// key): near-duplicates share it.
     pub structure: String,
     /// Near-duplicate tolerances `[displacement, turn]` of the source mission.
     pub group: [f64; 2],
@@ -519,19 +520,50 @@ fn atom_identity(a: &Atom) -> String {
     format!("{}#{}", a.name, super::document::fnv_hex(&def.to_string()))
 }
 
-fn word_key(word: &[Exec]) -> String {
-    word.iter()
-        .map(|x| {
+/// A canonical key and its structure, written together from the typed
+/// parts of a candidate: the structure leaves out every scaled atom's
+/// `(α;β)` (the word's numbers, never written into it) and reads the numeric
+/// literals of the text around them (ξ, a goal) as parameters. Equal to
+/// [`structure_of`] of the key, which reads old keys back.
+#[derive(Default)]
+struct KeyText {
+    key: String,
+    /// The structure before its numeric literals become parameters.
+    shape: String,
+}
+
+impl KeyText {
+    /// Text of both the key and the structure (kind, model, ξ, goal, separators).
+    fn text(&mut self, s: &str) -> &mut Self {
+        self.key.push_str(s);
+        self.shape.push_str(s);
+        self
+    }
+
+    /// A cleaned word: each atom's identity, with its `(α;β)` in the key only.
+    fn word(&mut self, word: &[Exec]) -> &mut Self {
+        for (i, x) in word.iter().enumerate() {
+            let id = atom_identity(&x.atom);
             let alpha: Vec<String> = x.alpha.iter().map(|v| num(*v)).collect();
-            format!(
-                "{}({};{})",
-                atom_identity(&x.atom),
+            let sep = if i == 0 { "" } else { " " };
+            self.key.push_str(&format!(
+                "{sep}{id}({};{})",
                 alpha.join(","),
                 num(x.duration / x.atom.t)
-            )
-        })
-        .collect::<Vec<_>>()
-        .join(" ")
+            ));
+            self.shape.push_str(sep);
+            self.shape.push_str(&id);
+        }
+        self
+    }
+
+    /// The key and its structure.
+    fn finish(&mut self) -> (String, String) {
+        let key = std::mem::take(&mut self.key);
+        let structure = numbers_as_parameters(&std::mem::take(&mut self.shape));
+        debug_assert_eq!(structure, structure_of(&key), "the structure of {key}");
+        (key, structure)
+    }
 }
 
 fn effect(mission: &Mission, start: &[f64], end: &[f64]) -> Effect {
@@ -561,16 +593,18 @@ fn clean_behavior(
         .as_ref()
         .map(|x| x.to_source())
         .unwrap_or_else(|| "true".into());
-    let key = format!(
-        "behavior|{}|xi={}|{}",
-        mission.model.key,
-        normalize_src(mission, &xi),
-        word_key(&word)
-    );
+    let (key, structure) = KeyText::default()
+        .text(&format!(
+            "behavior|{}|xi={}|",
+            mission.model.key,
+            normalize_src(mission, &xi)
+        ))
+        .word(&word)
+        .finish();
     let start_state = e.start_state.clone().unwrap_or_default();
     let end_state = e.end_state.clone().unwrap_or_default();
     Some(Candidate {
-        structure: structure_of(&key),
+        structure,
         group: [mission.bank.group_displacement, mission.bank.group_turn],
         key,
         body: BankBody {
@@ -612,7 +646,7 @@ fn clean_partial_plan(
 ) -> Option<Candidate> {
     let pp = plan.get(e.path[0])?;
     let mut behaviors: Vec<BehaviorItem> = Vec::new();
-    let mut keys: Vec<String> = Vec::new();
+    let mut words = KeyText::default();
     let mut all: Vec<Exec> = Vec::new();
     let (mut level0, mut level1) = (0, 0);
     let mut kids: Vec<(usize, &Event)> = Vec::new();
@@ -648,11 +682,13 @@ fn clean_partial_plan(
             .as_ref()
             .map(|x| x.to_source())
             .unwrap_or_else(|| "true".into());
-        keys.push(format!(
-            "[xi={}|{}]",
-            normalize_src(mission, &xi),
-            word_key(&word)
-        ));
+        if !behaviors.is_empty() {
+            words.text(" ");
+        }
+        words
+            .text(&format!("[xi={}|", normalize_src(mission, &xi)))
+            .word(&word)
+            .text("]");
         all.extend(word);
         behaviors.push(BehaviorItem::Behavior(doc));
     }
@@ -671,13 +707,18 @@ fn clean_partial_plan(
         .as_ref()
         .map(|g| format!("{},{},{}", num(g.x), num(g.y), num(g.radius)))
         .unwrap_or_default();
-    let key = format!(
-        "partial_plan|{}|xi={}|goal={}|{}",
+    let mut text = KeyText::default();
+    text.text(&format!(
+        "partial_plan|{}|xi={}|goal={}|",
         mission.model.key,
         normalize_src(mission, &xi_src),
         goal_key,
-        keys.join(" ")
-    );
+    ));
+    let (key, structure) = KeyText {
+        key: text.key + &words.key,
+        shape: text.shape + &words.shape,
+    }
+    .finish();
     let doc = PartialPlanDoc {
         name: e.name.clone(),
         description: None,
@@ -690,7 +731,7 @@ fn clean_partial_plan(
     let start_state = e.start_state.clone().unwrap_or_default();
     let end_state = e.end_state.clone().unwrap_or_default();
     Some(Candidate {
-        structure: structure_of(&key),
+        structure,
         group: [mission.bank.group_displacement, mission.bank.group_turn],
         key,
         body: BankBody {
