@@ -3,9 +3,9 @@
 
 use futures::stream::{self, BoxStream, StreamExt};
 use mdle_wire::api::{
-    BankEntry, BankLogRow, BankQuery, CancelAnswer, CivRequest, ErrorBody, Health, MissionRecord,
-    MissionResult, MissionStatus, Page, Progress, ReplayRequest, ResultPart, StatusEvent,
-    StoredAlphabet, StoredWorld,
+    BankEntry, BankLogRow, BankQuery, CancelAnswer, CivRequest, ErrorBody, ErrorCode, Health,
+    MissionRecord, MissionResult, MissionStatus, Page, Progress, ReplayRequest, ResultPart,
+    StatusEvent, StoredAlphabet, StoredWorld,
 };
 use mdle_wire::doc::{AlphabetDoc, Event, MissionDoc, WorldDoc};
 use reqwest::{Method, RequestBuilder, StatusCode};
@@ -52,6 +52,12 @@ impl Error {
             Error::Api { code, .. } => Some(code),
             _ => None,
         }
+    }
+
+    /// The `code` of an API error as a type (`None` for another error, or a
+    /// code newer than this client).
+    pub fn error_code(&self) -> Option<ErrorCode> {
+        self.code().and_then(ErrorCode::parse)
     }
 }
 

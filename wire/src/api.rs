@@ -19,13 +19,171 @@ pub struct ErrorBody {
 /// The content of an [`ErrorBody`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ErrorDetail {
-    /// Machine-readable code, e.g. `invalid_document`, `not_found`.
+    /// Machine-readable code, e.g. `invalid_document`, `not_found` (text,
+    /// so that a code newer than this crate still reads; see [`ErrorDetail::kind`]).
     pub code: String,
     /// Human-readable message.
     pub message: String,
     /// Structured details (e.g. a list of `{path, message}`), `null` when none.
     #[serde(default)]
     pub details: serde_json::Value,
+}
+
+/// The machine-readable `code` of an [`ErrorDetail`], one per kind of error
+/// the service answers (docs/http.md, "Errors").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorCode {
+    /// 400: a request the server cannot read (answered by a layer).
+    BadRequest,
+    /// 401: a write without the right bearer token.
+    Unauthorized,
+    /// 404: no such resource.
+    NotFound,
+    /// 404: no such route.
+    NoRoute,
+    /// 405: the route exists, not with this method.
+    MethodNotAllowed,
+    /// 409: the store refused a write that conflicts with what it holds.
+    Conflict,
+    /// 413: the request body is larger than the limit.
+    PayloadTooLarge,
+    /// 415: the body's content type is not one the route takes.
+    UnsupportedMediaType,
+    /// 422: a document that parses but is invalid (`details` lists `{path, message}`).
+    InvalidDocument,
+    /// 503 or 408: the request took too long.
+    Timeout,
+    /// 503: too many requests in flight.
+    Overloaded,
+    /// 503: the mission queue is full.
+    QueueFull,
+    /// 503: the database does not answer.
+    DatabaseUnavailable,
+    /// 503: too many open connections (answered before HTTP is read).
+    TooManyConnections,
+    /// 503: the server is shutting down (a `/readyz` reason).
+    ShuttingDown,
+    /// 408: the request body did not arrive within the body timeout.
+    BodyTimeout,
+    /// 507: the database's disk is full; nothing was stored.
+    StorageFull,
+    /// 500: a bug or a failing database (logged, never detailed).
+    Internal,
+    /// Any other error status answered by a layer.
+    Error,
+    /// 400: the body is not well-formed JSON.
+    MalformedJson,
+    /// 400: the body is not well-formed MDLe text.
+    MalformedMdle,
+    /// 400: the body could not be read.
+    BadBody,
+    /// 400: a path parameter of the wrong type.
+    InvalidPath,
+    /// 400: a header with a value out of its range.
+    InvalidHeader,
+    /// 400: a bad query string.
+    InvalidQuery,
+    /// 400: a cursor this server did not hand out.
+    InvalidCursor,
+    /// 400: an import whose header line is not an export's.
+    InvalidExport,
+    /// 409: an `Idempotency-Key` first used with another document.
+    IdempotencyMismatch,
+    /// 409: a CIV change for a mission that is not running.
+    NotRunning,
+    /// 409: a cancel of a mission that has ended.
+    AlreadyFinished,
+}
+
+impl ErrorCode {
+    /// Every code.
+    pub const ALL: [ErrorCode; 30] = [
+        ErrorCode::BadRequest,
+        ErrorCode::Unauthorized,
+        ErrorCode::NotFound,
+        ErrorCode::NoRoute,
+        ErrorCode::MethodNotAllowed,
+        ErrorCode::Conflict,
+        ErrorCode::PayloadTooLarge,
+        ErrorCode::UnsupportedMediaType,
+        ErrorCode::InvalidDocument,
+        ErrorCode::Timeout,
+        ErrorCode::Overloaded,
+        ErrorCode::QueueFull,
+        ErrorCode::DatabaseUnavailable,
+        ErrorCode::TooManyConnections,
+        ErrorCode::ShuttingDown,
+        ErrorCode::BodyTimeout,
+        ErrorCode::StorageFull,
+        ErrorCode::Internal,
+        ErrorCode::Error,
+        ErrorCode::MalformedJson,
+        ErrorCode::MalformedMdle,
+        ErrorCode::BadBody,
+        ErrorCode::InvalidPath,
+        ErrorCode::InvalidHeader,
+        ErrorCode::InvalidQuery,
+        ErrorCode::InvalidCursor,
+        ErrorCode::InvalidExport,
+        ErrorCode::IdempotencyMismatch,
+        ErrorCode::NotRunning,
+        ErrorCode::AlreadyFinished,
+    ];
+
+    /// Its name, as sent.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ErrorCode::BadRequest => "bad_request",
+            ErrorCode::Unauthorized => "unauthorized",
+            ErrorCode::NotFound => "not_found",
+            ErrorCode::NoRoute => "no_route",
+            ErrorCode::MethodNotAllowed => "method_not_allowed",
+            ErrorCode::Conflict => "conflict",
+            ErrorCode::PayloadTooLarge => "payload_too_large",
+            ErrorCode::UnsupportedMediaType => "unsupported_media_type",
+            ErrorCode::InvalidDocument => "invalid_document",
+            ErrorCode::Timeout => "timeout",
+            ErrorCode::Overloaded => "overloaded",
+            ErrorCode::QueueFull => "queue_full",
+            ErrorCode::DatabaseUnavailable => "database_unavailable",
+            ErrorCode::TooManyConnections => "too_many_connections",
+            ErrorCode::ShuttingDown => "shutting_down",
+            ErrorCode::BodyTimeout => "body_timeout",
+            ErrorCode::StorageFull => "storage_full",
+            ErrorCode::Internal => "internal",
+            ErrorCode::Error => "error",
+            ErrorCode::MalformedJson => "malformed_json",
+            ErrorCode::MalformedMdle => "malformed_mdle",
+            ErrorCode::BadBody => "bad_body",
+            ErrorCode::InvalidPath => "invalid_path",
+            ErrorCode::InvalidHeader => "invalid_header",
+            ErrorCode::InvalidQuery => "invalid_query",
+            ErrorCode::InvalidCursor => "invalid_cursor",
+            ErrorCode::InvalidExport => "invalid_export",
+            ErrorCode::IdempotencyMismatch => "idempotency_mismatch",
+            ErrorCode::NotRunning => "not_running",
+            ErrorCode::AlreadyFinished => "already_finished",
+        }
+    }
+
+    /// The code of a name, if it is one.
+    pub fn parse(name: &str) -> Option<ErrorCode> {
+        ErrorCode::ALL.into_iter().find(|c| c.as_str() == name)
+    }
+}
+
+impl std::fmt::Display for ErrorCode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl ErrorDetail {
+    /// Its code as an [`ErrorCode`] (`None` for a code this crate does not know).
+    pub fn kind(&self) -> Option<ErrorCode> {
+        ErrorCode::parse(&self.code)
+    }
 }
 
 /// One problem of a document, as reported in `details` of a 422.
@@ -560,5 +718,31 @@ mod near_tests {
         );
         assert_eq!(effect_distance([3.0, 4.0, 0.0], [0.0, 0.0, 0.0]), 5.0);
         assert!((effect_distance([0.0, 0.0, PI], [0.0, 0.0, -PI])).abs() < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::{ErrorCode, ResultPart};
+
+    #[test]
+    fn error_codes_and_result_parts_are_sent_by_their_names() {
+        for c in ErrorCode::ALL {
+            assert_eq!(serde_json::to_value(c).unwrap(), c.as_str());
+            assert_eq!(ErrorCode::parse(c.as_str()), Some(c));
+        }
+        for p in ResultPart::ALL {
+            assert_eq!(serde_json::to_value(p).unwrap(), p.as_str());
+            assert_eq!(ResultPart::parse(p.as_str()), Some(p));
+        }
+        assert_eq!(
+            ResultPart::excluded(Some("events, bank_log")).unwrap(),
+            [
+                ResultPart::Trajectory,
+                ResultPart::Planner,
+                ResultPart::Promoted
+            ]
+        );
+        assert!(ResultPart::excluded(Some("nope")).is_err());
     }
 }

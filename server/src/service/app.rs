@@ -10,6 +10,7 @@ use super::runner::LiveMsg;
 use super::AppState;
 use crate::engine::{bank, bounds, document, svg};
 use crate::store::MissionRow;
+use mdle_wire::api::ErrorCode;
 use mdle_wire::api::{
     parse_near, BankQuery, CancelAnswer, CancelState, CivRequest, Health, MissionRecord,
     MissionResult, MissionStatus, Readiness, ReplayRequest, ResultPart, StoredAlphabet,
@@ -28,7 +29,7 @@ pub fn page_limit(limit: Option<u32>) -> AppResult<u32> {
         None => Ok(DEFAULT_PAGE),
         Some(l) if (1..=MAX_PAGE).contains(&l) => Ok(l),
         Some(l) => Err(ApiError::bad_request(
-            "invalid_query",
+            ErrorCode::InvalidQuery,
             format!("limit must be within 1..={MAX_PAGE}, got {l}"),
         )),
     }
@@ -37,7 +38,10 @@ pub fn page_limit(limit: Option<u32>) -> AppResult<u32> {
 /// Refuses a cursor too long to be one of ours.
 pub fn check_cursor(cursor: &Option<String>) -> AppResult<()> {
     if cursor.as_ref().is_some_and(|c| c.len() > 200) {
-        return Err(ApiError::bad_request("invalid_cursor", "cursor too long"));
+        return Err(ApiError::bad_request(
+            ErrorCode::InvalidCursor,
+            "cursor too long",
+        ));
     }
     Ok(())
 }
@@ -50,7 +54,7 @@ pub fn check_cursor(cursor: &Option<String>) -> AppResult<()> {
 /// does not answer.
 pub async fn health(s: &AppState) -> AppResult<Health> {
     s.store.ping().await.map_err(|e| ApiError::Unavailable {
-        code: "database_unavailable",
+        code: ErrorCode::DatabaseUnavailable,
         message: format!(
             "the {} database does not answer: {e}",
             s.store.kind().as_str()
@@ -74,13 +78,13 @@ pub async fn health(s: &AppState) -> AppResult<Health> {
 pub async fn readiness(s: &AppState) -> Readiness {
     let mut reasons = Vec::new();
     if s.store.ping().await.is_err() {
-        reasons.push("database_unavailable".to_string());
+        reasons.push(ErrorCode::DatabaseUnavailable.to_string());
     }
     if s.runner.is_shutting_down() {
-        reasons.push("shutting_down".to_string());
+        reasons.push(ErrorCode::ShuttingDown.to_string());
     }
     if s.runner.is_full() {
-        reasons.push("queue_full".to_string());
+        reasons.push(ErrorCode::QueueFull.to_string());
     }
     Readiness {
         status: if reasons.is_empty() {
@@ -217,7 +221,7 @@ pub async fn queue(s: &AppState, doc: MissionDoc, size: Option<usize>) -> AppRes
 /// A slot of the mission queue, or 503 `queue_full` (before anything is stored).
 fn reserve(s: &AppState) -> AppResult<tokio::sync::mpsc::Permit<'_, i64>> {
     s.runner.reserve().ok_or_else(|| ApiError::Unavailable {
-        code: "queue_full",
+        code: ErrorCode::QueueFull,
         message: format!(
             "the mission queue is full ({} waiting); retry later",
             s.runner.queue_capacity()
@@ -235,7 +239,7 @@ async fn replayed(
 ) -> AppResult<Submission> {
     if row.doc()? != *doc {
         return Err(ApiError::Conflict {
-            code: "idempotency_mismatch",
+            code: ErrorCode::IdempotencyMismatch,
             message: format!(
                 "Idempotency-Key was first used for mission {} with a different document",
                 row.id
@@ -297,8 +301,8 @@ pub async fn result_json(
     id: i64,
     include: Option<&str>,
 ) -> AppResult<(Vec<u8>, bool)> {
-    let excluded =
-        ResultPart::excluded(include).map_err(|m| ApiError::bad_request("invalid_query", m))?;
+    let excluded = ResultPart::excluded(include)
+        .map_err(|m| ApiError::bad_request(ErrorCode::InvalidQuery, m))?;
     let result = s.store.mission_result(id).await?;
     let mut v = serde_json::to_value(&result)
         .map_err(|e| ApiError::Internal(format!("serializing a result: {e}")))?;
@@ -355,7 +359,7 @@ pub async fn set_civ(s: &AppState, id: i64, civ: CivRequest) -> AppResult<Missio
             Ok(row.record()?)
         }
         _ => Err(ApiError::Conflict {
-            code: "not_running",
+            code: ErrorCode::NotRunning,
             message: format!("mission {id} is {}, not running", row.status),
         }),
     }
@@ -364,7 +368,7 @@ pub async fn set_civ(s: &AppState, id: i64, civ: CivRequest) -> AppResult<Missio
 /// 409 `already_finished` for mission `row`.
 fn already_finished(row: &MissionRow) -> ApiError {
     ApiError::Conflict {
-        code: "already_finished",
+        code: ErrorCode::AlreadyFinished,
         message: format!("mission {} is already {}", row.id, row.status),
     }
 }
@@ -533,33 +537,39 @@ pub async fn bank_picture(s: &AppState, id: i64, thumb: bool) -> AppResult<Strin
 /// the entries nearest an effect (one page, no sort nor cursor).
 pub async fn bank_page(s: &AppState, q: &BankQuery) -> AppResult<Vec<u8>> {
     if q.model.as_ref().is_some_and(|m| m.len() > 200) {
-        return Err(ApiError::bad_request("invalid_query", "model too long"));
+        return Err(ApiError::bad_request(
+            ErrorCode::InvalidQuery,
+            "model too long",
+        ));
     }
     if q.near.as_ref().is_some_and(|m| m.len() > 200) {
-        return Err(ApiError::bad_request("invalid_query", "near too long"));
+        return Err(ApiError::bad_request(
+            ErrorCode::InvalidQuery,
+            "near too long",
+        ));
     }
     let limit = page_limit(q.limit)?;
     let Some(near) = &q.near else {
         if q.tolerance.is_some() {
             return Err(ApiError::bad_request(
-                "invalid_query",
+                ErrorCode::InvalidQuery,
                 "tolerance is given only with near",
             ));
         }
         return Ok(s.store.bank_json(q, limit).await?);
     };
-    let near = parse_near(near).map_err(|m| ApiError::bad_request("invalid_query", m))?;
+    let near = parse_near(near).map_err(|m| ApiError::bad_request(ErrorCode::InvalidQuery, m))?;
     if let Some(t) = q.tolerance {
         if !(t.is_finite() && t > 0.0 && t <= MAX_ABS_NUMBER) {
             return Err(ApiError::bad_request(
-                "invalid_query",
+                ErrorCode::InvalidQuery,
                 format!("tolerance must be in (0, {MAX_ABS_NUMBER:e}], got {t}"),
             ));
         }
     }
     if q.sort.is_some() || q.cursor.is_some() {
         return Err(ApiError::bad_request(
-            "invalid_query",
+            ErrorCode::InvalidQuery,
             "near orders by distance in one page: sort and cursor are not allowed with it",
         ));
     }

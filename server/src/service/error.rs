@@ -8,7 +8,7 @@ use crate::store::StoreError;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use mdle_wire::api::{ErrorBody, ErrorDetail, FieldError};
+use mdle_wire::api::{ErrorBody, ErrorCode, ErrorDetail, FieldError};
 
 /// What a handler can answer instead of a success.
 #[derive(Debug, thiserror::Error)]
@@ -17,7 +17,7 @@ pub enum ApiError {
     #[error("{message}")]
     BadRequest {
         /// Machine-readable code.
-        code: &'static str,
+        code: ErrorCode,
         /// For a human.
         message: String,
     },
@@ -37,7 +37,7 @@ pub enum ApiError {
     #[error("{message}")]
     Conflict {
         /// Machine-readable code.
-        code: &'static str,
+        code: ErrorCode,
         /// For a human.
         message: String,
     },
@@ -60,7 +60,7 @@ pub enum ApiError {
     #[error("{message}")]
     Unavailable {
         /// Machine-readable code (`queue_full`, `overloaded`, `timeout`, `shutting_down`).
-        code: &'static str,
+        code: ErrorCode,
         /// For a human.
         message: String,
         /// Seconds to wait before retrying.
@@ -110,7 +110,7 @@ impl ApiError {
     }
 
     /// A 400.
-    pub fn bad_request(code: &'static str, message: impl Into<String>) -> ApiError {
+    pub fn bad_request(code: ErrorCode, message: impl Into<String>) -> ApiError {
         ApiError::BadRequest {
             code,
             message: message.into(),
@@ -135,21 +135,22 @@ impl ApiError {
         }
     }
 
-    fn code(&self) -> &'static str {
+    /// The `code` the variant answers.
+    pub fn code(&self) -> ErrorCode {
         match self {
             ApiError::BadRequest { code, .. }
             | ApiError::Conflict { code, .. }
-            | ApiError::Unavailable { code, .. } => code,
-            ApiError::Unauthorized => "unauthorized",
-            ApiError::NotFound(_) => "not_found",
-            ApiError::NoRoute(_) => "no_route",
-            ApiError::MethodNotAllowed => "method_not_allowed",
-            ApiError::PayloadTooLarge(_) => "payload_too_large",
-            ApiError::UnsupportedMediaType => "unsupported_media_type",
-            ApiError::Invalid { .. } => "invalid_document",
-            ApiError::BodyTimeout => "body_timeout",
-            ApiError::StorageFull => "storage_full",
-            ApiError::Internal(_) => "internal",
+            | ApiError::Unavailable { code, .. } => *code,
+            ApiError::Unauthorized => ErrorCode::Unauthorized,
+            ApiError::NotFound(_) => ErrorCode::NotFound,
+            ApiError::NoRoute(_) => ErrorCode::NoRoute,
+            ApiError::MethodNotAllowed => ErrorCode::MethodNotAllowed,
+            ApiError::PayloadTooLarge(_) => ErrorCode::PayloadTooLarge,
+            ApiError::UnsupportedMediaType => ErrorCode::UnsupportedMediaType,
+            ApiError::Invalid { .. } => ErrorCode::InvalidDocument,
+            ApiError::BodyTimeout => ErrorCode::BodyTimeout,
+            ApiError::StorageFull => ErrorCode::StorageFull,
+            ApiError::Internal(_) => ErrorCode::Internal,
         }
     }
 }
@@ -159,18 +160,19 @@ impl From<StoreError> for ApiError {
         match e {
             StoreError::NotFound(what) => ApiError::NotFound(format!("{what} not found")),
             StoreError::Conflict(m) => ApiError::Conflict {
-                code: "conflict",
+                code: ErrorCode::Conflict,
                 message: m,
             },
             StoreError::Full => ApiError::StorageFull,
             StoreError::Unavailable(e) => ApiError::Unavailable {
-                code: "database_unavailable",
+                code: ErrorCode::DatabaseUnavailable,
                 message: format!("the database does not answer: {e}"),
                 retry_after: 1,
             },
-            StoreError::InvalidCursor => {
-                ApiError::bad_request("invalid_cursor", "cursor is not one this server handed out")
-            }
+            StoreError::InvalidCursor => ApiError::bad_request(
+                ErrorCode::InvalidCursor,
+                "cursor is not one this server handed out",
+            ),
             other => ApiError::Internal(other.to_string()),
         }
     }
@@ -192,13 +194,13 @@ impl From<ValidationErrors> for ApiError {
 /// Builds the JSON error response.
 pub fn error_response(
     status: StatusCode,
-    code: &str,
+    code: ErrorCode,
     message: String,
     details: serde_json::Value,
 ) -> Response {
     let body = ErrorBody {
         error: ErrorDetail {
-            code: code.to_string(),
+            code: code.as_str().to_string(),
             message,
             details,
         },

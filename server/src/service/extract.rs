@@ -8,6 +8,7 @@ use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 use axum::http::{header, HeaderMap, StatusCode};
+use mdle_wire::api::ErrorCode;
 use mdle_wire::api::FieldError;
 use serde::de::DeserializeOwned;
 
@@ -86,7 +87,7 @@ pub async fn read_body<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes,
             // tower-http's request-body timeout (see `router`).
             ApiError::BodyTimeout
         } else {
-            ApiError::bad_request("bad_body", text)
+            ApiError::bad_request(ErrorCode::BadBody, text)
         }
     })
 }
@@ -128,7 +129,7 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     if value.is_ok() {
         if let Err(e) = de.end() {
             return Err(ApiError::bad_request(
-                "malformed_json",
+                ErrorCode::MalformedJson,
                 format!("malformed JSON: {e}"),
             ));
         }
@@ -141,7 +142,7 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
             match inner.classify() {
                 serde_json::error::Category::Data => Err(field_error(&path, &inner.to_string())),
                 _ => Err(ApiError::bad_request(
-                    "malformed_json",
+                    ErrorCode::MalformedJson,
                     format!("malformed JSON: {inner}"),
                 )),
             }
@@ -219,7 +220,9 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for AppQuery<T> {
         axum::extract::Query::<T>::from_request_parts(parts, state)
             .await
             .map(|q| AppQuery(q.0))
-            .map_err(|e: QueryRejection| ApiError::bad_request("invalid_query", e.body_text()))
+            .map_err(|e: QueryRejection| {
+                ApiError::bad_request(ErrorCode::InvalidQuery, e.body_text())
+            })
     }
 }
 
@@ -234,7 +237,9 @@ impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for AppPath
         axum::extract::Path::<T>::from_request_parts(parts, state)
             .await
             .map(|p| AppPath(p.0))
-            .map_err(|e: PathRejection| ApiError::bad_request("invalid_path", e.body_text()))
+            .map_err(|e: PathRejection| {
+                ApiError::bad_request(ErrorCode::InvalidPath, e.body_text())
+            })
     }
 }
 

@@ -6,6 +6,7 @@ use super::error::{self, ApiError};
 use super::observe;
 use axum::http::{header, Method, StatusCode};
 use axum::response::{IntoResponse, Response};
+use mdle_wire::api::ErrorCode;
 use std::time::Duration;
 use tower::BoxError;
 use tower_http::cors::{AllowOrigin, CorsLayer};
@@ -50,13 +51,13 @@ pub(crate) fn cors(origins: &[String]) -> Option<CorsLayer> {
 pub(crate) async fn overloaded(err: BoxError) -> ApiError {
     if err.is::<tower::timeout::error::Elapsed>() {
         ApiError::Unavailable {
-            code: "timeout",
+            code: ErrorCode::Timeout,
             message: "the request took too long".into(),
             retry_after: 1,
         }
     } else if err.is::<tower::load_shed::error::Overloaded>() {
         ApiError::Unavailable {
-            code: "overloaded",
+            code: ErrorCode::Overloaded,
             message: "too many requests in flight".into(),
             retry_after: 1,
         }
@@ -82,14 +83,14 @@ pub(crate) async fn json_errors(response: Response) -> Response {
         return response;
     }
     let code = match status {
-        StatusCode::BAD_REQUEST => "bad_request",
-        StatusCode::NOT_FOUND => "not_found",
-        StatusCode::METHOD_NOT_ALLOWED => "method_not_allowed",
-        StatusCode::PAYLOAD_TOO_LARGE => "payload_too_large",
-        StatusCode::UNSUPPORTED_MEDIA_TYPE => "unsupported_media_type",
-        StatusCode::REQUEST_TIMEOUT => "timeout",
-        s if s.is_server_error() => "internal",
-        _ => "error",
+        StatusCode::BAD_REQUEST => ErrorCode::BadRequest,
+        StatusCode::NOT_FOUND => ErrorCode::NotFound,
+        StatusCode::METHOD_NOT_ALLOWED => ErrorCode::MethodNotAllowed,
+        StatusCode::PAYLOAD_TOO_LARGE => ErrorCode::PayloadTooLarge,
+        StatusCode::UNSUPPORTED_MEDIA_TYPE => ErrorCode::UnsupportedMediaType,
+        StatusCode::REQUEST_TIMEOUT => ErrorCode::Timeout,
+        s if s.is_server_error() => ErrorCode::Internal,
+        _ => ErrorCode::Error,
     };
     let mut out = error::error_response(
         status,

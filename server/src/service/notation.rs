@@ -8,6 +8,7 @@ use super::extract::{check_json_content_type, parse_json};
 use axum::extract::{FromRequest, Request};
 use axum::http::{header, HeaderMap, HeaderValue};
 use axum::response::{IntoResponse, Response};
+use mdle_wire::api::ErrorCode;
 use mdle_wire::doc::{AlphabetDoc, MissionDoc};
 use mdle_wire::notation::{self, NotationError, MEDIA_TYPE};
 use serde::de::DeserializeOwned;
@@ -65,7 +66,10 @@ pub fn wants_notation(headers: &HeaderMap) -> bool {
 pub fn notation_error(e: NotationError) -> ApiError {
     match &e.path {
         Some(path) => ApiError::invalid(path.clone(), format!("missing ({e})")),
-        None => ApiError::bad_request("malformed_mdle", format!("malformed MDLe text: {e}")),
+        None => ApiError::bad_request(
+            ErrorCode::MalformedMdle,
+            format!("malformed MDLe text: {e}"),
+        ),
     }
 }
 
@@ -85,8 +89,9 @@ impl<S: Send + Sync, T: DeserializeOwned + FromNotation> FromRequest<S> for Size
         let bytes = super::extract::read_body(req, state).await?;
         let size = bytes.len();
         if text {
-            let s = std::str::from_utf8(&bytes)
-                .map_err(|e| ApiError::bad_request("malformed_mdle", format!("not UTF-8: {e}")))?;
+            let s = std::str::from_utf8(&bytes).map_err(|e| {
+                ApiError::bad_request(ErrorCode::MalformedMdle, format!("not UTF-8: {e}"))
+            })?;
             T::from_notation(s)
                 .map(|d| SizedDoc(d, size))
                 .map_err(notation_error)

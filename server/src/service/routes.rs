@@ -12,6 +12,7 @@ use axum::response::sse::{Event as SseEvent, KeepAlive, KeepAliveStream, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use futures::stream::{BoxStream, StreamExt};
+use mdle_wire::api::ErrorCode;
 use mdle_wire::api::{BankQuery, CivRequest, Health, MissionRecord, MissionStatus, ReplayRequest};
 use mdle_wire::doc::{AlphabetDoc, MissionDoc, WorldDoc};
 use serde::Deserialize;
@@ -222,7 +223,7 @@ fn idempotency_key(headers: &HeaderMap) -> ApiResult<Option<String>> {
         .filter(|v| !v.is_empty() && v.len() <= 200)
         .ok_or_else(|| {
             ApiError::bad_request(
-                "invalid_header",
+                ErrorCode::InvalidHeader,
                 "Idempotency-Key must be 1 to 200 visible ASCII characters",
             )
         })?;

@@ -115,7 +115,14 @@ pub async fn serve(
 
 /// Answers a connection over the cap with a 503 in our error format and closes it.
 async fn refuse(mut stream: TcpStream) {
-    let body = r#"{"error":{"code":"too_many_connections","message":"too many open connections; retry later","details":null}}"#;
+    let body = serde_json::to_string(&mdle_wire::api::ErrorBody {
+        error: mdle_wire::api::ErrorDetail {
+            code: mdle_wire::api::ErrorCode::TooManyConnections.to_string(),
+            message: "too many open connections; retry later".into(),
+            details: serde_json::Value::Null,
+        },
+    })
+    .unwrap_or_default();
     let answer = format!(
         "HTTP/1.1 503 Service Unavailable\r\ncontent-type: application/json\r\n\
          retry-after: 1\r\nconnection: close\r\ncontent-length: {}\r\n\r\n{body}",

@@ -13,6 +13,7 @@ use axum::extract::State;
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
 use futures::stream::{self, StreamExt};
+use mdle_wire::api::ErrorCode;
 use mdle_wire::api::{BankEntry, FieldError};
 use mdle_wire::doc::{AlphabetDoc, EntryKind, MissionDoc, WorldDoc};
 use mdle_wire::limits::{MAX_IMPORT_LINE, MAX_IMPORT_LINES};
@@ -149,7 +150,10 @@ pub async fn export_bank(
     AppQuery(q): AppQuery<ExportQuery>,
 ) -> ApiResult<Response> {
     if q.model.as_ref().is_some_and(|m| m.len() > 200) {
-        return Err(ApiError::bad_request("invalid_query", "model too long"));
+        return Err(ApiError::bad_request(
+            ErrorCode::InvalidQuery,
+            "model too long",
+        ));
     }
     let header_line = line(&ExportHeader {
         format: FORMAT.into(),
@@ -395,7 +399,7 @@ impl Import {
 
 fn header_error(message: &str) -> ApiError {
     ApiError::bad_request(
-        "invalid_export",
+        ErrorCode::InvalidExport,
         format!("{message} (line 1 must be {{\"format\": \"{FORMAT}\", \"version\": {VERSION}, \"origin\": …}})"),
     )
 }
@@ -461,7 +465,7 @@ impl Lines {
                 Some(Ok(chunk)) => self.ahead = chunk,
                 Some(Err(e)) => {
                     return Err(ApiError::bad_request(
-                        "bad_body",
+                        ErrorCode::BadBody,
                         format!("reading the body: {e}"),
                     ))
                 }
