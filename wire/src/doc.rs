@@ -107,6 +107,52 @@ pub enum ModelDoc {
     Custom(CustomModelDoc),
 }
 
+/// A built-in kinetic state machine, by the name a [`ModelDoc::Named`] gives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelName {
+    /// The unicycle of eq. (4): state `(x, y, theta)`, inputs `(v, omega)`.
+    Unicycle,
+    /// The planar point: state `(x, y)`, inputs `(vx, vy)`.
+    Point2d,
+}
+
+impl ModelName {
+    /// Every built-in model.
+    pub const ALL: [ModelName; 2] = [ModelName::Unicycle, ModelName::Point2d];
+
+    /// Its name in a document (and its canonical key).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelName::Unicycle => "unicycle",
+            ModelName::Point2d => "point2d",
+        }
+    }
+
+    /// The built-in model of a name, if it is one.
+    pub fn parse(name: &str) -> Option<ModelName> {
+        ModelName::ALL.into_iter().find(|m| m.as_str() == name)
+    }
+
+    /// Indices of `x`, `y` and (if present) `theta` in its state.
+    pub fn pose(self) -> (usize, usize, Option<usize>) {
+        match self {
+            ModelName::Unicycle => (0, 1, Some(2)),
+            ModelName::Point2d => (0, 1, None),
+        }
+    }
+}
+
+impl ModelDoc {
+    /// The built-in model it names (`None` for a custom model or an unknown name).
+    pub fn named(&self) -> Option<ModelName> {
+        match self {
+            ModelDoc::Named(n) => ModelName::parse(n),
+            ModelDoc::Custom(_) => None,
+        }
+    }
+}
+
 /// A custom control-affine model, eq. (1): `x' = f(x) + sum_i g_i(x) u_i`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

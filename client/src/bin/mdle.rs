@@ -40,7 +40,7 @@ use mdle_wire::api::{
     effect_distance, BankEntry, BankQuery, BankSort, CancelState, MissionRecord, MissionResult,
     MissionStatus, Page, ReplayRequest,
 };
-use mdle_wire::doc::{EntryKind, MissionDoc, ModelDoc};
+use mdle_wire::doc::{EntryKind, MissionDoc, ModelDoc, ModelName};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
@@ -808,7 +808,7 @@ fn num(v: f64) -> String {
 /// A pose or state for a person: 4 decimals, a unicycle's heading wrapped
 /// into (-π, π].
 fn pose(state: &[f64], model: &ModelDoc) -> String {
-    let unicycle = matches!(model, ModelDoc::Named(n) if n == "unicycle");
+    let unicycle = model.named() == Some(ModelName::Unicycle);
     let parts: Vec<String> = state
         .iter()
         .enumerate()

@@ -5,6 +5,7 @@
 //! drift `f` and the input vector fields `g_i`.
 
 use super::expr::Expr;
+use mdle_wire::doc::ModelName;
 
 /// Which dynamics a model uses.
 #[derive(Clone, Debug)]
@@ -39,13 +40,26 @@ pub struct Model {
 }
 
 impl Model {
+    /// The built-in model of a name.
+    pub fn builtin(name: ModelName) -> Model {
+        match name {
+            ModelName::Unicycle => Model::unicycle(),
+            ModelName::Point2d => Model::point2d(),
+        }
+    }
+
+    /// Whether it is the built-in model `name`.
+    pub fn is(&self, name: ModelName) -> bool {
+        self.key == name.as_str()
+    }
+
     /// The unicycle of eq. (4).
     pub fn unicycle() -> Model {
         Model {
-            key: "unicycle".into(),
+            key: ModelName::Unicycle.as_str().into(),
             state: vec!["x".into(), "y".into(), "theta".into()],
             inputs: vec!["v".into(), "omega".into()],
-            pose: (0, 1, Some(2)),
+            pose: ModelName::Unicycle.pose(),
             dynamics: Dynamics::Unicycle,
         }
     }
@@ -53,10 +67,10 @@ impl Model {
     /// The planar point with velocity inputs.
     pub fn point2d() -> Model {
         Model {
-            key: "point2d".into(),
+            key: ModelName::Point2d.as_str().into(),
             state: vec!["x".into(), "y".into()],
             inputs: vec!["vx".into(), "vy".into()],
-            pose: (0, 1, None),
+            pose: ModelName::Point2d.pose(),
             dynamics: Dynamics::Point2d,
         }
     }

@@ -4,7 +4,7 @@
 use super::error::ApiError;
 use crate::engine::document::{self, Resolved};
 use crate::store::{Store, StoreError};
-use mdle_wire::doc::{BehaviorItem, MissionDoc, PartialPlanItem, PlannerDoc};
+use mdle_wire::doc::{BehaviorItem, MissionDoc, ModelName, PartialPlanItem, PlannerDoc};
 
 /// Size of the bank pool offered to a planner.
 pub const BANK_POOL: u32 = 200;
@@ -44,7 +44,9 @@ pub async fn resolve(store: &Store, doc: &MissionDoc) -> Result<Resolved, ApiErr
         resolved.bank.insert(id, entry.body);
     }
     if let Some(PlannerDoc::Pnmr(_)) = &doc.planner {
-        resolved.bank_pool = store.bank_pool("unicycle", BANK_POOL).await?;
+        resolved.bank_pool = store
+            .bank_pool(ModelName::Unicycle.as_str(), BANK_POOL)
+            .await?;
         if let Some(w) = doc.world_id {
             resolved.world_memory = store.world_memory(w).await?;
         }

@@ -14,7 +14,7 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Redirect, Response};
 use maud::{html, Markup};
 use mdle_wire::api::{BankEntry, BankQuery, BankSort, FieldError, MissionStatus};
-use mdle_wire::doc::{EntryKind, Execution, MissionDoc, ModelDoc};
+use mdle_wire::doc::{EntryKind, Execution, MissionDoc, ModelDoc, ModelName};
 use mdle_wire::notation;
 use serde::Deserialize;
 
@@ -655,21 +655,17 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
 
 /// The pose's indices in the state of a built-in model (x, y, θ).
 fn pose_indices_of(model: &str) -> Option<(usize, usize, Option<usize>)> {
-    match model {
-        "unicycle" => Some((0, 1, Some(2))),
-        "point2d" => Some((0, 1, None)),
-        _ => None,
-    }
+    ModelName::parse(model).map(ModelName::pose)
 }
 
 /// Where the pose sits in the state of the built-in models (`"x y θ"`), for the
 /// live drawing of a running mission; none for custom models.
-fn pose_indices(doc: &MissionDoc) -> Option<&'static str> {
-    match &doc.robot.model {
-        ModelDoc::Named(n) if n == "unicycle" => Some("0 1 2"),
-        ModelDoc::Named(n) if n == "point2d" => Some("0 1"),
-        _ => None,
-    }
+fn pose_indices(doc: &MissionDoc) -> Option<String> {
+    let (x, y, theta) = doc.robot.model.named()?.pose();
+    Some(match theta {
+        Some(t) => format!("{x} {y} {t}"),
+        None => format!("{x} {y}"),
+    })
 }
 
 /// `POST /missions/{id}/cancel` (form).

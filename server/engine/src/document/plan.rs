@@ -9,6 +9,7 @@ use crate::expr::{Expr, Scope};
 use crate::language::{Alphabet, Atom, Behavior, PartialPlan, ScaledAtom};
 use crate::model::Model;
 use crate::sensors::{Sensor, SensorKind};
+use mdle_wire::doc::ModelName;
 use mdle_wire::doc::{
     AlphabetDoc, BankBody, BehaviorDoc, BehaviorItem, ExprSrc, MissionDoc, PartialPlanDoc,
     PartialPlanItem, PlannerDoc, PnmrDoc, ScaledAtomDoc,
@@ -120,7 +121,7 @@ fn waypoints(
             "the waypoint planner needs an alphabet with its move and turn atoms",
         );
     }
-    if cx.model.key != "unicycle" {
+    if !cx.model.is(ModelName::Unicycle) {
         errs.push("robot.model", "the waypoint planner steers a unicycle");
     }
     let range = alphabet.alpha_range.unwrap_or((-MAX_COORD, MAX_COORD));
@@ -198,7 +199,7 @@ fn waypoints(
 /// The PNMR planner (§6.5): it steers a unicycle to the mission's goal reading
 /// a ring sensor; its partial plans are generated while the mission runs.
 fn pnmr(errs: &mut Errors, cx: &Context, cfg: &PnmrDoc) -> Planner {
-    if cx.model.key != "unicycle" {
+    if !cx.model.is(ModelName::Unicycle) {
         errs.push("robot.model", "the PNMR planner steers a unicycle");
     }
     if cx.scoped.goal.is_none() {

@@ -6,7 +6,7 @@ use super::{Errors, MAX_COORD, MAX_RING_COUNT};
 use crate::expr::{Expr, Scope};
 use crate::model::{Dynamics, Model};
 use crate::sensors::{Sensor, SensorKind};
-use mdle_wire::doc::{ModelDoc, RobotDoc, SensorDoc};
+use mdle_wire::doc::{ModelDoc, ModelName, RobotDoc, SensorDoc};
 
 /// The robot's model and sensors. Without a model (`None`: unknown name or
 /// invalid custom model) nothing else of a mission can be checked.
@@ -22,17 +22,18 @@ pub(super) fn robot(errs: &mut Errors, doc: &RobotDoc) -> (Option<Model>, Vec<Se
 /// input), its expressions compiled against the state.
 pub(super) fn build_model(errs: &mut Errors, path: &str, doc: &ModelDoc) -> Option<Model> {
     match doc {
-        ModelDoc::Named(n) if n == "unicycle" => Some(Model::unicycle()),
-        ModelDoc::Named(n) if n == "point2d" => Some(Model::point2d()),
-        ModelDoc::Named(n) => {
-            errs.push(
-                path,
-                format!(
-                    "unknown model `{n}` (expected `unicycle`, `point2d` or a custom model object)"
-                ),
-            );
-            None
-        }
+        ModelDoc::Named(n) => match ModelName::parse(n) {
+            Some(name) => Some(Model::builtin(name)),
+            None => {
+                errs.push(
+                    path,
+                    format!(
+                        "unknown model `{n}` (expected `unicycle`, `point2d` or a custom model object)"
+                    ),
+                );
+                None
+            }
+        },
         ModelDoc::Custom(c) => {
             let before = errs.0.len();
             let mut scope = Scope::new();
