@@ -49,7 +49,7 @@ struct ServeArgs {
     listen: String,
     /// Database URL: SQLite (`sqlite://mdle.db` is created if missing; `sqlite::memory:` for a
     /// throwaway one) or PostgreSQL (`postgres://user@host/db`, shared by several replicas).
-    #[arg(long, env = "DATABASE_URL", default_value = "sqlite://mdle.db")]
+    #[arg(long, env = "DATABASE_URL", default_value = mdle_server::service::DEFAULT_DATABASE_URL)]
     database: String,
     /// Bearer token required for writes (reads stay open).
     #[arg(long, env = "MDLE_TOKEN", hide_env_values = true)]
@@ -58,10 +58,10 @@ struct ServeArgs {
     #[arg(long, env = "MDLE_WORKERS")]
     workers: Option<usize>,
     /// Missions that may wait for a worker before submissions get 503.
-    #[arg(long, env = "MDLE_QUEUE", default_value_t = 64)]
+    #[arg(long, env = "MDLE_QUEUE", default_value_t = limits::DEFAULT_QUEUE_CAPACITY)]
     queue: usize,
     /// Wall-clock budget of one simulation, seconds.
-    #[arg(long, env = "MDLE_MISSION_DEADLINE", default_value_t = 60)]
+    #[arg(long, env = "MDLE_MISSION_DEADLINE", default_value_t = limits::DEFAULT_MISSION_DEADLINE_S)]
     mission_deadline: u64,
     /// Time until a response starts, seconds (then 503 `timeout`).
     #[arg(long, env = "MDLE_REQUEST_TIMEOUT", default_value_t = limits::DEFAULT_REQUEST_TIMEOUT_S as f64)]
@@ -266,11 +266,10 @@ fn run_file(file: &std::path::Path, svg_out: Option<&std::path::Path>) -> ExitCo
     );
     let execution = mission::simulate(&mission, opts);
     if let Some(out) = svg_out {
-        let world = doc.world.clone().unwrap_or(mdle_wire::doc::WorldDoc {
-            name: "empty".into(),
-            description: None,
-            obstacles: Vec::new(),
-        });
+        let world = doc
+            .world
+            .clone()
+            .unwrap_or_else(mdle_wire::doc::WorldDoc::empty);
         if let Err(e) = std::fs::write(out, svg::render(&world, &execution, doc.goal.as_ref())) {
             eprintln!("mdle-server: cannot write {}: {e}", out.display());
             return ExitCode::FAILURE;

@@ -71,6 +71,18 @@ pub struct WorldDoc {
     pub obstacles: Vec<ObstacleDoc>,
 }
 
+impl WorldDoc {
+    /// The world without obstacles, named `empty` (a mission without a world
+    /// runs in it).
+    pub fn empty() -> WorldDoc {
+        WorldDoc {
+            name: "empty".into(),
+            description: None,
+            obstacles: Vec::new(),
+        }
+    }
+}
+
 /// One obstacle of a world.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]

@@ -46,6 +46,8 @@ pub const MAX_EVENTS: usize = 50_000;
 pub const MAX_SAMPLES: usize = 20_000;
 /// Wall-clock budget of one simulation by default, s (configurable).
 pub const DEFAULT_MISSION_DEADLINE_S: u64 = 60;
+/// Missions that may wait for a worker before submissions get 503 `queue_full`.
+pub const DEFAULT_QUEUE_CAPACITY: usize = 64;
 
 // ----- HTTP ----------------------------------------------------------------
 

@@ -443,11 +443,7 @@ pub async fn world_of(s: &AppState, doc: &MissionDoc) -> AppResult<WorldDoc> {
     if let Some(id) = doc.world_id {
         return Ok(s.store.world(id).await?.document);
     }
-    Ok(WorldDoc {
-        name: "empty".into(),
-        description: None,
-        obstacles: Vec::new(),
-    })
+    Ok(WorldDoc::empty())
 }
 
 /// Draws a picture on the blocking pool.

@@ -34,6 +34,9 @@ use runner::Runner;
 use std::sync::Arc;
 use std::time::Duration;
 
+/// The database of a service started without one (created if missing).
+pub const DEFAULT_DATABASE_URL: &str = "sqlite://mdle.db";
+
 /// Settings of the service.
 #[derive(Clone, Debug)]
 pub struct Config {
@@ -43,7 +46,8 @@ pub struct Config {
     pub token: Option<String>,
     /// Concurrent simulations (default: the number of cores).
     pub workers: usize,
-    /// Missions that may wait for a worker before submissions get 503 (default 64).
+    /// Missions that may wait for a worker before submissions get 503
+    /// (`limits::DEFAULT_QUEUE_CAPACITY`).
     pub queue_capacity: usize,
     /// Wall-clock budget of one simulation (default 60 s).
     pub mission_deadline: Duration,
@@ -72,13 +76,13 @@ pub struct Config {
 impl Default for Config {
     fn default() -> Self {
         Config {
-            database_url: "sqlite://mdle.db".into(),
+            database_url: DEFAULT_DATABASE_URL.into(),
             token: None,
             workers: std::thread::available_parallelism()
                 .map(|n| n.get())
                 .unwrap_or(2),
-            queue_capacity: 64,
-            mission_deadline: Duration::from_secs(mdle_wire::limits::DEFAULT_MISSION_DEADLINE_S),
+            queue_capacity: limits::DEFAULT_QUEUE_CAPACITY,
+            mission_deadline: Duration::from_secs(limits::DEFAULT_MISSION_DEADLINE_S),
             wait_timeout: Duration::from_secs(limits::DEFAULT_WAIT_TIMEOUT_S),
             request_timeout: Duration::from_secs(limits::DEFAULT_REQUEST_TIMEOUT_S),
             max_in_flight: limits::DEFAULT_MAX_IN_FLIGHT,

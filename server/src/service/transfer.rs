@@ -280,11 +280,7 @@ fn validate_line(
     // robot in an empty world (a stored world would be indexed once per line).
     let doc = &e.replay;
     let resolved = document::Resolved {
-        world: doc.world_id.map(|_| WorldDoc {
-            name: "empty".into(),
-            description: None,
-            obstacles: Vec::new(),
-        }),
+        world: doc.world_id.map(|_| WorldDoc::empty()),
         ..Default::default()
     };
     document::prepare(doc, &resolved).map_err(|v| line_error(line, "replay", fields(v)))?;

@@ -36,11 +36,7 @@ pub(super) fn world(
 
 /// The world without obstacles.
 pub(super) fn empty() -> WorldDoc {
-    WorldDoc {
-        name: "empty".into(),
-        description: None,
-        obstacles: vec![],
-    }
+    WorldDoc::empty()
 }
 
 /// Validates a world document on its own (for `POST /v1/worlds`): every
