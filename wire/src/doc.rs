@@ -732,14 +732,19 @@ fn default_turn() -> String {
     "turn".into()
 }
 fn default_tau() -> f64 {
-    1.0
+    DEFAULT_TAU
 }
 fn default_dt() -> f64 {
-    0.01
+    DEFAULT_DT
 }
 fn default_max_time() -> f64 {
-    10_000.0
+    crate::limits::DEFAULT_MAX_TIME
 }
+
+/// τ of a mission that gives none (the price of one switch in Θ = T + τ|π|).
+pub const DEFAULT_TAU: f64 = 1.0;
+/// The integration step of a mission that gives none, s.
+pub const DEFAULT_DT: f64 = 0.01;
 
 /// A mission document (docs/mission.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
