@@ -662,11 +662,7 @@ pub fn parse_near(text: &str) -> Result<[f64; 3], String> {
 /// `sqrt(Δdx² + Δdy² + Δθ²)` with Δθ the heading difference wrapped to
 /// `[0, π]` and counted one length unit per radian.
 pub fn effect_distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    let tau = std::f64::consts::TAU;
-    let mut dth = (a[2] - b[2]).rem_euclid(tau);
-    if dth > std::f64::consts::PI {
-        dth = tau - dth;
-    }
+    let dth = crate::angle::diff(a[2], b[2]);
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + dth * dth).sqrt()
 }
 

@@ -5,6 +5,7 @@
 //! - [`api`]: the HTTP-level bodies (errors, lists, mission records, bank entries);
 //! - [`planner`]: what a planner reports of the partial plans it generated;
 //! - [`limits`]: every limit of the contract;
+//! - [`angle`]: the wrapping of angles to (-π, π] and the heading difference;
 //! - the text names of the unit enums (`as_str`, `parse` of [`api::MissionStatus`],
 //!   [`doc::Outcome`], [`doc::EntryKind`], [`doc::DecisionReason`]), serde's own.
 //! - [`notation`]: programs printed in the paper's notation.
@@ -13,6 +14,7 @@
 //! so the engine links no HTTP client and no CLI parser. The reference for every
 //! field is `docs/mission.md`.
 
+pub mod angle;
 pub mod api;
 pub mod doc;
 pub mod limits;

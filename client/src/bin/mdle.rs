@@ -814,12 +814,7 @@ fn pose(state: &[f64], model: &ModelDoc) -> String {
         .enumerate()
         .map(|(i, v)| {
             if unicycle && i == 2 && v.is_finite() {
-                let tau = std::f64::consts::TAU;
-                let mut w = v.rem_euclid(tau);
-                if w > std::f64::consts::PI {
-                    w -= tau;
-                }
-                num(w)
+                num(mdle_wire::angle::wrap(*v))
             } else {
                 num(*v)
             }

@@ -156,7 +156,7 @@ pub fn thumbnail(world: &WorldDoc, execution: &Execution) -> String {
             .filter(|r| r.iter().all(|v| v.is_finite()))
         {
             if r[3] != 0.0
-                && last.is_none_or(|t| angle_diff(r[3], t) >= PI / 6.0)
+                && last.is_none_or(|t| crate::angle::diff(r[3], t) >= PI / 6.0)
                 && ticks.len() < 4000
             {
                 let (sn, c) = r[3].sin_cos();
@@ -655,7 +655,8 @@ fn plane(
                 let due = match last {
                     None => true,
                     Some((q, t)) => {
-                        (p.0 - q.0).hypot(p.1 - q.1) >= 40.0 || angle_diff(th, t) >= PI / 6.0
+                        (p.0 - q.0).hypot(p.1 - q.1) >= 40.0
+                            || crate::angle::diff(th, t) >= PI / 6.0
                     }
                 };
                 if due && th.is_finite() && n < 600 {
@@ -729,12 +730,6 @@ fn plane(
     s.push_str(&legend_svg);
     s.push_str("</svg>\n");
     s
-}
-
-/// |a - b| modulo 2π, in [0, π].
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(2.0 * PI);
-    d.min(2.0 * PI - d)
 }
 
 /// The pose's coordinates against time (for a path with no extent in the plane).

@@ -156,7 +156,7 @@ pub(super) fn heading_intervals(centre: f64, half: f64) -> Vec<(f64, f64)> {
         return vec![(lo_all, hi_all)];
     }
     // A centre given unwrapped (a `near=` of 10 rad) is the same heading wrapped.
-    let centre = PI - (PI - centre).rem_euclid(2.0 * PI);
+    let centre = mdle_wire::angle::wrap(centre);
     let (lo, hi) = (centre - half, centre + half);
     let mut out = vec![(lo.max(lo_all), hi.min(hi_all))];
     if hi > PI {
