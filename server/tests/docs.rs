@@ -202,9 +202,8 @@ impl Store {
                 .alphabet_id
                 .and_then(|id| self.alphabets.get(&id).cloned()),
             bank: refs
-                .bank_ids
-                .iter()
-                .filter_map(|id| self.entries.get(id).map(|e| (*id, e.body.clone())))
+                .bank_ids()
+                .filter_map(|id| self.entries.get(&id).map(|e| (id, e.body.clone())))
                 .collect(),
             ..Default::default()
         }

@@ -4,7 +4,7 @@
 use super::error::ApiError;
 use crate::engine::document::{self, Resolved};
 use crate::store::{Store, StoreError};
-use mdle_wire::doc::{BehaviorItem, MissionDoc, ModelName, PartialPlanItem, PlannerDoc};
+use mdle_wire::doc::{MissionDoc, ModelName, PlannerDoc};
 
 /// Size of the bank pool offered to a planner.
 pub const BANK_POOL: u32 = 200;
@@ -33,14 +33,15 @@ pub async fn resolve(store: &Store, doc: &MissionDoc) -> Result<Resolved, ApiErr
             .map_err(|e| missing(e, "alphabet_id", "alphabet", id))?;
         resolved.alphabet = Some(a.document);
     }
-    for (path, id) in bank_refs(doc) {
-        if resolved.bank.contains_key(&id) {
+    for r in &refs.bank {
+        if resolved.bank.contains_key(&r.id) {
             continue;
         }
         let entry = store
-            .bank_entry(id)
+            .bank_entry(r.id)
             .await
-            .map_err(|e| missing(e, &path, "bank entry", id))?;
+            .map_err(|e| missing(e, &r.path, "bank entry", r.id))?;
+        let id = r.id;
         resolved.bank.insert(id, entry.body);
     }
     if let Some(PlannerDoc::Pnmr(_)) = &doc.planner {
@@ -52,22 +53,4 @@ pub async fn resolve(store: &Store, doc: &MissionDoc) -> Result<Resolved, ApiErr
         }
     }
     Ok(resolved)
-}
-
-/// Every `{"bank": id}` of the plan with its field path.
-pub fn bank_refs(doc: &MissionDoc) -> Vec<(String, i64)> {
-    let mut out = Vec::new();
-    for (i, pp) in doc.plan.iter().flatten().enumerate() {
-        match pp {
-            PartialPlanItem::Bank(b) => out.push((format!("plan[{i}].bank"), b.bank)),
-            PartialPlanItem::PartialPlan(p) => {
-                for (j, b) in p.behaviors.iter().enumerate() {
-                    if let BehaviorItem::Bank(b) = b {
-                        out.push((format!("plan[{i}].behaviors[{j}].bank"), b.bank));
-                    }
-                }
-            }
-        }
-    }
-    out
 }

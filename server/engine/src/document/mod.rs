@@ -76,8 +76,24 @@ pub struct References {
     pub world_id: Option<i64>,
     /// `alphabet_id`, when given.
     pub alphabet_id: Option<i64>,
-    /// Every `{"bank": id}` in the plan.
-    pub bank_ids: Vec<i64>,
+    /// Every `{"bank": id}` in the plan, in order, with its field path.
+    pub bank: Vec<BankRef>,
+}
+
+/// A `{"bank": id}` of a plan.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BankRef {
+    /// Its field path (`plan[0].bank`, `plan[1].behaviors[2].bank`).
+    pub path: String,
+    /// The bank entry.
+    pub id: i64,
+}
+
+impl References {
+    /// The bank entries referred to, in order (an entry named twice is listed twice).
+    pub fn bank_ids(&self) -> impl Iterator<Item = i64> + '_ {
+        self.bank.iter().map(|r| r.id)
+    }
 }
 
 /// The stored documents behind [`References`], fetched by the caller.
@@ -114,14 +130,20 @@ pub struct PoolEntry {
 /// The ids a mission document refers to.
 pub fn references(doc: &MissionDoc) -> References {
     use mdle_wire::doc::{BehaviorItem, PartialPlanItem};
-    let mut bank_ids = Vec::new();
-    for pp in doc.plan.iter().flatten() {
+    let mut bank = Vec::new();
+    for (i, pp) in doc.plan.iter().flatten().enumerate() {
         match pp {
-            PartialPlanItem::Bank(b) => bank_ids.push(b.bank),
+            PartialPlanItem::Bank(b) => bank.push(BankRef {
+                path: format!("plan[{i}].bank"),
+                id: b.bank,
+            }),
             PartialPlanItem::PartialPlan(p) => {
-                for b in &p.behaviors {
+                for (j, b) in p.behaviors.iter().enumerate() {
                     if let BehaviorItem::Bank(b) = b {
-                        bank_ids.push(b.bank);
+                        bank.push(BankRef {
+                            path: format!("plan[{i}].behaviors[{j}].bank"),
+                            id: b.bank,
+                        });
                     }
                 }
             }
@@ -130,7 +152,7 @@ pub fn references(doc: &MissionDoc) -> References {
     References {
         world_id: doc.world_id,
         alphabet_id: doc.alphabet_id,
-        bank_ids,
+        bank,
     }
 }
 

@@ -8,7 +8,6 @@ use super::workers::Joined;
 use super::Runner;
 use crate::engine::bank;
 use crate::service::relay::Msg;
-use crate::service::resolve::bank_refs;
 use crate::store::{Finish, Store, StoreError};
 use mdle_wire::api::MissionStatus;
 use mdle_wire::doc::{Execution, MissionDoc, Outcome};
@@ -204,7 +203,9 @@ fn finish_of(
         (Some(w), Some(m)) => Some((w, m.clone())),
         _ => None,
     };
-    let mut bank_used: Vec<i64> = bank_refs(doc).into_iter().map(|(_, id)| id).collect();
+    let mut bank_used: Vec<i64> = crate::engine::document::references(doc)
+        .bank_ids()
+        .collect();
     bank_used.extend(report.iter().flat_map(|p| p.bank_used.iter().copied()));
     bank_used.sort_unstable();
     bank_used.dedup();
