@@ -130,47 +130,6 @@ impl ErrorCode {
         ErrorCode::NotRunning,
         ErrorCode::AlreadyFinished,
     ];
-
-    /// Its name, as sent.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ErrorCode::BadRequest => "bad_request",
-            ErrorCode::Unauthorized => "unauthorized",
-            ErrorCode::NotFound => "not_found",
-            ErrorCode::NoRoute => "no_route",
-            ErrorCode::MethodNotAllowed => "method_not_allowed",
-            ErrorCode::Conflict => "conflict",
-            ErrorCode::PayloadTooLarge => "payload_too_large",
-            ErrorCode::UnsupportedMediaType => "unsupported_media_type",
-            ErrorCode::InvalidDocument => "invalid_document",
-            ErrorCode::Timeout => "timeout",
-            ErrorCode::Overloaded => "overloaded",
-            ErrorCode::QueueFull => "queue_full",
-            ErrorCode::DatabaseUnavailable => "database_unavailable",
-            ErrorCode::TooManyConnections => "too_many_connections",
-            ErrorCode::ShuttingDown => "shutting_down",
-            ErrorCode::BodyTimeout => "body_timeout",
-            ErrorCode::StorageFull => "storage_full",
-            ErrorCode::Internal => "internal",
-            ErrorCode::Error => "error",
-            ErrorCode::MalformedJson => "malformed_json",
-            ErrorCode::MalformedMdle => "malformed_mdle",
-            ErrorCode::BadBody => "bad_body",
-            ErrorCode::InvalidPath => "invalid_path",
-            ErrorCode::InvalidHeader => "invalid_header",
-            ErrorCode::InvalidQuery => "invalid_query",
-            ErrorCode::InvalidCursor => "invalid_cursor",
-            ErrorCode::InvalidExport => "invalid_export",
-            ErrorCode::IdempotencyMismatch => "idempotency_mismatch",
-            ErrorCode::NotRunning => "not_running",
-            ErrorCode::AlreadyFinished => "already_finished",
-        }
-    }
-
-    /// The code of a name, if it is one.
-    pub fn parse(name: &str) -> Option<ErrorCode> {
-        ErrorCode::ALL.into_iter().find(|c| c.as_str() == name)
-    }
 }
 
 impl std::fmt::Display for ErrorCode {
@@ -340,22 +299,6 @@ impl ResultPart {
         ResultPart::Promoted,
         ResultPart::BankLog,
     ];
-
-    /// Its name in `include=`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ResultPart::Events => "events",
-            ResultPart::Trajectory => "trajectory",
-            ResultPart::Planner => "planner",
-            ResultPart::Promoted => "promoted",
-            ResultPart::BankLog => "bank_log",
-        }
-    }
-
-    /// The part of a name, if it is one.
-    pub fn parse(name: &str) -> Option<ResultPart> {
-        ResultPart::ALL.into_iter().find(|p| p.as_str() == name)
-    }
 
     /// The fields of a [`MissionResult`] this part is made of.
     pub fn fields(self) -> &'static [&'static str] {

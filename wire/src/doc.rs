@@ -133,19 +133,6 @@ impl ModelName {
     /// Every built-in model.
     pub const ALL: [ModelName; 2] = [ModelName::Unicycle, ModelName::Point2d];
 
-    /// Its name in a document (and its canonical key).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ModelName::Unicycle => "unicycle",
-            ModelName::Point2d => "point2d",
-        }
-    }
-
-    /// The built-in model of a name, if it is one.
-    pub fn parse(name: &str) -> Option<ModelName> {
-        ModelName::ALL.into_iter().find(|m| m.as_str() == name)
-    }
-
     /// Indices of `x`, `y` and (if present) `theta` in its state.
     pub fn pose(self) -> (usize, usize, Option<usize>) {
         match self {

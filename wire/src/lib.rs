@@ -7,7 +7,9 @@
 //! - [`limits`]: every limit of the contract;
 //! - [`angle`]: the wrapping of angles to (-π, π] and the heading difference;
 //! - the text names of the unit enums (`as_str`, `parse` of [`api::MissionStatus`],
-//!   [`doc::Outcome`], [`doc::EntryKind`], [`doc::DecisionReason`]), serde's own.
+//!   [`doc::Outcome`], [`doc::EntryKind`], [`doc::DecisionReason`], [`doc::NodeKind`],
+//!   [`doc::Reason`], [`doc::ModelName`], [`api::CancelState`], [`api::ErrorCode`],
+//!   [`api::ResultPart`]), serde's own, written once for the pages, the store and the CLI.
 //! - [`notation`]: programs printed in the paper's notation.
 //!
 //! Both the server (`mdle-server`) and the client (`mdle-client`) use these types,

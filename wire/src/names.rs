@@ -4,8 +4,8 @@
 //! store's text columns can never disagree. Each enum gets
 //! `as_str(self) -> &'static str` and `parse(&str) -> Option<Self>`.
 
-use crate::api::MissionStatus;
-use crate::doc::{DecisionReason, EntryKind, Outcome};
+use crate::api::{CancelState, ErrorCode, MissionStatus, ResultPart};
+use crate::doc::{DecisionReason, EntryKind, ModelName, NodeKind, Outcome, Reason};
 use serde::de::value::{Error as ValueError, StrDeserializer};
 use serde::de::{DeserializeOwned, IntoDeserializer};
 use serde::ser::{self, Impossible, Serialize};
@@ -38,7 +38,18 @@ macro_rules! wire_names {
     )*};
 }
 
-wire_names!(MissionStatus, Outcome, EntryKind, DecisionReason);
+wire_names!(
+    MissionStatus,
+    Outcome,
+    EntryKind,
+    DecisionReason,
+    NodeKind,
+    Reason,
+    CancelState,
+    ErrorCode,
+    ResultPart,
+    ModelName,
+);
 
 /// A serializer that accepts only a unit variant and returns its name.
 struct UnitVariant;

@@ -37,8 +37,8 @@ use futures::StreamExt;
 use indicatif::{ProgressBar, ProgressStyle};
 use mdle_client::client::{to_pretty, Client, MissionEvent, Submitted};
 use mdle_wire::api::{
-    effect_distance, BankEntry, BankQuery, BankSort, CancelState, MissionRecord, MissionResult,
-    MissionStatus, Page, ReplayRequest,
+    effect_distance, BankEntry, BankQuery, BankSort, MissionRecord, MissionResult, MissionStatus,
+    Page, ReplayRequest,
 };
 use mdle_wire::doc::{EntryKind, MissionDoc, ModelDoc, ModelName};
 use std::process::ExitCode;
@@ -440,10 +440,7 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             if cli.json {
                 println!("{}", to_pretty(&a));
             } else {
-                let what = match a.status {
-                    CancelState::Cancelled => "cancelled",
-                    CancelState::Cancelling => "cancelling",
-                };
+                let what = a.status.as_str();
                 println!("mission {}: {what} ({})", a.id, a.message);
             }
             Ok(ExitCode::SUCCESS)

@@ -328,21 +328,6 @@ fn children(events: &[Event], i: usize, kind: NodeKind) -> impl Iterator<Item = 
         })
 }
 
-fn reason_name(r: Reason) -> &'static str {
-    match r {
-        Reason::Timer => "timer",
-        Reason::Interrupt => "interrupt",
-        Reason::Skipped => "skipped",
-        Reason::Inhibited => "inhibited",
-        Reason::Parent => "parent",
-        Reason::Stalled => "stalled",
-        Reason::Completed => "completed",
-        Reason::Goal => "goal",
-        Reason::Collision => "collision",
-        Reason::MaxTime => "max_time",
-    }
-}
-
 /// Why the node did not run to its end, from its own reason and level.
 fn unfinished(e: &Event, events: &[Event], i: usize) -> (DecisionReason, String) {
     match (e.reason, e.level) {
@@ -352,11 +337,11 @@ fn unfinished(e: &Event, events: &[Event], i: usize) -> (DecisionReason, String)
         ),
         (Reason::Interrupt, Some(1)) | (Reason::Stalled, Some(1)) => (
             DecisionReason::Level1Interrupt,
-            format!("received a level-1 interrupt ({})", reason_name(e.reason)),
+            format!("received a level-1 interrupt ({})", e.reason.as_str()),
         ),
         (Reason::Interrupt, Some(2)) | (Reason::Stalled, Some(2)) => (
             DecisionReason::Level2Interrupt,
-            format!("received a level-2 interrupt ({})", reason_name(e.reason)),
+            format!("received a level-2 interrupt ({})", e.reason.as_str()),
         ),
         (Reason::Parent, Some(2)) => {
             // Cut by its partial plan: by a level-2 interrupt or by its timer?
@@ -376,7 +361,7 @@ fn unfinished(e: &Event, events: &[Event], i: usize) -> (DecisionReason, String)
         }
         (r, _) => (
             DecisionReason::NotFinished,
-            format!("did not run to its end ({})", reason_name(r)),
+            format!("did not run to its end ({})", r.as_str()),
         ),
     }
 }

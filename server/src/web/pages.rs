@@ -20,25 +20,11 @@ use serde::Deserialize;
 
 const PAGE_SIZE: u32 = 20;
 
-fn kind_name(k: EntryKind) -> &'static str {
-    match k {
-        EntryKind::Behavior => "behavior",
-        EntryKind::PartialPlan => "partial_plan",
-    }
-}
-
 fn model_name(m: &ModelDoc) -> String {
     match m {
         ModelDoc::Named(n) => n.clone(),
         ModelDoc::Custom(c) => format!("custom ({})", c.state.join(", ")),
     }
-}
-
-fn json_name<T: serde::Serialize>(v: &T) -> String {
-    serde_json::to_value(v)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_default()
 }
 
 fn status_badge(s: MissionStatus) -> Markup {
@@ -267,7 +253,7 @@ fn bank_row(e: &BankEntry) -> Markup {
                 img.thumb src=(format!("/bank/{}/thumbnail.svg", e.id)) alt=(format!("trajectory of entry {}", e.id)) loading="lazy" width="96" height="72";
             } }
             td data-label="Entry" { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } }
-            td data-label="Kind" { (kind_name(e.kind)) }
+            td data-label="Kind" { (e.kind.as_str()) }
             td data-label="Model" { (e.model) }
             td.num data-label="Θ" data-theta=(e.performance.theta) { (num(e.performance.theta)) }
             td.num data-label="Duration (s)" { (num(e.performance.duration)) }
@@ -370,7 +356,7 @@ pub async fn entry(
             section aria-labelledby="facts-h" {
                 h2 #facts-h { "Effect and measures" }
                 dl.facts {
-                    dt { "Kind" } dd { (kind_name(e.kind)) }
+                    dt { "Kind" } dd { (e.kind.as_str()) }
                     dt { "Model" } dd { (e.model) }
                     dt { "Θ" } dd { (num(e.performance.theta)) }
                     dt { "Duration T" } dd { (num(e.performance.duration)) " s" }
@@ -423,7 +409,7 @@ pub async fn entry(
                 div.scroll { table #bank-log {
                     thead { tr { th scope="col" { "Decision" } th scope="col" { "Kind" } th scope="col" { "Name" } th scope="col" { "Path" } th scope="col" { "Message" } th scope="col" { "At" } } }
                     tbody { @for r in &log { tr {
-                        td { (json_name(&r.reason)) } td { (kind_name(r.kind)) } td { (r.name) }
+                        td { (r.reason.as_str()) } td { (r.kind.as_str()) } td { (r.name) }
                         td { (format!("{:?}", r.path)) } td { (r.message) } td { (r.created_at) }
                     } } }
                 } }
@@ -505,7 +491,7 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
                     tr data-mission=(m.id) data-live=[live.then_some(m.id)] {
                         td data-label="Mission" { a href=(format!("/missions/{}", m.id)) { "#" (m.id) " " (m.name) } }
                         td data-label="Status" { (status_badge(m.status)) }
-                        td data-label="Outcome" data-field="outcome" { (m.outcome.map(|o| json_name(&o)).unwrap_or_default()) }
+                        td data-label="Outcome" data-field="outcome" { (m.outcome.map(|o| o.as_str()).unwrap_or_default()) }
                         td data-label="Progress" {
                             @if live {
                                 progress data-field="progress" aria-label=(format!("progress of mission {}", m.id)) {}
@@ -561,7 +547,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
         div.card #live data-live=[live.then_some(r.id)] data-reload[live] {
             dl.facts {
                 dt { "Status" } dd { (status_badge(r.status)) }
-                dt { "Outcome" } dd data-field="outcome" { (r.outcome.map(|o| json_name(&o)).unwrap_or_default()) }
+                dt { "Outcome" } dd data-field="outcome" { (r.outcome.map(|o| o.as_str()).unwrap_or_default()) }
                 @if let Some(m) = &r.message { dt { "Message" } dd { (m) } }
                 dt { "Mission time" } dd {
                     progress data-field="progress" max=(horizon) value=(if live { 0.0 } else { r.final_time.min(horizon) }) aria-label="mission time against its horizon" {}
@@ -620,9 +606,9 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 div.scroll { table #events {
                     thead { tr { th scope="col" { "Node" } th scope="col" { "Name" } th scope="col" { "Path" } th.num scope="col" { "Start" } th.num scope="col" { "End" } th scope="col" { "Reason" } th scope="col" { "Level" } } }
                     tbody { @for e in r.events.iter().take(2000) { tr {
-                        td { (json_name(&e.kind)) } td { (e.name) } td { (format!("{:?}", e.path)) }
+                        td { (e.kind.as_str()) } td { (e.name) } td { (format!("{:?}", e.path)) }
                         td.num { (num(e.start)) } td.num { (num(e.end)) }
-                        td { (timeline::reason_name(e.reason)) } td { (e.level.map(|l| l.to_string()).unwrap_or_default()) }
+                        td { (e.reason.as_str()) } td { (e.level.map(|l| l.to_string()).unwrap_or_default()) }
                     } } }
                 } }
             }
@@ -635,7 +621,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 div.scroll { table #decisions {
                     thead { tr { th scope="col" { "Decision" } th scope="col" { "Kind" } th scope="col" { "Name" } th scope="col" { "Path" } th scope="col" { "Entry" } th scope="col" { "Message" } } }
                     tbody { @for d in &r.bank_log { tr {
-                        td { (json_name(&d.reason)) } td { (kind_name(d.kind)) } td { (d.name) } td { (format!("{:?}", d.path)) }
+                        td { (d.reason.as_str()) } td { (d.kind.as_str()) } td { (d.name) } td { (format!("{:?}", d.path)) }
                         td { @if let Some(e) = d.entry_id { a href=(format!("/bank/{e}")) { "#" (e) } } }
                         td { (d.message) }
                     } } }

@@ -33,14 +33,6 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-/// A reason as the JSON writes it.
-pub fn reason_name(r: Reason) -> String {
-    serde_json::to_value(r)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_default()
-}
-
 /// The timeline of `events` over `[0, horizon]`.
 pub fn render(events: &[Event], horizon: f64) -> String {
     // Replays of bank entries start late: the axis still begins at 0 (or earlier).
@@ -128,10 +120,7 @@ pub fn render(events: &[Event], horizon: f64) -> String {
         };
         let y = TOP + LANE * lane as f64 + dy;
         let (xa, xb) = (x(e.start), x(e.end));
-        let kind = serde_json::to_value(e.kind)
-            .ok()
-            .and_then(|v| v.as_str().map(str::to_string))
-            .unwrap_or_default();
+        let kind = e.kind.as_str();
         let _ = write!(
             s,
             r##"<rect x="{xa:.1}" y="{y}" width="{:.1}" height="{hh}" fill="{}"><title>{} {}: {} at t = {}{}</title></rect>"##,
@@ -139,7 +128,7 @@ pub fn render(events: &[Event], horizon: f64) -> String {
             color(e.reason, e.level),
             kind,
             esc(&e.name),
-            reason_name(e.reason),
+            e.reason.as_str(),
             super::num(e.end),
             e.level.map(|l| format!(", level {l}")).unwrap_or_default()
         );
