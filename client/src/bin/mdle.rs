@@ -186,7 +186,7 @@ enum Command {
 #[derive(clap::Args, Debug, Clone)]
 struct PageArgs {
     /// Page size (1 to 500).
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = mdle_wire::limits::DEFAULT_PAGE)]
     limit: u32,
     /// Start at this cursor (the `more: cursor …` of the previous page).
     #[arg(long)]
@@ -264,6 +264,36 @@ enum SortArg {
 enum SvgOf {
     Mission,
     Bank,
+}
+
+impl From<StatusArg> for MissionStatus {
+    fn from(s: StatusArg) -> MissionStatus {
+        match s {
+            StatusArg::Queued => MissionStatus::Queued,
+            StatusArg::Running => MissionStatus::Running,
+            StatusArg::Succeeded => MissionStatus::Succeeded,
+            StatusArg::Failed => MissionStatus::Failed,
+            StatusArg::Cancelled => MissionStatus::Cancelled,
+        }
+    }
+}
+
+impl From<KindArg> for EntryKind {
+    fn from(k: KindArg) -> EntryKind {
+        match k {
+            KindArg::Behavior => EntryKind::Behavior,
+            KindArg::PartialPlan => EntryKind::PartialPlan,
+        }
+    }
+}
+
+impl From<SortArg> for BankSort {
+    fn from(s: SortArg) -> BankSort {
+        match s {
+            SortArg::Theta => BankSort::Theta,
+            SortArg::CreatedAt => BankSort::CreatedAt,
+        }
+    }
 }
 
 fn parse_switch(v: &str) -> Result<bool, String> {
@@ -345,104 +375,26 @@ where
     Ok(out)
 }
 
+/// Runs one subcommand (each in its own function below).
 async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
     match &cli.command {
         Command::Submit {
             file,
             no_wait,
             idempotency_key,
-        } => {
-            let text = std::fs::read_to_string(file)
-                .map_err(|e| CliError::Local(format!("cannot read {}: {e}", file.display())))?;
-            let doc: MissionDoc = if notation_cli::is_notation(file) {
-                notation_cli::read_mission(file).map_err(CliError::Local)?
-            } else {
-                serde_json::from_str(&text).map_err(|e| {
-                    CliError::Local(format!("{} is not a mission document: {e}", file.display()))
-                })?
-            };
-            let sub = client
-                .submit(&doc, false, idempotency_key.as_deref())
-                .await?;
-            if *no_wait {
-                print_submitted(cli, &sub);
-                return Ok(ExitCode::SUCCESS);
-            }
-            let result = follow(cli, client, sub.id(), doc.max_time).await?;
-            if cli.json {
-                println!("{}", to_pretty(&result));
-            } else {
-                print_result(&result);
-            }
-            Ok(if result.status == MissionStatus::Succeeded {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::FAILURE
-            })
-        }
-        Command::Missions { status, page } => {
-            let status = status.map(|s| match s {
-                StatusArg::Queued => MissionStatus::Queued,
-                StatusArg::Running => MissionStatus::Running,
-                StatusArg::Succeeded => MissionStatus::Succeeded,
-                StatusArg::Failed => MissionStatus::Failed,
-                StatusArg::Cancelled => MissionStatus::Cancelled,
-            });
-            let p = pages(page, |c| async move {
-                client
-                    .missions(status, Some(page.limit), c.as_deref())
-                    .await
-            })
-            .await?;
-            if cli.json {
-                println!("{}", to_pretty(&p));
-            } else {
-                print_missions(&p.items);
-                more(&p.next);
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Mission { id, bank_log } => {
-            let r = client.mission(*id).await?;
-            let mut log = r.bank_log.clone();
-            if *bank_log {
-                let mut next = r.bank_log_next.clone();
-                for _ in 0..MAX_PAGES {
-                    let Some(c) = next.take() else { break };
-                    let p = client.bank_log(*id, Some(500), Some(&c)).await?;
-                    log.extend(p.items);
-                    next = p.next;
-                }
-            }
-            if cli.json {
-                println!("{}", to_pretty(&r));
-            } else {
-                print_result(&r);
-                if *bank_log {
-                    print_bank_log(&log);
-                } else if !r.bank_summary.is_empty() {
-                    println!("  (every decision: mdle mission {id} --bank-log)");
-                }
-            }
-            Ok(ExitCode::SUCCESS)
-        }
+        } => submit(cli, client, file, *no_wait, idempotency_key.as_deref()).await,
+        Command::Missions { status, page } => missions(cli, client, *status, page).await,
+        Command::Mission { id, bank_log } => mission(cli, client, *id, *bank_log).await,
         Command::Watch { id } => {
             let r = follow(cli, client, *id, f64::NAN).await?;
-            if cli.json {
-                println!("{}", to_pretty(&r));
-            } else {
-                print_result(&r);
-            }
+            show(cli, &r, print_result);
             Ok(ExitCode::SUCCESS)
         }
         Command::Cancel { id } => {
             let a = client.cancel(*id).await?;
-            if cli.json {
-                println!("{}", to_pretty(&a));
-            } else {
-                let what = a.status.as_str();
-                println!("mission {}: {what} ({})", a.id, a.message);
-            }
+            show(cli, &a, |a| {
+                println!("mission {}: {} ({})", a.id, a.status.as_str(), a.message)
+            });
             Ok(ExitCode::SUCCESS)
         }
         Command::Civ {
@@ -451,154 +403,34 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             value,
         } => {
             let r = client.civ(*id, behavior, *value).await?;
-            if cli.json {
-                println!("{}", to_pretty(&r));
-            } else {
+            show(cli, &r, |r| {
                 let v = if *value { "enabled" } else { "inhibited" };
                 println!("mission {}: behavior {behavior} {v}", r.id);
-            }
+            });
             Ok(ExitCode::SUCCESS)
         }
-        Command::Svg { what, id, output } => {
-            let (svg, name) = match what {
-                SvgOf::Mission => (client.mission_svg(*id).await?, format!("mission-{id}.svg")),
-                SvgOf::Bank => (client.bank_svg(*id).await?, format!("bank-{id}.svg")),
-            };
-            let out = output.clone().unwrap_or_else(|| name.into());
-            std::fs::write(&out, svg)
-                .map_err(|e| CliError::Local(format!("cannot write {}: {e}", out.display())))?;
-            println!("{}", out.display());
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::Svg { what, id, output } => svg(client, *what, *id, output.as_deref()).await,
         Command::Worlds {
             show: Some(ShowCommand::Show { id }),
             ..
         } => {
-            let w = client.world(*id).await?;
-            println!("{}", to_pretty(&w));
+            println!("{}", to_pretty(&client.world(*id).await?));
             Ok(ExitCode::SUCCESS)
         }
-        Command::Worlds { show: None, page } => {
-            let p = pages(page, |c| async move {
-                client.worlds(Some(page.limit), c.as_deref()).await
-            })
-            .await?;
-            if cli.json {
-                println!("{}", to_pretty(&p));
-            } else {
-                println!("{:>6}  {:<28}  {:>9}  NAME", "ID", "CREATED", "OBSTACLES");
-                for w in &p.items {
-                    println!(
-                        "{:>6}  {:<28}  {:>9}  {}",
-                        w.id,
-                        w.created_at,
-                        w.document.obstacles.len(),
-                        w.name
-                    );
-                }
-                more(&p.next);
-            }
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::Worlds { show: None, page } => worlds(cli, client, page).await,
         Command::Alphabets {
             show: Some(ShowCommand::Show { id }),
             ..
         } => {
-            let a = client.alphabet(*id).await?;
-            println!("{}", to_pretty(&a));
+            println!("{}", to_pretty(&client.alphabet(*id).await?));
             Ok(ExitCode::SUCCESS)
         }
-        Command::Alphabets { show: None, page } => {
-            let p = pages(page, |c| async move {
-                client.alphabets(Some(page.limit), c.as_deref()).await
-            })
-            .await?;
-            if cli.json {
-                println!("{}", to_pretty(&p));
-            } else {
-                println!("{:>6}  {:<28}  {:>5}  NAME", "ID", "CREATED", "ATOMS");
-                for a in &p.items {
-                    println!(
-                        "{:>6}  {:<28}  {:>5}  {}",
-                        a.id,
-                        a.created_at,
-                        a.document.atoms.len(),
-                        a.name
-                    );
-                }
-                more(&p.next);
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Fmt { file, to } => {
-            let to =
-                match to.as_deref() {
-                    None => None,
-                    Some(t) => Some(notation_cli::Form::parse(t).ok_or_else(|| {
-                        CliError::Local(format!("unknown form {t} (json or mdle)"))
-                    })?),
-                };
-            let out = notation_cli::fmt(file, to).map_err(CliError::Local)?;
-            print!("{out}");
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::Alphabets { show: None, page } => alphabets(cli, client, page).await,
+        Command::Fmt { file, to } => fmt(file, to.as_deref()),
         Command::Bank {
-            show:
-                Some(BankCommand::Export {
-                    kind,
-                    model,
-                    alphabet_id,
-                    world_id,
-                }),
+            show: Some(command),
             ..
-        } => {
-            let q = mdle_wire::transfer::ExportQuery {
-                kind: kind.map(|k| match k {
-                    KindArg::Behavior => EntryKind::Behavior,
-                    KindArg::PartialPlan => EntryKind::PartialPlan,
-                }),
-                model: model.clone(),
-                alphabet_id: *alphabet_id,
-                world_id: *world_id,
-            };
-            transfer_cli::export(client, &q).await?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Bank {
-            show: Some(BankCommand::Import { file }),
-            ..
-        } => {
-            let r = transfer_cli::import(client, file, cli.json).await?;
-            if cli.json {
-                println!("{}", to_pretty(&r));
-            } else {
-                transfer_cli::print_report(&r);
-            }
-            Ok(if r.failed == 0 {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::FAILURE
-            })
-        }
-        Command::Bank {
-            show: Some(BankCommand::Show { id, notation: true }),
-            ..
-        } => {
-            print!("{}", client.bank_entry_notation(*id).await?);
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Bank {
-            show: Some(BankCommand::Show { id, .. }),
-            ..
-        } => {
-            let e = client.bank_entry(*id).await?;
-            if cli.json {
-                println!("{}", to_pretty(&e));
-            } else {
-                print_entry(&e);
-            }
-            Ok(ExitCode::SUCCESS)
-        }
+        } => bank_command(cli, client, command).await,
         Command::Bank {
             show: None,
             kind,
@@ -608,56 +440,14 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             near,
             tolerance,
         } => {
-            let near = match near.as_deref() {
-                None => None,
-                Some([dx, dy, dth]) => Some([*dx, *dy, *dth]),
-                Some(v) => {
-                    return Err(CliError::Local(format!(
-                        "--near needs three numbers dx,dy,dtheta, got {}",
-                        v.len()
-                    )))
-                }
+            let filters = BankFilters {
+                kind: *kind,
+                model: model.clone(),
+                sort: *sort,
+                near: near.as_deref(),
+                tolerance: *tolerance,
             };
-            let mut q = match near {
-                Some([dx, dy, dth]) => BankQuery::near(dx, dy, dth),
-                None => BankQuery::default(),
-            };
-            q.kind = kind.map(|k| match k {
-                KindArg::Behavior => EntryKind::Behavior,
-                KindArg::PartialPlan => EntryKind::PartialPlan,
-            });
-            q.model = model.clone();
-            q.sort = sort.map(|s| match s {
-                SortArg::Theta => BankSort::Theta,
-                SortArg::CreatedAt => BankSort::CreatedAt,
-            });
-            q.limit = Some(page.limit);
-            q.tolerance = *tolerance;
-            if let Some(at) = near {
-                // One page, nearest first.
-                let p = client.bank(&q).await?;
-                if cli.json {
-                    println!("{}", to_pretty(&p));
-                } else {
-                    print_near(&p.items, at);
-                }
-                return Ok(ExitCode::SUCCESS);
-            }
-            let p = pages(page, |c| {
-                let q = BankQuery {
-                    cursor: c,
-                    ..q.clone()
-                };
-                async move { client.bank(&q).await }
-            })
-            .await?;
-            if cli.json {
-                println!("{}", to_pretty(&p));
-            } else {
-                print_bank(&p.items);
-                more(&p.next);
-            }
-            Ok(ExitCode::SUCCESS)
+            bank(cli, client, filters, page).await
         }
         Command::Replay { id, start } => {
             let req = ReplayRequest {
@@ -666,26 +456,272 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             };
             let sub = client.replay(*id, &req, false).await?;
             let result = follow(cli, client, sub.id(), f64::NAN).await?;
-            if cli.json {
-                println!("{}", to_pretty(&result));
-            } else {
-                print_result(&result);
-            }
+            show(cli, &result, print_result);
             Ok(ExitCode::SUCCESS)
         }
         Command::Health => {
             let h = client.health().await?;
-            if cli.json {
-                println!("{}", to_pretty(&h));
-            } else {
+            show(cli, &h, |h| {
                 println!(
                     "{} (version {}), {} queued of {}, {} workers",
                     h.status, h.version, h.queued, h.queue_capacity, h.workers
-                );
-            }
+                )
+            });
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Prints `v` as JSON with `--json`, else for a person.
+fn show<T: serde::Serialize>(cli: &Cli, v: &T, human: impl FnOnce(&T)) {
+    if cli.json {
+        println!("{}", to_pretty(v));
+    } else {
+        human(v);
+    }
+}
+
+/// `mdle submit FILE`: submits a mission (JSON or notation) and, unless
+/// `--no-wait`, follows it to its end.
+async fn submit(
+    cli: &Cli,
+    client: &Client,
+    file: &std::path::Path,
+    no_wait: bool,
+    idempotency_key: Option<&str>,
+) -> Res<ExitCode> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| CliError::Local(format!("cannot read {}: {e}", file.display())))?;
+    let doc: MissionDoc = if notation_cli::is_notation(file) {
+        notation_cli::read_mission(file).map_err(CliError::Local)?
+    } else {
+        serde_json::from_str(&text).map_err(|e| {
+            CliError::Local(format!("{} is not a mission document: {e}", file.display()))
+        })?
+    };
+    let sub = client.submit(&doc, false, idempotency_key).await?;
+    if no_wait {
+        print_submitted(cli, &sub);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let result = follow(cli, client, sub.id(), doc.max_time).await?;
+    show(cli, &result, print_result);
+    Ok(if result.status == MissionStatus::Succeeded {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+/// `mdle missions`: lists missions, optionally of one status.
+async fn missions(
+    cli: &Cli,
+    client: &Client,
+    status: Option<StatusArg>,
+    page: &PageArgs,
+) -> Res<ExitCode> {
+    let status = status.map(MissionStatus::from);
+    let p = pages(page, |c| async move {
+        client
+            .missions(status, Some(page.limit), c.as_deref())
+            .await
+    })
+    .await?;
+    show(cli, &p, |p| {
+        print_missions(&p.items);
+        more(&p.next);
+    });
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `mdle mission ID`: one mission's result (with `--bank-log`, every decision).
+async fn mission(cli: &Cli, client: &Client, id: i64, bank_log: bool) -> Res<ExitCode> {
+    let r = client.mission(id).await?;
+    let mut log = r.bank_log.clone();
+    if bank_log {
+        let mut next = r.bank_log_next.clone();
+        for _ in 0..MAX_PAGES {
+            let Some(c) = next.take() else { break };
+            let p = client.bank_log(id, Some(500), Some(&c)).await?;
+            log.extend(p.items);
+            next = p.next;
+        }
+    }
+    show(cli, &r, |r| {
+        print_result(r);
+        if bank_log {
+            print_bank_log(&log);
+        } else if !r.bank_summary.is_empty() {
+            println!("  (every decision: mdle mission {id} --bank-log)");
+        }
+    });
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `mdle svg mission|bank ID`: writes the picture to a file.
+async fn svg(
+    client: &Client,
+    what: SvgOf,
+    id: i64,
+    output: Option<&std::path::Path>,
+) -> Res<ExitCode> {
+    let (svg, name) = match what {
+        SvgOf::Mission => (client.mission_svg(id).await?, format!("mission-{id}.svg")),
+        SvgOf::Bank => (client.bank_svg(id).await?, format!("bank-{id}.svg")),
+    };
+    let out = output.map_or_else(|| name.into(), std::path::Path::to_path_buf);
+    std::fs::write(&out, svg)
+        .map_err(|e| CliError::Local(format!("cannot write {}: {e}", out.display())))?;
+    println!("{}", out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `mdle worlds`: lists stored worlds.
+async fn worlds(cli: &Cli, client: &Client, page: &PageArgs) -> Res<ExitCode> {
+    let p = pages(page, |c| async move {
+        client.worlds(Some(page.limit), c.as_deref()).await
+    })
+    .await?;
+    show(cli, &p, |p| {
+        println!("{:>6}  {:<28}  {:>9}  NAME", "ID", "CREATED", "OBSTACLES");
+        for w in &p.items {
+            println!(
+                "{:>6}  {:<28}  {:>9}  {}",
+                w.id,
+                w.created_at,
+                w.document.obstacles.len(),
+                w.name
+            );
+        }
+        more(&p.next);
+    });
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `mdle alphabets`: lists stored alphabets.
+async fn alphabets(cli: &Cli, client: &Client, page: &PageArgs) -> Res<ExitCode> {
+    let p = pages(page, |c| async move {
+        client.alphabets(Some(page.limit), c.as_deref()).await
+    })
+    .await?;
+    show(cli, &p, |p| {
+        println!("{:>6}  {:<28}  {:>5}  NAME", "ID", "CREATED", "ATOMS");
+        for a in &p.items {
+            println!(
+                "{:>6}  {:<28}  {:>5}  {}",
+                a.id,
+                a.created_at,
+                a.document.atoms.len(),
+                a.name
+            );
+        }
+        more(&p.next);
+    });
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `mdle fmt FILE [--to json|mdle]`: converts between JSON and the notation.
+fn fmt(file: &std::path::Path, to: Option<&str>) -> Res<ExitCode> {
+    let to = match to {
+        None => None,
+        Some(t) => Some(
+            notation_cli::Form::parse(t)
+                .ok_or_else(|| CliError::Local(format!("unknown form {t} (json or mdle)")))?,
+        ),
+    };
+    let out = notation_cli::fmt(file, to).map_err(CliError::Local)?;
+    print!("{out}");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `mdle bank show|export|import`.
+async fn bank_command(cli: &Cli, client: &Client, command: &BankCommand) -> Res<ExitCode> {
+    match command {
+        BankCommand::Export {
+            kind,
+            model,
+            alphabet_id,
+            world_id,
+        } => {
+            let q = mdle_wire::transfer::ExportQuery {
+                kind: kind.map(EntryKind::from),
+                model: model.clone(),
+                alphabet_id: *alphabet_id,
+                world_id: *world_id,
+            };
+            transfer_cli::export(client, &q).await?;
+            Ok(ExitCode::SUCCESS)
+        }
+        BankCommand::Import { file } => {
+            let r = transfer_cli::import(client, file, cli.json).await?;
+            show(cli, &r, transfer_cli::print_report);
+            Ok(if r.failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
+        }
+        BankCommand::Show { id, notation: true } => {
+            print!("{}", client.bank_entry_notation(*id).await?);
+            Ok(ExitCode::SUCCESS)
+        }
+        BankCommand::Show { id, .. } => {
+            let e = client.bank_entry(*id).await?;
+            show(cli, &e, print_entry);
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// The filters of `mdle bank`.
+struct BankFilters<'a> {
+    kind: Option<KindArg>,
+    model: Option<String>,
+    sort: Option<SortArg>,
+    near: Option<&'a [f64]>,
+    tolerance: Option<f64>,
+}
+
+/// `mdle bank`: browses the bank (with `--near`, the nearest entries, one page).
+async fn bank(cli: &Cli, client: &Client, f: BankFilters<'_>, page: &PageArgs) -> Res<ExitCode> {
+    let near = match f.near {
+        None => None,
+        Some([dx, dy, dth]) => Some([*dx, *dy, *dth]),
+        Some(v) => {
+            return Err(CliError::Local(format!(
+                "--near needs three numbers dx,dy,dtheta, got {}",
+                v.len()
+            )))
+        }
+    };
+    let mut q = match near {
+        Some([dx, dy, dth]) => BankQuery::near(dx, dy, dth),
+        None => BankQuery::default(),
+    };
+    q.kind = f.kind.map(EntryKind::from);
+    q.model = f.model;
+    q.sort = f.sort.map(BankSort::from);
+    q.limit = Some(page.limit);
+    q.tolerance = f.tolerance;
+    if let Some(at) = near {
+        // One page, nearest first.
+        let p = client.bank(&q).await?;
+        show(cli, &p, |p| print_near(&p.items, at));
+        return Ok(ExitCode::SUCCESS);
+    }
+    let p = pages(page, |c| {
+        let q = BankQuery {
+            cursor: c,
+            ..q.clone()
+        };
+        async move { client.bank(&q).await }
+    })
+    .await?;
+    show(cli, &p, |p| {
+        print_bank(&p.items);
+        more(&p.next);
+    });
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Follows a mission's events with a progress bar until its result arrives.
