@@ -36,18 +36,24 @@ pub fn render(world: &WorldDoc, execution: &Execution, goal: Option<&GoalDoc>) -
     if degenerate(world, execution, goal, &disks) {
         return time_plot(execution);
     }
-    plane(world, execution, goal, &disks, false)
+    plane(world, execution, goal, &disks, false, &[])
 }
 
 /// Like [`render`], framed on the path (a bank entry's piece of its source
 /// mission): the world around it is clipped, with a margin of a quarter of the
-/// path's extent (at least 5 % of the world's).
-pub fn render_focused(world: &WorldDoc, execution: &Execution, goal: Option<&GoalDoc>) -> String {
+/// path's extent (at least 5 % of the world's); `marks` are drawn on the plot
+/// (not on a picture against time).
+pub fn render_focused(
+    world: &WorldDoc,
+    execution: &Execution,
+    goal: Option<&GoalDoc>,
+    marks: &[Mark],
+) -> String {
     let disks = disks(execution);
     if degenerate(world, execution, goal, &disks) {
         return time_plot(execution);
     }
-    plane(world, execution, goal, &disks, true)
+    plane(world, execution, goal, &disks, true, marks)
 }
 
 /// A small picture for lists (160 × 120): the path framed on itself, the
@@ -423,14 +429,71 @@ fn interrupts(execution: &Execution) -> Vec<(f64, Option<u8>)> {
         .collect()
 }
 
-/// The picture in the plane.
-fn plane(
+/// A pose marked on a picture in the plane ([`render_focused`]): a ring, a
+/// heading line when the pose has one, and a label.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mark {
+    /// Where, in world units.
+    pub x: f64,
+    /// Where, in world units.
+    pub y: f64,
+    /// The heading, radians, if the pose has one.
+    pub heading: Option<f64>,
+    /// The label beside it.
+    pub label: String,
+    /// Its colour (CSS).
+    pub color: String,
+}
+
+/// Where the picture in the plane sits: the world-to-pixel axes of its plot,
+/// the plot's size, and the world range it shows.
+struct Frame {
+    ax: Axis,
+    ay: Axis,
+    /// Pixels per world unit (both axes).
+    k: f64,
+    /// The plot's width and height, px.
+    size: (f64, f64),
+    /// The world ranges shown along x and y.
+    view: ((f64, f64), (f64, f64)),
+}
+
+impl Frame {
+    fn px(&self, x: f64) -> f64 {
+        self.ax.px(x)
+    }
+
+    fn py(&self, y: f64) -> f64 {
+        self.ay.px(y)
+    }
+}
+
+/// The smallest box holding the finite points of `pts`, if any.
+fn bounds<'a>(pts: impl Iterator<Item = &'a (f64, f64)>) -> Option<(f64, f64, f64, f64)> {
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for (x, y) in pts.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        x0 = x0.min(*x);
+        y0 = y0.min(*y);
+        x1 = x1.max(*x);
+        y1 = y1.max(*y);
+    }
+    x0.is_finite().then_some((x0, y0, x1, y1))
+}
+
+/// The frame of a picture in the plane: everything drawn in view (or, when
+/// `focused`, the path with a margin), at one scale on both axes.
+fn frame(
     world: &WorldDoc,
     execution: &Execution,
     goal: Option<&GoalDoc>,
     disks: &[(f64, f64, f64)],
     focused: bool,
-) -> String {
+) -> Frame {
     let mut pts: Vec<(f64, f64)> = execution.trajectory.iter().map(|r| (r[1], r[2])).collect();
     let path_len = pts.len();
     if let Some(g) = goal {
@@ -454,39 +517,10 @@ fn plane(
         pts.push((x - r, y - r));
         pts.push((x + r, y + r));
     }
-    let (mut x0, mut y0, mut x1, mut y1) = (
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for (x, y) in pts.iter().filter(|(x, y)| x.is_finite() && y.is_finite()) {
-        x0 = x0.min(*x);
-        y0 = y0.min(*y);
-        x1 = x1.max(*x);
-        y1 = y1.max(*y);
-    }
-    if !x0.is_finite() {
-        (x0, y0, x1, y1) = (-1.0, -1.0, 1.0, 1.0);
-    }
+    let (mut x0, mut y0, mut x1, mut y1) = bounds(pts.iter()).unwrap_or((-1.0, -1.0, 1.0, 1.0));
     if focused && path_len > 0 {
         let world_span = (x1 - x0).max(y1 - y0);
-        let (mut a0, mut b0, mut a1, mut b1) = (
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for (x, y) in pts[..path_len]
-            .iter()
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-        {
-            a0 = a0.min(*x);
-            b0 = b0.min(*y);
-            a1 = a1.max(*x);
-            b1 = b1.max(*y);
-        }
-        if a0.is_finite() {
+        if let Some((a0, b0, a1, b1)) = bounds(pts[..path_len].iter()) {
             let m = (0.25 * (a1 - a0).max(b1 - b0))
                 .max(0.05 * world_span)
                 .max(1e-3);
@@ -516,18 +550,289 @@ fn plane(
         p0: TOP + ph / 2.0,
         k: -k,
     };
-    let (vx0, vx1) = (ax.d0 - pw / 2.0 / k, ax.d0 + pw / 2.0 / k);
-    let (vy0, vy1) = (ay.d0 - ph / 2.0 / k, ay.d0 + ph / 2.0 / k);
-    let (px, py) = (|x: f64| ax.px(x), |y: f64| ay.px(y));
-
-    let mut body = String::new();
-    let mut heading = String::new();
-    axes(
-        &mut body,
+    let view = (
+        (ax.d0 - pw / 2.0 / k, ax.d0 + pw / 2.0 / k),
+        (ay.d0 - ph / 2.0 / k, ay.d0 + ph / 2.0 / k),
+    );
+    Frame {
         ax,
         ay,
-        (vx0, vx1),
-        (vy0, vy1),
+        k,
+        size: (pw, ph),
+        view,
+    }
+}
+
+/// The obstacles of the world.
+fn draw_obstacles(body: &mut String, f: &Frame, world: &WorldDoc, legend: &mut Legend) {
+    if world.obstacles.is_empty() {
+        return;
+    }
+    body.push_str(r##"<g class="obstacles" fill="#bbb" stroke="#555" stroke-width="1.5">"##);
+    for o in &world.obstacles {
+        match o {
+            ObstacleDoc::Segment { from, to } => {
+                let _ = write!(
+                    body,
+                    r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke-width="3"/>"#,
+                    f.px(from[0]),
+                    f.py(from[1]),
+                    f.px(to[0]),
+                    f.py(to[1])
+                );
+            }
+            ObstacleDoc::Circle { center, radius } => {
+                let _ = write!(
+                    body,
+                    r#"<circle cx="{:.1}" cy="{:.1}" r="{:.1}"/>"#,
+                    f.px(center[0]),
+                    f.py(center[1]),
+                    radius * f.k
+                );
+            }
+            ObstacleDoc::Polygon { points } => {
+                let p: Vec<String> = points
+                    .iter()
+                    .map(|p| format!("{:.1},{:.1}", f.px(p[0]), f.py(p[1])))
+                    .collect();
+                let _ = write!(body, r#"<polygon points="{}"/>"#, p.join(" "));
+            }
+        }
+    }
+    body.push_str("</g>");
+    legend.add(
+        format!(
+            r##"<rect x="-6" y="-5" width="12" height="10" fill="{OBSTACLE}" stroke="#555"/>"##
+        ),
+        "obstacle",
+    );
+}
+
+/// The obstacle-free disks a planner reported.
+fn draw_disks(body: &mut String, f: &Frame, disks: &[(f64, f64, f64)], legend: &mut Legend) {
+    if disks.is_empty() {
+        return;
+    }
+    body.push_str(r##"<g class="disks" fill="none" stroke="#2a9d8f" stroke-dasharray="5 4">"##);
+    for (x, y, r) in disks {
+        let _ = write!(
+            body,
+            r#"<circle cx="{:.1}" cy="{:.1}" r="{:.1}"/>"#,
+            f.px(*x),
+            f.py(*y),
+            r * f.k
+        );
+    }
+    body.push_str("</g>");
+    legend.add(
+        r##"<circle r="5" fill="none" stroke="#2a9d8f" stroke-dasharray="3 2"/>"##.into(),
+        "obstacle-free disk (PNMR)",
+    );
+}
+
+/// The goal disk.
+fn draw_goal(body: &mut String, f: &Frame, goal: Option<&GoalDoc>, legend: &mut Legend) {
+    let Some(g) = goal else { return };
+    let r = (g.radius * f.k).max(3.0);
+    let _ = write!(
+        body,
+        r##"<g class="goal"><circle cx="{:.1}" cy="{:.1}" r="{:.1}" fill="{GOAL}" fill-opacity="0.25" stroke="{GOAL}"/><text x="{:.1}" y="{:.1}" text-anchor="middle" fill="#1b1f24" font-weight="600">goal</text></g>"##,
+        f.px(g.x),
+        f.py(g.y),
+        r,
+        f.px(g.x),
+        f.py(g.y) - r - 4.0
+    );
+    legend.add(
+        format!(r#"<circle r="5" fill="{GOAL}" fill-opacity="0.25" stroke="{GOAL}"/>"#),
+        "goal",
+    );
+}
+
+/// The path, without points closer than the tolerance to the last one kept;
+/// returns the heading ticks, drawn last (over the start and end dots).
+fn draw_path(body: &mut String, f: &Frame, tr: &[&[f64; 4]], legend: &mut Legend) -> String {
+    if tr.is_empty() {
+        return String::new();
+    }
+    let mut d = String::new();
+    let mut last = (f64::NAN, f64::NAN);
+    for (i, r) in tr.iter().enumerate() {
+        let p = (f.px(r[1]), f.py(r[2]));
+        let keep =
+            i == 0 || i + 1 == tr.len() || (p.0 - last.0).hypot(p.1 - last.1) >= TOLERANCE_PX;
+        if keep && !(i + 1 == tr.len() && p == last) {
+            let _ = write!(
+                d,
+                "{}{:.1},{:.1}",
+                if d.is_empty() { "" } else { " " },
+                p.0,
+                p.1
+            );
+            last = p;
+        }
+    }
+    let _ = write!(
+        body,
+        r#"<polyline class="path" points="{d}" fill="none" stroke="{PATH}" stroke-width="1.6" stroke-linejoin="round"/>"#
+    );
+    legend.add(
+        format!(r#"<line x1="-7" y1="0" x2="7" y2="0" stroke="{PATH}" stroke-width="2"/>"#),
+        "path",
+    );
+    heading_ticks(f, tr, legend)
+}
+
+/// Heading ticks: every 40 px along the path, and every 30° of turn (none
+/// when the path has no heading).
+fn heading_ticks(f: &Frame, tr: &[&[f64; 4]], legend: &mut Legend) -> String {
+    if !tr.iter().any(|r| r[3] != 0.0) {
+        return String::new();
+    }
+    let mut ticks = String::new();
+    let mut n = 0;
+    let mut last: Option<((f64, f64), f64)> = None;
+    for r in tr {
+        let p = (f.px(r[1]), f.py(r[2]));
+        let th = r[3];
+        let due = match last {
+            None => true,
+            Some((q, t)) => {
+                (p.0 - q.0).hypot(p.1 - q.1) >= 40.0 || crate::angle::diff(th, t) >= PI / 6.0
+            }
+        };
+        if due && th.is_finite() && n < 600 {
+            let (s, c) = th.sin_cos();
+            let _ = write!(
+                ticks,
+                "M{:.1} {:.1}l{:.1} {:.1}",
+                p.0,
+                p.1,
+                18.0 * c,
+                -18.0 * s
+            );
+            last = Some((p, th));
+            n += 1;
+        }
+    }
+    legend.add(
+        r##"<path d="M-6 4l10 -8" stroke="#0b3d91" stroke-width="1.2"/>"##.into(),
+        "heading (every 40 px or 30°)",
+    );
+    format!(
+        r##"<path class="heading" d="{ticks}" stroke="#0b3d91" stroke-width="1.4" fill="none" stroke-linecap="round"/>"##
+    )
+}
+
+/// The interrupt points, coloured by level, of both pictures: each at the
+/// pixel `at(t, (x, y))` gives for the instant `t` and the position there;
+/// `on` is appended to the legend's labels.
+fn draw_interrupts(
+    body: &mut String,
+    execution: &Execution,
+    at: impl Fn(f64, (f64, f64)) -> (f64, f64),
+    legend: &mut Legend,
+    on: &str,
+) {
+    let mut levels = [false; 3];
+    body.push_str(r##"<g class="interrupts" stroke="#fff" stroke-width="1">"##);
+    for (t, level) in interrupts(execution) {
+        if let Some(pos) = position_at(execution, t) {
+            let i = match level {
+                Some(0) => 0,
+                Some(1) => 1,
+                _ => 2,
+            };
+            levels[i] = true;
+            let (x, y) = at(t, pos);
+            let _ = write!(
+                body,
+                r#"<circle cx="{x:.1}" cy="{y:.1}" r="4.5" fill="{}"/>"#,
+                level_color(level)
+            );
+        }
+    }
+    body.push_str("</g>");
+    legend.interrupt_levels(&levels, on);
+}
+
+/// The start and end of the path in the plane.
+fn draw_endpoints(body: &mut String, f: &Frame, tr: &[&[f64; 4]], legend: &mut Legend) {
+    let (Some(a), Some(b)) = (tr.first(), tr.last()) else {
+        return;
+    };
+    let (sx, sy) = (f.px(a[1]), f.py(a[2]));
+    let (ex, ey) = (f.px(b[1]), f.py(b[2]));
+    let _ = write!(
+        body,
+        r##"<g class="endpoints" font-weight="600"><circle cx="{sx:.1}" cy="{sy:.1}" r="6" fill="{START}"/><text x="{:.1}" y="{:.1}" fill="{START}">start</text><circle cx="{ex:.1}" cy="{ey:.1}" r="5" fill="{END}"/><text x="{:.1}" y="{:.1}" fill="{END}">end</text></g>"##,
+        sx + 8.0,
+        sy - 8.0,
+        ex + 8.0,
+        ey + 16.0
+    );
+    legend.add(format!(r#"<circle r="5" fill="{START}"/>"#), "start");
+    legend.add(format!(r#"<circle r="5" fill="{END}"/>"#), "end");
+}
+
+/// Poses marked on the plot: a ring, a heading line and a label each.
+fn draw_marks(body: &mut String, f: &Frame, marks: &[Mark]) {
+    for m in marks.iter().filter(|m| m.x.is_finite() && m.y.is_finite()) {
+        let (x, y, color) = (f.px(m.x), f.py(m.y), &m.color);
+        let _ = write!(
+            body,
+            r#"<g class="marked"><circle cx="{x:.1}" cy="{y:.1}" r="9" fill="none" stroke="{color}" stroke-width="2.5"/>"#
+        );
+        if let Some(th) = m.heading.filter(|t| t.is_finite()) {
+            let _ = write!(
+                body,
+                r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="2.5"/>"#,
+                x + 20.0 * th.cos(),
+                y - 20.0 * th.sin()
+            );
+        }
+        let _ = write!(
+            body,
+            r#"<text x="{:.1}" y="{:.1}" fill="{color}" font-weight="600" text-anchor="end">{}</text></g>"#,
+            x - 12.0,
+            y - 12.0,
+            m.label.replace('&', "&amp;").replace('<', "&lt;")
+        );
+    }
+}
+
+/// The whole picture: its header, the plot's `body`, the legend below a
+/// plot `ph` px high.
+fn finish(title: &str, body: &str, legend: &Legend, ph: f64) -> String {
+    let mut legend_svg = String::new();
+    let lh = legend.draw(&mut legend_svg, TOP + ph + BOTTOM);
+    let height = TOP + ph + BOTTOM + lh + 6.0;
+    let mut s = String::new();
+    header(&mut s, height, title);
+    s.push_str(body);
+    s.push_str(&legend_svg);
+    s.push_str("</svg>\n");
+    s
+}
+
+/// The picture in the plane, one layer after another.
+fn plane(
+    world: &WorldDoc,
+    execution: &Execution,
+    goal: Option<&GoalDoc>,
+    disks: &[(f64, f64, f64)],
+    focused: bool,
+    marks: &[Mark],
+) -> String {
+    let f = frame(world, execution, goal, disks, focused);
+    let (pw, ph) = f.size;
+    let mut body = String::new();
+    axes(
+        &mut body,
+        f.ax,
+        f.ay,
+        f.view.0,
+        f.view.1,
         (pw, ph),
         ("x (world units)", "y (world units)"),
     );
@@ -535,201 +840,30 @@ fn plane(
         body,
         // `data-map`: world to pixels (x0 px0 kx y0 py0 ky), for live drawing by the pages.
         r#"<svg class="plot" x="{LEFT}" y="{TOP}" width="{pw:.1}" height="{ph:.1}" viewBox="{LEFT} {TOP} {pw:.1} {ph:.1}" overflow="hidden" data-map="{} {} {} {} {} {}">"#,
-        ax.d0, ax.p0, ax.k, ay.d0, ay.p0, ay.k
+        f.ax.d0, f.ax.p0, f.ax.k, f.ay.d0, f.ay.p0, f.ay.k
     );
     let mut legend = Legend::new();
-    // Obstacles.
-    if !world.obstacles.is_empty() {
-        body.push_str(r##"<g class="obstacles" fill="#bbb" stroke="#555" stroke-width="1.5">"##);
-        for o in &world.obstacles {
-            match o {
-                ObstacleDoc::Segment { from, to } => {
-                    let _ = write!(
-                        body,
-                        r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke-width="3"/>"#,
-                        px(from[0]),
-                        py(from[1]),
-                        px(to[0]),
-                        py(to[1])
-                    );
-                }
-                ObstacleDoc::Circle { center, radius } => {
-                    let _ = write!(
-                        body,
-                        r#"<circle cx="{:.1}" cy="{:.1}" r="{:.1}"/>"#,
-                        px(center[0]),
-                        py(center[1]),
-                        radius * k
-                    );
-                }
-                ObstacleDoc::Polygon { points } => {
-                    let p: Vec<String> = points
-                        .iter()
-                        .map(|p| format!("{:.1},{:.1}", px(p[0]), py(p[1])))
-                        .collect();
-                    let _ = write!(body, r#"<polygon points="{}"/>"#, p.join(" "));
-                }
-            }
-        }
-        body.push_str("</g>");
-        legend.add(
-            format!(
-                r##"<rect x="-6" y="-5" width="12" height="10" fill="{OBSTACLE}" stroke="#555"/>"##
-            ),
-            "obstacle",
-        );
-    }
-    if !disks.is_empty() {
-        body.push_str(r##"<g class="disks" fill="none" stroke="#2a9d8f" stroke-dasharray="5 4">"##);
-        for (x, y, r) in disks {
-            let _ = write!(
-                body,
-                r#"<circle cx="{:.1}" cy="{:.1}" r="{:.1}"/>"#,
-                px(*x),
-                py(*y),
-                r * k
-            );
-        }
-        body.push_str("</g>");
-        legend.add(
-            r##"<circle r="5" fill="none" stroke="#2a9d8f" stroke-dasharray="3 2"/>"##.into(),
-            "obstacle-free disk (PNMR)",
-        );
-    }
-    if let Some(g) = goal {
-        let _ = write!(
-            body,
-            r##"<g class="goal"><circle cx="{:.1}" cy="{:.1}" r="{:.1}" fill="{GOAL}" fill-opacity="0.25" stroke="{GOAL}"/><text x="{:.1}" y="{:.1}" text-anchor="middle" fill="#1b1f24" font-weight="600">goal</text></g>"##,
-            px(g.x),
-            py(g.y),
-            (g.radius * k).max(3.0),
-            px(g.x),
-            py(g.y) - (g.radius * k).max(3.0) - 4.0
-        );
-        legend.add(
-            format!(r#"<circle r="5" fill="{GOAL}" fill-opacity="0.25" stroke="{GOAL}"/>"#),
-            "goal",
-        );
-    }
-    // The path, without points closer than the tolerance to the last one kept.
+    draw_obstacles(&mut body, &f, world, &mut legend);
+    draw_disks(&mut body, &f, disks, &mut legend);
+    draw_goal(&mut body, &f, goal, &mut legend);
     let tr: Vec<&[f64; 4]> = execution
         .trajectory
         .iter()
         .filter(|r| r[1].is_finite() && r[2].is_finite())
         .collect();
-    if !tr.is_empty() {
-        let mut d = String::new();
-        let mut last = (f64::NAN, f64::NAN);
-        for (i, r) in tr.iter().enumerate() {
-            let p = (px(r[1]), py(r[2]));
-            let keep =
-                i == 0 || i + 1 == tr.len() || (p.0 - last.0).hypot(p.1 - last.1) >= TOLERANCE_PX;
-            if keep && !(i + 1 == tr.len() && p == last) {
-                let _ = write!(
-                    d,
-                    "{}{:.1},{:.1}",
-                    if d.is_empty() { "" } else { " " },
-                    p.0,
-                    p.1
-                );
-                last = p;
-            }
-        }
-        let _ = write!(
-            body,
-            r#"<polyline class="path" points="{d}" fill="none" stroke="{PATH}" stroke-width="1.6" stroke-linejoin="round"/>"#
-        );
-        legend.add(
-            format!(r#"<line x1="-7" y1="0" x2="7" y2="0" stroke="{PATH}" stroke-width="2"/>"#),
-            "path",
-        );
-        // Heading ticks: every 40 px along the path, and every 30° of turn.
-        let has_heading = tr.iter().any(|r| r[3] != 0.0);
-        if has_heading {
-            let mut ticks = String::new();
-            let mut n = 0;
-            let mut last: Option<((f64, f64), f64)> = None;
-            for r in &tr {
-                let p = (px(r[1]), py(r[2]));
-                let th = r[3];
-                let due = match last {
-                    None => true,
-                    Some((q, t)) => {
-                        (p.0 - q.0).hypot(p.1 - q.1) >= 40.0
-                            || crate::angle::diff(th, t) >= PI / 6.0
-                    }
-                };
-                if due && th.is_finite() && n < 600 {
-                    let (s, c) = th.sin_cos();
-                    let _ = write!(
-                        ticks,
-                        "M{:.1} {:.1}l{:.1} {:.1}",
-                        p.0,
-                        p.1,
-                        18.0 * c,
-                        -18.0 * s
-                    );
-                    last = Some((p, th));
-                    n += 1;
-                }
-            }
-            // Drawn last, over the start and end dots (a turn in place is a fan there).
-            heading = format!(
-                r##"<path class="heading" d="{ticks}" stroke="#0b3d91" stroke-width="1.4" fill="none" stroke-linecap="round"/>"##
-            );
-            legend.add(
-                r##"<path d="M-6 4l10 -8" stroke="#0b3d91" stroke-width="1.2"/>"##.into(),
-                "heading (every 40 px or 30°)",
-            );
-        }
-    }
-    // Interrupt points, coloured by level.
-    let mut levels = [false; 3];
-    body.push_str(r##"<g class="interrupts" stroke="#fff" stroke-width="1">"##);
-    for (t, level) in interrupts(execution) {
-        if let Some((x, y)) = position_at(execution, t) {
-            let i = match level {
-                Some(0) => 0,
-                Some(1) => 1,
-                _ => 2,
-            };
-            levels[i] = true;
-            let _ = write!(
-                body,
-                r#"<circle cx="{:.1}" cy="{:.1}" r="4.5" fill="{}"/>"#,
-                px(x),
-                py(y),
-                level_color(level)
-            );
-        }
-    }
-    body.push_str("</g>");
-    legend.interrupt_levels(&levels, "");
-    if let (Some(a), Some(b)) = (tr.first(), tr.last()) {
-        let (sx, sy) = (px(a[1]), py(a[2]));
-        let (ex, ey) = (px(b[1]), py(b[2]));
-        let _ = write!(
-            body,
-            r##"<g class="endpoints" font-weight="600"><circle cx="{sx:.1}" cy="{sy:.1}" r="6" fill="{START}"/><text x="{:.1}" y="{:.1}" fill="{START}">start</text><circle cx="{ex:.1}" cy="{ey:.1}" r="5" fill="{END}"/><text x="{:.1}" y="{:.1}" fill="{END}">end</text></g>"##,
-            sx + 8.0,
-            sy - 8.0,
-            ex + 8.0,
-            ey + 16.0
-        );
-        legend.add(format!(r#"<circle r="5" fill="{START}"/>"#), "start");
-        legend.add(format!(r#"<circle r="5" fill="{END}"/>"#), "end");
-    }
+    let heading = draw_path(&mut body, &f, &tr, &mut legend);
+    draw_interrupts(
+        &mut body,
+        execution,
+        |_, (x, y)| (f.px(x), f.py(y)),
+        &mut legend,
+        "",
+    );
+    draw_endpoints(&mut body, &f, &tr, &mut legend);
     body.push_str(&heading);
+    draw_marks(&mut body, &f, marks);
     body.push_str("</svg>");
-    let mut legend_svg = String::new();
-    let lh = legend.draw(&mut legend_svg, TOP + ph + BOTTOM);
-    let height = TOP + ph + BOTTOM + lh + 6.0;
-    let mut s = String::new();
-    header(&mut s, height, "Trajectory in the plane");
-    s.push_str(&body);
-    s.push_str(&legend_svg);
-    s.push_str("</svg>\n");
-    s
+    finish("Trajectory in the plane", &body, &legend, ph)
 }
 
 /// The pose's coordinates against time (for a path with no extent in the plane).
@@ -817,27 +951,13 @@ fn time_plot(execution: &Execution) -> String {
             &format!("{name}(t)"),
         );
     }
-    let mut levels = [false; 3];
-    body.push_str(r##"<g class="interrupts" stroke="#fff" stroke-width="1">"##);
-    for (t, level) in interrupts(execution) {
-        if let Some((x, _)) = position_at(execution, t) {
-            let i = match level {
-                Some(0) => 0,
-                Some(1) => 1,
-                _ => 2,
-            };
-            levels[i] = true;
-            let _ = write!(
-                body,
-                r#"<circle cx="{:.1}" cy="{:.1}" r="4.5" fill="{}"/>"#,
-                ax.px(t),
-                ay.px(x),
-                level_color(level)
-            );
-        }
-    }
-    body.push_str("</g>");
-    legend.interrupt_levels(&levels, " (on x)");
+    draw_interrupts(
+        &mut body,
+        execution,
+        |t, (x, _)| (ax.px(t), ay.px(x)),
+        &mut legend,
+        " (on x)",
+    );
     if let (Some(a), Some(b)) = (tr.first(), tr.last()) {
         let _ = write!(
             body,
@@ -854,19 +974,12 @@ fn time_plot(execution: &Execution) -> String {
         legend.add(format!(r#"<circle r="5" fill="{START}"/>"#), "start");
         legend.add(format!(r#"<circle r="5" fill="{END}"/>"#), "end");
     }
-    let mut legend_svg = String::new();
-    let lh = legend.draw(&mut legend_svg, TOP + ph + BOTTOM);
-    let height = TOP + ph + BOTTOM + lh + 6.0;
-    let mut s = String::new();
-    header(
-        &mut s,
-        height,
+    finish(
         "State against time (the path has no extent in the plane)",
-    );
-    s.push_str(&body);
-    s.push_str(&legend_svg);
-    s.push_str("</svg>\n");
-    s
+        &body,
+        &legend,
+        ph,
+    )
 }
 
 /// The pose sample at (or just before) time `t`.

@@ -496,8 +496,14 @@ pub async fn mission_picture(s: &AppState, id: i64) -> AppResult<String> {
 }
 
 /// The picture of bank entry `id`: its source execution between its start and
-/// end, framed on it (`thumb`: the small picture of the lists).
-pub async fn bank_picture(s: &AppState, id: i64, thumb: bool) -> AppResult<String> {
+/// end, framed on it, with `marks` on it (`thumb`: the small picture of the
+/// lists, without marks).
+pub async fn bank_picture(
+    s: &AppState,
+    id: i64,
+    thumb: bool,
+    marks: Vec<svg::Mark>,
+) -> AppResult<String> {
     let entry = s.store.bank_entry(id).await?;
     let MissionPicture {
         doc,
@@ -519,7 +525,7 @@ pub async fn bank_picture(s: &AppState, id: i64, thumb: bool) -> AppResult<Strin
         if thumb {
             svg::thumbnail(&world, &e)
         } else {
-            svg::render_focused(&world, &e, doc.goal.as_ref())
+            svg::render_focused(&world, &e, doc.goal.as_ref(), &marks)
         }
     })
     .await

@@ -427,6 +427,6 @@ pub async fn replay_bank(
 /// start and end.
 pub async fn bank_svg(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> ApiResult<Response> {
     Ok(svg_response(
-        app::bank_picture(&s, check_id(id)?, false).await?,
+        app::bank_picture(&s, check_id(id)?, false, Vec::new()).await?,
     ))
 }

@@ -268,7 +268,7 @@ fn bank_row(e: &BankEntry) -> Markup {
 /// `GET /bank/{id}/thumbnail.svg`: the small picture of the bank list.
 pub async fn thumbnail(State(s): State<AppState>, Path(raw): Path<String>) -> PageResult {
     let id = parse_id(&raw)?;
-    let svg = app::bank_picture(&s, id, true).await?;
+    let svg = app::bank_picture(&s, id, true, Vec::new()).await?;
     Ok((
         [
             (axum::http::header::CONTENT_TYPE, "image/svg+xml"),
@@ -294,7 +294,6 @@ pub async fn entry(
 ) -> PageResult {
     let id = parse_id(&raw)?;
     let e = s.store.bank_entry(id).await?;
-    let picture = app::bank_picture(&s, id, false).await?;
     let log: Vec<_> = s
         .store
         .bank_log(e.source_mission)
@@ -310,21 +309,23 @@ pub async fn entry(
     };
     let running_replay = replay.as_ref().is_some_and(|r| !r.status.is_final());
     // The replay's end pose on the picture (unicycle and point2d poses).
-    let picture = match (&replay, pose_indices_of(&e.model)) {
+    let marks = match (&replay, pose_indices_of(&e.model)) {
         (Some(r), Some((ix, iy, it))) if r.status.is_final() => {
             let f = &r.final_state;
             match (f.get(ix), f.get(iy)) {
-                (Some(x), Some(y)) => super::mark_pose(
-                    &picture,
-                    (*x, *y, it.and_then(|i| f.get(i).copied())),
-                    "replay end",
-                    "#e76f00",
-                ),
-                _ => picture,
+                (Some(x), Some(y)) => vec![svg::Mark {
+                    x: *x,
+                    y: *y,
+                    heading: it.and_then(|i| f.get(i).copied()),
+                    label: "replay end".into(),
+                    color: "#e76f00".into(),
+                }],
+                _ => Vec::new(),
             }
         }
-        _ => picture,
+        _ => Vec::new(),
     };
+    let picture = app::bank_picture(&s, id, false, marks).await?;
     let title = format!("Bank entry {}: {}", e.id, e.name);
     let body = html! {
         @if let (true, Some(m)) = (running_replay, q.replay) {
