@@ -117,12 +117,12 @@ pub fn check_json_content_type(headers: &HeaderMap) -> Result<(), ApiError> {
 /// Every body of the API is an object: serde would read a struct from an
 /// array too (`["m", ...]` by field order), so anything else is a 422 first.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
-    match bytes.iter().find(|b| !b.is_ascii_whitespace()) {
-        Some(b'{') | None => {}
-        Some(_) if serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok() => {
-            return Err(ApiError::invalid("", "the body must be a JSON object"));
-        }
-        Some(_) => {}
+    let text = bytes.trim_ascii_start();
+    if !text.is_empty()
+        && !text.starts_with(b"{")
+        && serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok()
+    {
+        return Err(ApiError::invalid("", "the body must be a JSON object"));
     }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value = serde_path_to_error::deserialize(&mut de);
