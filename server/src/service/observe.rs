@@ -204,131 +204,154 @@ pub async fn request_context(State(state): State<AppState>, req: Request, next: 
     response
 }
 
+/// A metric of one value: name, help, Prometheus type, and how it is read.
+struct Scalar {
+    name: &'static str,
+    help: &'static str,
+    kind: &'static str,
+    read: fn(&AppState) -> String,
+}
+
+fn counter(c: &AtomicU64) -> String {
+    c.load(Ordering::Relaxed).to_string()
+}
+
+/// Milliseconds counted, written as seconds.
+fn millis_as_secs(c: &AtomicU64) -> String {
+    (c.load(Ordering::Relaxed) as f64 / 1e3).to_string()
+}
+
+/// Every metric of one value `/metrics` serves, in order.
+const SCALARS: &[Scalar] = &[
+    Scalar {
+        name: "mdle_queue_depth",
+        help: "Missions waiting for a worker.",
+        kind: "gauge",
+        read: |s| s.runner.queued().to_string(),
+    },
+    Scalar {
+        name: "mdle_queue_capacity",
+        help: "Capacity of the mission queue.",
+        kind: "gauge",
+        read: |s| s.runner.queue_capacity().to_string(),
+    },
+    Scalar {
+        name: "mdle_workers",
+        help: "Simulation workers.",
+        kind: "gauge",
+        read: |s| s.runner.workers().to_string(),
+    },
+    Scalar {
+        name: "mdle_workers_busy",
+        help: "Workers simulating a mission now.",
+        kind: "gauge",
+        read: |s| s.metrics.busy_workers.load(Ordering::Relaxed).to_string(),
+    },
+    Scalar {
+        name: "mdle_simulated_steps_total",
+        help: "Integration steps of dt simulated by ended missions; rate() gives steps per second.",
+        kind: "counter",
+        read: |s| counter(&s.metrics.simulated_steps),
+    },
+    Scalar {
+        name: "mdle_simulated_seconds_total",
+        help: "Simulated mission time of ended missions, s.",
+        kind: "counter",
+        read: |s| millis_as_secs(&s.metrics.simulated_millis),
+    },
+    Scalar {
+        name: "mdle_simulation_wall_seconds_total",
+        help: "Wall-clock time spent simulating, s.",
+        kind: "counter",
+        read: |s| millis_as_secs(&s.metrics.simulation_wall_millis),
+    },
+    Scalar {
+        name: "mdle_connections",
+        help: "Open HTTP connections.",
+        kind: "gauge",
+        read: |s| s.metrics.connections.load(Ordering::Relaxed).to_string(),
+    },
+    Scalar {
+        name: "mdle_connections_refused_total",
+        help: "Connections refused over the connection cap.",
+        kind: "counter",
+        read: |s| counter(&s.metrics.refused_connections),
+    },
+    Scalar {
+        name: "mdle_finish_retries_total",
+        help: "Failed writes of a mission's end, retried.",
+        kind: "counter",
+        read: |s| counter(&s.metrics.finish_retries),
+    },
+];
+
+/// One metric of one value.
+fn scalar(out: &mut String, name: &str, help: &str, kind: &str, v: &str) {
+    let _ = writeln!(
+        out,
+        "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {v}"
+    );
+}
+
+/// A metric with one label, one line per value.
+fn labelled<'a>(
+    out: &mut String,
+    (name, help, kind): (&str, &str, &str),
+    rows: impl Iterator<Item = (String, &'a i64)>,
+) {
+    let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} {kind}");
+    for (labels, n) in rows {
+        let _ = writeln!(out, "{name}{{{labels}}} {n}");
+    }
+}
+
 /// `GET /metrics`: Prometheus text format (version 0.0.4).
 pub async fn metrics(State(s): State<AppState>) -> Response {
     let mut out = String::with_capacity(8192);
     s.metrics.render_requests(&mut out);
-    let gauge = |out: &mut String, name: &str, help: &str, kind: &str, v: String| {
-        let _ = writeln!(
-            out,
-            "# HELP {name} {help}\n# TYPE {name} {kind}\n{name} {v}"
-        );
-    };
-    let m = &s.metrics;
-    gauge(
-        &mut out,
-        "mdle_queue_depth",
-        "Missions waiting for a worker.",
-        "gauge",
-        s.runner.queued().to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_queue_capacity",
-        "Capacity of the mission queue.",
-        "gauge",
-        s.runner.queue_capacity().to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_workers",
-        "Simulation workers.",
-        "gauge",
-        s.runner.workers().to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_workers_busy",
-        "Workers simulating a mission now.",
-        "gauge",
-        m.busy_workers.load(Ordering::Relaxed).to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_simulated_steps_total",
-        "Integration steps of dt simulated by ended missions; rate() gives steps per second.",
-        "counter",
-        m.simulated_steps.load(Ordering::Relaxed).to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_simulated_seconds_total",
-        "Simulated mission time of ended missions, s.",
-        "counter",
-        (m.simulated_millis.load(Ordering::Relaxed) as f64 / 1e3).to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_simulation_wall_seconds_total",
-        "Wall-clock time spent simulating, s.",
-        "counter",
-        (m.simulation_wall_millis.load(Ordering::Relaxed) as f64 / 1e3).to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_connections",
-        "Open HTTP connections.",
-        "gauge",
-        m.connections.load(Ordering::Relaxed).to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_connections_refused_total",
-        "Connections refused over the connection cap.",
-        "counter",
-        m.refused_connections.load(Ordering::Relaxed).to_string(),
-    );
-    gauge(
-        &mut out,
-        "mdle_finish_retries_total",
-        "Failed writes of a mission's end, retried.",
-        "counter",
-        m.finish_retries.load(Ordering::Relaxed).to_string(),
-    );
-    match s.store.stats().await {
+    for m in SCALARS {
+        scalar(&mut out, m.name, m.help, m.kind, &(m.read)(&s));
+    }
+    let up = match s.store.stats().await {
         Ok(st) => {
-            out.push_str("# HELP mdle_missions Missions by status and outcome.\n# TYPE mdle_missions gauge\n");
-            for (status, outcome, n) in &st.missions {
-                let _ = writeln!(
-                    out,
-                    "mdle_missions{{status=\"{}\",outcome=\"{}\"}} {n}",
-                    escape(status),
-                    escape(outcome.as_deref().unwrap_or(""))
-                );
-            }
-            out.push_str(
-                "# HELP mdle_bank_entries Bank entries by kind.\n# TYPE mdle_bank_entries gauge\n",
-            );
-            for (kind, n) in &st.bank {
-                let _ = writeln!(out, "mdle_bank_entries{{kind=\"{}\"}} {n}", escape(kind));
-            }
-            out.push_str("# HELP mdle_bank_decisions_total Decisions of the bank rule by reason (promoted, duplicate, refusals).\n# TYPE mdle_bank_decisions_total counter\n");
-            for (reason, n) in &st.decisions {
-                let _ = writeln!(
-                    out,
-                    "mdle_bank_decisions_total{{reason=\"{}\"}} {n}",
-                    escape(reason)
-                );
-            }
-            gauge(
+            labelled(
                 &mut out,
-                "mdle_database_up",
-                "Whether the database answered this scrape.",
-                "gauge",
-                "1".into(),
+                ("mdle_missions", "Missions by status and outcome.", "gauge"),
+                st.missions.iter().map(|(status, outcome, n)| {
+                    let outcome = escape(outcome.as_deref().unwrap_or(""));
+                    (
+                        format!("status=\"{}\",outcome=\"{outcome}\"", escape(status)),
+                        n,
+                    )
+                }),
             );
+            labelled(
+                &mut out,
+                ("mdle_bank_entries", "Bank entries by kind.", "gauge"),
+                st.bank
+                    .iter()
+                    .map(|(kind, n)| (format!("kind=\"{}\"", escape(kind)), n)),
+            );
+            labelled(
+                &mut out,
+                (
+                    "mdle_bank_decisions_total",
+                    "Decisions of the bank rule by reason (promoted, duplicate, refusals).",
+                    "counter",
+                ),
+                st.decisions
+                    .iter()
+                    .map(|(reason, n)| (format!("reason=\"{}\"", escape(reason)), n)),
+            );
+            "1"
         }
         Err(e) => {
             tracing::warn!(error = %e, "metrics: the database does not answer");
-            gauge(
-                &mut out,
-                "mdle_database_up",
-                "Whether the database answered this scrape.",
-                "gauge",
-                "0".into(),
-            );
+            "0"
         }
-    }
+    };
+    let help = "Whether the database answered this scrape.";
+    scalar(&mut out, "mdle_database_up", help, "gauge", up);
     (
         [(
             header::CONTENT_TYPE,
