@@ -3,7 +3,8 @@
 //! under the faults of docs/limits.md ("Faults"): kill -9 during concurrent
 //! submissions, a crash mid-run three times, SIGTERM with requests in
 //! flight, a full disk during a run (on a 20 MB tmpfs; skipped with a
-//! message where mounting is not allowed), slow and idle clients.
+//! message where mounting is not allowed, failing instead with
+//! `MDLE_REQUIRE_TMPFS=1`, as in CI), slow and idle clients.
 //!
 //! Every wait is bounded; no assertion is on a duration (the suite prints
 //! what it measured). `cargo test -p mdle-server --test reliability -- --nocapture`.
@@ -372,7 +373,8 @@ fn sigterm_with_requests_in_flight_answers_them_and_exits_cleanly() {
 // ---------------------------------------------------------------------------
 
 /// A 20 MB tmpfs, unmounted on drop; `None` (with a message) where mounting
-/// is not allowed.
+/// is not allowed, unless `MDLE_REQUIRE_TMPFS=1` (set by `.ci/test`): then
+/// the test fails instead of skipping, like the PostgreSQL and browser tests.
 struct Tmpfs(PathBuf);
 
 impl Tmpfs {
@@ -387,6 +389,11 @@ impl Tmpfs {
         if ok {
             Some(Tmpfs(dir))
         } else {
+            assert!(
+                std::env::var("MDLE_REQUIRE_TMPFS").as_deref() != Ok("1"),
+                "MDLE_REQUIRE_TMPFS=1 but a tmpfs cannot be mounted on {} (needs root or CAP_SYS_ADMIN)",
+                dir.display()
+            );
             eprintln!(
                 "SKIPPED: cannot mount a tmpfs on {} (needs root or CAP_SYS_ADMIN); the disk-full test did not run",
                 dir.display()
