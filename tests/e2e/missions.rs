@@ -483,6 +483,9 @@ async fn the_continuous_gamma2_ends_zeno_over_http_with_a_small_result() {
     );
     assert!(r.events.len() < 2000, "{} events stored", r.events.len());
     assert!(r.promoted.is_empty());
+    // The ended nodes are judged and refused `zeno` (an empty log would pass
+    // the `all` below without judging anything).
+    assert!(!r.bank_log.is_empty(), "no decision logged");
     assert!(r
         .bank_log
         .iter()
