@@ -802,3 +802,29 @@ async fn web_forms_take_the_bearer_scheme_in_any_case() {
     }
     app.stop().await;
 }
+
+/// The pages print the notation's numbers for people: six significant
+/// digits, the exact literal on hover; the API keeps the exact value.
+#[tokio::test]
+async fn web_notation_numbers_are_rounded_with_the_exact_value_on_hover() {
+    let app = TestApp::spawn().await;
+    let base = app.client.base().to_string();
+    let mut alphabet: AlphabetDoc = example("wander-gamma1.json").alphabet.unwrap();
+    alphabet.atoms[0].t = 38.00000000000101;
+    let a = app.client.create_alphabet(&alphabet).await.unwrap();
+    let html = reqwest::get(format!("{base}/alphabets/{}", a.id))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        html.contains(r#"<span class="exact" title="38.00000000000101">38</span>"#),
+        "{html}"
+    );
+    assert_eq!(
+        app.client.alphabet(a.id).await.unwrap().document.atoms[0].t,
+        38.00000000000101
+    );
+    app.stop().await;
+}

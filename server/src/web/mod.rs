@@ -306,6 +306,22 @@ pub(crate) fn num(v: f64) -> String {
     }
 }
 
+/// A line of printed notation for people: every number longer than six
+/// significant digits rounded, its exact literal on hover (`title`); the
+/// JSON beside it and the API keep the exact values.
+pub(crate) fn for_people(line: &str) -> Markup {
+    html! {
+        @for piece in mdle_wire::notation::for_people(line) {
+            @match piece {
+                mdle_wire::notation::Piece::Text(t) => (t),
+                mdle_wire::notation::Piece::Number { shown, exact } => {
+                    span.exact title=(exact) { (shown) }
+                }
+            }
+        }
+    }
+}
+
 /// A state vector for a person.
 pub(crate) fn vector(v: &[f64]) -> String {
     let parts: Vec<String> = v.iter().map(|x| num(*x)).collect();

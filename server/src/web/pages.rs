@@ -1,8 +1,8 @@
 //! The page handlers.
 
 use super::{
-    check_write, inline_svg, layout, num, page, parse_id, timeline, token_field, vector, PageError,
-    PageResult, Section,
+    check_write, for_people, inline_svg, layout, num, page, parse_id, timeline, token_field,
+    vector, PageError, PageResult, Section,
 };
 use crate::engine::svg;
 use crate::service::app;
@@ -336,7 +336,7 @@ pub async fn entry(
         div.two {
             section aria-labelledby="notation-h" {
                 h2 #notation-h { "Program (paper notation)" }
-                pre.notation #notation { @for line in notation::bank_body_lines(&e.body) { (line) "\n" } }
+                pre.notation #notation { @for line in notation::bank_body_lines(&e.body) { (for_people(&line)) "\n" } }
             }
             section aria-labelledby="json-h" {
                 h2 #json-h { "JSON" }
@@ -590,7 +590,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 @if plan.is_empty() {
                     p.muted { "No written plan (a planner generates the partial plans)." }
                 } @else {
-                    pre.notation #plan { @for line in &plan { (line) "\n" } }
+                    pre.notation #plan { @for line in &plan { (for_people(line)) "\n" } }
                 }
                 @if !r.promoted.is_empty() {
                     h2 { "Promoted into the bank" }
@@ -777,7 +777,7 @@ pub async fn alphabet(State(s): State<AppState>, Path(raw): Path<String>) -> Pag
             @if let Some([lo, hi]) = a.document.alpha_range { dt { "α range" } dd { "[" (num(lo)) ", " (num(hi)) "]" } }
         }
         h2 { "Atoms σ = (U, ξ, T)" }
-        pre.notation #notation { @for atom in &a.document.atoms { (notation::atom(atom)) "\n" } }
+        pre.notation #notation { @for atom in &a.document.atoms { (for_people(&notation::atom(atom))) "\n" } }
         div.scroll { table {
             thead { tr { th scope="col" { "Atom" } th scope="col" { "U" } th scope="col" { "ξ" } th.num scope="col" { "T" } th scope="col" { "Description" } } }
             tbody { @for atom in &a.document.atoms { tr {
