@@ -89,9 +89,10 @@ paths:
     get:
       operationId: openapi
       summary: This document
+      description: "Always this YAML text (`Content-Type: application/yaml`), whatever `Accept` asks."
       responses:
         '200':
-          description: OpenAPI 3.0.3
+          description: OpenAPI 3.0.3, as YAML text.
           content:
             application/yaml:
               schema:
@@ -1293,7 +1294,7 @@ paths:
     get:
       operationId: getBankEntry
       summary: One bank entry
-      description: "With an `ETag`; `If-None-Match` with it answers 304 (`Cache-Control` is `no-cache`). With `Accept: text/x-mdle`, the entry's body (its atoms, then its behavior or partial plan) in the paper's notation (docs/notation.md), headed by comment lines."
+      description: "With an `ETag`; `If-None-Match` with it answers 304 (`Cache-Control` is `no-cache`). The entry in the paper's notation is its own operation, `GET /v1/bank/{id}/notation` (this one also answers it to `Accept: text/x-mdle`), so that generated clients read this one as JSON."
       responses:
         '200':
           description: OK
@@ -1303,15 +1304,6 @@ paths:
               schema:
                 type: string
           content:
-            text/x-mdle:
-              schema:
-                type: string
-              example: |
-                # bank entry 1: behavior forward, model unicycle
-                atoms
-                  forward = ((1, 0), range > 10, 1)
-                behavior
-                  forward = ((forward, (5, 0), 38), _, 38)
             application/json:
               schema:
                 $ref: '#/components/schemas/BankEntry'
@@ -1391,6 +1383,40 @@ paths:
         required: false
         schema:
           type: string
+  /v1/bank/{id}/notation:
+    get:
+      operationId: getBankEntryNotation
+      summary: One bank entry in the notation
+      description: "The entry's body (its atoms, then its behavior or partial plan) in the paper's notation (docs/notation.md), headed by comment lines."
+      responses:
+        '200':
+          description: OK
+          content:
+            text/x-mdle:
+              schema:
+                type: string
+              example: |
+                # bank entry 1: behavior forward, model unicycle
+                atoms
+                  forward = ((1, 0), range > 10, 1)
+                behavior
+                  forward = ((forward, (5, 0), 38), _, 38)
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
   /v1/bank/{id}/replay:
     post:
       operationId: replayBankEntry

@@ -31,6 +31,17 @@ async fn a_mission_in_the_notation_runs_as_its_json_twin() {
             "{text}"
         );
         assert_eq!(notation::parse_bank_body(&text).unwrap(), e.body, "{text}");
+        // `GET /v1/bank/{id}` still answers the same text to `Accept: text/x-mdle`.
+        let by_accept = reqwest::Client::new()
+            .get(format!("{}/v1/bank/{}", app.client.base(), e.id))
+            .header("Accept", "text/x-mdle")
+            .send()
+            .await
+            .unwrap()
+            .text()
+            .await
+            .unwrap();
+        assert_eq!(by_accept, text);
     }
     app.stop().await;
 }

@@ -292,3 +292,31 @@ fn the_spec_states_the_limits_of_the_code() {
     }
     assert!(pages >= 4, "the listings' `limit` parameters were found");
 }
+
+/// What a generated client reads: `GET /v1/bank/{id}` declares only its JSON
+/// model (the notation is `GET /v1/bank/{id}/notation`), and `/openapi.yaml`
+/// declares the YAML text it serves whatever `Accept` asks.
+#[tokio::test]
+async fn the_spec_declares_the_media_types_served() {
+    let spec = Spec::load();
+    let media = |path: &str| -> Vec<String> {
+        spec.doc["paths"][path]["get"]["responses"]["200"]["content"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect()
+    };
+    assert_eq!(media("/v1/bank/{id}"), ["application/json"]);
+    assert_eq!(media("/v1/bank/{id}/notation"), ["text/x-mdle"]);
+    assert_eq!(media("/openapi.yaml"), ["application/yaml"]);
+    let app = TestApp::spawn().await;
+    let r = reqwest::Client::new()
+        .get(format!("{}/openapi.yaml", app.client.base()))
+        .header("Accept", "application/json")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.headers()["content-type"], "application/yaml");
+    app.stop().await;
+}

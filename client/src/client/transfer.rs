@@ -9,7 +9,7 @@ impl Client {
     /// `GET /v1/bank/{id}` with `Accept: text/x-mdle`: the entry's program in the notation.
     pub async fn bank_entry_notation(&self, id: i64) -> Result<String> {
         self.text(
-            self.request(Method::GET, &format!("/v1/bank/{id}"))
+            self.request(Method::GET, &format!("/v1/bank/{id}/notation"))
                 .header(reqwest::header::ACCEPT, MEDIA_TYPE),
         )
         .await

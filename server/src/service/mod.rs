@@ -141,6 +141,7 @@ pub fn api() -> Routes<AppState> {
         .get("/v1/bank/export", transfer::export_bank)
         .post("/v1/bank/import", transfer::import_bank)
         .get("/v1/bank/{id}", routes::get_bank)
+        .get("/v1/bank/{id}/notation", routes::bank_notation)
         .post("/v1/bank/{id}/replay", routes::replay_bank)
         .get("/v1/bank/{id}/trajectory.svg", routes::bank_svg)
 }

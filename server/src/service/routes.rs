@@ -410,6 +410,17 @@ pub async fn get_bank(
     Ok(tagged(&headers, body, "application/json", REVALIDATE))
 }
 
+/// `GET /v1/bank/{id}/notation`: the entry's program in the notation (as
+/// `GET /v1/bank/{id}` with `Accept: text/x-mdle`; its own operation, so that
+/// clients generated from `openapi.yaml` read `GET /v1/bank/{id}` as JSON).
+pub async fn bank_notation(
+    State(s): State<AppState>,
+    AppPath(id): AppPath<i64>,
+) -> ApiResult<Response> {
+    let entry = s.store.bank_entry(check_id(id)?).await?;
+    Ok(http_notation::bank_entry_text(&entry))
+}
+
 /// `POST /v1/bank/{id}/replay`: simulates the entry again, by default from its
 /// source start state and start time in its source world, with bank mode `off`.
 pub async fn replay_bank(
