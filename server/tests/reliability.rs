@@ -1,4 +1,5 @@
-//! The reliability suite (README.md, "Reliability"): the release or debug
+//! The reliability suite (README.md, "Reliability and benchmarks"; its
+//! figures in docs/benchmarks.md): the release or debug
 //! `mdle-server` binary in its own process, driven through `mdle_client`,
 //! under the faults of docs/limits.md ("Faults"): kill -9 during concurrent
 //! submissions, a crash mid-run three times, SIGTERM with requests in
