@@ -224,6 +224,8 @@ forward! {
     /// half-width r around `near` is read, r doubling from the first box (0.25)
     /// until it holds `limit` entries within r or covers every effect.
     fn bank_near_json(&self, query: &BankQuery, near: [f64; 3], tolerance: Option<f64>, limit: u32) -> Result<Vec<u8>>;
+    /// [`Store::bank_near_json`] as typed entries (for the pages).
+    fn bank_near(&self, query: &BankQuery, near: [f64; 3], tolerance: Option<f64>, limit: u32) -> Result<Page<BankEntry>>;
     /// Up to `limit` entries of a model, lowest Θ first, for a planner.
     fn bank_pool(&self, model: &str, limit: u32) -> Result<Vec<PoolEntry>>;
     /// The bank log of a mission, in order.

@@ -156,15 +156,11 @@ pub async fn bank(State(s): State<AppState>, Query(q): Query<BankPageQuery>) -> 
     let limit = query.limit.unwrap_or(PAGE_SIZE);
     let result = match query.near.as_deref().map(mdle_wire::api::parse_near) {
         // Nearest effects first, one page (the store's `near=` query).
-        Some(Ok(at)) => {
-            let bytes = s
-                .store
-                .bank_near_json(&query, at, None, limit)
-                .await
-                .map_err(ApiError::from)?;
-            serde_json::from_slice::<mdle_wire::api::Page<mdle_wire::api::BankEntry>>(&bytes)
-                .map_err(|e| ApiError::Internal(format!("near page: {e}")))?
-        }
+        Some(Ok(at)) => s
+            .store
+            .bank_near(&query, at, None, limit)
+            .await
+            .map_err(ApiError::from)?,
         _ => s.store.bank(&query, limit).await.map_err(ApiError::from)?,
     };
     let total = s.store.count_bank().await.map_err(ApiError::from)?;

@@ -149,6 +149,24 @@ impl EntryRow {
     }
 }
 
+/// A page of entries as JSON text (`{"items": [...], "next": ...}`), each
+/// entry written from its stored JSON columns without decoding them.
+fn page_json(rows: &[EntryRow], next: Option<&str>) -> Result<Vec<u8>> {
+    let mut out = Vec::with_capacity(256 + 1024 * rows.len());
+    out.extend_from_slice(b"{\"items\":[");
+    for (i, r) in rows.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        r.write_json(&mut out)?;
+    }
+    out.extend_from_slice(b"],\"next\":");
+    serde_json::to_writer(&mut out, &next)
+        .map_err(|e| StoreError::Corrupt(format!("cursor: {e}")))?;
+    out.push(b'}');
+    Ok(out)
+}
+
 impl Backend {
     /// One bank entry.
     pub async fn bank_entry(&self, id: i64) -> Result<BankEntry> {
@@ -206,19 +224,7 @@ impl Backend {
     /// [`Store::bank`] as JSON text of the page, ready to serve.
     pub async fn bank_json(&self, query: &BankQuery, limit: u32) -> Result<Vec<u8>> {
         let (rows, next) = self.bank_rows(query, limit).await?;
-        let mut out = Vec::with_capacity(256 + 1024 * rows.len());
-        out.extend_from_slice(b"{\"items\":[");
-        for (i, r) in rows.iter().enumerate() {
-            if i > 0 {
-                out.push(b',');
-            }
-            r.write_json(&mut out)?;
-        }
-        out.extend_from_slice(b"],\"next\":");
-        serde_json::to_writer(&mut out, &next)
-            .map_err(|e| StoreError::Corrupt(format!("cursor: {e}")))?;
-        out.push(b'}');
-        Ok(out)
+        page_json(&rows, next.as_deref())
     }
 
     /// The rows of one page and the cursor of the next.
@@ -291,6 +297,36 @@ impl Backend {
         tolerance: Option<f64>,
         limit: u32,
     ) -> Result<Vec<u8>> {
+        let rows = self.bank_near_rows(query, near, tolerance, limit).await?;
+        page_json(&rows, None)
+    }
+
+    /// [`Store::bank_near_json`] as typed entries (for the pages).
+    pub async fn bank_near(
+        &self,
+        query: &BankQuery,
+        near: [f64; 3],
+        tolerance: Option<f64>,
+        limit: u32,
+    ) -> Result<Page<BankEntry>> {
+        let rows = self.bank_near_rows(query, near, tolerance, limit).await?;
+        Ok(Page {
+            items: rows
+                .into_iter()
+                .map(EntryRow::entry)
+                .collect::<Result<_>>()?,
+            next: None,
+        })
+    }
+
+    /// The rows of [`Store::bank_near_json`], nearest first.
+    async fn bank_near_rows(
+        &self,
+        query: &BankQuery,
+        near: [f64; 3],
+        tolerance: Option<f64>,
+        limit: u32,
+    ) -> Result<Vec<EntryRow>> {
         let limit = limit as usize;
         let mut r = tolerance.unwrap_or(NEAR_START);
         let mut found: Vec<(f64, i64)> = Vec::new();
@@ -321,16 +357,7 @@ impl Backend {
                 ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
             rows.sort_by_key(|r| rank.get(&r.id).copied().unwrap_or(usize::MAX));
         }
-        let mut out = Vec::with_capacity(256 + 1024 * rows.len());
-        out.extend_from_slice(b"{\"items\":[");
-        for (i, r) in rows.iter().enumerate() {
-            if i > 0 {
-                out.push(b',');
-            }
-            r.write_json(&mut out)?;
-        }
-        out.extend_from_slice(b"],\"next\":null}");
-        Ok(out)
+        Ok(rows)
     }
 
     /// `(distance, id)` of the entries passing the filters whose effect lies
