@@ -7,7 +7,10 @@ mod common;
 use common::{load, run_with as run};
 use mdle_server::engine::bank;
 use mdle_server::engine::document::{Mission, PoolEntry, Resolved};
-use mdle_wire::doc::{Effect, EntryKind, Execution, MissionDoc, NodeKind, Outcome, Performance};
+use mdle_wire::doc::{
+    Effect, EntryKind, Execution, ExprSrc, MissionDoc, NodeKind, Outcome, Performance, Reason,
+};
+use mdle_wire::planner::{PartialPlanInfo, PlanMode, PlannerReport};
 use serde_json::{json, Value};
 
 fn shared_example() -> MissionDoc {
@@ -31,36 +34,40 @@ fn mission(world: Value, start: [f64; 3], goal: [f64; 2], planner: Value) -> Mis
     .expect("a mission document")
 }
 
-/// The typed planner report as the service serializes it.
-fn report(ex: &Execution) -> Value {
-    serde_json::to_value(ex.planner.as_ref().expect("a planner report")).expect("serializable")
+/// The typed planner report (read by field: a missing one does not read as 0).
+fn report(ex: &Execution) -> &PlannerReport {
+    ex.planner.as_ref().expect("a planner report")
 }
 
-fn infos(ex: &Execution) -> Vec<Value> {
-    report(ex)["partial_plans_info"]
-        .as_array()
-        .expect("partial_plans_info")
-        .clone()
+fn infos(ex: &Execution) -> &[PartialPlanInfo] {
+    &report(ex).partial_plans_info
 }
 
-fn count_mode(ex: &Execution, mode: &str) -> usize {
-    infos(ex).iter().filter(|i| i["mode"] == mode).count()
+fn count_mode(ex: &Execution, mode: PlanMode) -> usize {
+    infos(ex).iter().filter(|i| i.mode == Some(mode)).count()
 }
 
-fn pose(v: &Value) -> [f64; 3] {
-    let a = v.as_array().expect("a pose");
-    [0, 1, 2].map(|i| a[i].as_f64().expect("a number"))
+/// Whether a ξ is an expression text (not absent, nor a literal).
+fn is_text(xi: &Option<ExprSrc>) -> bool {
+    matches!(xi, Some(ExprSrc::Text(_)))
+}
+
+/// A ξ's text.
+fn xi_text(xi: &Option<ExprSrc>) -> &str {
+    match xi {
+        Some(ExprSrc::Text(t)) => t,
+        other => panic!("no ξ text: {other:?}"),
+    }
 }
 
 /// The report's partial plans rebuild with its atoms, one per executed partial
 /// plan, in order (the bank rule relies on it).
 fn assert_report_validates(m: &Mission, ex: &Execution) {
     let rep = report(ex);
-    let atoms: Vec<mdle_wire::doc::AtomDoc> =
-        serde_json::from_value(rep["atoms"].clone()).expect("atoms");
-    let atoms = m.build_atoms(&atoms).expect("the reported atoms compile");
-    let pps: Vec<mdle_wire::doc::PartialPlanDoc> =
-        serde_json::from_value(rep["partial_plans"].clone()).expect("partial plans");
+    let atoms = m
+        .build_atoms(&rep.atoms)
+        .expect("the reported atoms compile");
+    let pps = &rep.partial_plans;
     for (p, d) in pps.iter().enumerate() {
         m.build_partial_plan(&atoms, d)
             .unwrap_or_else(|e| panic!("partial plan {p} does not validate: {e}"));
@@ -79,17 +86,17 @@ fn shared_example_reaches_its_goal_without_collision() {
     let (m, ex) = run(&shared_example(), &Resolved::default());
     assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
     let rep = report(&ex);
-    assert_eq!(rep["kind"], "pnmr");
-    assert_eq!(rep["outcome"], "goal_reached");
+    assert_eq!(rep.kind, "pnmr");
+    assert_eq!(rep.outcome, Some(Outcome::GoalReached));
     assert!(
-        !rep["disks"].as_array().unwrap().is_empty(),
+        !rep.disks.is_empty(),
         "the obstacle-free disks are reported"
     );
     assert_report_validates(&m, &ex);
     // Every free partial plan reports its disk, control point and how it ended.
-    for i in infos(&ex).iter().filter(|i| i["mode"] == "free") {
-        assert!(i["disk"].is_array() && i["control_point"].is_array(), "{i}");
-        assert!(i["reason"].is_string(), "{i}");
+    for i in infos(&ex).iter().filter(|i| i.mode == Some(PlanMode::Free)) {
+        assert!(i.disk.is_some() && i.control_point.is_some(), "{i:?}");
+        assert!(i.reason.is_some(), "{i:?}");
     }
     // The robot's centre never came within its radius of an obstacle: the
     // trajectory samples all keep the disk clear.
@@ -123,7 +130,7 @@ fn a_u_trap_is_escaped_by_tracing() {
     let (m, ex) = run(&doc, &Resolved::default());
     assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
     assert!(
-        count_mode(&ex, "trace") > 0,
+        count_mode(&ex, PlanMode::Trace) > 0,
         "the planner traced the trap's boundary"
     );
     // It went inside the trap (the field pulls it there) and came out.
@@ -135,8 +142,7 @@ fn a_u_trap_is_escaped_by_tracing() {
     );
     assert_report_validates(&m, &ex);
     let rep = report(&ex);
-    let hits = rep["hit_points"].as_array().unwrap();
-    assert!(hits.iter().all(|h| h["visits"].as_u64().unwrap() <= 4));
+    assert!(rep.hit_points.iter().all(|h| h.visits <= 4));
 }
 
 #[test]
@@ -153,15 +159,14 @@ fn a_retrace_reverses_its_partial_plans_exactly() {
     let (m, ex) = run(&doc, &Resolved::default());
     assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
     let all = infos(&ex);
-    let retraces: Vec<&Value> = all
+    let retraces: Vec<(&PartialPlanInfo, usize)> = all
         .iter()
-        .filter(|i| i["mode"] == "retrace" && i["retraces"].is_u64())
+        .filter(|i| i.mode == Some(PlanMode::Retrace))
+        .filter_map(|i| Some((i, i.retraces?)))
         .collect();
     assert!(!retraces.is_empty(), "some partial plans were retraced");
-    for r in retraces {
-        let q = r["retraces"].as_u64().unwrap() as usize;
-        let start = pose(&all[q]["start"]);
-        let end = pose(&r["end"]);
+    for (r, q) in retraces {
+        let (start, end) = (all[q].start, r.end);
         let dpos = (start[0] - end[0]).hypot(start[1] - end[1]);
         let dth = mdle_server::engine::angle::wrap(start[2] - end[2]).abs();
         assert!(
@@ -169,7 +174,7 @@ fn a_retrace_reverses_its_partial_plans_exactly() {
             "retrace of {q}: start {start:?}, end {end:?}"
         );
     }
-    assert!(report(&ex)["retrace_error"].as_f64().unwrap() < 1e-6);
+    assert!(report(&ex).retrace_error < 1e-6);
     assert_report_validates(&m, &ex);
 }
 
@@ -178,13 +183,12 @@ fn a_second_mission_in_the_same_world_is_cheaper_in_theta() {
     let doc = shared_example();
     let (_, first) = run(&doc, &Resolved::default());
     assert_eq!(first.outcome, Some(Outcome::GoalReached));
-    let memory = report(&first)["world_memory"].clone();
-    assert!(!memory["disks"].as_array().unwrap().is_empty());
-    assert_eq!(
-        memory["plans"].as_array().unwrap().len(),
-        1,
-        "the successful plan is kept"
-    );
+    let memory = report(&first)
+        .world_memory
+        .as_ref()
+        .expect("a world memory");
+    assert!(!memory.disks.is_empty());
+    assert_eq!(memory.plans.len(), 1, "the successful plan is kept");
     let resolved = remembered(&first);
     let (m, second) = run(&doc, &resolved);
     assert_eq!(
@@ -193,10 +197,9 @@ fn a_second_mission_in_the_same_world_is_cheaper_in_theta() {
         "{:?}",
         second.message
     );
-    let rep2 = report(&second);
-    let reused = &rep2["reused"];
-    assert_eq!(reused["used"], true, "{reused}");
-    assert!(count_mode(&second, "shortcut") > 0);
+    let reused = &report(&second).reused;
+    assert!(reused.used, "{reused:?}");
+    assert!(count_mode(&second, PlanMode::Shortcut) > 0);
     let (t1, t2) = (first.performance.theta, second.performance.theta);
     assert!(t2 < 0.75 * t1, "Θ second {t2} vs first {t1}");
     assert_report_validates(&m, &second);
@@ -209,7 +212,7 @@ fn a_second_mission_in_the_same_world_is_cheaper_in_theta() {
         .unwrap(),
     );
     let (_, third) = run(&off, &resolved);
-    assert_eq!(count_mode(&third, "shortcut"), 0);
+    assert_eq!(count_mode(&third, PlanMode::Shortcut), 0);
 }
 
 #[test]
@@ -273,16 +276,15 @@ fn a_bank_entry_with_a_lower_theta_is_used() {
     let (m, ex) = run(&doc, &resolved);
     assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
     let rep = report(&ex);
-    assert_eq!(rep["bank_used"], json!([7]));
-    assert!(count_mode(&ex, "bank") > 0);
+    assert_eq!(rep.bank_used, [7]);
+    assert!(count_mode(&ex, PlanMode::Bank) > 0);
     // Its atom entered the alphabet under its own name, guarded at level 2 by ξ_nc.
-    let pps = rep["partial_plans"].as_array().unwrap();
-    let b = infos(&ex).iter().position(|i| i["mode"] == "bank").unwrap();
-    assert!(
-        pps[b]["xi"].as_str().unwrap().contains("sonar >"),
-        "{}",
-        pps[b]
-    );
+    let pps = &rep.partial_plans;
+    let b = infos(&ex)
+        .iter()
+        .position(|i| i.mode == Some(PlanMode::Bank))
+        .unwrap();
+    assert!(xi_text(&pps[b].xi).contains("sonar >"), "{:?}", pps[b]);
     assert_report_validates(&m, &ex);
     // Without the bank the same mission does not use it.
     let mut off = doc.clone();
@@ -290,7 +292,7 @@ fn a_bank_entry_with_a_lower_theta_is_used() {
         serde_json::from_value(json!({"kind": "pnmr", "v_max": 1, "use_bank": false})).unwrap(),
     );
     let (_, ex2) = run(&off, &resolved);
-    assert_eq!(report(&ex2)["bank_used"], json!([]));
+    assert!(report(&ex2).bank_used.is_empty());
     assert!(ex2.performance.theta > ex.performance.theta);
 }
 
@@ -320,9 +322,9 @@ fn a_field_with_no_path_ends_bounded_with_a_clear_outcome() {
         "a clear message: {msg}"
     );
     assert!(msg.contains("tight offset 1.00"), "{msg}");
-    assert_eq!(report(&ex)["message"], json!(msg));
+    assert_eq!(report(&ex).message.as_deref(), Some(msg.as_str()));
     assert!(ex.final_time < 3000.0, "ended before max_time");
-    assert!(report(&ex)["partial_plans"].as_array().unwrap().len() <= 400);
+    assert!(report(&ex).partial_plans.len() <= 400);
     assert_report_validates(&m, &ex);
 }
 
@@ -358,14 +360,13 @@ fn a_thin_wall_between_two_rays_is_caught_by_the_proximity_floor_of_xi_nc() {
     let (m, ex) = run(&doc, &Resolved::default());
     assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
     let rep = report(&ex);
-    assert_eq!(rep["proximity"], "near");
+    assert_eq!(rep.proximity.as_deref(), Some("near"));
     assert!(
-        rep["backoffs"].as_u64().unwrap() >= 1 || interrupted_sweeps(&ex) >= 1,
+        rep.backoffs >= 1 || interrupted_sweeps(&ex) >= 1,
         "the proximity floor or a sweep stopped short of the wall"
     );
-    let atoms = rep["atoms"].as_array().unwrap();
-    let mv = atoms.iter().find(|a| a["name"] == "move").unwrap();
-    assert!(mv["xi"].as_str().unwrap().contains("near > "));
+    let mv = rep.atoms.iter().find(|a| a.name == "move").unwrap();
+    assert!(xi_text(&mv.xi).contains("near > "));
     for r in &ex.trajectory {
         let c = mdle_server::engine::geometry::Point::new(r[1], r[2]);
         assert!(!m.world.disk_collides(c, m.radius), "collision at {r:?}");
@@ -466,9 +467,9 @@ fn a_robot_that_entered_a_u_leaves_the_way_it_came() {
 fn interrupted_sweeps(ex: &Execution) -> usize {
     infos(ex)
         .iter()
-        .filter(|i| i["reason"] == "interrupt" && i["level"] == 2)
+        .filter(|i| i.reason == Some(Reason::Interrupt) && i.level == Some(2))
         .filter(|i| {
-            let (a, b) = (pose(&i["start"]), pose(&i["end"]));
+            let (a, b) = (i.start, i.end);
             (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-9
         })
         .count()
@@ -493,13 +494,16 @@ fn a_thin_wall_edge_on_between_two_rays_is_found_by_the_sweep_with_rays_alone() 
     assert!(interrupted_sweeps(&ex) >= 1, "a sweep found the wall");
     // A partial plan with a move has ξ^p, the move's corridor test on every ray.
     let rep = report(&ex);
-    let with_move = rep["partial_plans"]
-        .as_array()
-        .unwrap()
+    let with_move = rep
+        .partial_plans
         .iter()
-        .find(|p| p["behaviors"].to_string().contains("\"move\""))
+        .find(|p| {
+            serde_json::to_string(&p.behaviors)
+                .unwrap()
+                .contains("\"move\"")
+        })
         .expect("a partial plan with a move");
-    let xi = with_move["xi"].as_str().expect("a ξ^p");
+    let xi = xi_text(&with_move.xi);
     // The rays that can look ahead while the heading sweeps ±11.25°: within
     // 90° + 11.25° of it (k = 0..4 and 12..15), not the rear ones.
     for k in [0, 1, 2, 3, 4, 12, 13, 14, 15] {
@@ -578,12 +582,11 @@ fn a_thin_wall_met_edge_on_during_a_trace_is_found_by_the_sweep() {
     let (m, ex) = run(&doc, &Resolved::default());
     assert_eq!(ex.outcome, Some(Outcome::GoalReached), "{:?}", ex.message);
     assert_no_collision(&m, &ex);
-    let rep = report(&ex);
-    let plans = rep["partial_plans"].as_array().unwrap();
+    let plans = &report(&ex).partial_plans;
     let swept_traces = infos(&ex)
         .iter()
-        .filter(|i| i["mode"] == "trace" && i["chosen"] != "leave")
-        .filter(|i| plans[i["p"].as_u64().unwrap() as usize]["xi"].is_string())
+        .filter(|i| i.mode == Some(PlanMode::Trace) && i.chosen.as_deref() != Some("leave"))
+        .filter(|i| is_text(&plans[i.p].xi))
         .count();
     assert!(swept_traces > 0, "trace steps carry the sweep's ξ^p");
     assert_report_validates(&m, &ex);
