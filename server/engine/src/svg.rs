@@ -655,13 +655,29 @@ fn draw_path(body: &mut String, f: &Frame, tr: &[&[f64; 4]], legend: &mut Legend
     if tr.is_empty() {
         return String::new();
     }
+    let pixels: Vec<(f64, f64)> = tr.iter().map(|r| (f.px(r[1]), f.py(r[2]))).collect();
+    let d = polyline(&pixels, true);
+    let _ = write!(
+        body,
+        r#"<polyline class="path" points="{d}" fill="none" stroke="{PATH}" stroke-width="1.6" stroke-linejoin="round"/>"#
+    );
+    legend.add(
+        format!(r#"<line x1="-7" y1="0" x2="7" y2="0" stroke="{PATH}" stroke-width="2"/>"#),
+        "path",
+    );
+    heading_ticks(f, tr, legend)
+}
+
+/// The `points` of a polyline through `pixels`, without the points closer
+/// than the tolerance to the last one kept (the first and last always kept;
+/// with `no_repeat`, not the last when it equals the one kept before).
+fn polyline(pixels: &[(f64, f64)], no_repeat: bool) -> String {
     let mut d = String::new();
     let mut last = (f64::NAN, f64::NAN);
-    for (i, r) in tr.iter().enumerate() {
-        let p = (f.px(r[1]), f.py(r[2]));
-        let keep =
-            i == 0 || i + 1 == tr.len() || (p.0 - last.0).hypot(p.1 - last.1) >= TOLERANCE_PX;
-        if keep && !(i + 1 == tr.len() && p == last) {
+    let n = pixels.len();
+    for (i, p) in pixels.iter().copied().enumerate() {
+        let keep = i == 0 || i + 1 == n || (p.0 - last.0).hypot(p.1 - last.1) >= TOLERANCE_PX;
+        if keep && !(no_repeat && i + 1 == n && p == last) {
             let _ = write!(
                 d,
                 "{}{:.1},{:.1}",
@@ -672,15 +688,7 @@ fn draw_path(body: &mut String, f: &Frame, tr: &[&[f64; 4]], legend: &mut Legend
             last = p;
         }
     }
-    let _ = write!(
-        body,
-        r#"<polyline class="path" points="{d}" fill="none" stroke="{PATH}" stroke-width="1.6" stroke-linejoin="round"/>"#
-    );
-    legend.add(
-        format!(r#"<line x1="-7" y1="0" x2="7" y2="0" stroke="{PATH}" stroke-width="2"/>"#),
-        "path",
-    );
-    heading_ticks(f, tr, legend)
+    d
 }
 
 /// Heading ticks: every 40 px along the path, and every 30° of turn (none
@@ -925,23 +933,8 @@ fn time_plot(execution: &Execution) -> String {
     );
     let mut legend = Legend::new();
     for (i, name, color) in &series {
-        let mut d = String::new();
-        let mut last = (f64::NAN, f64::NAN);
-        for (j, r) in tr.iter().enumerate() {
-            let p = (ax.px(r[0]), ay.px(r[*i]));
-            let keep =
-                j == 0 || j + 1 == tr.len() || (p.0 - last.0).hypot(p.1 - last.1) >= TOLERANCE_PX;
-            if keep {
-                let _ = write!(
-                    d,
-                    "{}{:.1},{:.1}",
-                    if d.is_empty() { "" } else { " " },
-                    p.0,
-                    p.1
-                );
-                last = p;
-            }
-        }
+        let pixels: Vec<(f64, f64)> = tr.iter().map(|r| (ax.px(r[0]), ay.px(r[*i]))).collect();
+        let d = polyline(&pixels, false);
         let _ = write!(
             body,
             r#"<polyline class="path" points="{d}" fill="none" stroke="{color}" stroke-width="1.6"/>"#
