@@ -13,7 +13,7 @@ mod parse;
 mod people;
 mod print;
 
-pub use people::{for_people, rounded, Piece};
+pub use people::{for_people, literal_end, rounded, Piece};
 pub use print::{
     alphabet, alphabet_lines, atom, bank_body, bank_body_lines, behavior, behavior_item, expr,
     mission, name, number, partial_plan, partial_plan_lines, plan_lines, scaled_atom, world,

@@ -80,8 +80,9 @@ pub fn for_people(line: &str) -> Vec<Piece> {
     out
 }
 
-/// The end of the number literal starting at `b[i]` (digits, a point, an exponent).
-fn literal_end(b: &[u8], mut i: usize) -> usize {
+/// The end of the number literal starting at `b[i]`: digits and points, then
+/// an exponent if one follows (also read by the engine's structure keys).
+pub fn literal_end(b: &[u8], mut i: usize) -> usize {
     while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
         i += 1;
     }
