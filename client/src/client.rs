@@ -3,9 +3,9 @@
 
 use futures::stream::{self, BoxStream, StreamExt};
 use mdle_wire::api::{
-    BankEntry, BankLogRow, BankQuery, CancelAnswer, CivRequest, ErrorBody, Health, MissionRecord,
-    MissionResult, MissionStatus, Page, Progress, ReplayRequest, StatusEvent, StoredAlphabet,
-    StoredWorld,
+    BankEntry, BankLogRow, BankQuery, CancelAnswer, CivRequest, ErrorBody, ErrorCode, Health,
+    MissionRecord, MissionResult, MissionStatus, Page, Progress, ReplayRequest, ResultPart,
+    StatusEvent, StoredAlphabet, StoredWorld,
 };
 use mdle_wire::doc::{AlphabetDoc, Event, MissionDoc, WorldDoc};
 use reqwest::{Method, RequestBuilder, StatusCode};
@@ -52,6 +52,12 @@ impl Error {
             Error::Api { code, .. } => Some(code),
             _ => None,
         }
+    }
+
+    /// The `code` of an API error as a type (`None` for another error, or a
+    /// code newer than this client).
+    pub fn error_code(&self) -> Option<ErrorCode> {
+        self.code().and_then(ErrorCode::parse)
     }
 }
 
@@ -404,12 +410,11 @@ impl Client {
     }
 
     /// `GET /v1/missions/{id}?include=…`: only the named heavy parts
-    /// (`events`, `trajectory`, `planner`, `promoted`, `bank_log`); the others
-    /// come back empty.
-    pub async fn mission_with(&self, id: i64, include: &[&str]) -> Result<MissionResult> {
+    /// ([`ResultPart`]); the others come back empty.
+    pub async fn mission_with(&self, id: i64, include: &[ResultPart]) -> Result<MissionResult> {
         self.json(
             self.request(Method::GET, &format!("/v1/missions/{id}"))
-                .query(&[("include", include.join(","))]),
+                .query(&[("include", ResultPart::include(include))]),
         )
         .await
     }

@@ -19,13 +19,130 @@ pub struct ErrorBody {
 /// The content of an [`ErrorBody`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ErrorDetail {
-    /// Machine-readable code, e.g. `invalid_document`, `not_found`.
+    /// Machine-readable code, e.g. `invalid_document`, `not_found` (text,
+    /// so that a code newer than this crate still reads; see [`ErrorDetail::kind`]).
     pub code: String,
     /// Human-readable message.
     pub message: String,
     /// Structured details (e.g. a list of `{path, message}`), `null` when none.
     #[serde(default)]
     pub details: serde_json::Value,
+}
+
+/// The machine-readable `code` of an [`ErrorDetail`], one per kind of error
+/// the service answers (docs/http.md, "Errors").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorCode {
+    /// 400: a request the server cannot read (answered by a layer).
+    BadRequest,
+    /// 401: a write without the right bearer token.
+    Unauthorized,
+    /// 404: no such resource.
+    NotFound,
+    /// 404: no such route.
+    NoRoute,
+    /// 405: the route exists, not with this method.
+    MethodNotAllowed,
+    /// 409: the store refused a write that conflicts with what it holds.
+    Conflict,
+    /// 413: the request body is larger than the limit.
+    PayloadTooLarge,
+    /// 415: the body's content type is not one the route takes.
+    UnsupportedMediaType,
+    /// 422: a document that parses but is invalid (`details` lists `{path, message}`).
+    InvalidDocument,
+    /// 503 or 408: the request took too long.
+    Timeout,
+    /// 503: too many requests in flight.
+    Overloaded,
+    /// 503: the mission queue is full.
+    QueueFull,
+    /// 503: the database does not answer.
+    DatabaseUnavailable,
+    /// 503: too many open connections (answered before HTTP is read).
+    TooManyConnections,
+    /// 503: the server is shutting down (a `/readyz` reason).
+    ShuttingDown,
+    /// 408: the request body did not arrive within the body timeout.
+    BodyTimeout,
+    /// 507: the database's disk is full; nothing was stored.
+    StorageFull,
+    /// 500: a bug or a failing database (logged, never detailed).
+    Internal,
+    /// Any other error status answered by a layer.
+    Error,
+    /// 400: the body is not well-formed JSON.
+    MalformedJson,
+    /// 400: the body is not well-formed MDLe text.
+    MalformedMdle,
+    /// 400: the body could not be read.
+    BadBody,
+    /// 400: a path parameter of the wrong type.
+    InvalidPath,
+    /// 400: a header with a value out of its range.
+    InvalidHeader,
+    /// 400: a bad query string.
+    InvalidQuery,
+    /// 400: a cursor this server did not hand out.
+    InvalidCursor,
+    /// 400: an import whose header line is not an export's.
+    InvalidExport,
+    /// 409: an `Idempotency-Key` first used with another document.
+    IdempotencyMismatch,
+    /// 409: a CIV change for a mission that is not running.
+    NotRunning,
+    /// 409: a cancel of a mission that has ended.
+    AlreadyFinished,
+}
+
+impl ErrorCode {
+    /// Every code.
+    pub const ALL: [ErrorCode; 30] = [
+        ErrorCode::BadRequest,
+        ErrorCode::Unauthorized,
+        ErrorCode::NotFound,
+        ErrorCode::NoRoute,
+        ErrorCode::MethodNotAllowed,
+        ErrorCode::Conflict,
+        ErrorCode::PayloadTooLarge,
+        ErrorCode::UnsupportedMediaType,
+        ErrorCode::InvalidDocument,
+        ErrorCode::Timeout,
+        ErrorCode::Overloaded,
+        ErrorCode::QueueFull,
+        ErrorCode::DatabaseUnavailable,
+        ErrorCode::TooManyConnections,
+        ErrorCode::ShuttingDown,
+        ErrorCode::BodyTimeout,
+        ErrorCode::StorageFull,
+        ErrorCode::Internal,
+        ErrorCode::Error,
+        ErrorCode::MalformedJson,
+        ErrorCode::MalformedMdle,
+        ErrorCode::BadBody,
+        ErrorCode::InvalidPath,
+        ErrorCode::InvalidHeader,
+        ErrorCode::InvalidQuery,
+        ErrorCode::InvalidCursor,
+        ErrorCode::InvalidExport,
+        ErrorCode::IdempotencyMismatch,
+        ErrorCode::NotRunning,
+        ErrorCode::AlreadyFinished,
+    ];
+}
+
+impl std::fmt::Display for ErrorCode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl ErrorDetail {
+    /// Its code as an [`ErrorCode`] (`None` for a code this crate does not know).
+    pub fn kind(&self) -> Option<ErrorCode> {
+        ErrorCode::parse(&self.code)
+    }
 }
 
 /// One problem of a document, as reported in `details` of a 422.
@@ -154,6 +271,80 @@ pub struct MissionRecord {
     pub started_at: Option<String>,
     /// When it ended.
     pub finished_at: Option<String>,
+}
+
+/// A heavy part of a [`MissionResult`] that `GET /v1/missions/{id}?include=`
+/// selects; the parts not named are left out, the others are always sent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResultPart {
+    /// `events`.
+    Events,
+    /// `trajectory`.
+    Trajectory,
+    /// `planner`.
+    Planner,
+    /// `promoted`.
+    Promoted,
+    /// `bank_log` (with `bank_log_next`).
+    BankLog,
+}
+
+impl ResultPart {
+    /// Every part, in the order of the result.
+    pub const ALL: [ResultPart; 5] = [
+        ResultPart::Events,
+        ResultPart::Trajectory,
+        ResultPart::Planner,
+        ResultPart::Promoted,
+        ResultPart::BankLog,
+    ];
+
+    /// The fields of a [`MissionResult`] this part is made of.
+    pub fn fields(self) -> &'static [&'static str] {
+        match self {
+            ResultPart::BankLog => &["bank_log", "bank_log_next"],
+            ResultPart::Events => &["events"],
+            ResultPart::Trajectory => &["trajectory"],
+            ResultPart::Planner => &["planner"],
+            ResultPart::Promoted => &["promoted"],
+        }
+    }
+
+    /// `include=` of these parts.
+    pub fn include(parts: &[ResultPart]) -> String {
+        let names: Vec<&str> = parts.iter().map(|p| p.as_str()).collect();
+        names.join(",")
+    }
+
+    /// The parts to leave out of a result: every part not named by
+    /// `include` (none without it); an error for an unknown part or a list
+    /// over 64 characters.
+    pub fn excluded(include: Option<&str>) -> Result<Vec<ResultPart>, String> {
+        let Some(list) = include else {
+            return Ok(Vec::new());
+        };
+        if list.len() > 64 {
+            return Err("include: at most 64 characters (each part once)".into());
+        }
+        let mut named = Vec::new();
+        for part in list.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            match ResultPart::parse(part) {
+                Some(p) => named.push(p),
+                None => {
+                    let all: Vec<&str> = ResultPart::ALL.iter().map(|p| p.as_str()).collect();
+                    return Err(format!(
+                        "include: unknown part `{part}`, expected some of {}",
+                        all.join(", ")
+                    ));
+                }
+            }
+        }
+        Ok(ResultPart::ALL
+            .into_iter()
+            .filter(|p| !named.contains(p))
+            .collect())
+    }
 }
 
 /// A mission with everything it produced (docs/mission.md).
@@ -414,11 +605,7 @@ pub fn parse_near(text: &str) -> Result<[f64; 3], String> {
 /// `sqrt(Δdx² + Δdy² + Δθ²)` with Δθ the heading difference wrapped to
 /// `[0, π]` and counted one length unit per radian.
 pub fn effect_distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    let tau = std::f64::consts::TAU;
-    let mut dth = (a[2] - b[2]).rem_euclid(tau);
-    if dth > std::f64::consts::PI {
-        dth = tau - dth;
-    }
+    let dth = crate::angle::diff(a[2], b[2]);
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + dth * dth).sqrt()
 }
 
@@ -470,5 +657,31 @@ mod near_tests {
         );
         assert_eq!(effect_distance([3.0, 4.0, 0.0], [0.0, 0.0, 0.0]), 5.0);
         assert!((effect_distance([0.0, 0.0, PI], [0.0, 0.0, -PI])).abs() < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::{ErrorCode, ResultPart};
+
+    #[test]
+    fn error_codes_and_result_parts_are_sent_by_their_names() {
+        for c in ErrorCode::ALL {
+            assert_eq!(serde_json::to_value(c).unwrap(), c.as_str());
+            assert_eq!(ErrorCode::parse(c.as_str()), Some(c));
+        }
+        for p in ResultPart::ALL {
+            assert_eq!(serde_json::to_value(p).unwrap(), p.as_str());
+            assert_eq!(ResultPart::parse(p.as_str()), Some(p));
+        }
+        assert_eq!(
+            ResultPart::excluded(Some("events, bank_log")).unwrap(),
+            [
+                ResultPart::Trajectory,
+                ResultPart::Planner,
+                ResultPart::Promoted
+            ]
+        );
+        assert!(ResultPart::excluded(Some("nope")).is_err());
     }
 }

@@ -71,6 +71,18 @@ pub struct WorldDoc {
     pub obstacles: Vec<ObstacleDoc>,
 }
 
+impl WorldDoc {
+    /// The world without obstacles, named `empty` (a mission without a world
+    /// runs in it).
+    pub fn empty() -> WorldDoc {
+        WorldDoc {
+            name: "empty".into(),
+            description: None,
+            obstacles: Vec::new(),
+        }
+    }
+}
+
 /// One obstacle of a world.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
@@ -105,6 +117,39 @@ pub enum ModelDoc {
     Named(String),
     /// `x' = f(x) + sum_i g_i(x) u_i`.
     Custom(CustomModelDoc),
+}
+
+/// A built-in kinetic state machine, by the name a [`ModelDoc::Named`] gives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelName {
+    /// The unicycle of eq. (4): state `(x, y, theta)`, inputs `(v, omega)`.
+    Unicycle,
+    /// The planar point: state `(x, y)`, inputs `(vx, vy)`.
+    Point2d,
+}
+
+impl ModelName {
+    /// Every built-in model.
+    pub const ALL: [ModelName; 2] = [ModelName::Unicycle, ModelName::Point2d];
+
+    /// Indices of `x`, `y` and (if present) `theta` in its state.
+    pub fn pose(self) -> (usize, usize, Option<usize>) {
+        match self {
+            ModelName::Unicycle => (0, 1, Some(2)),
+            ModelName::Point2d => (0, 1, None),
+        }
+    }
+}
+
+impl ModelDoc {
+    /// The built-in model it names (`None` for a custom model or an unknown name).
+    pub fn named(&self) -> Option<ModelName> {
+        match self {
+            ModelDoc::Named(n) => ModelName::parse(n),
+            ModelDoc::Custom(_) => None,
+        }
+    }
 }
 
 /// A custom control-affine model, eq. (1): `x' = f(x) + sum_i g_i(x) u_i`.
@@ -714,14 +759,19 @@ fn default_turn() -> String {
     "turn".into()
 }
 fn default_tau() -> f64 {
-    1.0
+    DEFAULT_TAU
 }
 fn default_dt() -> f64 {
-    0.01
+    DEFAULT_DT
 }
 fn default_max_time() -> f64 {
-    10_000.0
+    crate::limits::DEFAULT_MAX_TIME
 }
+
+/// τ of a mission that gives none (the price of one switch in Θ = T + τ|π|).
+pub const DEFAULT_TAU: f64 = 1.0;
+/// The integration step of a mission that gives none, s.
+pub const DEFAULT_DT: f64 = 0.01;
 
 /// A mission document (docs/mission.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -15,6 +15,10 @@
 //! canonical key without α and β: the same atoms in the same order) and the
 //! mission's group tolerances, by which the store gathers near-duplicates.
 
+mod groups;
+
+pub use groups::{nearest, place, stored_meanwhile, Found, Placement};
+
 use super::document::Mission;
 use super::language::{Atom, PartialPlan};
 use crate::angle::wrap;
@@ -30,7 +34,8 @@ use std::sync::Arc;
 pub struct Candidate {
     /// Canonical key for deduplication (atom identities, α, β rounded to 1e-9 relative).
     pub key: String,
-    /// The key without α and β ([`structure_of`]): near-duplicates share it.
+    /// The key without α and β (written with it; [`structure_of`] of the
+    /// key): near-duplicates share it.
     pub structure: String,
     /// Near-duplicate tolerances `[displacement, turn]` of the source mission.
     pub group: [f64; 2],
@@ -275,21 +280,7 @@ fn numbers_as_parameters(s: &str) -> String {
         let starts =
             c.is_ascii_digit() || (c == b'.' && b.get(i + 1).is_some_and(|d| d.is_ascii_digit()));
         if starts && (i == 0 || !ident(b[i - 1])) {
-            while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
-                i += 1;
-            }
-            if i < b.len() && (b[i] == b'e' || b[i] == b'E') {
-                let mut j = i + 1;
-                if j < b.len() && (b[j] == b'+' || b[j] == b'-') {
-                    j += 1;
-                }
-                if j < b.len() && b[j].is_ascii_digit() {
-                    i = j;
-                    while i < b.len() && b[i].is_ascii_digit() {
-                        i += 1;
-                    }
-                }
-            }
+            i = mdle_wire::notation::literal_end(b, i);
             out.push('N');
             continue;
         }
@@ -323,21 +314,6 @@ fn children(events: &[Event], i: usize, kind: NodeKind) -> impl Iterator<Item = 
         })
 }
 
-fn reason_name(r: Reason) -> &'static str {
-    match r {
-        Reason::Timer => "timer",
-        Reason::Interrupt => "interrupt",
-        Reason::Skipped => "skipped",
-        Reason::Inhibited => "inhibited",
-        Reason::Parent => "parent",
-        Reason::Stalled => "stalled",
-        Reason::Completed => "completed",
-        Reason::Goal => "goal",
-        Reason::Collision => "collision",
-        Reason::MaxTime => "max_time",
-    }
-}
-
 /// Why the node did not run to its end, from its own reason and level.
 fn unfinished(e: &Event, events: &[Event], i: usize) -> (DecisionReason, String) {
     match (e.reason, e.level) {
@@ -347,11 +323,11 @@ fn unfinished(e: &Event, events: &[Event], i: usize) -> (DecisionReason, String)
         ),
         (Reason::Interrupt, Some(1)) | (Reason::Stalled, Some(1)) => (
             DecisionReason::Level1Interrupt,
-            format!("received a level-1 interrupt ({})", reason_name(e.reason)),
+            format!("received a level-1 interrupt ({})", e.reason.as_str()),
         ),
         (Reason::Interrupt, Some(2)) | (Reason::Stalled, Some(2)) => (
             DecisionReason::Level2Interrupt,
-            format!("received a level-2 interrupt ({})", reason_name(e.reason)),
+            format!("received a level-2 interrupt ({})", e.reason.as_str()),
         ),
         (Reason::Parent, Some(2)) => {
             // Cut by its partial plan: by a level-2 interrupt or by its timer?
@@ -371,7 +347,7 @@ fn unfinished(e: &Event, events: &[Event], i: usize) -> (DecisionReason, String)
         }
         (r, _) => (
             DecisionReason::NotFinished,
-            format!("did not run to its end ({})", reason_name(r)),
+            format!("did not run to its end ({})", r.as_str()),
         ),
     }
 }
@@ -515,19 +491,50 @@ fn atom_identity(a: &Atom) -> String {
     format!("{}#{}", a.name, super::document::fnv_hex(&def.to_string()))
 }
 
-fn word_key(word: &[Exec]) -> String {
-    word.iter()
-        .map(|x| {
+/// A canonical key and its structure, written together from the typed
+/// parts of a candidate: the structure leaves out every scaled atom's
+/// `(α;β)` (the word's numbers, never written into it) and reads the numeric
+/// literals of the text around them (ξ, a goal) as parameters. Equal to
+/// [`structure_of`] of the key, which reads old keys back.
+#[derive(Default)]
+struct KeyText {
+    key: String,
+    /// The structure before its numeric literals become parameters.
+    shape: String,
+}
+
+impl KeyText {
+    /// Text of both the key and the structure (kind, model, ξ, goal, separators).
+    fn text(&mut self, s: &str) -> &mut Self {
+        self.key.push_str(s);
+        self.shape.push_str(s);
+        self
+    }
+
+    /// A cleaned word: each atom's identity, with its `(α;β)` in the key only.
+    fn word(&mut self, word: &[Exec]) -> &mut Self {
+        for (i, x) in word.iter().enumerate() {
+            let id = atom_identity(&x.atom);
             let alpha: Vec<String> = x.alpha.iter().map(|v| num(*v)).collect();
-            format!(
-                "{}({};{})",
-                atom_identity(&x.atom),
+            let sep = if i == 0 { "" } else { " " };
+            self.key.push_str(&format!(
+                "{sep}{id}({};{})",
                 alpha.join(","),
                 num(x.duration / x.atom.t)
-            )
-        })
-        .collect::<Vec<_>>()
-        .join(" ")
+            ));
+            self.shape.push_str(sep);
+            self.shape.push_str(&id);
+        }
+        self
+    }
+
+    /// The key and its structure.
+    fn finish(&mut self) -> (String, String) {
+        let key = std::mem::take(&mut self.key);
+        let structure = numbers_as_parameters(&std::mem::take(&mut self.shape));
+        debug_assert_eq!(structure, structure_of(&key), "the structure of {key}");
+        (key, structure)
+    }
 }
 
 fn effect(mission: &Mission, start: &[f64], end: &[f64]) -> Effect {
@@ -557,16 +564,18 @@ fn clean_behavior(
         .as_ref()
         .map(|x| x.to_source())
         .unwrap_or_else(|| "true".into());
-    let key = format!(
-        "behavior|{}|xi={}|{}",
-        mission.model.key,
-        normalize_src(mission, &xi),
-        word_key(&word)
-    );
+    let (key, structure) = KeyText::default()
+        .text(&format!(
+            "behavior|{}|xi={}|",
+            mission.model.key,
+            normalize_src(mission, &xi)
+        ))
+        .word(&word)
+        .finish();
     let start_state = e.start_state.clone().unwrap_or_default();
     let end_state = e.end_state.clone().unwrap_or_default();
     Some(Candidate {
-        structure: structure_of(&key),
+        structure,
         group: [mission.bank.group_displacement, mission.bank.group_turn],
         key,
         body: BankBody {
@@ -608,7 +617,7 @@ fn clean_partial_plan(
 ) -> Option<Candidate> {
     let pp = plan.get(e.path[0])?;
     let mut behaviors: Vec<BehaviorItem> = Vec::new();
-    let mut keys: Vec<String> = Vec::new();
+    let mut words = KeyText::default();
     let mut all: Vec<Exec> = Vec::new();
     let (mut level0, mut level1) = (0, 0);
     let mut kids: Vec<(usize, &Event)> = Vec::new();
@@ -644,11 +653,13 @@ fn clean_partial_plan(
             .as_ref()
             .map(|x| x.to_source())
             .unwrap_or_else(|| "true".into());
-        keys.push(format!(
-            "[xi={}|{}]",
-            normalize_src(mission, &xi),
-            word_key(&word)
-        ));
+        if !behaviors.is_empty() {
+            words.text(" ");
+        }
+        words
+            .text(&format!("[xi={}|", normalize_src(mission, &xi)))
+            .word(&word)
+            .text("]");
         all.extend(word);
         behaviors.push(BehaviorItem::Behavior(doc));
     }
@@ -667,13 +678,18 @@ fn clean_partial_plan(
         .as_ref()
         .map(|g| format!("{},{},{}", num(g.x), num(g.y), num(g.radius)))
         .unwrap_or_default();
-    let key = format!(
-        "partial_plan|{}|xi={}|goal={}|{}",
+    let mut text = KeyText::default();
+    text.text(&format!(
+        "partial_plan|{}|xi={}|goal={}|",
         mission.model.key,
         normalize_src(mission, &xi_src),
         goal_key,
-        keys.join(" ")
-    );
+    ));
+    let (key, structure) = KeyText {
+        key: text.key + &words.key,
+        shape: text.shape + &words.shape,
+    }
+    .finish();
     let doc = PartialPlanDoc {
         name: e.name.clone(),
         description: None,
@@ -686,7 +702,7 @@ fn clean_partial_plan(
     let start_state = e.start_state.clone().unwrap_or_default();
     let end_state = e.end_state.clone().unwrap_or_default();
     Some(Candidate {
-        structure: structure_of(&key),
+        structure,
         group: [mission.bank.group_displacement, mission.bank.group_turn],
         key,
         body: BankBody {

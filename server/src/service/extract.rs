@@ -8,6 +8,7 @@ use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::request::Parts;
 use axum::http::{header, HeaderMap, StatusCode};
+use mdle_wire::api::ErrorCode;
 use mdle_wire::api::FieldError;
 use serde::de::DeserializeOwned;
 
@@ -86,7 +87,7 @@ pub async fn read_body<S: Send + Sync>(req: Request, state: &S) -> Result<Bytes,
             // tower-http's request-body timeout (see `router`).
             ApiError::BodyTimeout
         } else {
-            ApiError::bad_request("bad_body", text)
+            ApiError::bad_request(ErrorCode::BadBody, text)
         }
     })
 }
@@ -116,19 +117,19 @@ pub fn check_json_content_type(headers: &HeaderMap) -> Result<(), ApiError> {
 /// Every body of the API is an object: serde would read a struct from an
 /// array too (`["m", ...]` by field order), so anything else is a 422 first.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
-    match bytes.iter().find(|b| !b.is_ascii_whitespace()) {
-        Some(b'{') | None => {}
-        Some(_) if serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok() => {
-            return Err(ApiError::invalid("", "the body must be a JSON object"));
-        }
-        Some(_) => {}
+    let text = bytes.trim_ascii_start();
+    if !text.is_empty()
+        && !text.starts_with(b"{")
+        && serde_json::from_slice::<serde::de::IgnoredAny>(bytes).is_ok()
+    {
+        return Err(ApiError::invalid("", "the body must be a JSON object"));
     }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value = serde_path_to_error::deserialize(&mut de);
     if value.is_ok() {
         if let Err(e) = de.end() {
             return Err(ApiError::bad_request(
-                "malformed_json",
+                ErrorCode::MalformedJson,
                 format!("malformed JSON: {e}"),
             ));
         }
@@ -141,7 +142,7 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
             match inner.classify() {
                 serde_json::error::Category::Data => Err(field_error(&path, &inner.to_string())),
                 _ => Err(ApiError::bad_request(
-                    "malformed_json",
+                    ErrorCode::MalformedJson,
                     format!("malformed JSON: {inner}"),
                 )),
             }
@@ -219,7 +220,9 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for AppQuery<T> {
         axum::extract::Query::<T>::from_request_parts(parts, state)
             .await
             .map(|q| AppQuery(q.0))
-            .map_err(|e: QueryRejection| ApiError::bad_request("invalid_query", e.body_text()))
+            .map_err(|e: QueryRejection| {
+                ApiError::bad_request(ErrorCode::InvalidQuery, e.body_text())
+            })
     }
 }
 
@@ -234,7 +237,9 @@ impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for AppPath
         axum::extract::Path::<T>::from_request_parts(parts, state)
             .await
             .map(|p| AppPath(p.0))
-            .map_err(|e: PathRejection| ApiError::bad_request("invalid_path", e.body_text()))
+            .map_err(|e: PathRejection| {
+                ApiError::bad_request(ErrorCode::InvalidPath, e.body_text())
+            })
     }
 }
 

@@ -13,6 +13,7 @@ mod live;
 mod pages;
 mod timeline;
 
+use crate::service::auth;
 use crate::service::error::ApiError;
 use crate::service::AppState;
 use axum::extract::DefaultBodyLimit;
@@ -261,16 +262,11 @@ pub(crate) fn check_write(
         }
     }
     if let Some(expected) = &state.config.token {
+        // The form's field, else the header the API reads (one check, `auth`).
         let given = token
             .filter(|t| !t.is_empty())
-            .or_else(|| text(header::AUTHORIZATION).and_then(|v| v.strip_prefix("Bearer ")));
-        let ok = given.is_some_and(|g| {
-            g.len() == expected.len()
-                && g.bytes()
-                    .zip(expected.bytes())
-                    .fold(0u8, |acc, (x, y)| acc | (x ^ y))
-                    == 0
-        });
+            .or_else(|| auth::bearer_of(headers));
+        let ok = auth::accepts(expected, given);
         if !ok {
             return Err(PageError::new(
                 StatusCode::UNAUTHORIZED,
@@ -310,6 +306,22 @@ pub(crate) fn num(v: f64) -> String {
     }
 }
 
+/// A line of printed notation for people: every number longer than six
+/// significant digits rounded, its exact literal on hover (`title`); the
+/// JSON beside it and the API keep the exact values.
+pub(crate) fn for_people(line: &str) -> Markup {
+    html! {
+        @for piece in mdle_wire::notation::for_people(line) {
+            @match piece {
+                mdle_wire::notation::Piece::Text(t) => (t),
+                mdle_wire::notation::Piece::Number { shown, exact } => {
+                    span.exact title=(exact) { (shown) }
+                }
+            }
+        }
+    }
+}
+
 /// A state vector for a person.
 pub(crate) fn vector(v: &[f64]) -> String {
     let parts: Vec<String> = v.iter().map(|x| num(*x)).collect();
@@ -324,55 +336,4 @@ pub(crate) fn inline_svg(svg: &str) -> Markup {
         .and_then(|rest| rest.split_once("?>").map(|(_, r)| r))
         .unwrap_or(svg);
     PreEscaped(svg.to_string())
-}
-
-/// Marks a pose on a picture drawn by `svg::render*` (in its plot, through the
-/// world-to-pixel map the plot carries): a ring, a heading line and a label.
-/// Pictures without a plane plot are returned unchanged.
-pub(crate) fn mark_pose(
-    svg: &str,
-    pose: (f64, f64, Option<f64>),
-    label: &str,
-    color: &str,
-) -> String {
-    let Some(start) = svg.find(r#"class="plot""#) else {
-        return svg.to_string();
-    };
-    let Some(map) = svg[start..]
-        .split("data-map=\"")
-        .nth(1)
-        .and_then(|r| r.split('"').next())
-    else {
-        return svg.to_string();
-    };
-    let m: Vec<f64> = map.split(' ').filter_map(|v| v.parse().ok()).collect();
-    let Some(end) = svg[start..].find("</svg>").map(|i| start + i) else {
-        return svg.to_string();
-    };
-    if m.len() != 6 || !(pose.0.is_finite() && pose.1.is_finite()) {
-        return svg.to_string();
-    }
-    let x = m[1] + (pose.0 - m[0]) * m[2];
-    let y = m[4] + (pose.1 - m[3]) * m[5];
-    let mut mark = format!(
-        r#"<g class="marked"><circle cx="{x:.1}" cy="{y:.1}" r="9" fill="none" stroke="{color}" stroke-width="2.5"/>"#
-    );
-    if let Some(th) = pose.2.filter(|t| t.is_finite()) {
-        mark.push_str(&format!(
-            r#"<line x1="{x:.1}" y1="{y:.1}" x2="{:.1}" y2="{:.1}" stroke="{color}" stroke-width="2.5"/>"#,
-            x + 20.0 * th.cos(),
-            y - 20.0 * th.sin()
-        ));
-    }
-    let label = label.replace('&', "&amp;").replace('<', "&lt;");
-    mark.push_str(&format!(
-        r#"<text x="{:.1}" y="{:.1}" fill="{color}" font-weight="600" text-anchor="end">{label}</text></g>"#,
-        x - 12.0,
-        y - 12.0
-    ));
-    let mut out = String::with_capacity(svg.len() + mark.len());
-    out.push_str(&svg[..end]);
-    out.push_str(&mark);
-    out.push_str(&svg[end..]);
-    out
 }

@@ -1,44 +1,30 @@
 //! The page handlers.
 
 use super::{
-    check_write, inline_svg, layout, num, page, parse_id, timeline, token_field, vector, PageError,
-    PageResult, Section,
+    check_write, for_people, inline_svg, layout, num, page, parse_id, timeline, token_field,
+    vector, PageError, PageResult, Section,
 };
 use crate::engine::svg;
+use crate::service::app;
 use crate::service::error::ApiError;
 use crate::service::extract::parse_json;
-use crate::service::routes;
 use crate::service::AppState;
 use axum::extract::{Form, Path, Query, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Redirect, Response};
 use maud::{html, Markup};
 use mdle_wire::api::{BankEntry, BankQuery, BankSort, FieldError, MissionStatus};
-use mdle_wire::doc::{EntryKind, Execution, MissionDoc, ModelDoc};
+use mdle_wire::doc::{EntryKind, Execution, MissionDoc, ModelDoc, ModelName};
 use mdle_wire::notation;
 use serde::Deserialize;
 
 const PAGE_SIZE: u32 = 20;
-
-fn kind_name(k: EntryKind) -> &'static str {
-    match k {
-        EntryKind::Behavior => "behavior",
-        EntryKind::PartialPlan => "partial_plan",
-    }
-}
 
 fn model_name(m: &ModelDoc) -> String {
     match m {
         ModelDoc::Named(n) => n.clone(),
         ModelDoc::Custom(c) => format!("custom ({})", c.state.join(", ")),
     }
-}
-
-fn json_name<T: serde::Serialize>(v: &T) -> String {
-    serde_json::to_value(v)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_default()
 }
 
 fn status_badge(s: MissionStatus) -> Markup {
@@ -170,15 +156,11 @@ pub async fn bank(State(s): State<AppState>, Query(q): Query<BankPageQuery>) -> 
     let limit = query.limit.unwrap_or(PAGE_SIZE);
     let result = match query.near.as_deref().map(mdle_wire::api::parse_near) {
         // Nearest effects first, one page (the store's `near=` query).
-        Some(Ok(at)) => {
-            let bytes = s
-                .store
-                .bank_near_json(&query, at, None, limit)
-                .await
-                .map_err(ApiError::from)?;
-            serde_json::from_slice::<mdle_wire::api::Page<mdle_wire::api::BankEntry>>(&bytes)
-                .map_err(|e| ApiError::Internal(format!("near page: {e}")))?
-        }
+        Some(Ok(at)) => s
+            .store
+            .bank_near(&query, at, None, limit)
+            .await
+            .map_err(ApiError::from)?,
         _ => s.store.bank(&query, limit).await.map_err(ApiError::from)?,
     };
     let total = s.store.count_bank().await.map_err(ApiError::from)?;
@@ -267,7 +249,7 @@ fn bank_row(e: &BankEntry) -> Markup {
                 img.thumb src=(format!("/bank/{}/thumbnail.svg", e.id)) alt=(format!("trajectory of entry {}", e.id)) loading="lazy" width="96" height="72";
             } }
             td data-label="Entry" { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } }
-            td data-label="Kind" { (kind_name(e.kind)) }
+            td data-label="Kind" { (e.kind.as_str()) }
             td data-label="Model" { (e.model) }
             td.num data-label="Θ" data-theta=(e.performance.theta) { (num(e.performance.theta)) }
             td.num data-label="Duration (s)" { (num(e.performance.duration)) }
@@ -282,7 +264,7 @@ fn bank_row(e: &BankEntry) -> Markup {
 /// `GET /bank/{id}/thumbnail.svg`: the small picture of the bank list.
 pub async fn thumbnail(State(s): State<AppState>, Path(raw): Path<String>) -> PageResult {
     let id = parse_id(&raw)?;
-    let svg = routes::bank_picture(&s, id, true).await?;
+    let svg = app::bank_picture(&s, id, true, Vec::new()).await?;
     Ok((
         [
             (axum::http::header::CONTENT_TYPE, "image/svg+xml"),
@@ -308,7 +290,6 @@ pub async fn entry(
 ) -> PageResult {
     let id = parse_id(&raw)?;
     let e = s.store.bank_entry(id).await?;
-    let picture = routes::bank_picture(&s, id, false).await?;
     let log: Vec<_> = s
         .store
         .bank_log(e.source_mission)
@@ -324,21 +305,23 @@ pub async fn entry(
     };
     let running_replay = replay.as_ref().is_some_and(|r| !r.status.is_final());
     // The replay's end pose on the picture (unicycle and point2d poses).
-    let picture = match (&replay, pose_indices_of(&e.model)) {
+    let marks = match (&replay, pose_indices_of(&e.model)) {
         (Some(r), Some((ix, iy, it))) if r.status.is_final() => {
             let f = &r.final_state;
             match (f.get(ix), f.get(iy)) {
-                (Some(x), Some(y)) => super::mark_pose(
-                    &picture,
-                    (*x, *y, it.and_then(|i| f.get(i).copied())),
-                    "replay end",
-                    "#e76f00",
-                ),
-                _ => picture,
+                (Some(x), Some(y)) => vec![svg::Mark {
+                    x: *x,
+                    y: *y,
+                    heading: it.and_then(|i| f.get(i).copied()),
+                    label: "replay end".into(),
+                    color: "#e76f00".into(),
+                }],
+                _ => Vec::new(),
             }
         }
-        _ => picture,
+        _ => Vec::new(),
     };
+    let picture = app::bank_picture(&s, id, false, marks).await?;
     let title = format!("Bank entry {}: {}", e.id, e.name);
     let body = html! {
         @if let (true, Some(m)) = (running_replay, q.replay) {
@@ -349,7 +332,7 @@ pub async fn entry(
         div.two {
             section aria-labelledby="notation-h" {
                 h2 #notation-h { "Program (paper notation)" }
-                pre.notation #notation { @for line in notation::bank_body_lines(&e.body) { (line) "\n" } }
+                pre.notation #notation { @for line in notation::bank_body_lines(&e.body) { (for_people(&line)) "\n" } }
             }
             section aria-labelledby="json-h" {
                 h2 #json-h { "JSON" }
@@ -370,7 +353,7 @@ pub async fn entry(
             section aria-labelledby="facts-h" {
                 h2 #facts-h { "Effect and measures" }
                 dl.facts {
-                    dt { "Kind" } dd { (kind_name(e.kind)) }
+                    dt { "Kind" } dd { (e.kind.as_str()) }
                     dt { "Model" } dd { (e.model) }
                     dt { "Θ" } dd { (num(e.performance.theta)) }
                     dt { "Duration T" } dd { (num(e.performance.duration)) " s" }
@@ -423,7 +406,7 @@ pub async fn entry(
                 div.scroll { table #bank-log {
                     thead { tr { th scope="col" { "Decision" } th scope="col" { "Kind" } th scope="col" { "Name" } th scope="col" { "Path" } th scope="col" { "Message" } th scope="col" { "At" } } }
                     tbody { @for r in &log { tr {
-                        td { (json_name(&r.reason)) } td { (kind_name(r.kind)) } td { (r.name) }
+                        td { (r.reason.as_str()) } td { (r.kind.as_str()) } td { (r.name) }
                         td { (format!("{:?}", r.path)) } td { (r.message) } td { (r.created_at) }
                     } } }
                 } }
@@ -449,8 +432,8 @@ pub async fn replay(
 ) -> PageResult {
     check_write(&s, &headers, f.token.as_deref())?;
     let id = parse_id(&raw)?;
-    let doc = routes::replay_doc(&s, id, None).await?;
-    let mission = routes::queue(&s, doc, None).await?;
+    let doc = app::replay_doc(&s, id, None).await?;
+    let mission = app::queue(&s, doc, None).await?;
     Ok(Redirect::to(&format!("/bank/{id}?replay={mission}")).into_response())
 }
 
@@ -505,7 +488,7 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
                     tr data-mission=(m.id) data-live=[live.then_some(m.id)] {
                         td data-label="Mission" { a href=(format!("/missions/{}", m.id)) { "#" (m.id) " " (m.name) } }
                         td data-label="Status" { (status_badge(m.status)) }
-                        td data-label="Outcome" data-field="outcome" { (m.outcome.map(|o| json_name(&o)).unwrap_or_default()) }
+                        td data-label="Outcome" data-field="outcome" { (m.outcome.map(|o| o.as_str()).unwrap_or_default()) }
                         td data-label="Progress" {
                             @if live {
                                 progress data-field="progress" aria-label=(format!("progress of mission {}", m.id)) {}
@@ -540,7 +523,7 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
 pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> PageResult {
     let id = parse_id(&raw)?;
     let r = s.store.mission_result(id).await?;
-    let picture = routes::mission_picture(&s, id).await?;
+    let picture = app::mission_picture(&s, id).await?;
     let live = !r.status.is_final();
     let horizon = r.document.max_time;
     let tl = timeline::render(&r.events, if live { horizon } else { r.final_time });
@@ -561,7 +544,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
         div.card #live data-live=[live.then_some(r.id)] data-reload[live] {
             dl.facts {
                 dt { "Status" } dd { (status_badge(r.status)) }
-                dt { "Outcome" } dd data-field="outcome" { (r.outcome.map(|o| json_name(&o)).unwrap_or_default()) }
+                dt { "Outcome" } dd data-field="outcome" { (r.outcome.map(|o| o.as_str()).unwrap_or_default()) }
                 @if let Some(m) = &r.message { dt { "Message" } dd { (m) } }
                 dt { "Mission time" } dd {
                     progress data-field="progress" max=(horizon) value=(if live { 0.0 } else { r.final_time.min(horizon) }) aria-label="mission time against its horizon" {}
@@ -603,7 +586,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 @if plan.is_empty() {
                     p.muted { "No written plan (a planner generates the partial plans)." }
                 } @else {
-                    pre.notation #plan { @for line in &plan { (line) "\n" } }
+                    pre.notation #plan { @for line in &plan { (for_people(line)) "\n" } }
                 }
                 @if !r.promoted.is_empty() {
                     h2 { "Promoted into the bank" }
@@ -620,9 +603,9 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 div.scroll { table #events {
                     thead { tr { th scope="col" { "Node" } th scope="col" { "Name" } th scope="col" { "Path" } th.num scope="col" { "Start" } th.num scope="col" { "End" } th scope="col" { "Reason" } th scope="col" { "Level" } } }
                     tbody { @for e in r.events.iter().take(2000) { tr {
-                        td { (json_name(&e.kind)) } td { (e.name) } td { (format!("{:?}", e.path)) }
+                        td { (e.kind.as_str()) } td { (e.name) } td { (format!("{:?}", e.path)) }
                         td.num { (num(e.start)) } td.num { (num(e.end)) }
-                        td { (timeline::reason_name(e.reason)) } td { (e.level.map(|l| l.to_string()).unwrap_or_default()) }
+                        td { (e.reason.as_str()) } td { (e.level.map(|l| l.to_string()).unwrap_or_default()) }
                     } } }
                 } }
             }
@@ -635,7 +618,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 div.scroll { table #decisions {
                     thead { tr { th scope="col" { "Decision" } th scope="col" { "Kind" } th scope="col" { "Name" } th scope="col" { "Path" } th scope="col" { "Entry" } th scope="col" { "Message" } } }
                     tbody { @for d in &r.bank_log { tr {
-                        td { (json_name(&d.reason)) } td { (kind_name(d.kind)) } td { (d.name) } td { (format!("{:?}", d.path)) }
+                        td { (d.reason.as_str()) } td { (d.kind.as_str()) } td { (d.name) } td { (format!("{:?}", d.path)) }
                         td { @if let Some(e) = d.entry_id { a href=(format!("/bank/{e}")) { "#" (e) } } }
                         td { (d.message) }
                     } } }
@@ -655,21 +638,17 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
 
 /// The pose's indices in the state of a built-in model (x, y, θ).
 fn pose_indices_of(model: &str) -> Option<(usize, usize, Option<usize>)> {
-    match model {
-        "unicycle" => Some((0, 1, Some(2))),
-        "point2d" => Some((0, 1, None)),
-        _ => None,
-    }
+    ModelName::parse(model).map(ModelName::pose)
 }
 
 /// Where the pose sits in the state of the built-in models (`"x y θ"`), for the
 /// live drawing of a running mission; none for custom models.
-fn pose_indices(doc: &MissionDoc) -> Option<&'static str> {
-    match &doc.robot.model {
-        ModelDoc::Named(n) if n == "unicycle" => Some("0 1 2"),
-        ModelDoc::Named(n) if n == "point2d" => Some("0 1"),
-        _ => None,
-    }
+fn pose_indices(doc: &MissionDoc) -> Option<String> {
+    let (x, y, theta) = doc.robot.model.named()?.pose();
+    Some(match theta {
+        Some(t) => format!("{x} {y} {t}"),
+        None => format!("{x} {y}"),
+    })
 }
 
 /// `POST /missions/{id}/cancel` (form).
@@ -681,7 +660,7 @@ pub async fn cancel(
 ) -> PageResult {
     check_write(&s, &headers, f.token.as_deref())?;
     let id = parse_id(&raw)?;
-    match routes::cancel(&s, id).await {
+    match app::cancel(&s, id).await {
         Ok(_) | Err(ApiError::Conflict { .. }) => {
             Ok(Redirect::to(&format!("/missions/{id}")).into_response())
         }
@@ -794,7 +773,7 @@ pub async fn alphabet(State(s): State<AppState>, Path(raw): Path<String>) -> Pag
             @if let Some([lo, hi]) = a.document.alpha_range { dt { "α range" } dd { "[" (num(lo)) ", " (num(hi)) "]" } }
         }
         h2 { "Atoms σ = (U, ξ, T)" }
-        pre.notation #notation { @for atom in &a.document.atoms { (notation::atom(atom)) "\n" } }
+        pre.notation #notation { @for atom in &a.document.atoms { (for_people(&notation::atom(atom))) "\n" } }
         div.scroll { table {
             thead { tr { th scope="col" { "Atom" } th scope="col" { "U" } th scope="col" { "ξ" } th.num scope="col" { "T" } th scope="col" { "Description" } } }
             tbody { @for atom in &a.document.atoms { tr {
@@ -888,7 +867,7 @@ pub async fn submit(
         ));
     }
     let result = match parse_json::<MissionDoc>(f.document.as_bytes()) {
-        Ok(doc) => routes::queue(&s, doc, Some(f.document.len())).await,
+        Ok(doc) => app::queue(&s, doc, Some(f.document.len())).await,
         Err(e) => Err(e),
     };
     match result {
