@@ -716,22 +716,17 @@ pub struct PnmrDoc {
 }
 
 /// The rule a PNMR free step picks its control point by.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Guide {
     /// The shortest path through the known map (hit points inflated by the
     /// robot's clearance, unknown space taken as free), cut to what the rays
     /// certify free.
+    #[default]
     Map,
     /// The paper's rule (§6.5.1): the resultant of the Coulomb-like field
     /// meets the obstacle-free disk's circumference.
     Potential,
-}
-
-impl Default for Guide {
-    fn default() -> Self {
-        Guide::Map
-    }
 }
 
 impl Guide {

@@ -157,23 +157,6 @@ impl Planner<'_> {
         // the free step's is: nearer, the hits are denser.
         let end = self.exec(sim, &steps, PlanMode::Free, info);
         let (x1, y1, _) = sim.pose();
-        if std::env::var("PNMR_DEBUG").is_ok() {
-            let s2 = Scan::read(sim, &self.ring);
-            let d = (target - x).norm();
-            let u = (target - x) / d;
-            let bad: Vec<_> = s2
-                .hits()
-                .map(|(_, p)| p)
-                .filter(|p| !corridor_clear(x, u, d, &[*p], self.prm.clearance()))
-                .collect();
-            let known = self.known.as_ref().unwrap();
-            let kb: Vec<_> = known
-                .points_near(x, target, 1.0)
-                .into_iter()
-                .filter(|p| !corridor_clear(x, u, d, &[*p], self.prm.clearance()))
-                .collect();
-            eprintln!("map step {x:?} -> {target:?} moved {:.2}: scan points in corridor {bad:?}; known in corridor {kb:?}", (x1 - x.x).hypot(y1 - x.y));
-        }
         match end {
             Some(e) if !e.mission_over => {
                 // A step that did not move (ξ_nc cut it where it began) twice

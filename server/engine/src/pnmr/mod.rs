@@ -390,11 +390,6 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         pl.follow_memory(sim, &memory);
     }
     pl.reactive(sim);
-    if std::env::var("PNMR_DEBUG").is_ok() {
-        if let Some(k) = &pl.known {
-            eprintln!("known map: {:?}, plans {}", k.report(), pl.plans.len());
-        }
-    }
     pl.report(sim, memory)
 }
 
@@ -458,29 +453,7 @@ impl Planner<'_> {
                 return Some(e);
             }
             // The sweep found a point in the corridor: the robot faces it.
-            let sc = self.scan(sim);
-            if std::env::var("PNMR_DEBUG").is_ok() {
-                let u = Point::new(h.cos(), h.sin());
-                let bad: Vec<_> = sc
-                    .hits()
-                    .map(|(k, p)| (k, p))
-                    .filter(|(_, p)| {
-                        !guide::corridor_clear(
-                            Point::new(pose.0, pose.1),
-                            u,
-                            length,
-                            &[*p],
-                            self.prm.clearance(),
-                        )
-                    })
-                    .collect();
-                eprintln!(
-                    "  sweep cut at {:?} (from {:?} h {h:.3} len {length:.2}): {bad:?} d {:?}",
-                    sim.pose(),
-                    pose,
-                    sc.d
-                );
-            }
+            self.scan(sim);
             length = length.min(self.corridor_free(sim, h, length));
             if length < MIN_MOVE || tries >= max_tries {
                 return Some(e);
