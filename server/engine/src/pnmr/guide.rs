@@ -1,8 +1,8 @@
 //! The map-guided step (`"guide": "map"`, the default): the control point
 //! lies on the shortest path through what the robot has seen
 //! ([`super::map::KnownMap`]), as far along it as the known points leave a
-//! straight move clear and the rays can certify (their reach less the
-//! clearance). The move runs as the free step's partial plan does: its sweep
+//! straight move clear and the rays can certify ([`REACH`] of their range).
+//! The move runs as the free step's partial plan does: its sweep
 //! and the ξ^p of its corridor, every move guarded by ξ_nc, so the executed
 //! path stays collision-free (Prop. 6.4.2). Where the known map has no path,
 //! or no straight move along it fits, the paper's step (the potential field,
