@@ -10,6 +10,11 @@ use crate::angle::wrap;
 use crate::ksm::Ksm;
 use mdle_wire::planner::{CandidateInfo, PartialPlanInfo, PlanMode};
 
+/// A candidate partial plan of a free step: its kind, its word (empty for a
+/// bank entry), its score (planned Θ plus the miss of the control point)
+/// and the pool entry it comes from.
+type Candidate = (String, Vec<Step>, f64, Option<usize>);
+
 impl Planner<'_> {
     /// One partial plan in the obstacle-free disk (§6.5.1, steps 1-5 of §6.5).
     pub(super) fn free_step(&mut self, sim: &mut Ksm, scan: &Scan, disk: Disk) -> bool {
@@ -17,38 +22,89 @@ impl Planner<'_> {
         let pose = scan.pose;
         let field = Field::at(scan, self.goal, self.charges());
         let (v, w) = self.speeds(&field);
-        let to_goal = self.goal - x;
-        let (cp, dir) = if to_goal.norm() <= disk.r {
-            (self.goal, to_goal.y.atan2(to_goal.x))
-        } else {
-            let mut dir = field.direction();
-            // A heading kept from the last scan would keep the rays' blind
-            // wedges where they were: offset the control point by a quarter of
-            // the ray spacing (alternating sides) so the turn sweeps them.
-            let kept = self
-                .last_heading
-                .is_some_and(|h| wrap(pose.2 - h).abs() < 0.05);
-            if kept && wrap(dir - pose.2).abs() < 0.05 {
-                self.sweep_sign = -self.sweep_sign;
-                dir += self.sweep_sign * 0.25 * scan.spacing();
-            }
-            (control_point(&disk, dir), dir)
-        };
-        // Candidates from the alphabet, and the bank; least Θ plus the distance
-        // still to cover to the control point at speed v.
-        let mut cands: Vec<(String, Vec<Step>, f64, Option<usize>)> = Vec::new();
+        let (cp, dir) = self.free_control_point(scan, &disk, &field);
         let tm = turn_move(pose, (cp.x, cp.y), v, w);
         if tm.is_empty() {
             self.gave_up =
                 Some("no partial plan: the control point is where the robot stands".into());
             return false;
         }
-        cands.push((
+        let mut cands = self.free_candidates(pose, &disk, cp, tm, (v, w));
+        let candidates: Vec<CandidateInfo> = cands
+            .iter()
+            .map(|c| CandidateInfo {
+                kind: c.0.clone(),
+                theta: c.2,
+            })
+            .collect();
+        let (kind, steps, score, pool_i, bank_doc) = self.least_theta(sim, &mut cands);
+        let info = PartialPlanInfo {
+            disk: Some(disk.to_array()),
+            control_point: Some([cp.x, cp.y]),
+            direction: Some(dir),
+            speed: Some(v),
+            turn_rate: Some(w),
+            f_a: Some([field.fa.x, field.fa.y]),
+            f_r: Some([field.fr.x, field.fr.y]),
+            candidates,
+            chosen: Some(kind),
+            planned_theta: Some(score),
+            ..Default::default()
+        };
+        self.disks.push(disk);
+        self.centres.push([x.x, x.y]);
+        if let (Some(i), Some(doc)) = (pool_i, bank_doc) {
+            let id = self.pool[i].id;
+            self.bank_used.push(id);
+            return self
+                .exec_doc(sim, doc, PlanMode::Bank, info, Some(id))
+                .is_some();
+        }
+        if steps.len() < 2 || steps[0].atom != alphabet::TURN {
+            return self.exec(sim, &steps, PlanMode::Free, info).is_some();
+        }
+        self.turn_then_move(sim, &steps, info, (x, &disk), (cp, dir, v))
+    }
+
+    /// The control point and its direction (§6.5.1): the goal when it lies in
+    /// the disk, else where the field's resultant meets the disk's rim. A
+    /// heading kept from the last scan would keep the rays' blind wedges where
+    /// they were: the direction is then offset by a quarter of the ray
+    /// spacing (alternating sides) so the turn sweeps them.
+    fn free_control_point(&mut self, scan: &Scan, disk: &Disk, field: &Field) -> (Point, f64) {
+        let to_goal = self.goal - scan.at();
+        if to_goal.norm() <= disk.r {
+            return (self.goal, to_goal.y.atan2(to_goal.x));
+        }
+        let pose = scan.pose;
+        let mut dir = field.direction();
+        let kept = self
+            .last_heading
+            .is_some_and(|h| wrap(pose.2 - h).abs() < 0.05);
+        if kept && wrap(dir - pose.2).abs() < 0.05 {
+            self.sweep_sign = -self.sweep_sign;
+            dir += self.sweep_sign * 0.25 * scan.spacing();
+        }
+        (control_point(disk, dir), dir)
+    }
+
+    /// The candidates from the alphabet (turn-move `tm`, move alone,
+    /// turn-move-turn) and from the bank, each scored by its planned Θ plus
+    /// the distance still to cover to the control point at speed v.
+    fn free_candidates(
+        &mut self,
+        pose: (f64, f64, f64),
+        disk: &Disk,
+        cp: Point,
+        tm: Vec<Step>,
+        (v, w): (f64, f64),
+    ) -> Vec<Candidate> {
+        let mut cands: Vec<Candidate> = vec![(
             "turn_move".into(),
             tm.clone(),
             theta(&tm, self.prm.tau),
             None,
-        ));
+        )];
         // Move alone keeps the heading, hence the rays' directions: a thin wall
         // inside the wedge between two rays stays unseen along a straight run,
         // so it is admissible only when the rays have turned since the last scan.
@@ -83,35 +139,59 @@ impl Planner<'_> {
             ));
         }
         if self.prm.use_bank {
-            for (i, e) in self.pool.iter().enumerate() {
-                if self.unusable.contains(&i) {
-                    continue;
-                }
-                let (dx, dy) = (e.effect.dx, e.effect.dy);
-                let reach = dx.hypot(dy);
-                if !(reach > 1e-6 && reach <= disk.r && e.performance.theta.is_finite()) {
-                    continue;
-                }
-                let (s, c) = pose.2.sin_cos();
-                let endp = x + Point::new(c * dx - s * dy, s * dx + c * dy);
-                let miss = (endp - cp).norm();
-                if miss > BANK_FIT * disk.r {
-                    continue;
-                }
-                let score = e.performance.theta + miss / v;
-                cands.push((format!("bank:{}", e.id), Vec::new(), score, Some(i)));
-            }
+            cands.extend(self.bank_candidates(pose, disk, cp, v));
         }
-        let candidates: Vec<CandidateInfo> = cands
-            .iter()
-            .map(|c| CandidateInfo {
-                kind: c.0.clone(),
-                theta: c.2,
-            })
-            .collect();
-        // The least Θ; a bank entry that does not compile here is set aside.
-        let mut bank_doc = None;
-        let (kind, steps, score, pool_i) = loop {
+        cands
+    }
+
+    /// Bank entries whose effect, applied at `pose`, ends within
+    /// [`BANK_FIT`] of the disk's radius from the control point.
+    fn bank_candidates(
+        &self,
+        pose: (f64, f64, f64),
+        disk: &Disk,
+        cp: Point,
+        v: f64,
+    ) -> Vec<Candidate> {
+        let x = Point::new(pose.0, pose.1);
+        let mut out = Vec::new();
+        for (i, e) in self.pool.iter().enumerate() {
+            if self.unusable.contains(&i) {
+                continue;
+            }
+            let (dx, dy) = (e.effect.dx, e.effect.dy);
+            let reach = dx.hypot(dy);
+            if !(reach > 1e-6 && reach <= disk.r && e.performance.theta.is_finite()) {
+                continue;
+            }
+            let (s, c) = pose.2.sin_cos();
+            let endp = x + Point::new(c * dx - s * dy, s * dx + c * dy);
+            let miss = (endp - cp).norm();
+            if miss > BANK_FIT * disk.r {
+                continue;
+            }
+            let score = e.performance.theta + miss / v;
+            out.push((format!("bank:{}", e.id), Vec::new(), score, Some(i)));
+        }
+        out
+    }
+
+    /// The candidate of least score; a bank entry that does not compile here
+    /// is set aside (and the next best taken). Returns its kind, word, score,
+    /// pool index and, for a bank entry, its partial plan.
+    #[allow(clippy::type_complexity)]
+    fn least_theta(
+        &mut self,
+        sim: &Ksm,
+        cands: &mut Vec<Candidate>,
+    ) -> (
+        String,
+        Vec<Step>,
+        f64,
+        Option<usize>,
+        Option<PartialPlanDoc>,
+    ) {
+        loop {
             let best = cands
                 .iter()
                 .enumerate()
@@ -120,45 +200,25 @@ impl Planner<'_> {
                 .unwrap_or(0);
             let c = cands.swap_remove(best);
             match c.3 {
-                None => break c,
+                None => return (c.0, c.1, c.2, None, None),
                 Some(i) => match self.bank_doc(sim, i) {
-                    Some(d) => {
-                        bank_doc = Some(d);
-                        break c;
-                    }
-                    None => {
-                        self.unusable.push(i);
-                    }
+                    Some(d) => return (c.0, c.1, c.2, Some(i), Some(d)),
+                    None => self.unusable.push(i),
                 },
             }
-        };
-        let info = PartialPlanInfo {
-            disk: Some(disk.to_array()),
-            control_point: Some([cp.x, cp.y]),
-            direction: Some(dir),
-            speed: Some(v),
-            turn_rate: Some(w),
-            f_a: Some([field.fa.x, field.fa.y]),
-            f_r: Some([field.fr.x, field.fr.y]),
-            candidates,
-            chosen: Some(kind),
-            planned_theta: Some(score),
-            ..Default::default()
-        };
-        self.disks.push(disk);
-        self.centres.push([x.x, x.y]);
-        if let (Some(i), Some(doc)) = (pool_i, bank_doc) {
-            let id = self.pool[i].id;
-            self.bank_used.push(id);
-            return self
-                .exec_doc(sim, doc, PlanMode::Bank, info, Some(id))
-                .is_some();
         }
-        if steps.len() < 2 || steps[0].atom != alphabet::TURN {
-            return self.exec(sim, &steps, PlanMode::Free, info).is_some();
-        }
-        // Turn first and read the rays again: the new heading sweeps the rays
-        // over the old blind wedges; the move is cut to the disk seen from both.
+    }
+
+    /// Turn first and read the rays again: the new heading sweeps the rays
+    /// over the old blind wedges; the move is cut to the disk seen from both.
+    fn turn_then_move(
+        &mut self,
+        sim: &mut Ksm,
+        steps: &[Step],
+        info: PartialPlanInfo,
+        (x, disk): (Point, &Disk),
+        (cp, dir, v): (Point, f64, f64),
+    ) -> bool {
         let Some(e) = self.exec(sim, &steps[..1], PlanMode::Free, info) else {
             return false;
         };
