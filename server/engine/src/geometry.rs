@@ -976,12 +976,22 @@ fn build_grid(
     cell_size: Option<f64>,
     solid_prims: &[(usize, usize)],
 ) -> Grid {
-    let n = world.prims.len() as f64;
+    let (mut g, pad) = empty_grid(world.prims.len(), lo, hi, cell_size);
+    grid_items(&mut g, world, pad);
+    grid_solids(&mut g, world, pad, solid_prims);
+    grid_candidates(&mut g, world, pad);
+    g
+}
+
+/// The grid's geometry over [lo, hi] for `n` primitives, with no items yet,
+/// and the padding its cells are widened by. Default: about two cells per
+/// primitive. Whatever the size asked, at most 2048 cells a side and about
+/// 64 cells per primitive (+ 4096).
+fn empty_grid(n: usize, lo: Point, hi: Point, cell_size: Option<f64>) -> (Grid, f64) {
+    let n = n as f64;
     let ext = hi - lo;
     let big = ext.x.max(ext.y);
     let scale = 1.0 + lo.abs().max().max(hi.abs().max());
-    // Default: about two cells per primitive. Whatever the size asked, at
-    // most 2048 cells a side and about 64 cells per primitive (+ 4096).
     let cs = cell_size.unwrap_or_else(|| {
         let w = ext.x.max(big * 1e-3);
         let h = ext.y.max(big * 1e-3);
@@ -999,8 +1009,7 @@ fn build_grid(
     let nx = (((ext.x + 2.0 * pad) / cs).ceil() as usize).max(1);
     let ny = (((ext.y + 2.0 * pad) / cs).ceil() as usize).max(1);
     let ghi = glo + Point::new(nx as f64 * cs, ny as f64 * cs);
-    let ncells = nx * ny;
-    let mut g = Grid {
+    let g = Grid {
         lo: glo,
         hi: ghi,
         cs,
@@ -1012,16 +1021,24 @@ fn build_grid(
         cands: Vec::new(),
         solids: Vec::new(),
     };
+    (g, pad)
+}
 
-    // Boundary items.
-    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); ncells];
+/// The cells a primitive's boundary passes through (sorted, once each).
+fn prim_cells(g: &Grid, p: &Prim, pad: f64, buf: &mut Vec<usize>) {
+    match *p {
+        Prim::Seg { a, e, .. } => segment_cells(g, a, e, pad, buf),
+        Prim::Circle { c, r } => circle_cells(g, c, r, pad, buf),
+    }
+}
+
+/// Boundary items: each cell lists the primitives passing through it.
+fn grid_items(g: &mut Grid, world: &Obstacles, pad: f64) {
+    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); g.nx * g.ny];
     let mut buf = Vec::new();
     for (k, p) in world.prims.iter().enumerate() {
         buf.clear();
-        match *p {
-            Prim::Seg { a, e, .. } => segment_cells(&g, a, e, pad, &mut buf),
-            Prim::Circle { c, r } => circle_cells(&g, c, r, pad, &mut buf),
-        }
+        prim_cells(g, p, pad, &mut buf);
         buf.sort_unstable();
         buf.dedup();
         for &c in &buf {
@@ -1039,24 +1056,20 @@ fn build_grid(
             solids: (0, 0),
         })
         .collect();
+}
 
-    // Solids: cells overlapping each solid, flagged when wholly inside.
-    let mut slists: Vec<Vec<u32>> = vec![Vec::new(); ncells];
+/// Solids: the cells overlapping each solid, flagged when wholly inside.
+fn grid_solids(g: &mut Grid, world: &Obstacles, pad: f64, solid_prims: &[(usize, usize)]) {
+    let (nx, ny) = (g.nx, g.ny);
+    let mut slists: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
     for (s, solid) in world.solid_list.iter().enumerate() {
-        buf.clear();
-        let boundary: Vec<usize> = {
-            let mut b = Vec::new();
-            let (k0, k1) = solid_prims[s];
-            for prim in &world.prims[k0..k1] {
-                match *prim {
-                    Prim::Seg { a, e, .. } => segment_cells(&g, a, e, pad, &mut b),
-                    Prim::Circle { c, r } => circle_cells(&g, c, r, pad, &mut b),
-                }
-            }
-            b.sort_unstable();
-            b.dedup();
-            b
-        };
+        let mut boundary = Vec::new();
+        let (k0, k1) = solid_prims[s];
+        for prim in &world.prims[k0..k1] {
+            prim_cells(g, prim, pad, &mut boundary);
+        }
+        boundary.sort_unstable();
+        boundary.dedup();
         let (blo, bhi) = match solid {
             Solid::Circle { c, r } => (c - Point::new(*r, *r), c + Point::new(*r, *r)),
             Solid::Polygon { shape } => match &world.shapes[*shape as usize] {
@@ -1088,8 +1101,12 @@ fn build_grid(
     for (cell, r) in g.cells.iter_mut().zip(solid_ranges) {
         cell.solids = r;
     }
+}
 
-    // Nearest-boundary candidates and lower bounds.
+/// Nearest-boundary candidates and lower bounds of each cell.
+fn grid_candidates(g: &mut Grid, world: &Obstacles, pad: f64) {
+    let (nx, ny, cs) = (g.nx, g.ny, g.cs);
+    let ncells = nx * ny;
     let half_diag = cs * std::f64::consts::FRAC_1_SQRT_2;
     let mut clists: Vec<Vec<u32>> = Vec::with_capacity(ncells);
     let mut lowers = Vec::with_capacity(ncells);
@@ -1098,7 +1115,7 @@ fn build_grid(
         for i in 0..nx {
             let q = g.cell_center(i, j);
             let reach = MAX_CANDIDATE_REACH * cs;
-            let found = world.search_nearest(&g, q, reach);
+            let found = world.search_nearest(g, q, reach);
             let Some((_, dc)) = found else {
                 lowers.push((reach - half_diag) * (1.0 - 1e-9) - pad);
                 clists.push(Vec::new());
@@ -1137,7 +1154,6 @@ fn build_grid(
         cell.lower = lower.max(0.0);
         cell.cands = if ok { r } else { (0, u32::MAX) };
     }
-    g
 }
 
 #[cfg(test)]
