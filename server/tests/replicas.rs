@@ -190,7 +190,12 @@ async fn three_replicas_share_one_queue_and_one_bank() {
     );
     let result = result.expect("the stream ends with the result");
     assert_eq!(result.id, watched);
-    assert_eq!(result.status, mdle_wire::api::MissionStatus::Succeeded);
+    assert_eq!(
+        result.status,
+        mdle_wire::api::MissionStatus::Succeeded,
+        "{:?}",
+        result.message
+    );
     assert!(
         nodes > 0 && nodes <= result.events.len(),
         "{nodes} node events streamed from the replica that does not run it, {} stored",
