@@ -4,7 +4,7 @@
 //! - [`engine`]: the crate `mdle-engine`, pure (no HTTP, SQL or async): the language, execution, bank rule;
 //! - [`store`]: every SQL statement of the service;
 //! - [`service`]: the JSON API: its use-cases, routes and mission workers;
-//! - [`launch`]: the router of the API and the pages, and [`launch()`](launch::launch);
+//! - [`launch`](mod@launch): the router of the API and the pages, and [`launch()`](launch::launch);
 //! - [`web`]: the HTML pages served next to the API.
 //! - [`logging`]: the log formats of the binary.
 

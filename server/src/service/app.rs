@@ -1,6 +1,6 @@
 //! The use-cases of the service, once each: what a request does (validate,
 //! submit, queue, cancel, change a CIV, replay, draw, query the bank), called
-//! by the JSON routes ([`super::routes`]) and by the web pages (`crate::web`)
+//! by the JSON routes (`routes`) and by the web pages (`crate::web`)
 //! alike. They return typed values; the callers parse requests and shape the
 //! answers. No SQL here (the store), no simulation on the async threads.
 

@@ -2,13 +2,13 @@
 //! its routes ([`api`]) and, by concern:
 //!
 //! - [`app`]: the use-cases, called by the routes and by the web pages;
-//! - [`routes`]: the handlers, which parse, call [`app`] and answer;
+//! - `routes`: the handlers, which parse, call [`app`] and answer;
 //! - [`sse`]: the event stream of a mission, live or replayed;
 //! - [`runner`]: the mission queue, the workers and the replicas;
 //! - [`auth`], [`layers`], [`extract`], [`error`], [`notation`]: the edges.
 //!
 //! The router serving these routes with the web pages is built once, in
-//! [`crate::launch`].
+//! [`crate::launch`](mod@crate::launch).
 
 pub mod app;
 pub mod auth;

@@ -1,11 +1,11 @@
 //! The mission queue and its workers, one file per concern:
 //!
 //! - this file: the runner, its bounded queue and the registry of live missions;
-//! - [`live`]: what a queued or running mission tells its watchers ([`Live`], [`LiveMsg`]);
-//! - [`workers`]: the workers, which claim a mission and simulate it;
-//! - [`replicas`]: the coordination of replicas sharing a database (leases,
+//! - `live`: what a queued or running mission tells its watchers ([`Live`], [`LiveMsg`]);
+//! - `workers`: the workers, which claim a mission and simulate it;
+//! - `replicas`: the coordination of replicas sharing a database (leases,
 //!   live messages, watches of missions another replica runs);
-//! - [`finish`]: the end of a mission: its result bounded to what is stored,
+//! - `finish`: the end of a mission: its result bounded to what is stored,
 //!   stored by one transaction and retried while that fails, and the sweeper
 //!   of orphaned missions.
 //!
