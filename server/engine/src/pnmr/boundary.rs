@@ -298,10 +298,7 @@ impl Planner<'_> {
             }
             let scan = self.scan(sim);
             let x = scan.at();
-            let to_goal = self.goal - x;
-            let dg = to_goal.norm();
-            let gb = to_goal.y.atan2(to_goal.x);
-            let clear = scan.clear_along(gb, 1.01 * scan.spacing());
+            let dg = (self.goal - x).norm();
             if dg < self.loop_best.0 {
                 self.loop_best = (dg, i);
             }
@@ -315,59 +312,8 @@ impl Planner<'_> {
                     self.loop_wall.push(w);
                 }
             }
-            let (leave_reach, may_leave) = match to_best {
-                None => (
-                    dg.min(2.0 * d_w + self.prm.critical_radius),
-                    i > 0 && dg < d_hit - 0.25,
-                ),
-                // At the loop's point nearest the goal, any room toward it will do.
-                Some(n) => (
-                    dg.min(d_w + 1.0)
-                        .min((clear - self.prm.clearance()).max(0.25)),
-                    i == n,
-                ),
-            };
-            let len = dg
-                .min(clear - self.prm.clearance())
-                .min(leave_reach)
-                .max(0.0);
-            let leave_to = x + len * to_goal / dg.max(1e-12);
-            let corridor = || {
-                let pts: Vec<Point> = scan
-                    .hits()
-                    .map(|h| h.1)
-                    .chain(self.map_near(x, len + self.prm.clearance()))
-                    .collect();
-                let edges = scan.edges(self.gap());
-                trace::path_clear(x, leave_to, &pts, &edges, self.prm.clearance() + 0.05)
-            };
-            if may_leave && clear >= leave_reach && corridor() {
-                // The leave step: straight toward the goal, off the boundary.
-                let to = leave_to;
-                let field = Field::at(&scan, self.goal, self.charges());
-                let (v, w) = self.speeds(&field);
-                let steps = turn_move(scan.pose, (to.x, to.y), v, w);
-                let planned = theta(&steps, self.prm.tau);
-                let info = PartialPlanInfo {
-                    control_point: Some([to.x, to.y]),
-                    side: Some(side.name().into()),
-                    f: Some((x - x_init).norm()),
-                    f_s: Some(f_s),
-                    speed: Some(v),
-                    turn_rate: Some(w),
-                    planned_theta: Some(planned),
-                    candidates: vec![turn_move_candidate(planned)],
-                    chosen: Some("leave".into()),
-                    ..Default::default()
-                };
-                if !steps.is_empty() {
-                    match self.exec(sim, &steps, PlanMode::Trace, info) {
-                        None => return TraceEnd::Over,
-                        Some(e) if e.mission_over => return TraceEnd::Over,
-                        Some(_) => {}
-                    }
-                }
-                return TraceEnd::Leave;
+            if let Some(end) = self.try_leave(sim, &scan, side, (x_init, d_hit, f_s), to_best, i) {
+                return end;
             }
             if to_best.is_some_and(|n| i >= n) {
                 return TraceEnd::Loop;
@@ -387,82 +333,11 @@ impl Planner<'_> {
                     return TraceEnd::Circled(n);
                 }
             }
-            let extra = self.map_near(x, d_w + step + self.prm.clearance());
-            // A gap narrower than twice the offset (a wall's end near another
-            // boundary) blocks the step at d_w: pass it at the tight offset.
-            let tight = self.prm.tight_offset();
-            // At the tight offset, after a step that ξ_nc cut where it began
-            // (round a corner the rays did not read exactly, the corner lies
-            // within radius + ε of the move's line), the next one keeps a
-            // quarter unit more.
-            let d_now = if d_w <= tight {
-                d_w + 0.25 * stuck as f64
-            } else {
-                d_w
-            };
-            // A step fits when ξ_nc will not cut it where it begins (its
-            // brake ahead clear too); on the other visits of a hit point
-            // (`take_gaps` false) the steps at the usual offset only keep
-            // the clearance, as the paper's trace does.
-            let c = (self.prm.clearance(), 2.0 * self.prm.epsilon);
-            let cu = if self.take_gaps { c } else { (c.0, 0.0) };
-            let usual = trace::next_point(&scan, side, d_now, step, cu, &extra);
-            let close = (d_w > tight)
-                .then(|| trace::next_point(&scan, side, tight, step, c, &extra))
-                .flatten();
-            // A gap toward the goal narrower than twice d_w (between a wall's
-            // end and another boundary) turns the trace at d_w away from it:
-            // when the step at the tight offset comes nearer the goal by
-            // half a step than the usual one, and nearer than the robot is,
-            // take the gap at the tight offset, and keep that offset for the
-            // next few steps, until it is passed.
-            let gains = |a: Point, b: Point| {
-                let (ga, gb) = ((self.goal - a).norm(), (self.goal - b).norm());
-                ga < gb - 0.5 * step && ga < dg
-            };
-            // (Not after a step ξ_nc cut where it began: that gap is too
-            // narrow.)
-            let t = match (usual, close) {
-                (Some(u), Some(t))
-                    if self.take_gaps && stuck == 0 && (gap_steps > 0 || gains(t, u)) =>
-                {
-                    if gains(t, u) {
-                        gap_steps = GAP_STEPS;
-                    }
-                    t
-                }
-                (Some(u), _) => u,
-                (None, Some(t)) => t,
-                (None, None) => return TraceEnd::Blocked,
-            };
-            gap_steps = gap_steps.saturating_sub(1);
-            let field = Field::at(&scan, self.goal, self.charges());
-            let (v, w) = self.speeds(&field);
-            let steps = turn_move(scan.pose, (t.x, t.y), v, w);
-            if steps.is_empty() {
+            let Some(t) = self.trace_target(&scan, side, (d_w, step), stuck, &mut gap_steps) else {
                 return TraceEnd::Blocked;
-            }
-            let disk = self.disk(&scan);
-            let planned = theta(&steps, self.prm.tau);
-            let info = PartialPlanInfo {
-                disk: Some(disk.to_array()),
-                control_point: Some([t.x, t.y]),
-                side: Some(side.name().into()),
-                f: Some(f),
-                f_s: Some(f_s),
-                speed: Some(v),
-                turn_rate: Some(w),
-                planned_theta: Some(planned),
-                candidates: vec![turn_move_candidate(planned)],
-                chosen: Some("turn_move".into()),
-                ..Default::default()
             };
-            self.disks.push(disk);
-            self.centres.push([x.x, x.y]);
-            match self.exec(sim, &steps, PlanMode::Trace, info) {
-                None => return TraceEnd::Over,
-                Some(e) if e.mission_over => return TraceEnd::Over,
-                Some(_) => {}
+            if let Some(end) = self.trace_step(sim, &scan, side, t, (f, f_s)) {
+                return end;
             }
             // ξ_nc cut the move where it began: this side is blocked here
             // (trying again would only chatter).
@@ -478,6 +353,192 @@ impl Planner<'_> {
             }
         }
         TraceEnd::Exceeded
+    }
+
+    /// The leave step of a trace (§6.5.2): straight toward the goal, off the
+    /// boundary, when the goal direction is clear and (`to_best` none) the
+    /// robot is nearer the goal than where tracing began, or (`to_best =
+    /// Some(n)`) at the loop's point nearest the goal, with any room toward
+    /// it. `Some` when the trace ends here (left, or the mission is over).
+    fn try_leave(
+        &mut self,
+        sim: &mut Ksm,
+        scan: &Scan,
+        side: Side,
+        (x_init, d_hit, f_s): (Point, f64, f64),
+        to_best: Option<usize>,
+        i: usize,
+    ) -> Option<TraceEnd> {
+        let d_w = self.offset;
+        let x = scan.at();
+        let to_goal = self.goal - x;
+        let dg = to_goal.norm();
+        let gb = to_goal.y.atan2(to_goal.x);
+        let clear = scan.clear_along(gb, 1.01 * scan.spacing());
+        let (leave_reach, may_leave) = match to_best {
+            None => (
+                dg.min(2.0 * d_w + self.prm.critical_radius),
+                i > 0 && dg < d_hit - 0.25,
+            ),
+            // At the loop's point nearest the goal, any room toward it will do.
+            Some(n) => (
+                dg.min(d_w + 1.0)
+                    .min((clear - self.prm.clearance()).max(0.25)),
+                i == n,
+            ),
+        };
+        let len = dg
+            .min(clear - self.prm.clearance())
+            .min(leave_reach)
+            .max(0.0);
+        let leave_to = x + len * to_goal / dg.max(1e-12);
+        let corridor = || {
+            let pts: Vec<Point> = scan
+                .hits()
+                .map(|h| h.1)
+                .chain(self.map_near(x, len + self.prm.clearance()))
+                .collect();
+            let edges = scan.edges(self.gap());
+            trace::path_clear(x, leave_to, &pts, &edges, self.prm.clearance() + 0.05)
+        };
+        if may_leave && clear >= leave_reach && corridor() {
+            // The leave step: straight toward the goal, off the boundary.
+            let to = leave_to;
+            let field = Field::at(scan, self.goal, self.charges());
+            let (v, w) = self.speeds(&field);
+            let steps = turn_move(scan.pose, (to.x, to.y), v, w);
+            let planned = theta(&steps, self.prm.tau);
+            let info = PartialPlanInfo {
+                control_point: Some([to.x, to.y]),
+                side: Some(side.name().into()),
+                f: Some((x - x_init).norm()),
+                f_s: Some(f_s),
+                speed: Some(v),
+                turn_rate: Some(w),
+                planned_theta: Some(planned),
+                candidates: vec![turn_move_candidate(planned)],
+                chosen: Some("leave".into()),
+                ..Default::default()
+            };
+            if !steps.is_empty() {
+                match self.exec(sim, &steps, PlanMode::Trace, info) {
+                    None => return Some(TraceEnd::Over),
+                    Some(e) if e.mission_over => return Some(TraceEnd::Over),
+                    Some(_) => {}
+                }
+            }
+            Some(TraceEnd::Leave)
+        } else {
+            None
+        }
+    }
+
+    /// The next point of a trace on `side` (`d_w` the offset in use, `step`
+    /// the step): the usual step, or the one at the tight offset where a gap
+    /// toward the goal calls for it (kept for `gap_steps` more steps); `None`
+    /// when neither fits (this direction is blocked here).
+    fn trace_target(
+        &self,
+        scan: &Scan,
+        side: Side,
+        (d_w, step): (f64, f64),
+        stuck: usize,
+        gap_steps: &mut usize,
+    ) -> Option<Point> {
+        let x = scan.at();
+        let dg = (self.goal - x).norm();
+        let extra = self.map_near(x, d_w + step + self.prm.clearance());
+        // A gap narrower than twice the offset (a wall's end near another
+        // boundary) blocks the step at d_w: pass it at the tight offset.
+        let tight = self.prm.tight_offset();
+        // At the tight offset, after a step that ξ_nc cut where it began
+        // (round a corner the rays did not read exactly, the corner lies
+        // within radius + ε of the move's line), the next one keeps a
+        // quarter unit more.
+        let d_now = if d_w <= tight {
+            d_w + 0.25 * stuck as f64
+        } else {
+            d_w
+        };
+        // A step fits when ξ_nc will not cut it where it begins (its
+        // brake ahead clear too); on the other visits of a hit point
+        // (`take_gaps` false) the steps at the usual offset only keep
+        // the clearance, as the paper's trace does.
+        let c = (self.prm.clearance(), 2.0 * self.prm.epsilon);
+        let cu = if self.take_gaps { c } else { (c.0, 0.0) };
+        let usual = trace::next_point(scan, side, d_now, step, cu, &extra);
+        let close = (d_w > tight)
+            .then(|| trace::next_point(scan, side, tight, step, c, &extra))
+            .flatten();
+        // A gap toward the goal narrower than twice d_w (between a wall's
+        // end and another boundary) turns the trace at d_w away from it:
+        // when the step at the tight offset comes nearer the goal by
+        // half a step than the usual one, and nearer than the robot is,
+        // take the gap at the tight offset, and keep that offset for the
+        // next few steps, until it is passed.
+        let gains = |a: Point, b: Point| {
+            let (ga, gb) = ((self.goal - a).norm(), (self.goal - b).norm());
+            ga < gb - 0.5 * step && ga < dg
+        };
+        // (Not after a step ξ_nc cut where it began: that gap is too
+        // narrow.)
+        let t = match (usual, close) {
+            (Some(u), Some(t))
+                if self.take_gaps && stuck == 0 && (*gap_steps > 0 || gains(t, u)) =>
+            {
+                if gains(t, u) {
+                    *gap_steps = GAP_STEPS;
+                }
+                t
+            }
+            (Some(u), _) => u,
+            (None, Some(t)) => t,
+            (None, None) => return None,
+        };
+        *gap_steps = gap_steps.saturating_sub(1);
+        Some(t)
+    }
+
+    /// Runs one trace step to `t` (a turn-move partial plan, swept as every
+    /// trace move is); `Some` when the trace ends (the mission is over, or
+    /// no word reaches `t`).
+    fn trace_step(
+        &mut self,
+        sim: &mut Ksm,
+        scan: &Scan,
+        side: Side,
+        t: Point,
+        (f, f_s): (f64, f64),
+    ) -> Option<TraceEnd> {
+        let x = scan.at();
+        let field = Field::at(scan, self.goal, self.charges());
+        let (v, w) = self.speeds(&field);
+        let steps = turn_move(scan.pose, (t.x, t.y), v, w);
+        if steps.is_empty() {
+            return Some(TraceEnd::Blocked);
+        }
+        let disk = self.disk(scan);
+        let planned = theta(&steps, self.prm.tau);
+        let info = PartialPlanInfo {
+            disk: Some(disk.to_array()),
+            control_point: Some([t.x, t.y]),
+            side: Some(side.name().into()),
+            f: Some(f),
+            f_s: Some(f_s),
+            speed: Some(v),
+            turn_rate: Some(w),
+            planned_theta: Some(planned),
+            candidates: vec![turn_move_candidate(planned)],
+            chosen: Some("turn_move".into()),
+            ..Default::default()
+        };
+        self.disks.push(disk);
+        self.centres.push([x.x, x.y]);
+        match self.exec(sim, &steps, PlanMode::Trace, info) {
+            None => Some(TraceEnd::Over),
+            Some(e) if e.mission_over => Some(TraceEnd::Over),
+            Some(_) => None,
+        }
     }
 
     /// Remark 6.5.2: runs the reversals of partial plans `from..` (latest
