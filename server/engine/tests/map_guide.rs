@@ -8,25 +8,18 @@
 //! paper's rule on the same field (shorter).
 
 use mdle_engine::document::{self, Resolved};
+use mdle_engine::fields::classes::{fence, seg};
 use mdle_engine::fields::{peer, Field};
 use mdle_engine::mission::{self, RunOptions};
-use mdle_wire::doc::{Execution, Guide, MissionDoc, Outcome, PlannerDoc};
-use serde_json::{json, Value};
+use mdle_wire::doc::{Execution, Guide, MissionDoc, ObstacleDoc, Outcome, PlannerDoc};
+use serde_json::json;
 
-fn seg(a: [f64; 2], b: [f64; 2]) -> Value {
-    json!({"type": "segment", "from": a, "to": b})
-}
-
-fn fence(w: f64, h: f64) -> Vec<Value> {
-    vec![
-        seg([0.0, 0.0], [w, 0.0]),
-        seg([w, 0.0], [w, h]),
-        seg([w, h], [0.0, h]),
-        seg([0.0, h], [0.0, 0.0]),
-    ]
-}
-
-fn mission(obstacles: Vec<Value>, start: [f64; 3], goal: [f64; 2], guide: Guide) -> MissionDoc {
+fn mission(
+    obstacles: Vec<ObstacleDoc>,
+    start: [f64; 3],
+    goal: [f64; 2],
+    guide: Guide,
+) -> MissionDoc {
     serde_json::from_value(json!({
         "name": "map-guide",
         "world": {"name": "w", "obstacles": obstacles},
@@ -47,14 +40,11 @@ fn run(doc: &MissionDoc) -> Execution {
 }
 
 /// The peer's path on the field (w x h, fenced by the caller's obstacles).
-fn peer_path(obstacles: &[Value], w: f64, h: f64, start: [f64; 3], goal: [f64; 2]) -> f64 {
+fn peer_path(obstacles: &[ObstacleDoc], w: f64, h: f64, start: [f64; 3], goal: [f64; 2]) -> f64 {
     let field = Field {
         w,
         h,
-        obstacles: obstacles
-            .iter()
-            .map(|o| serde_json::from_value(o.clone()).expect("an obstacle"))
-            .collect(),
+        obstacles: obstacles.to_vec(),
         start,
         goal,
     };
@@ -66,7 +56,7 @@ fn peer_path(obstacles: &[Value], w: f64, h: f64, start: [f64; 3], goal: [f64; 2
 
 /// Runs the field with both guides; returns (map path, potential path) after
 /// checking that the map guide reached the goal without a collision.
-fn both(obstacles: Vec<Value>, start: [f64; 3], goal: [f64; 2]) -> (f64, f64, Execution) {
+fn both(obstacles: Vec<ObstacleDoc>, start: [f64; 3], goal: [f64; 2]) -> (f64, f64, Execution) {
     let map = run(&mission(obstacles.clone(), start, goal, Guide::Map));
     assert_eq!(
         map.outcome,
@@ -135,21 +125,20 @@ fn a_wall_longer_than_the_sensor_range_is_gone_round_once() {
     obs.push(seg([15.0, 2.0], [15.0, 26.0]));
     let peer = peer_path(&obs, 30.0, 40.0, [5.0, 12.0, 0.0], [25.0, 12.0]);
     let (map, pot, _) = both(obs, [5.0, 12.0, 0.0], [25.0, 12.0]);
-    assert!(
-        map <= 1.1 * peer,
-        "map guide {map} against the peer's {peer}"
-    );
     // By hand: round the bottom end, through (15, 1.25): 2 hypot(10, 10.75)
-    // - 1 = 28.4; round the top end: 2 hypot(10, 14.75) - 1 = 34.6. A robot
-    // that sees 6 m drives to within sight of the wall (4 m), picks a side,
-    // follows the wall to its end (at most 14.75 m) and on to the goal:
-    // 4 + 14.75 + hypot(10, 14.75) ≈ 36.6 round the top, less round the bottom.
+    // - 1 = 28.4; round the top end: 2 hypot(10, 14.75) - 1 = 34.6. Both
+    // ends lie beyond the rays' reach when the robot meets the wall, so it
+    // may pick either side, as the peer may: on the way round the top, it
+    // drives to the wall (to x = 14.1, 9.1 m), along it to its end (14.75 m)
+    // and round it to the goal (hypot(10.9, 14.75) - 1 = 17.3): 41.2 m.
     let shortest = 2.0 * (10.0f64).hypot(10.75) - 1.0;
+    let top = 9.1 + 14.75 + (10.9f64).hypot(14.75) - 1.0;
     assert!(map >= shortest - 0.5, "{map} < {shortest}");
     assert!(
-        map <= 4.0 + 14.75 + (10.0f64).hypot(14.75) + 2.0,
-        "map guide {map}"
+        map <= top + 1.0,
+        "map guide {map} against {top} round the top"
     );
+    assert!(peer <= top + 1.0, "the peer {peer} against {top}");
     assert!(
         map < pot,
         "map guide {map} not shorter than the potential field's {pot}"

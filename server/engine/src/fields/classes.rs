@@ -142,11 +142,13 @@ pub fn solvable_fields(class: Class, seed: u64, count: usize) -> (Vec<Sample>, u
     (out, rejected)
 }
 
-fn seg(a: [f64; 2], b: [f64; 2]) -> ObstacleDoc {
+/// A segment obstacle from `a` to `b`.
+pub fn seg(a: [f64; 2], b: [f64; 2]) -> ObstacleDoc {
     ObstacleDoc::Segment { from: a, to: b }
 }
 
-fn fence(w: f64, h: f64) -> Vec<ObstacleDoc> {
+/// The fence of a `w` x `h` field: its four sides as segments.
+pub fn fence(w: f64, h: f64) -> Vec<ObstacleDoc> {
     vec![
         seg([0.0, 0.0], [w, 0.0]),
         seg([w, 0.0], [w, h]),
