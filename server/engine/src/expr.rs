@@ -38,6 +38,8 @@ use std::f64::consts::{E, PI};
 use std::fmt;
 use std::sync::Arc;
 
+pub mod diff;
+
 /// Longest accepted expression source and deepest nesting (bounds the
 /// parser's and the evaluator's recursion).
 pub use mdle_wire::limits::{MAX_EXPR_DEPTH as MAX_DEPTH, MAX_EXPR_LEN as MAX_SOURCE_LEN};
