@@ -6,6 +6,7 @@
 //! Reading order, following the paper (Manikonda, Krishnaprasad, Hendler):
 //! - [`expr`]: the expression language of interrupts ξ, control laws U and signals (docs/expressions.md);
 //! - [`model`]: kinetic state machines `x' = f(x) + G(x) u`, eq. (1);
+//! - [`lie`]: which alphabets can steer a model: Lie brackets and the rank of §6.4 (Prop. 6.4.1);
 //! - [`geometry`], [`sensors`]: worlds and limited-range sensors (docs/mission.md);
 //! - [`language`]: atoms, alphabets, scaled atoms, behaviors, partial plans (§6.2);
 //! - [`bounds`]: the contract's numeric bounds on documents, checked first;
@@ -27,6 +28,7 @@ pub mod fields;
 pub mod geometry;
 pub mod ksm;
 pub mod language;
+pub mod lie;
 pub mod mission;
 pub mod model;
 pub mod pnmr;
