@@ -2,6 +2,7 @@
 //!
 //! - [`doc`]: the documents (missions, alphabets, worlds, plans) and what an
 //!   execution reports (events, performance, outcome, bank bodies);
+//! - [`analyze`]: which alphabets can steer a model (`POST /v1/models/analyze`);
 //! - [`api`]: the HTTP-level bodies (errors, lists, mission records, bank entries);
 //! - [`planner`]: what a planner reports of the partial plans it generated;
 //! - [`limits`]: every limit of the contract;
@@ -16,6 +17,7 @@
 //! so the engine links no HTTP client and no CLI parser. The reference for every
 //! field is `docs/mission.md`.
 
+pub mod analyze;
 pub mod angle;
 pub mod api;
 pub mod doc;

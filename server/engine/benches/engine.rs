@@ -1,6 +1,7 @@
 //! Engine benchmarks (divan): integration steps of a unicycle with a 16-ray
 //! ring sonar (range 30) in a world of 100 circles and 100 segments, and the
-//! wall time of a 100 s mission at dt = 0.01.
+//! wall time of a 100 s mission at dt = 0.01; the analysis of a model's control
+//! Lie algebra (6 states, 3 inputs).
 //!
 //! `cargo bench -p mdle-server --bench engine`
 
@@ -95,4 +96,22 @@ fn mission_100s(b: divan::Bencher) {
 fn prepare(b: divan::Bencher) {
     let doc = mission();
     b.bench(|| document::prepare(&doc, &Default::default()).expect("valid"));
+}
+
+/// `POST /v1/models/analyze` of a 6-state, 3-input model over the eight
+/// sample states (rank 6 at depth 3; docs/controllability.md). Target: < 10 ms.
+#[divan::bench(sample_count = 20)]
+fn analyze_six_states_three_inputs(b: divan::Bencher) {
+    let req: mdle_wire::analyze::AnalyzeRequest = serde_json::from_value(json!({
+        "model": {"state": ["x", "y", "theta", "phi", "z", "w"], "inputs": ["v", "omega", "s"],
+            "g": [["cos(theta)", "sin(theta)", "0", "0", "sin(phi)", "z"],
+                  ["0", "0", "1", "0", "0", "0"],
+                  ["0", "0", "0", "1", "0", "0"]]}
+    }))
+    .expect("bench model");
+    b.bench(|| {
+        let a = document::analyze(&req).expect("valid");
+        assert_eq!(a.rank, 6);
+        a
+    });
 }

@@ -145,6 +145,11 @@ pub fn check_alphabet(doc: &AlphabetDoc) -> Vec<FieldError> {
     generic(doc)
 }
 
+/// The contract's limits on an analysis request (`POST /v1/models/analyze`).
+pub fn check_analyze(doc: &mdle_wire::analyze::AnalyzeRequest) -> Vec<FieldError> {
+    generic(doc)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -21,7 +21,9 @@
 //!   of singular values (SVD) above `RANK_TOL` times the largest: two directions
 //!   within 1e-6 rad of each other count as one.
 
-use crate::expr::diff::Sym;
+use crate::expr::diff::{DiffError, Sym};
+use crate::expr::{Expr, Scope};
+use crate::model::{Dynamics, Model};
 use nalgebra::{DMatrix, DVector};
 
 /// A component of a field at a state is zero when `|v| <= ZERO_TOL · μ`
@@ -136,6 +138,110 @@ pub fn sample_states(n: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// A model's vector fields as exact terms (eq. 1): the drift `f` (None when
+/// zero) and one field `b_i` per input.
+#[derive(Clone, Debug)]
+pub struct ModelFields {
+    /// `f`, when the model has drift.
+    pub drift: Option<Field>,
+    /// `b1`, `b2`, … in input order.
+    pub inputs: Vec<Field>,
+    /// The state names (the scope of the terms).
+    pub scope: Scope,
+}
+
+impl ModelFields {
+    /// The fields of `model`; a custom model's expressions that cannot be
+    /// differentiated are listed with their path (`f[k]`, `g[i][k]`).
+    pub fn of(model: &Model) -> Result<ModelFields, Vec<(String, DiffError)>> {
+        let scope: Scope = model.state.iter().collect();
+        let parse = |src: &str| Sym::parse(src, &scope);
+        let field = |name: String, srcs: &[&str]| {
+            let c = srcs.iter().map(|s| parse(s)).collect::<Result<Vec<_>, _>>();
+            c.map(|c| Field::new(name, c))
+        };
+        let built_in = |g: &[&[&str]]| -> ModelFields {
+            let inputs = g
+                .iter()
+                .enumerate()
+                .filter_map(|(i, c)| field(format!("b{}", i + 1), c).ok())
+                .collect();
+            ModelFields {
+                drift: None,
+                inputs,
+                scope: scope.clone(),
+            }
+        };
+        match &model.dynamics {
+            Dynamics::Unicycle => Ok(built_in(&[
+                &["cos(theta)", "sin(theta)", "0"],
+                &["0", "0", "1"],
+            ])),
+            Dynamics::Point2d => Ok(built_in(&[&["1", "0"], &["0", "1"]])),
+            Dynamics::Custom { f, g } => {
+                let mut errs = Vec::new();
+                let mut terms = |path: &dyn Fn(usize) -> String, exprs: &[Expr]| -> Vec<Sym> {
+                    let mut out = Vec::new();
+                    for (k, e) in exprs.iter().enumerate() {
+                        match Sym::of(e, &scope) {
+                            Ok(s) => out.push(s),
+                            Err(e) => errs.push((path(k), e)),
+                        }
+                    }
+                    out
+                };
+                let drift = match f {
+                    Some(f) if !model.drift_free() => {
+                        Some(Field::new("f", terms(&|k| format!("f[{k}]"), f)))
+                    }
+                    _ => None,
+                };
+                let inputs: Vec<Field> = g
+                    .iter()
+                    .enumerate()
+                    .map(|(i, gi)| {
+                        Field::new(
+                            format!("b{}", i + 1),
+                            terms(&|k| format!("g[{i}][{k}]"), gi),
+                        )
+                    })
+                    .collect();
+                if errs.is_empty() {
+                    Ok(ModelFields {
+                        drift,
+                        inputs,
+                        scope: scope.clone(),
+                    })
+                } else {
+                    Err(errs)
+                }
+            }
+        }
+    }
+
+    /// The generators of the control Lie algebra: the `b_i`, then `f` when
+    /// there is drift (the accessibility algebra).
+    pub fn generators(&self) -> Vec<Field> {
+        self.inputs.iter().chain(&self.drift).cloned().collect()
+    }
+
+    /// The direction an input `u(x)` drives, `G(x)·u(x) = Σ_i b_i(x) u_i(x)`.
+    pub fn driven(&self, name: impl Into<String>, u: &[Sym]) -> Field {
+        let n = self.scope.len();
+        let components = (0..n)
+            .map(|k| {
+                self.inputs
+                    .iter()
+                    .zip(u)
+                    .fold(Sym::num(0.0), |acc, (b, ui)| {
+                        acc.add(&b.components[k].mul(ui))
+                    })
+            })
+            .collect();
+        Field::new(name, components)
+    }
+}
+
 /// What [`lie_rank`] found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LieRank {
@@ -161,7 +267,9 @@ pub enum RankError {
         field: String,
     },
     /// The fields are not finite at any sample state.
-    #[error("the fields or their brackets are not finite at any of the {SAMPLE_STATES} sample states")]
+    #[error(
+        "the fields or their brackets are not finite at any of the {SAMPLE_STATES} sample states"
+    )]
     NowhereFinite,
 }
 
@@ -178,8 +286,7 @@ pub fn lie_rank(generators: &[Field], n: usize, states: &[Vec<f64>]) -> Result<L
     let strict = states.len() == 1;
     let mut fields: Vec<Field> = generators.to_vec();
     // Per state still in use: (state, unit columns of fields[..]).
-    let mut cols: Vec<(&Vec<f64>, Vec<Option<DVector<f64>>>)> =
-        states.iter().map(|s| (s, Vec::new())).collect();
+    let mut cols: Vec<(&Vec<f64>, Columns)> = states.iter().map(|s| (s, Vec::new())).collect();
     let mut level: Vec<usize> = (0..fields.len()).collect();
     let mut depth = 1;
     let mut cut = None;
@@ -224,7 +331,9 @@ pub fn lie_rank(generators: &[Field], n: usize, states: &[Vec<f64>]) -> Result<L
                     continue;
                 }
                 if fields.len() + next.len() >= MAX_BRACKETS {
-                    cut = Some(format!("the search stopped at depth {depth}: more than {MAX_BRACKETS} brackets"));
+                    cut = Some(format!(
+                        "the search stopped at depth {depth}: more than {MAX_BRACKETS} brackets"
+                    ));
                     break 'gen;
                 }
                 let c = bracket(x, &fields[b]);
@@ -272,6 +381,9 @@ pub fn lie_rank(generators: &[Field], n: usize, states: &[Vec<f64>]) -> Result<L
     })
 }
 
+/// The unit direction of each field at one state (`None`: zero there).
+type Columns = Vec<Option<DVector<f64>>>;
+
 /// The columns chosen greedily, each kept when it raises the rank.
 fn chosen(cols: &[Option<DVector<f64>>], n: usize) -> Vec<usize> {
     let mut kept: Vec<DVector<f64>> = Vec::new();
@@ -302,7 +414,6 @@ fn rank(cols: &[DVector<f64>]) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::expr::Scope;
 
     fn field(name: &str, state: &[&str], src: &[&str]) -> Field {
         let scope: Scope = state.iter().collect();
@@ -423,14 +534,22 @@ mod tests {
     #[test]
     fn the_tolerance_follows_the_scale_of_the_fields() {
         let tiny = [
-            field("b1", UNI, &["1e-12 * cos(theta)", "1e-12 * sin(theta)", "0"]),
+            field(
+                "b1",
+                UNI,
+                &["1e-12 * cos(theta)", "1e-12 * sin(theta)", "0"],
+            ),
             field("b2", UNI, &["0", "0", "1e-12"]),
         ];
         assert_eq!(lie_rank(&tiny, 3, &sample_states(3)).unwrap().rank, 3);
         let s = ["x", "y", "z"];
         let g = [
             field("b1", &s, &["1", "0", "0"]),
-            field("b2", &s, &["0", "1", "y * ((3 * x + 0.7)^2 - 9 * x^2 - 4.2 * x)"]),
+            field(
+                "b2",
+                &s,
+                &["0", "1", "y * ((3 * x + 0.7)^2 - 9 * x^2 - 4.2 * x)"],
+            ),
         ];
         let b12 = bracket(&g[0], &g[1]);
         let noisy: Vec<Vec<f64>> = sample_states(3)
@@ -452,12 +571,7 @@ mod tests {
             field("b2", &s, &["0", "0", "0", "1"]),
         ];
         let e = lie_rank(&g, 4, &[vec![0.0, 0.0, 0.0, 0.0]]).unwrap_err();
-        assert_eq!(
-            e,
-            RankError::NotFinite {
-                field: "b1".into()
-            }
-        );
+        assert_eq!(e, RankError::NotFinite { field: "b1".into() });
     }
 
     #[test]

@@ -12,6 +12,7 @@
 //! errors are reported at once.
 
 mod alphabet;
+mod analyze;
 mod bank;
 mod civ;
 mod horizon;
@@ -22,6 +23,7 @@ mod start;
 mod world;
 
 pub use alphabet::validate_alphabet;
+pub use analyze::{analyze, simple_alphabet};
 pub use bank::BankRule;
 pub use robot::fnv_hex;
 pub use world::validate_world;

@@ -206,8 +206,8 @@ impl Sym {
     pub fn add(&self, b: &Sym) -> Sym {
         match (self.as_num(), b.as_num()) {
             (Some(x), Some(y)) => Sym::num(x + y),
-            (Some(z), _) if z == 0.0 => b.clone(),
-            (_, Some(z)) if z == 0.0 => self.clone(),
+            (Some(0.0), _) => b.clone(),
+            (_, Some(0.0)) => self.clone(),
             _ => match &b.0.op {
                 Op::Neg(c) => mk(Op::Sub(self.clone(), c.clone())),
                 _ => mk(Op::Add(self.clone(), b.clone())),
@@ -219,8 +219,8 @@ impl Sym {
     pub fn sub(&self, b: &Sym) -> Sym {
         match (self.as_num(), b.as_num()) {
             (Some(x), Some(y)) => Sym::num(x - y),
-            (Some(z), _) if z == 0.0 => b.neg(),
-            (_, Some(z)) if z == 0.0 => self.clone(),
+            (Some(0.0), _) => b.neg(),
+            (_, Some(0.0)) => self.clone(),
             _ if Arc::ptr_eq(&self.0, &b.0) => Sym::num(0.0),
             _ => match &b.0.op {
                 Op::Neg(c) => mk(Op::Add(self.clone(), c.clone())),
@@ -233,11 +233,11 @@ impl Sym {
     pub fn mul(&self, b: &Sym) -> Sym {
         match (self.as_num(), b.as_num()) {
             (Some(x), Some(y)) => Sym::num(x * y),
-            (Some(z), _) | (_, Some(z)) if z == 0.0 => Sym::num(0.0),
-            (Some(o), _) if o == 1.0 => b.clone(),
-            (_, Some(o)) if o == 1.0 => self.clone(),
-            (Some(m), _) if m == -1.0 => b.neg(),
-            (_, Some(m)) if m == -1.0 => self.neg(),
+            (Some(0.0), _) | (_, Some(0.0)) => Sym::num(0.0),
+            (Some(1.0), _) => b.clone(),
+            (_, Some(1.0)) => self.clone(),
+            (Some(-1.0), _) => b.neg(),
+            (_, Some(-1.0)) => self.neg(),
             _ => mk(Op::Mul(self.clone(), b.clone())),
         }
     }
@@ -246,8 +246,8 @@ impl Sym {
     pub fn div(&self, b: &Sym) -> Sym {
         match (self.as_num(), b.as_num()) {
             (Some(x), Some(y)) => Sym::num(x / y),
-            (Some(z), _) if z == 0.0 => Sym::num(0.0),
-            (_, Some(o)) if o == 1.0 => self.clone(),
+            (Some(0.0), _) => Sym::num(0.0),
+            (_, Some(1.0)) => self.clone(),
             _ => mk(Op::Div(self.clone(), b.clone())),
         }
     }
@@ -256,8 +256,8 @@ impl Sym {
     pub fn pow(&self, b: &Sym) -> Sym {
         match (self.as_num(), b.as_num()) {
             (Some(x), Some(y)) => Sym::num(x.powf(y)),
-            (_, Some(z)) if z == 0.0 => Sym::num(1.0),
-            (_, Some(o)) if o == 1.0 => self.clone(),
+            (_, Some(0.0)) => Sym::num(1.0),
+            (_, Some(1.0)) => self.clone(),
             _ => mk(Op::Pow(self.clone(), b.clone())),
         }
     }
@@ -331,7 +331,11 @@ impl Sym {
                 let v = a.powf(b);
                 let da = if b == 0.0 { 0.0 } else { b * a.powf(b - 1.0) };
                 // A number exponent is exact (`x^2`), and `ln` of a negative base is NaN.
-                let db = if e.as_num().is_some() { 0.0 } else { v * a.ln() };
+                let db = if e.as_num().is_some() {
+                    0.0
+                } else {
+                    v * a.ln()
+                };
                 (v, v.abs() + da.abs() * ma + db.abs() * mb)
             }
             Op::Call(f, a) => {
