@@ -432,6 +432,93 @@ paths:
           type: integer
           format: int64
           minimum: 1
+  /v1/models/analyze:
+    post:
+      operationId: analyzeModel
+      summary: Which alphabets can steer a model (§6.4, Prop. 6.4.1)
+      description: 'The rank of the span of the model''s vector fields and their iterated Lie brackets (up to depth n, computed exactly), at `at` or the least over eight sample states; whether the model is controllable (Chow''s theorem; null with drift); Prop. 6.4.1''s simple alphabet; and with `alphabet`, the rank its atoms reach. See docs/controllability.md. Nothing is stored.'
+      responses:
+        '200':
+          description: The analysis.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Analysis'
+              example:
+                dimension: 3
+                drift_free: true
+                rank: 3
+                controllable: true
+                brackets:
+                - b1
+                - b2
+                - '[b1,b2]'
+                at:
+                - 0
+                - 0
+                - 0
+                alphabet:
+                  name: simple
+                  description: 'Prop. 6.4.1: one atom (U_i, 1, 1) per input, U_i the unit vector'
+                  model: unicycle
+                  atoms:
+                  - name: v
+                    u:
+                    - 1
+                    - 0
+                    xi: 'true'
+                    t: 1
+                  - name: omega
+                    u:
+                    - 0
+                    - 1
+                    xi: 'true'
+                    t: 1
+                message: 'the alphabet''s atoms reach rank 1 of 3 (by forward): they cannot steer the model to every state; the simple alphabet of Prop. 6.4.1 can'
+                alphabet_rank: 1
+                alphabet_steers: false
+                alphabet_brackets:
+                - forward
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '408':
+          $ref: '#/components/responses/BodyTimeout'
+        '413':
+          $ref: '#/components/responses/PayloadTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/AnalyzeRequest'
+            example:
+              model: unicycle
+              at:
+              - 0
+              - 0
+              - 0
+              alphabet:
+                name: forward-only
+                model: unicycle
+                atoms:
+                - name: forward
+                  u:
+                  - 1
+                  - 0
+                  t: 1
+      security:
+      - bearer: []
+      - {}
   /v1/missions:
     post:
       operationId: submitMission
@@ -2037,6 +2124,72 @@ components:
           exclusiveMinimum: true
           minimum: 0
           maximum: 1000000000.0
+    AnalyzeRequest:
+      type: object
+      additionalProperties: false
+      required:
+      - model
+      properties:
+        model:
+          $ref: '#/components/schemas/Model'
+        at:
+          type: array
+          maxItems: 32
+          description: The state where the rank is computed, one value per state (422 naming `at` otherwise). Without it, the least rank over eight sample states in (-1, 1)^n.
+          items:
+            $ref: '#/components/schemas/Num'
+        alphabet:
+          $ref: '#/components/schemas/Alphabet'
+    Analysis:
+      type: object
+      required:
+      - dimension
+      - drift_free
+      - rank
+      - controllable
+      - brackets
+      - at
+      - alphabet
+      properties:
+        dimension:
+          type: integer
+          description: n, the number of states.
+        drift_free:
+          type: boolean
+          description: Whether the drift f is zero (eq. 9).
+        rank:
+          type: integer
+          description: Rank of the span of the fields and their brackets up to depth n (with drift, of the accessibility algebra, f included).
+        controllable:
+          type: boolean
+          nullable: true
+          description: rank == dimension for a drift-free model (Chow's theorem); null with drift.
+        brackets:
+          type: array
+          description: The fields and brackets that reach `rank` at `at`, in the order chosen (`b1`, `b2`, `[b1,b2]`, `[b1,[b1,b2]]`; the drift is `f`).
+          items:
+            type: string
+        at:
+          type: array
+          description: The state where `rank` was found (the one given, or the sample state of least rank).
+          items:
+            type: number
+        alphabet:
+          $ref: '#/components/schemas/Alphabet'
+        message:
+          type: string
+          description: Drift, a rank short of n, a search cut short, an alphabet that cannot steer.
+        alphabet_rank:
+          type: integer
+          description: With `alphabet`, the rank reached by its atoms' directions G(x)·u(x) (u as written) and their brackets.
+        alphabet_steers:
+          type: boolean
+          description: With `alphabet`, alphabet_rank == dimension; absent with drift.
+        alphabet_brackets:
+          type: array
+          description: With `alphabet`, the atoms and brackets of atoms that reach alphabet_rank.
+          items:
+            type: string
     Alphabet:
       type: object
       additionalProperties: false

@@ -707,4 +707,5 @@ mod tests {
         assert_eq!(p.next_event(), Some(("message".into(), "Θ".into())));
     }
 }
+mod analyze;
 mod transfer;

@@ -13,6 +13,7 @@
 //! mdle civ 12 wander off                    # a live CIV change
 //! mdle svg mission 12 -o m12.svg
 //! mdle worlds --all; mdle alphabets show 2
+//! mdle analyze unicycle --alphabet forward.json   # which alphabets can steer a model (§6.4)
 //! ```
 //! `--server URL` (or `MDLE_SERVER`), `--token` (or `MDLE_TOKEN`), `--json` for
 //! machine-readable output.
@@ -27,6 +28,8 @@ macro_rules! println {
     }};
 }
 
+#[path = "../cli/analyze.rs"]
+mod analyze_cli;
 #[path = "../cli/notation.rs"]
 mod notation_cli;
 #[path = "../cli/transfer.rs"]
@@ -177,6 +180,18 @@ enum Command {
         /// Start state, comma separated (default: the entry's source start).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         start: Option<Vec<f64>>,
+    },
+    /// Which alphabets can steer a model: the rank of its control Lie algebra,
+    /// the simple alphabet of Prop. 6.4.1, and an alphabet's own rank (docs/controllability.md).
+    Analyze {
+        /// `unicycle`, `point2d`, or a JSON file: a model, `{"model": …}` or a mission.
+        model: std::path::PathBuf,
+        /// An alphabet document for the model.
+        #[arg(long)]
+        alphabet: Option<std::path::PathBuf>,
+        /// The state, comma separated (default: the least rank over the sample states).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        at: Option<Vec<f64>>,
     },
     /// Check that the server answers.
     Health,
@@ -457,6 +472,17 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             let sub = client.replay(*id, &req, false).await?;
             let result = follow(cli, client, sub.id(), f64::NAN).await?;
             show(cli, &result, print_result);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Analyze {
+            model,
+            alphabet,
+            at,
+        } => {
+            let req = analyze_cli::request(model, alphabet.as_deref(), at.clone())
+                .map_err(CliError::Local)?;
+            let a = client.analyze_model(&req).await?;
+            show(cli, &a, analyze_cli::print);
             Ok(ExitCode::SUCCESS)
         }
         Command::Health => {

@@ -2,6 +2,7 @@
 //! its routes ([`api`]) and, by concern:
 //!
 //! - [`app`]: the use-cases, called by the routes and by the web pages;
+//! - [`analyze`]: which alphabets can steer a model (§6.4), use-case and route;
 //! - [`routes`]: the handlers, which parse, call [`app`] and answer;
 //! - [`sse`]: the event stream of a mission, live or replayed;
 //! - [`runner`]: the mission queue, the workers and the replicas;
@@ -10,6 +11,7 @@
 //! The router serving these routes with the web pages is built once, in
 //! [`crate::launch`].
 
+pub mod analyze;
 pub mod app;
 pub mod auth;
 pub mod error;
@@ -129,6 +131,7 @@ pub fn api() -> Routes<AppState> {
         .post("/v1/worlds", routes::create_world)
         .get("/v1/worlds", routes::list_worlds)
         .get("/v1/worlds/{id}", routes::get_world)
+        .post("/v1/models/analyze", analyze::analyze_model)
         .post("/v1/missions", routes::submit_mission)
         .get("/v1/missions", routes::list_missions)
         .get("/v1/missions/{id}", routes::get_mission)
