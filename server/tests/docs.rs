@@ -21,6 +21,9 @@
 //!   the stored entry N that `{"bank": N}` resolves to.
 //! - `fragment TYPE`: deserialized as that wire type (see [`fragment`]); every
 //!   key written must survive a round trip (no ignored or misspelt field).
+//! - `analyze`: a `POST /v1/models/analyze` request, answered as the service
+//!   answers it; `rank=`, `controllable=` (`true`, `false`, `null`) and
+//!   `alphabet_rank=` are compared with the answer.
 //! - `expr`: `{"scope": {name: value}, "cases": [[src, value]], "errors":
 //!   [[src, position, words]]}`: each case compiled against the scope and
 //!   evaluated (`"nan"` for NaN), each error refused at that position with a
@@ -229,6 +232,39 @@ fn validate_alphabet(text: &str) -> Result<AlphabetDoc, Refusal> {
     }
     document::validate_alphabet(&doc).map_err(from_validation)?;
     Ok(doc)
+}
+
+fn analyze(text: &str) -> Result<mdle_wire::analyze::Analysis, Refusal> {
+    let req: mdle_wire::analyze::AnalyzeRequest =
+        extract::parse_json(text.as_bytes()).map_err(refusal)?;
+    let problems = bounds::check_analyze(&req);
+    if !problems.is_empty() {
+        return Err(invalid(problems));
+    }
+    document::analyze(&req).map_err(from_validation)
+}
+
+/// An `analyze` block's answer against its `rank=`, `controllable=` and `alphabet_rank=`.
+fn check_analysis(b: &Block, a: &mdle_wire::analyze::Analysis) -> Result<(), String> {
+    let got = [
+        ("rank", a.rank.to_string()),
+        (
+            "controllable",
+            a.controllable.map_or("null".into(), |c| c.to_string()),
+        ),
+        (
+            "alphabet_rank",
+            a.alphabet_rank.map_or("none".into(), |r| r.to_string()),
+        ),
+    ];
+    for (k, v) in got {
+        if let Some(want) = b.attr(k) {
+            if want != v {
+                return Err(format!("{k} is {v}, the block says {want}"));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn validate_world(text: &str) -> Result<WorldDoc, Refusal> {
@@ -504,6 +540,7 @@ fn fragment(ty: &str, text: &str) -> Result<(), String> {
         "civ_request" => typed::<api::CivRequest>(text),
         "replay_request" => typed::<api::ReplayRequest>(text),
         "health" => typed::<api::Health>(text),
+        "analysis" => typed::<mdle_wire::analyze::Analysis>(text),
         "progress" => typed::<api::Progress>(text),
         "page" => typed::<api::Page<Value>>(text),
         "export_header" => typed::<mdle_wire::transfer::ExportHeader>(text),
@@ -654,6 +691,9 @@ fn check(b: &Block, store: &Store) -> Result<(), String> {
         "switches",
         "events",
         "decisions",
+        "rank",
+        "controllable",
+        "alphabet_rank",
     ];
     for k in b.attrs.keys() {
         if !KNOWN.contains(&k.as_str()) {
@@ -677,6 +717,10 @@ fn check(b: &Block, store: &Store) -> Result<(), String> {
         }
         "alphabet" => expect(b, validate_alphabet(&b.text)).map(|_| ()),
         "world" => expect(b, validate_world(&b.text)).map(|_| ()),
+        "analyze" => match expect(b, analyze(&b.text))? {
+            Some(a) => check_analysis(b, &a),
+            None => Ok(()),
+        },
         "entry" => {
             if id_attr(b).is_none() {
                 return Err("an entry block needs id=".into());
