@@ -3208,6 +3208,9 @@ components:
         created_at:
           type: string
           description: RFC 3339
+        warning:
+          type: string
+          description: 'In the 201 of POST /v1/alphabets only: the atoms cannot steer the model to every state, with the rank they reach (docs/controllability.md). The alphabet is stored all the same (an alphabet for a sub-task is legitimate).'
     StoredWorld:
       type: object
       additionalProperties: false

@@ -135,3 +135,31 @@ async fn bad_inputs_are_422_naming_the_field() {
     );
     app.stop().await;
 }
+
+/// An alphabet whose atoms cannot steer its model is stored (a sub-task may
+/// need no more) with a `warning` naming the rank reached.
+#[tokio::test]
+async fn storing_an_alphabet_that_cannot_steer_answers_201_with_a_warning() {
+    let app = TestApp::spawn().await;
+    let doc = |atoms: Value| -> mdle_wire::doc::AlphabetDoc {
+        serde_json::from_value(json!({"name": "a", "model": "unicycle", "atoms": atoms})).unwrap()
+    };
+    let stored = app
+        .client
+        .create_alphabet(&doc(json!([{"name": "forward", "u": [1, 0], "t": 1}])))
+        .await
+        .unwrap();
+    let w = stored.warning.expect("a warning");
+    assert!(w.contains("rank 1 of 3 (by forward)"), "{w}");
+    // Read back, the stored alphabet carries no warning: it is the answer's.
+    let again = app.client.alphabet(stored.id).await.unwrap();
+    assert_eq!(again.warning, None);
+    let steer = app
+        .client
+        .create_alphabet(&doc(json!([{"name": "move", "u": [1, 0], "t": 1},
+            {"name": "turn", "u": [0, 1], "t": 1}])))
+        .await
+        .unwrap();
+    assert_eq!(steer.warning, None);
+    app.stop().await;
+}

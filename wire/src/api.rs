@@ -481,6 +481,10 @@ pub struct StoredAlphabet {
     pub document: AlphabetDoc,
     /// When it was stored (RFC 3339).
     pub created_at: String,
+    /// In the answer to `POST /v1/alphabets` only: the atoms cannot steer the
+    /// model to every state, and the rank they reach (docs/controllability.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warning: Option<String>,
 }
 
 /// A stored world.

@@ -37,6 +37,9 @@ pub const SAMPLE_STATES: usize = 8;
 pub const MAX_BRACKETS: usize = 2000;
 /// Largest bracket, in nodes of its terms (shared subterms counted each time read).
 pub const MAX_BRACKET_SIZE: u64 = 4_000_000;
+/// Most work of one search, in nodes of terms built or evaluated (about a
+/// second): bounds the time of any request.
+pub const MAX_WORK: u64 = 100_000_000;
 
 /// A vector field as exact terms over the state slots, with its name
 /// (`b1`, `[b1,b2]`, an atom's name).
@@ -103,8 +106,12 @@ impl Field {
 
 /// The Lie bracket `[X, Y] = DY·X − DX·Y`, named `[X,Y]`.
 pub fn bracket(x: &Field, y: &Field) -> Field {
+    bracket_of(x, &x.jacobian(), y, &y.jacobian())
+}
+
+/// [`bracket`] with the Jacobians already computed.
+fn bracket_of(x: &Field, dx: &[Vec<Sym>], y: &Field, dy: &[Vec<Sym>]) -> Field {
     let n = x.components.len();
-    let (dx, dy) = (x.jacobian(), y.jacobian());
     let components = (0..n)
         .map(|k| {
             let mut acc = Sym::num(0.0);
@@ -281,7 +288,7 @@ pub enum RankError {
 /// for every generator `X_i` and every bracket `B` of depth k (depth 2: `i < j`
 /// only), brackets that are identically zero skipped. The search stops at full
 /// rank at every state, at depth n, or at a cap ([`MAX_BRACKETS`],
-/// [`MAX_BRACKET_SIZE`], then said in [`LieRank::cut`]).
+/// [`MAX_BRACKET_SIZE`], [`MAX_WORK`], then said in [`LieRank::cut`]).
 pub fn lie_rank(generators: &[Field], n: usize, states: &[Vec<f64>]) -> Result<LieRank, RankError> {
     let strict = states.len() == 1;
     let mut fields: Vec<Field> = generators.to_vec();
@@ -291,6 +298,11 @@ pub fn lie_rank(generators: &[Field], n: usize, states: &[Vec<f64>]) -> Result<L
     let mut depth = 1;
     let mut cut = None;
     let mut evaluated = 0;
+    let generator_jacobians: Vec<Vec<Vec<Sym>>> = generators.iter().map(Field::jacobian).collect();
+    let mut work: u64 = generators
+        .iter()
+        .map(|g| g.size() * (n as u64 + states.len() as u64))
+        .sum();
     loop {
         // Evaluate the fields new since the last round at every state.
         let mut keep = Vec::with_capacity(cols.len());
@@ -326,6 +338,8 @@ pub fn lie_rank(generators: &[Field], n: usize, states: &[Vec<f64>]) -> Result<L
         }
         let mut next = Vec::new();
         'gen: for &b in &level {
+            let db = fields[b].jacobian();
+            work = work.saturating_add(n as u64 * fields[b].size());
             for (i, x) in generators.iter().enumerate() {
                 if depth == 1 && i >= b {
                     continue;
@@ -336,7 +350,14 @@ pub fn lie_rank(generators: &[Field], n: usize, states: &[Vec<f64>]) -> Result<L
                     ));
                     break 'gen;
                 }
-                let c = bracket(x, &fields[b]);
+                if work > MAX_WORK {
+                    cut = Some(format!(
+                        "the search stopped at depth {depth}: more than {MAX_WORK} terms evaluated"
+                    ));
+                    break 'gen;
+                }
+                let c = bracket_of(x, &generator_jacobians[i], &fields[b], &db);
+                work = work.saturating_add(c.size().saturating_mul(cols.len() as u64 + 1));
                 if c.is_zero() {
                     continue;
                 }
@@ -572,6 +593,32 @@ mod tests {
         ];
         let e = lie_rank(&g, 4, &[vec![0.0, 0.0, 0.0, 0.0]]).unwrap_err();
         assert_eq!(e, RankError::NotFinite { field: "b1".into() });
+    }
+
+    /// Fields that stay in the (x, y) plane of a 12-state model: the search
+    /// cannot reach rank 12 and would go to depth 12 with 6^k brackets; a
+    /// cap stops it, and says so.
+    #[test]
+    fn a_deep_search_is_cut_and_says_so() {
+        let names: Vec<String> = ["x", "y"]
+            .into_iter()
+            .map(String::from)
+            .chain((2..12).map(|k| format!("s{k}")))
+            .collect();
+        let state: Vec<&str> = names.iter().map(String::as_str).collect();
+        let g: Vec<Field> = (0..6)
+            .map(|i| {
+                let mut c = vec![format!("sin(x + {i} * y)"), format!("cos(x * y + {i})")];
+                c.extend((2..12).map(|_| "0".to_string()));
+                let c: Vec<&str> = c.iter().map(String::as_str).collect();
+                field(&format!("b{}", i + 1), &state, &c)
+            })
+            .collect();
+        let t = std::time::Instant::now();
+        let r = lie_rank(&g, 12, &sample_states(12)).unwrap();
+        assert_eq!(r.rank, 2);
+        assert!(r.cut.is_some(), "{r:?}");
+        assert!(t.elapsed().as_secs() < 30, "{:?}", t.elapsed());
     }
 
     #[test]

@@ -9,6 +9,7 @@ use super::extract::AppJson;
 use crate::engine::{bounds, document};
 use axum::Json;
 use mdle_wire::analyze::{Analysis, AnalyzeRequest};
+use mdle_wire::doc::AlphabetDoc;
 
 /// The rank of a model's control Lie algebra, its simple alphabet and, with an
 /// alphabet, the rank its atoms reach; computed on the blocking pool.
@@ -21,6 +22,16 @@ pub async fn analyze(req: AnalyzeRequest) -> AppResult<Analysis> {
         .await
         .map_err(|e| ApiError::Internal(format!("analysis task: {e}")))?
         .map_err(ApiError::from)
+}
+
+/// Why an alphabet being stored cannot steer its model (`warning` of the 201),
+/// computed on the blocking pool; None when it can or cannot be analysed.
+pub async fn steering_warning(doc: &AlphabetDoc) -> Option<String> {
+    let doc = doc.clone();
+    tokio::task::spawn_blocking(move || document::steering_warning(&doc))
+        .await
+        .ok()
+        .flatten()
 }
 
 /// `POST /v1/models/analyze`: 200 with the analysis, 422 naming the field.

@@ -108,7 +108,9 @@ pub async fn create_alphabet(s: &AppState, doc: &AlphabetDoc) -> AppResult<Store
         return Err(ApiError::invalid_all(problems));
     }
     document::validate_alphabet(doc)?;
-    Ok(s.store.insert_alphabet(doc).await?)
+    let warning = super::analyze::steering_warning(doc).await;
+    let stored = s.store.insert_alphabet(doc).await?;
+    Ok(StoredAlphabet { warning, ..stored })
 }
 
 /// Checks and stores a world.

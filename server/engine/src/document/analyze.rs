@@ -132,6 +132,31 @@ pub fn analyze(req: &AnalyzeRequest) -> Result<Analysis, ValidationErrors> {
     )
 }
 
+/// Why a stored alphabet cannot steer its model to every state: its atoms'
+/// rank short of n (drift-free models only), or None — also when its atoms
+/// cannot be analysed (they read sensors or signals, the model has a jump).
+pub fn steering_warning(doc: &AlphabetDoc) -> Option<String> {
+    let a = analyze(&AnalyzeRequest {
+        model: doc.model.clone(),
+        at: None,
+        alphabet: Some(doc.clone()),
+    })
+    .ok()?;
+    let rank = a.alphabet_rank?;
+    (a.alphabet_steers == Some(false)).then(|| {
+        format!(
+            "the atoms reach rank {rank} of {} (by {}): this alphabet cannot steer its model to every state{} (docs/controllability.md)",
+            a.dimension,
+            a.alphabet_brackets.unwrap_or_default().join(", "),
+            if a.controllable == Some(true) {
+                "; the model's own rank is full, so another alphabet can"
+            } else {
+                ""
+            }
+        )
+    })
+}
+
 /// The rank, or an error at `at` (given) or `path` (nowhere finite).
 fn rank(
     errs: &mut Errors,
@@ -351,6 +376,22 @@ mod tests {
             "g": [["cos(theta)", "sin(theta)", "0", "0", "sin(phi)", "z"],
                   ["0", "0", "1", "0", "0", "0"],
                   ["0", "0", "0", "1", "0", "0"]]}})
+    }
+
+    #[test]
+    fn a_warning_names_the_rank_an_alphabet_reaches() {
+        let doc = |atoms: serde_json::Value| -> AlphabetDoc {
+            serde_json::from_value(json!({"name": "a", "model": "unicycle", "atoms": atoms}))
+                .unwrap()
+        };
+        let w = steering_warning(&doc(json!([{"name": "forward", "u": [1, 0], "t": 1}])));
+        assert!(w.unwrap().contains("rank 1 of 3 (by forward)"));
+        let both =
+            json!([{"name": "move", "u": [1, 0], "t": 1}, {"name": "turn", "u": [0, 1], "t": 1}]);
+        assert_eq!(steering_warning(&doc(both)), None);
+        // Atoms reading a sensor: not analysed, no warning.
+        let sensed = json!([{"name": "f", "u": ["range", 0], "xi": "range > 1", "t": 1}]);
+        assert_eq!(steering_warning(&doc(sensed)), None);
     }
 
     #[test]

@@ -23,7 +23,7 @@ mod start;
 mod world;
 
 pub use alphabet::validate_alphabet;
-pub use analyze::{analyze, simple_alphabet};
+pub use analyze::{analyze, simple_alphabet, steering_warning};
 pub use bank::BankRule;
 pub use robot::fnv_hex;
 pub use world::validate_world;

@@ -122,6 +122,7 @@ fn alphabet(r: DocRow) -> Result<StoredAlphabet> {
         name: r.name,
         document: from_json("alphabet", &r.document)?,
         created_at: r.created_at,
+        warning: None,
     })
 }
 
