@@ -2,11 +2,11 @@
 //! its routes ([`api`]) and, by concern:
 //!
 //! - [`app`]: the use-cases, called by the routes and by the web pages;
-//! - [`analyze`]: which alphabets can steer a model (§6.4), use-case and route;
 //! - [`routes`]: the handlers, which parse, call [`app`] and answer;
 //! - [`sse`]: the event stream of a mission, live or replayed;
 //! - [`runner`]: the mission queue, the workers and the replicas;
 //! - [`auth`], [`layers`], [`extract`], [`error`], [`notation`]: the edges.
+//! - [`analyze`]: which alphabets can steer a model (§6.4), use-case and route;
 //!
 //! The router serving these routes with the web pages is built once, in
 //! [`crate::launch`].
