@@ -621,6 +621,53 @@ mod tests {
         assert!(t.elapsed().as_secs() < 30, "{:?}", t.elapsed());
     }
 
+    proptest::proptest! {
+        /// `[X, Y] = DY·X − DX·Y` against central differences of the fields,
+        /// for the car's and the trailer's fields at random states.
+        #[test]
+        fn brackets_agree_with_finite_differences(
+            x in -2.0f64..2.0, y in -2.0f64..2.0, a in -3.0f64..3.0, b in -1.2f64..1.2,
+        ) {
+            let s = ["x", "y", "theta", "phi"];
+            let pairs = [
+                (
+                    field("b1", &s, &["cos(theta)", "sin(theta)", "tan(phi)/2.5", "0"]),
+                    field("b2", &s, &["0", "0", "0", "1"]),
+                ),
+                (
+                    field("b1", &s, &["cos(theta)", "sin(theta)", "0", "sin(theta - phi)"]),
+                    field("b2", &s, &["x * y", "0", "1", "exp(-x)"]),
+                ),
+            ];
+            let at = [x, y, a, b];
+            let h = 1e-6;
+            let jac_fd = |f: &Field| -> Vec<Vec<f64>> {
+                let mut out = vec![vec![0.0; 4]; 4];
+                for j in 0..4 {
+                    let (mut p, mut m) = (at, at);
+                    p[j] += h;
+                    m[j] -= h;
+                    let (fp, fm) = (f.at(&p), f.at(&m));
+                    for k in 0..4 {
+                        out[k][j] = (fp[k] - fm[k]) / (2.0 * h);
+                    }
+                }
+                out
+            };
+            for (f, g) in &pairs {
+                let (df, dg, fv, gv) = (jac_fd(f), jac_fd(g), f.at(&at), g.at(&at));
+                let exact = bracket(f, g).at(&at);
+                for k in 0..4 {
+                    let fd: f64 = (0..4).map(|j| dg[k][j] * fv[j] - df[k][j] * gv[j]).sum();
+                    proptest::prop_assert!(
+                        (fd - exact[k]).abs() <= 1e-5 * exact[k].abs().max(1.0),
+                        "component {k}: {} vs {fd}", exact[k]
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn sample_states_are_generic() {
         let s = sample_states(6);

@@ -347,12 +347,23 @@ impl Sym {
                 let ((y, my), (x, mx)) = (y.eval_scaled(slots), x.eval_scaled(slots));
                 let r2 = x * x + y * y;
                 let v = y.atan2(x);
-                (v, v.abs() + (x.abs() * my + y.abs() * mx) / r2)
+                // At the origin the slope is undefined: carry the inputs' scales.
+                let carried = if r2 > 0.0 {
+                    (x.abs() * my + y.abs() * mx) / r2
+                } else {
+                    mx + my
+                };
+                (v, v.abs() + carried)
             }
             Op::Hypot(x, y) => {
                 let ((x, mx), (y, my)) = (x.eval_scaled(slots), y.eval_scaled(slots));
                 let v = x.hypot(y);
-                (v, v + (x.abs() * mx + y.abs() * my) / v)
+                let carried = if v > 0.0 {
+                    (x.abs() * mx + y.abs() * my) / v
+                } else {
+                    mx + my
+                };
+                (v, v + carried)
             }
         };
         (v, mu)
@@ -708,6 +719,9 @@ mod tests {
         }
         let (v, mu) = sym("1e-12 * x").eval_scaled(&[3.0]);
         assert!(v.abs() > 0.1 * mu);
+        // hypot and atan2 at the origin: a value and a finite scale.
+        assert_eq!(sym("hypot(x, y)").eval_scaled(&[0.0, 0.0]), (0.0, 0.0));
+        assert_eq!(sym("atan2(y, x)").eval_scaled(&[0.0, 0.0]), (0.0, 0.0));
     }
 
     const SOURCES: &[&str] = &[
