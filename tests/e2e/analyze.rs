@@ -163,3 +163,27 @@ async fn storing_an_alphabet_that_cannot_steer_answers_201_with_a_warning() {
     assert_eq!(steer.warning, None);
     app.stop().await;
 }
+
+/// The alphabet's page shows the model's rank and brackets beside its atoms' rank.
+#[tokio::test]
+async fn the_alphabet_page_shows_what_its_atoms_can_steer() {
+    let app = TestApp::spawn().await;
+    let doc: mdle_wire::doc::AlphabetDoc = serde_json::from_value(json!({"name": "a",
+        "model": "unicycle", "atoms": [{"name": "forward", "u": [1, 0], "t": 1}]}))
+    .unwrap();
+    let a = app.client.create_alphabet(&doc).await.unwrap();
+    let html = reqwest::get(format!("{}/alphabets/{}", app.client.base(), a.id))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(html.contains("Steering (§6.4)"), "{html}");
+    assert!(html.contains("rank 3 of 3, controllable"), "{html}");
+    assert!(html.contains("b1, b2, [b1,b2]"), "{html}");
+    assert!(
+        html.contains("rank 1 of 3, they cannot steer the model to every state"),
+        "{html}"
+    );
+    app.stop().await;
+}

@@ -11,6 +11,7 @@
 
 mod live;
 mod pages;
+mod steering;
 mod timeline;
 
 use crate::service::auth;

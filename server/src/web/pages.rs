@@ -765,6 +765,7 @@ pub async fn alphabet(State(s): State<AppState>, Path(raw): Path<String>) -> Pag
     let a = s.store.alphabet(id).await?;
     let title = format!("Alphabet {}: {}", a.id, a.name);
     let json = serde_json::to_string_pretty(&a.document).unwrap_or_default();
+    let steering = super::steering::section(&a.document).await;
     let body = html! {
         h1 { (title) }
         @if let Some(d) = &a.document.description { p { (d) } }
@@ -784,6 +785,7 @@ pub async fn alphabet(State(s): State<AppState>, Path(raw): Path<String>) -> Pag
                 td { (atom.description.clone().unwrap_or_default()) }
             } } }
         } }
+        (steering)
         h2 { "JSON" }
         pre { (json) }
         p { a href=(format!("/bank?alphabet_id={}", a.id)) { "Bank entries over this alphabet" } }
