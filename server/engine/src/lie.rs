@@ -668,6 +668,36 @@ mod tests {
         }
     }
 
+    /// docs/controllability.md states the numbers of this module.
+    #[test]
+    fn the_docs_state_the_tolerances_and_caps() {
+        let doc = include_str!("../../../docs/controllability.md");
+        let spaced = |n: u64| {
+            let s = n.to_string();
+            let mut out = String::new();
+            for (i, c) in s.chars().enumerate() {
+                if i > 0 && (s.len() - i).is_multiple_of(3) {
+                    out.push(' ');
+                }
+                out.push(c);
+            }
+            out
+        };
+        for text in [
+            format!("`|v| ≤ {ZERO_TOL:e} μ`"),
+            format!("above {RANK_TOL:e}\ntimes the largest"),
+            format!("{MAX_BRACKETS} brackets"),
+            format!("{} terms", spaced(MAX_BRACKET_SIZE)),
+            format!("{} terms built and evaluated", spaced(MAX_WORK)),
+        ] {
+            assert!(
+                doc.contains(&text),
+                "docs/controllability.md lacks `{text}`"
+            );
+        }
+        assert_eq!(SAMPLE_STATES, 8, "the docs say eight sample states");
+    }
+
     #[test]
     fn sample_states_are_generic() {
         let s = sample_states(6);
