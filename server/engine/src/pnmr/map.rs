@@ -16,6 +16,33 @@
 use crate::geometry::Point;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A fast hasher for the integer keys of the point squares (the standard
+/// SipHash guards against crafted keys, which these are not; it was a tenth
+/// of a map-guided mission's time).
+#[derive(Default, Clone, Copy, Debug)]
+pub struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(u64::from(*b));
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// The point squares, keyed by their integer coordinates.
+pub type Squares = HashMap<(i64, i64), Point, BuildHasherDefault<KeyHasher>>;
 
 /// Side of a grid cell, m.
 pub const CELL: f64 = 0.2;
@@ -55,7 +82,7 @@ pub struct KnownMap {
     /// or the tight one when the usual left no path).
     radius: f64,
     /// Boundary points, one per [`POINT_KEY`] square.
-    points: HashMap<(i64, i64), Point>,
+    points: Squares,
     /// The cached path (cell indices from near the robot to a goal cell) and
     /// whether each cell lies on it.
     path: Vec<usize>,
@@ -88,7 +115,7 @@ impl KnownMap {
             ny: 0,
             near: Vec::new(),
             radius: clearance + SLACK,
-            points: HashMap::new(),
+            points: Squares::default(),
             path: Vec::new(),
             on_path: Vec::new(),
             dirty: true,
