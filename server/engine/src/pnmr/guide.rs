@@ -121,9 +121,9 @@ impl Planner<'_> {
     }
 
     /// One map-guided step from the pose of `scan` (B_ofd `disk` is kept for
-    /// the world memory and the report).
+    /// the world memory and the report). `scan` is the planner's own
+    /// [`Planner::scan`], which has fed the known map.
     pub(super) fn map_step(&mut self, sim: &mut Ksm, scan: &Scan, disk: Disk) -> MapStep {
-        self.add_reading(scan.pose, &scan.d);
         let x = scan.at();
         let pose = scan.pose;
         let Some(target) = self.map_target(scan) else {

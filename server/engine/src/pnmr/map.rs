@@ -334,8 +334,7 @@ impl KnownMap {
                 .enumerate()
                 .map(|(i, &k)| (i, (self.centre(k) - from).norm()))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
-            if let Some((i, d)) = near.filter(|n| n.1 <= 2.0 * CELL) {
-                let _ = d;
+            if let Some((i, _)) = near.filter(|n| n.1 <= 2.0 * CELL) {
                 let cells = self.path[i..].to_vec();
                 return Some(self.points_of(from, &cells));
             }

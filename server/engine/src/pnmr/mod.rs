@@ -410,19 +410,6 @@ impl Planner<'_> {
         mode: PlanMode,
         info: PartialPlanInfo,
     ) -> Option<PartialPlanEnd> {
-        self.exec_swept(sim, steps, mode, info, MAX_SWEEPS)
-    }
-
-    /// [`Planner::exec`] with at most `max_tries` partial plans for a move
-    /// whose sweep finds its corridor occupied.
-    fn exec_swept(
-        &mut self,
-        sim: &mut Ksm,
-        steps: &[Step],
-        mode: PlanMode,
-        info: PartialPlanInfo,
-        max_tries: usize,
-    ) -> Option<PartialPlanEnd> {
         let first = steps.iter().position(|s| s.atom == alphabet::MOVE);
         // Free steps, the steps along a traced boundary and the leave move of
         // a trace head into space the rays' blind wedges may hide; the trace
@@ -455,7 +442,7 @@ impl Planner<'_> {
             // The sweep found a point in the corridor: the robot faces it.
             self.scan(sim);
             length = length.min(self.corridor_free(sim, h, length));
-            if length < MIN_MOVE || tries >= max_tries {
+            if length < MIN_MOVE || tries >= MAX_SWEEPS {
                 return Some(e);
             }
             info = PartialPlanInfo {
@@ -660,12 +647,9 @@ impl Planner<'_> {
         let (x0, y0, t0) = sim.pose();
         let time0 = sim.time();
         let end = sim.run_partial_plan(p, &pp);
+        // What the ring read on the way; where it ended, the next scan reads
+        // (every scan feeds the known map).
         self.ingest(sim);
-        if self.known.is_some() {
-            // What the rays read where it ended (the log may have skipped it).
-            let s = Scan::read(sim, &self.ring);
-            self.add_reading(s.pose, &s.d);
-        }
         let (x1, y1, t1) = sim.pose();
         info.p = p;
         info.name = doc.name.clone();
