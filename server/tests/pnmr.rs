@@ -412,15 +412,7 @@ fn the_regression_fields_reach_their_goal_with_the_map_guide() {
     names.sort();
     assert!(names.len() >= 10, "{names:?}");
     for name in names {
-        let (m, ex) = run(&map_guided_field(&name), &Resolved::default());
-        assert_eq!(
-            ex.outcome,
-            Some(Outcome::GoalReached),
-            "{name}: {:?}",
-            ex.message
-        );
-        assert_no_collision(&m, &ex);
-        assert_report_validates(&m, &ex);
+        let (_, ex) = reaches(&map_guided_field(&name), &name);
         let rep = ex.planner.as_ref().expect("a report");
         assert!(
             rep.known_map.as_ref().is_some_and(|k| k.points > 0),
@@ -436,10 +428,16 @@ fn assert_no_collision(m: &Mission, ex: &Execution) {
     }
 }
 
-/// Runs `name` of `server/tests/data/` and checks that it reaches its goal
-/// without collision with a report that rebuilds.
+/// Runs `name` of `server/tests/data/` (the paper's rule) and checks that it
+/// reaches its goal without collision with a report that rebuilds.
 fn reaches_its_goal(name: &str) -> (Mission, Execution) {
-    let (m, ex) = run(&bench_field(name), &Resolved::default());
+    reaches(&bench_field(name), name)
+}
+
+/// Runs `doc` (field `name`) and checks that it reaches its goal without
+/// collision with a report that rebuilds.
+fn reaches(doc: &MissionDoc, name: &str) -> (Mission, Execution) {
+    let (m, ex) = run(doc, &Resolved::default());
     assert_eq!(
         ex.outcome,
         Some(Outcome::GoalReached),
