@@ -69,6 +69,9 @@ fn spawn(url: &str) -> (Child, Client) {
         .args(["serve", "--listen", &format!("127.0.0.1:{port}")])
         .args(["--database", url, "--workers", "2", "--queue", "400"])
         .args(["--lease", LEASE_S])
+        // Not what this test is about: a loaded machine must not end a spin
+        // at the default wall-clock budget.
+        .args(["--mission-deadline", "600"])
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
         .stderr(Stdio::null())

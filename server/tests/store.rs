@@ -352,6 +352,42 @@ async fn renewal_keeps_the_lease_and_reports_a_cancel() {
     }
 }
 
+/// The sweeper's end of an orphaned mission honours a recorded cancel: it
+/// ends `cancelled`, not `failed`; one without a cancel ends `failed`.
+#[tokio::test]
+async fn an_orphan_with_a_recorded_cancel_ends_cancelled() {
+    for url in databases(false) {
+        let store = Store::connect(&url).await.unwrap();
+        let (asked, _) = store.insert_mission(&doc("asked"), None).await.unwrap();
+        let (plain, _) = store.insert_mission(&doc("plain"), None).await.unwrap();
+        for id in [asked.id, plain.id] {
+            store.start_mission(id, "a", 60_000).await.unwrap().unwrap();
+        }
+        assert!(store.request_cancel(asked.id).await.unwrap());
+        for id in [asked.id, plain.id] {
+            assert!(store.end_orphan(id, false, "failed: orphan").await.unwrap());
+            assert!(
+                !store.end_orphan(id, false, "again").await.unwrap(),
+                "{url}: ended once"
+            );
+        }
+        let a = store.mission(asked.id).await.unwrap();
+        assert_eq!(
+            (a.status.as_str(), a.outcome.as_deref()),
+            ("cancelled", Some("cancelled")),
+            "{url}"
+        );
+        let p = store.mission(plain.id).await.unwrap();
+        assert_eq!(
+            (p.status.as_str(), p.message.as_deref()),
+            ("failed", Some("failed: orphan")),
+            "{url}"
+        );
+        store.close().await;
+        cleanup(&url);
+    }
+}
+
 /// Two stores on one database (two replicas) promote the same program at
 /// the same moment, 20 times: one entry, `times_seen` 40. The same with
 /// near-duplicates (other keys, one structure): one group.

@@ -213,6 +213,35 @@ impl Runner {
             .cloned()
     }
 
+    /// Registers mission `id` as running here, in one step under the lock, so
+    /// that a mirror being dropped ([`Runner::remove_mirror`]) never takes
+    /// the entry of a worker that just claimed it.
+    fn register_running(&self, id: i64) -> Arc<Live> {
+        let mut live = self.live.lock().unwrap_or_else(|e| e.into_inner());
+        let l = live
+            .entry(id)
+            .or_insert_with(|| Arc::new(Live::new()))
+            .clone();
+        l.remote.store(false, Ordering::Relaxed);
+        l.running.store(true, Ordering::Relaxed);
+        l
+    }
+
+    /// Removes the entry of mission `id` only while it is a mirror of another
+    /// replica's run (not a worker's here), ending its streams.
+    fn remove_mirror(&self, id: i64) {
+        let mut live = self.live.lock().unwrap_or_else(|e| e.into_inner());
+        let mirror = live
+            .get(&id)
+            .is_some_and(|l| !l.running.load(Ordering::Relaxed));
+        if mirror {
+            if let Some(l) = live.remove(&id) {
+                l.remote.store(false, Ordering::Relaxed);
+                let _ = l.events.send(LiveMsg::Finished);
+            }
+        }
+    }
+
     fn remove(&self, id: i64) {
         let removed = self
             .live

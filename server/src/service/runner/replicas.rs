@@ -155,7 +155,7 @@ impl Runner {
             }
             Msg::Finished => {
                 if mirror(m).is_some() {
-                    self.remove(m);
+                    self.remove_mirror(m);
                 }
             }
             Msg::Watch => {
@@ -241,8 +241,7 @@ impl Runner {
                 Err(_) => false,
             };
             if ended || live.events.receiver_count() == 0 {
-                live.remote.store(false, Ordering::Relaxed);
-                self.remove(id);
+                self.remove_mirror(id);
                 return;
             }
         }

@@ -104,9 +104,7 @@ impl Runner {
     /// Runs one claimed mission to its stored end.
     async fn run_one(&self, store: &Store, row: MissionRow) -> Result<(), StoreError> {
         let id = row.id;
-        let live = self.register(id);
-        live.remote.store(false, Ordering::Relaxed);
-        live.running.store(true, Ordering::Relaxed);
+        let live = self.register_running(id);
         let _ = live.events.send(LiveMsg::Status(MissionStatus::Running));
         self.relay(
             id,

@@ -96,8 +96,8 @@ impl Backend {
     }
 
     /// Ends a mission still `running` that no worker runs any more: `failed`
-    /// with `message`, or `cancelled` when a cancel was asked. `false` if it
-    /// was not running.
+    /// with `message`, or `cancelled` when `cancelled` is given or a cancel
+    /// is recorded for it (`cancel_requested`). `false` if it was not running.
     pub async fn end_orphan(&self, id: i64, cancelled: bool, message: &str) -> Result<bool> {
         let (status, outcome) = if cancelled {
             ("cancelled", "cancelled")
@@ -105,7 +105,11 @@ impl Backend {
             ("failed", "error")
         };
         let r = sqlx::query(&format!(
-            "UPDATE missions SET status = $1, outcome = $2, message = $3, \
+            "UPDATE missions SET \
+             status = CASE WHEN cancel_requested = 1 THEN 'cancelled' ELSE $1 END, \
+             outcome = CASE WHEN cancel_requested = 1 THEN 'cancelled' ELSE $2 END, \
+             message = CASE WHEN cancel_requested = 1 AND $1 <> 'cancelled' \
+             THEN 'cancelled; no worker was running it' ELSE $3 END, \
              finished_at = {NOW}, lease_owner = NULL \
              WHERE id = $4 AND status = 'running'"
         ))
