@@ -9,6 +9,9 @@ VERSION="${OPENAPI_PYTHON_CLIENT_VERSION:-0.29.1}"
 if ! openapi-python-client --version 2>/dev/null | grep -q "$VERSION"; then
   python3 -m pip install --quiet --disable-pip-version-check "openapi-python-client==$VERSION"
 fi
+# What the generated package itself imports.
+python3 -c "import httpx, attrs, dateutil" 2>/dev/null \
+  || python3 -m pip install --quiet --disable-pip-version-check httpx attrs python-dateutil
 work="$(mktemp -d "${TMPDIR:-/tmp}/mdle-pyclient.XXXXXX")"
 openapi-python-client generate --path openapi.yaml --output-path "$work/client" >"$work/generate.log" 2>&1 \
   || { cat "$work/generate.log"; exit 1; }
