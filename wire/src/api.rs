@@ -94,11 +94,15 @@ pub enum ErrorCode {
     NotRunning,
     /// 409: a cancel of a mission that has ended.
     AlreadyFinished,
+    /// 403: a valid API key without the scope the route needs, or another key's mission.
+    Forbidden,
+    /// 429: the key already holds its share of the mission queue (`Retry-After`).
+    KeyQueueFull,
 }
 
 impl ErrorCode {
     /// Every code.
-    pub const ALL: [ErrorCode; 30] = [
+    pub const ALL: [ErrorCode; 32] = [
         ErrorCode::BadRequest,
         ErrorCode::Unauthorized,
         ErrorCode::NotFound,
@@ -129,6 +133,8 @@ impl ErrorCode {
         ErrorCode::IdempotencyMismatch,
         ErrorCode::NotRunning,
         ErrorCode::AlreadyFinished,
+        ErrorCode::Forbidden,
+        ErrorCode::KeyQueueFull,
     ];
 }
 
@@ -271,6 +277,9 @@ pub struct MissionRecord {
     pub started_at: Option<String>,
     /// When it ended.
     pub finished_at: Option<String>,
+    /// The API key that submitted it (null for the bootstrap token or no token).
+    #[serde(default)]
+    pub submitted_by: Option<crate::keys::Submitter>,
 }
 
 /// A heavy part of a [`MissionResult`] that `GET /v1/missions/{id}?include=`
@@ -401,6 +410,9 @@ pub struct MissionResult {
     pub started_at: Option<String>,
     /// When it ended.
     pub finished_at: Option<String>,
+    /// The API key that submitted it (null for the bootstrap token or no token).
+    #[serde(default)]
+    pub submitted_by: Option<crate::keys::Submitter>,
 }
 
 /// A bank entry (docs/bank.md).

@@ -3,6 +3,7 @@
 //! - [`doc`]: the documents (missions, alphabets, worlds, plans) and what an
 //!   execution reports (events, performance, outcome, bank bodies);
 //! - [`analyze`]: which alphabets can steer a model (`POST /v1/models/analyze`);
+//! - [`keys`]: API keys and their scopes (`/v1/keys`, docs/http.md "Keys and scopes");
 //! - [`api`]: the HTTP-level bodies (errors, lists, mission records, bank entries);
 //! - [`planner`]: what a planner reports of the partial plans it generated;
 //! - [`limits`]: every limit of the contract;
@@ -21,6 +22,7 @@ pub mod analyze;
 pub mod angle;
 pub mod api;
 pub mod doc;
+pub mod keys;
 pub mod limits;
 mod names;
 pub mod notation;

@@ -45,11 +45,13 @@
 
 mod codec;
 mod error;
+mod keys;
 mod postgres;
 mod rows;
 mod sqlite;
 
 pub use error::{Result, StoreError};
+pub use keys::{scopes_text, KeyRow};
 pub use rows::{push_error, AppliedDecision, Finish, ImportCache, MissionRow, Stats};
 
 use crate::engine::bank::Decision;
@@ -312,4 +314,22 @@ forward! {
     /// the others are kept. Lines refused before (by validation) are reported
     /// as they are.
     fn import_batch(&self, origin: &str, lines: Vec<(usize, std::result::Result<ExportEntry, ImportError>)>, cache: &mut ImportCache, report: &mut ImportReport) -> Result<()>;
+}
+
+// API keys (docs/http.md, "Keys and scopes"), `sql/keys.rs`.
+forward! {
+    /// Stores a mission as [`Store::insert_mission`], recording the key that submitted it.
+    fn insert_mission_by(&self, doc: &MissionDoc, idempotency_key: Option<&str>, by: Option<&mdle_wire::keys::Submitter>) -> Result<(MissionRow, bool)>;
+    /// Stores a new key by the SHA-256 of its secret (hex).
+    fn insert_key(&self, name: &str, scopes: &[mdle_wire::keys::Scope], secret_hash: &str) -> Result<KeyRow>;
+    /// A key by id, revoked or not (no cache: read on every request).
+    fn key_by_id(&self, id: i64) -> Result<Option<KeyRow>>;
+    /// The keys not revoked, in id order.
+    fn keys(&self, limit: u32, cursor: Option<&str>) -> Result<Page<mdle_wire::keys::ApiKey>>;
+    /// Revokes a key (`NotFound` if none is active with this id).
+    fn revoke_key(&self, id: i64) -> Result<()>;
+    /// Records that a key was used now.
+    fn touch_key(&self, id: i64) -> Result<()>;
+    /// Missions of a key waiting or running.
+    fn key_queue_count(&self, id: i64) -> Result<i64>;
 }

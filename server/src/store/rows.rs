@@ -38,11 +38,15 @@ pub struct MissionRow {
     pub started_at: Option<String>,
     /// Ended at.
     pub finished_at: Option<String>,
+    /// The API key that submitted it (null: the bootstrap token or no token).
+    pub submitted_key_id: Option<i64>,
+    /// That key's name when it submitted.
+    pub submitted_key_name: Option<String>,
 }
 
 pub(super) const COLUMNS: &str =
     "id, name, document, status, outcome, message, result, world_id, alphabet_id, \
-                       attempts, created_at, started_at, finished_at";
+                       attempts, created_at, started_at, finished_at, submitted_key_id, submitted_key_name";
 
 impl MissionRow {
     /// The mission's status.
@@ -84,6 +88,15 @@ impl MissionRow {
             created_at: self.created_at.clone(),
             started_at: self.started_at.clone(),
             finished_at: self.finished_at.clone(),
+            submitted_by: self.submitted_by(),
+        })
+    }
+
+    /// The key that submitted it (`submitted_by`).
+    pub fn submitted_by(&self) -> Option<mdle_wire::keys::Submitter> {
+        self.submitted_key_id.map(|id| mdle_wire::keys::Submitter {
+            id,
+            name: self.submitted_key_name.clone().unwrap_or_default(),
         })
     }
 }
@@ -143,6 +156,7 @@ pub(super) struct NewMission {
     pub(super) document: String,
     pub(super) world_id: Option<i64>,
     pub(super) alphabet_id: Option<i64>,
+    pub(super) submitted_by: Option<mdle_wire::keys::Submitter>,
     pub(super) reply: tokio::sync::oneshot::Sender<Result<MissionRow>>,
 }
 

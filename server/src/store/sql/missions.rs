@@ -28,6 +28,17 @@ impl Backend {
         doc: &MissionDoc,
         idempotency_key: Option<&str>,
     ) -> Result<(MissionRow, bool)> {
+        self.insert_mission_by(doc, idempotency_key, None).await
+    }
+
+    /// [`Backend::insert_mission`], recording the key that submitted it.
+    pub async fn insert_mission_by(
+        &self,
+        doc: &MissionDoc,
+        idempotency_key: Option<&str>,
+        by: Option<&mdle_wire::keys::Submitter>,
+    ) -> Result<(MissionRow, bool)> {
+        let (by_id, by_name) = (by.map(|b| b.id), by.map(|b| b.name.clone()));
         if idempotency_key.is_none() {
             let (reply, answer) = tokio::sync::oneshot::channel();
             let req = NewMission {
@@ -35,6 +46,7 @@ impl Backend {
                 document: to_json(doc),
                 world_id: doc.world_id,
                 alphabet_id: doc.alphabet_id,
+                submitted_by: by.cloned(),
                 reply,
             };
             if self.inserts.send(req).await.is_ok() {
@@ -45,8 +57,9 @@ impl Backend {
             return Err(StoreError::Database(sqlx::Error::PoolClosed));
         }
         let sql = format!(
-            "INSERT INTO missions (name, document, status, world_id, alphabet_id, idempotency_key) \
-             VALUES ($1, $2, 'queued', $3, $4, $5) ON CONFLICT (idempotency_key) DO NOTHING RETURNING {COLUMNS}"
+            "INSERT INTO missions (name, document, status, world_id, alphabet_id, idempotency_key, \
+             submitted_key_id, submitted_key_name) \
+             VALUES ($1, $2, 'queued', $3, $4, $5, $6, $7) ON CONFLICT (idempotency_key) DO NOTHING RETURNING {COLUMNS}"
         );
         let row: Option<MissionRow> = sqlx::query_as(&sql)
             .bind(&doc.name)
@@ -54,6 +67,8 @@ impl Backend {
             .bind(doc.world_id)
             .bind(doc.alphabet_id)
             .bind(idempotency_key)
+            .bind(by_id)
+            .bind(by_name)
             .fetch_optional(&self.writer)
             .await
             .map_err(foreign_key_conflict)?;
@@ -183,6 +198,7 @@ impl Backend {
             created_at: record.created_at,
             started_at: record.started_at,
             finished_at: record.finished_at,
+            submitted_by: record.submitted_by,
         })
     }
 
@@ -522,14 +538,17 @@ pub(super) async fn insert_batcher(
 
 async fn insert_many(writer: &sqlx::Pool<Db>, batch: &[NewMission]) -> Result<Vec<MissionRow>> {
     let mut q = QueryBuilder::<Db>::new(
-        "INSERT INTO missions (name, document, status, world_id, alphabet_id) ",
+        "INSERT INTO missions (name, document, status, world_id, alphabet_id, \
+         submitted_key_id, submitted_key_name) ",
     );
     q.push_values(batch, |mut b, m| {
         b.push_bind(&m.name)
             .push_bind(&m.document)
             .push_bind("queued")
             .push_bind(m.world_id)
-            .push_bind(m.alphabet_id);
+            .push_bind(m.alphabet_id)
+            .push_bind(m.submitted_by.as_ref().map(|s| s.id))
+            .push_bind(m.submitted_by.as_ref().map(|s| s.name.clone()));
     });
     // The new rows are the batch's documents as given: ask only for what the
     // database chose (not the documents back).
@@ -568,6 +587,8 @@ async fn insert_many(writer: &sqlx::Pool<Db>, batch: &[NewMission]) -> Result<Ve
             created_at,
             started_at: None,
             finished_at: None,
+            submitted_key_id: m.submitted_by.as_ref().map(|s| s.id),
+            submitted_key_name: m.submitted_by.as_ref().map(|s| s.name.clone()),
         })
         .collect();
     Ok(rows)

@@ -6,6 +6,7 @@
 
 mod bank;
 mod decisions;
+mod keys;
 mod missions;
 mod ops;
 mod resources;
