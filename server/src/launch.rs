@@ -136,6 +136,7 @@ pub async fn launch(
         runner: runner.clone(),
         config: Arc::new(config),
         metrics: metrics.clone(),
+        keys: Arc::default(),
     };
     let app = router(state);
     tracing::info!(addr = ?listener.local_addr().ok(), "serving");

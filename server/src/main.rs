@@ -97,6 +97,14 @@ struct ServeArgs {
     /// An origin allowed by CORS (repeat, or comma-separated; `*` for any). None: no CORS.
     #[arg(long = "cors-origin", env = "MDLE_CORS_ORIGINS", value_delimiter = ',')]
     cors_origins: Vec<String>,
+    /// Every `/v1` read, event stream, picture and web page needs an API key with
+    /// the `read` scope (`/healthz`, `/readyz`, `/openapi.yaml` stay public). Needs `--token`.
+    #[arg(long, env = "MDLE_PRIVATE", value_parser = clap::builder::BoolishValueParser::new(), default_value_t = false, num_args = 0..=1, default_missing_value = "true")]
+    private: bool,
+    /// The share of the mission queue one API key may hold (waiting or running),
+    /// in (0, 1]; over it, 429 `key_queue_full`.
+    #[arg(long, env = "MDLE_KEY_QUEUE_SHARE", default_value_t = mdle_server::service::keys::DEFAULT_KEY_QUEUE_SHARE)]
+    key_queue_share: f64,
 }
 
 /// Seconds as a duration, at least 1 ms (a bad value is refused by [`seconds_ok`]).
@@ -124,6 +132,19 @@ fn seconds_ok(args: &ServeArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// `--private` needs the bootstrap token (else no one could make a key), and
+/// the key share is a fraction of the queue.
+fn keys_ok(args: &ServeArgs) -> Result<(), String> {
+    if args.private && args.token.as_deref().unwrap_or("").is_empty() {
+        return Err("--private needs --token (MDLE_TOKEN), the admin key that makes the others".into());
+    }
+    let share = args.key_queue_share;
+    if !(share.is_finite() && share > 0.0 && share <= 1.0) {
+        return Err(format!("--key-queue-share must be in (0, 1], got {share}"));
+    }
+    Ok(())
+}
+
 #[tokio::main]
 async fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -136,7 +157,7 @@ async fn main() -> ExitCode {
 }
 
 async fn serve(args: ServeArgs) -> ExitCode {
-    if let Err(e) = seconds_ok(&args) {
+    if let Err(e) = seconds_ok(&args).and_then(|()| keys_ok(&args)) {
         eprintln!("mdle-server: {e}");
         return ExitCode::FAILURE;
     }
@@ -158,6 +179,8 @@ async fn serve(args: ServeArgs) -> ExitCode {
         },
         finish_retry: secs(args.finish_retry),
         lease: secs(args.lease),
+        private: args.private,
+        key_queue_share: args.key_queue_share,
         cors_origins: args
             .cors_origins
             .into_iter()

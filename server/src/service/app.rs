@@ -4,6 +4,7 @@
 //! alike. They return typed values; the callers parse requests and shape the
 //! answers. No SQL here (the store), no simulation on the async threads.
 
+use super::auth::Caller;
 use super::error::ApiError;
 use super::resolve::resolve;
 use super::runner::LiveMsg;
@@ -186,17 +187,39 @@ pub async fn submit(
     key: Option<String>,
     wait: bool,
 ) -> AppResult<Submission> {
+    submit_as(s, doc, size, key, wait, &Caller::Anonymous).await
+}
+
+/// [`submit`] by `caller`: the mission records its key (`submitted_by`),
+/// within the key's share of the queue (429 `key_queue_full` beyond it).
+pub async fn submit_as(
+    s: &AppState,
+    doc: MissionDoc,
+    size: Option<usize>,
+    key: Option<String>,
+    wait: bool,
+    caller: &Caller,
+) -> AppResult<Submission> {
     if let Some(k) = &key {
         if let Some(existing) = s.store.mission_by_key(k).await? {
             return replayed(s, existing, &doc, wait).await;
         }
     }
     validate(s, &doc, size).await?;
+    let turn = super::keys::hold_share(s, caller).await?;
     let permit = reserve(s)?;
-    let (row, new) = s.store.insert_mission(&doc, key.as_deref()).await?;
+    let by = caller.submitter();
+    let (row, new) = s
+        .store
+        .insert_mission_by(&doc, key.as_deref(), by.as_ref())
+        .await?;
+    drop(turn);
     if !new {
         drop(permit);
         return replayed(s, row, &doc, wait).await;
+    }
+    if let Some(id) = caller.key_id() {
+        s.keys.submitted(id);
     }
     let live = s.runner.enqueue(permit, row.id);
     let rx = wait.then(|| live.subscribe());
@@ -213,9 +236,25 @@ pub async fn submit(
 
 /// Validates, stores and queues a mission document (no key, no wait); its id.
 pub async fn queue(s: &AppState, doc: MissionDoc, size: Option<usize>) -> AppResult<i64> {
+    queue_as(s, doc, size, &Caller::Anonymous).await
+}
+
+/// [`queue`] by `caller` (its key recorded, within its share of the queue).
+pub async fn queue_as(
+    s: &AppState,
+    doc: MissionDoc,
+    size: Option<usize>,
+    caller: &Caller,
+) -> AppResult<i64> {
     validate(s, &doc, size).await?;
+    let turn = super::keys::hold_share(s, caller).await?;
     let permit = reserve(s)?;
-    let (row, _) = s.store.insert_mission(&doc, None).await?;
+    let by = caller.submitter();
+    let (row, _) = s.store.insert_mission_by(&doc, None, by.as_ref()).await?;
+    drop(turn);
+    if let Some(id) = caller.key_id() {
+        s.keys.submitted(id);
+    }
     drop(s.runner.enqueue(permit, row.id));
     Ok(row.id)
 }
@@ -599,6 +638,17 @@ pub async fn replay(
     req: ReplayRequest,
     wait: bool,
 ) -> AppResult<Submission> {
+    replay_as(s, id, req, wait, &Caller::Anonymous).await
+}
+
+/// [`replay`] by `caller` (a submission of its key, see [`submit_as`]).
+pub async fn replay_as(
+    s: &AppState,
+    id: i64,
+    req: ReplayRequest,
+    wait: bool,
+    caller: &Caller,
+) -> AppResult<Submission> {
     if req.world.is_some() && req.world_id.is_some() {
         return Err(ApiError::invalid(
             "world_id",
@@ -614,5 +664,5 @@ pub async fn replay(
         doc.world_id = Some(w);
     }
     doc.bank = BankMode::Off.into();
-    submit(s, doc, None, None, wait).await
+    submit_as(s, doc, None, None, wait, caller).await
 }

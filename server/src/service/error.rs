@@ -76,6 +76,21 @@ pub enum ApiError {
     /// 500: a bug or a failing database; logged, never detailed to the client.
     #[error("internal error: {0}")]
     Internal(String),
+    /// 401: a bearer that is missing, malformed, unknown or revoked (the
+    /// message says which, never the secret).
+    #[error("{0}")]
+    Unauthenticated(String),
+    /// 403: a valid key without the scope the request needs, or another key's mission.
+    #[error("{0}")]
+    Forbidden(String),
+    /// 429 with `Retry-After`: the key already holds its share of the mission queue.
+    #[error("{message}")]
+    KeyQueueFull {
+        /// For a human.
+        message: String,
+        /// Seconds to wait before retrying.
+        retry_after: u32,
+    },
 }
 
 impl ApiError {
@@ -132,6 +147,9 @@ impl ApiError {
             ApiError::BodyTimeout => StatusCode::REQUEST_TIMEOUT,
             ApiError::StorageFull => StatusCode::INSUFFICIENT_STORAGE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+            ApiError::Unauthenticated(_) => StatusCode::UNAUTHORIZED,
+            ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
+            ApiError::KeyQueueFull { .. } => StatusCode::TOO_MANY_REQUESTS,
         }
     }
 
@@ -151,6 +169,9 @@ impl ApiError {
             ApiError::BodyTimeout => ErrorCode::BodyTimeout,
             ApiError::StorageFull => ErrorCode::StorageFull,
             ApiError::Internal(_) => ErrorCode::Internal,
+            ApiError::Unauthenticated(_) => ErrorCode::Unauthorized,
+            ApiError::Forbidden(_) => ErrorCode::Forbidden,
+            ApiError::KeyQueueFull { .. } => ErrorCode::KeyQueueFull,
         }
     }
 }
@@ -236,7 +257,12 @@ impl IntoResponse for ApiError {
                     .headers_mut()
                     .insert(header::RETRY_AFTER, HeaderValue::from(30u32));
             }
-            ApiError::Unauthorized => {
+            ApiError::KeyQueueFull { retry_after, .. } => {
+                response
+                    .headers_mut()
+                    .insert(header::RETRY_AFTER, HeaderValue::from(*retry_after));
+            }
+            ApiError::Unauthorized | ApiError::Unauthenticated(_) => {
                 response
                     .headers_mut()
                     .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));

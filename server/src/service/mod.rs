@@ -6,6 +6,7 @@
 //! - [`sse`]: the event stream of a mission, live or replayed;
 //! - [`runner`]: the mission queue, the workers and the replicas;
 //! - [`auth`], [`layers`], [`extract`], [`error`], [`notation`]: the edges.
+//! - [`keys`]: API keys, scopes and each key's share of the queue (with [`auth`]);
 //! - [`analyze`]: which alphabets can steer a model (§6.4), use-case and route;
 //!
 //! The router serving these routes with the web pages is built once, in
@@ -16,6 +17,7 @@ pub mod app;
 pub mod auth;
 pub mod error;
 pub mod extract;
+pub mod keys;
 pub mod layers;
 pub mod notation;
 pub mod observe;
@@ -73,6 +75,11 @@ pub struct Config {
     pub cors_origins: Vec<String>,
     /// A replica's lease on a running mission, with a shared database (default 10 s).
     pub lease: Duration,
+    /// `--private`: every `/v1` read, stream, picture and page needs a `read` key.
+    pub private: bool,
+    /// The share of the mission queue one API key may hold, in (0, 1]
+    /// (`keys::DEFAULT_KEY_QUEUE_SHARE`).
+    pub key_queue_share: f64,
 }
 
 impl Default for Config {
@@ -99,6 +106,8 @@ impl Default for Config {
             finish_retry: Duration::from_secs(limits::DEFAULT_FINISH_RETRY_S),
             cors_origins: Vec::new(),
             lease: Duration::from_secs(limits::DEFAULT_LEASE_S),
+            private: false,
+            key_queue_share: keys::DEFAULT_KEY_QUEUE_SHARE,
         }
     }
 }
@@ -114,6 +123,8 @@ pub struct AppState {
     pub config: Arc<Config>,
     /// The counters of `/metrics`.
     pub metrics: Arc<observe::Metrics>,
+    /// What the API keys did here (counters, last use, submission order).
+    pub keys: Arc<keys::KeyActivity>,
 }
 
 /// Every route of the API, recorded as it is built: [`crate::launch::router`]
@@ -147,6 +158,10 @@ pub fn api() -> Routes<AppState> {
         .get("/v1/bank/{id}/notation", routes::bank_notation)
         .post("/v1/bank/{id}/replay", routes::replay_bank)
         .get("/v1/bank/{id}/trajectory.svg", routes::bank_svg)
+        // API keys (docs/http.md, "Keys and scopes").
+        .post("/v1/keys", keys::create_key)
+        .get("/v1/keys", keys::list_keys)
+        .route(axum::http::Method::DELETE, "/v1/keys/{id}", keys::revoke_key)
 }
 
 /// The `(method, path)` of every route of the API (see [`api`]).

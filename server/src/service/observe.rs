@@ -184,8 +184,12 @@ pub async fn request_context(State(state): State<AppState>, req: Request, next: 
         .get::<MatchedPath>()
         .map(|m| m.as_str().to_string())
         .unwrap_or_else(|| "(unrouted)".into());
-    let span = tracing::info_span!("request", request_id = %id, method = %method, route = %route);
+    let span = tracing::info_span!("request", request_id = %id, method = %method, route = %route, key = tracing::field::Empty);
     let mut response = next.run(req).instrument(span.clone()).await;
+    // The API key's id (never its secret), when one was presented and known.
+    if let Some(k) = response.extensions().get::<super::auth::AnsweredFor>() {
+        span.record("key", k.0);
+    }
     let secs = start.elapsed().as_secs_f64();
     let status = response.status().as_u16();
     state.metrics.observe(&method, &route, status, secs);
@@ -309,6 +313,7 @@ fn labelled<'a>(
 pub async fn metrics(State(s): State<AppState>) -> Response {
     let mut out = String::with_capacity(8192);
     s.metrics.render_requests(&mut out);
+    s.keys.render(&mut out);
     for m in SCALARS {
         scalar(&mut out, m.name, m.help, m.kind, &(m.read)(&s));
     }

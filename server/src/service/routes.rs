@@ -2,7 +2,9 @@
 //! of [`super::app`] and shapes the answer (status, headers, JSON).
 
 use super::app::{self, check_cursor, page_limit, Submission, Submitted};
+use super::auth::Caller;
 use super::error::ApiError;
+use super::keys;
 use super::extract::{AppJson, AppPath, AppQuery, RawBody};
 use super::notation::{self as http_notation, SizedDoc};
 use super::{sse, AppState, OPENAPI};
@@ -233,13 +235,14 @@ fn idempotency_key(headers: &HeaderMap) -> ApiResult<Option<String>> {
 /// `POST /v1/missions`.
 pub async fn submit_mission(
     State(s): State<AppState>,
+    caller: Caller,
     AppQuery(q): AppQuery<WaitQuery>,
     headers: HeaderMap,
     SizedDoc(doc, size): SizedDoc<MissionDoc>,
 ) -> ApiResult<Response> {
     let key = idempotency_key(&headers)?;
     Ok(submitted(
-        app::submit(&s, doc, Some(size), key, q.wait).await?,
+        app::submit_as(&s, doc, Some(size), key, q.wait, &caller).await?,
     ))
 }
 
@@ -353,9 +356,11 @@ pub async fn mission_events(
 /// `POST /v1/missions/{id}/civ`.
 pub async fn mission_civ(
     State(s): State<AppState>,
+    caller: Caller,
     AppPath(id): AppPath<i64>,
     AppJson(civ): AppJson<CivRequest>,
 ) -> ApiResult<Response> {
+    keys::check_owner(&s, &caller, check_id(id)?).await?;
     let record = app::set_civ(&s, check_id(id)?, civ).await?;
     Ok((StatusCode::ACCEPTED, Json(record)).into_response())
 }
@@ -364,8 +369,10 @@ pub async fn mission_civ(
 /// (`cancelled` at once, or `cancelling` until the worker sees it).
 pub async fn cancel_mission(
     State(s): State<AppState>,
+    caller: Caller,
     AppPath(id): AppPath<i64>,
 ) -> ApiResult<Response> {
+    keys::check_owner(&s, &caller, check_id(id)?).await?;
     let answer = app::cancel(&s, check_id(id)?).await?;
     Ok((StatusCode::ACCEPTED, Json(answer)).into_response())
 }
@@ -425,13 +432,16 @@ pub async fn bank_notation(
 /// source start state and start time in its source world, with bank mode `off`.
 pub async fn replay_bank(
     State(s): State<AppState>,
+    caller: Caller,
     AppPath(id): AppPath<i64>,
     AppQuery(q): AppQuery<WaitQuery>,
     body: RawBody,
 ) -> ApiResult<Response> {
     let id = check_id(id)?;
     let req: ReplayRequest = body.json()?.unwrap_or_default();
-    Ok(submitted(app::replay(&s, id, req, q.wait).await?))
+    Ok(submitted(
+        app::replay_as(&s, id, req, q.wait, &caller).await?,
+    ))
 }
 
 /// `GET /v1/bank/{id}/trajectory.svg`: the source execution between the entry's
