@@ -708,4 +708,5 @@ mod tests {
     }
 }
 mod analyze;
+mod keys;
 mod transfer;

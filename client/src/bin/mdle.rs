@@ -14,6 +14,8 @@
 //! mdle svg mission 12 -o m12.svg
 //! mdle worlds --all; mdle alphabets show 2
 //! mdle analyze unicycle --alphabet forward.json   # which alphabets can steer a model (§6.4)
+//! mdle keys create ci --scope submit        # an API key; its secret printed once
+//! mdle keys list; mdle keys revoke 3
 //! ```
 //! `--server URL` (or `MDLE_SERVER`), `--token` (or `MDLE_TOKEN`), `--json` for
 //! machine-readable output.
@@ -30,6 +32,8 @@ macro_rules! println {
 
 #[path = "../cli/analyze.rs"]
 mod analyze_cli;
+#[path = "../cli/keys.rs"]
+mod keys_cli;
 #[path = "../cli/notation.rs"]
 mod notation_cli;
 #[path = "../cli/transfer.rs"]
@@ -195,6 +199,11 @@ enum Command {
     },
     /// Check that the server answers.
     Health,
+    /// API keys (admin): `keys create NAME --scope submit`, `keys list`, `keys revoke ID`.
+    Keys {
+        #[command(subcommand)]
+        command: keys_cli::KeysCommand,
+    },
 }
 
 /// Paging of a listing.
@@ -483,6 +492,11 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
                 .map_err(CliError::Local)?;
             let a = client.analyze_model(&req).await?;
             show(cli, &a, analyze_cli::print);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Keys { command } => {
+            let shown = keys_cli::run(client, command).await?;
+            keys_cli::print(&shown, cli.json);
             Ok(ExitCode::SUCCESS)
         }
         Command::Health => {
@@ -829,12 +843,12 @@ fn opt<T: serde::Serialize>(v: &Option<T>) -> String {
 
 fn print_missions(items: &[MissionRecord]) {
     println!(
-        "{:>6}  {:<10}  {:<12}  {:>10}  {:<28}  NAME",
-        "ID", "STATUS", "OUTCOME", "THETA", "CREATED"
+        "{:>6}  {:<10}  {:<12}  {:>10}  {:<28}  {:>6}  NAME",
+        "ID", "STATUS", "OUTCOME", "THETA", "CREATED", "KEY"
     );
     for m in items {
         println!(
-            "{:>6}  {:<10}  {:<12}  {:>10}  {:<28}  {}",
+            "{:>6}  {:<10}  {:<12}  {:>10}  {:<28}  {:>6}  {}",
             m.id,
             m.status.as_str(),
             opt(&m.outcome),
@@ -843,6 +857,9 @@ fn print_missions(items: &[MissionRecord]) {
                 .map(|p| format!("{:.3}", p.theta))
                 .unwrap_or_else(|| "-".into()),
             m.created_at,
+            m.submitted_by
+                .as_ref()
+                .map_or_else(|| "-".into(), |b| b.id.to_string()),
             m.name
         );
     }
@@ -899,6 +916,9 @@ fn print_result(r: &MissionResult) {
     println!("mission {} ({})", r.id, r.name);
     println!("  status   {}", r.status.as_str());
     println!("  outcome  {}", opt(&r.outcome));
+    if let Some(by) = &r.submitted_by {
+        println!("  by       key {} ({})", by.id, by.name);
+    }
     if let Some(m) = &r.message {
         println!("  message  {m}");
     }
