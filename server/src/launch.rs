@@ -38,7 +38,7 @@ pub fn router(state: AppState) -> Router {
         .layer(RequestBodyTimeoutLayer::new(config.body_timeout))
         // The web pages, outside the bearer-token layer: their forms carry the
         // token in a field and are checked by `crate::web`.
-        .merge(web::router())
+        .merge(web::router().layer(middleware::from_fn_with_state(state.clone(), web::guard)))
         .layer(
             ServiceBuilder::new()
                 .layer(CatchPanicLayer::custom(layers::panic_response))

@@ -9,12 +9,14 @@
 //! else `Sec-Fetch-Site`) and, when a token is configured, to carry it in its
 //! `token` field (the script keeps it in the tab's sessionStorage).
 
+mod access;
 mod live;
 mod pages;
 mod steering;
 mod timeline;
 
-use crate::service::auth;
+pub(crate) use access::check_write;
+pub use access::guard;
 use crate::service::error::ApiError;
 use crate::service::AppState;
 use axum::extract::DefaultBodyLimit;
@@ -48,6 +50,9 @@ pub const PAGES: &[(&str, &str)] = &[
     ("POST", "/submit"),
     ("GET", "/assets/style.css"),
     ("GET", "/assets/app.js"),
+    ("GET", "/signin"),
+    ("POST", "/signin"),
+    ("POST", "/signout"),
 ];
 
 /// The page routes (merged into the service's router, outside the bearer-token layer
@@ -70,6 +75,8 @@ pub fn router() -> Router<AppState> {
         .route("/submit", get(pages::submit_form).post(pages::submit))
         .route("/assets/style.css", get(style))
         .route("/assets/app.js", get(script))
+        .route("/signin", get(access::signin_form).post(access::signin))
+        .route("/signout", post(access::signout))
         // A pasted document is form-encoded: leave room for the API's body limit.
         .layer(DefaultBodyLimit::max(4 * mdle_wire::limits::BODY_LIMIT))
 }
@@ -234,13 +241,9 @@ pub(crate) fn parse_id(raw: &str) -> Result<i64, PageError> {
         .ok_or_else(|| PageError::not_found(format!("no resource with id {raw:?}")))
 }
 
-/// Checks a write from a page: it comes from this origin, and carries the
-/// token when one is configured.
-pub(crate) fn check_write(
-    state: &AppState,
-    headers: &HeaderMap,
-    token: Option<&str>,
-) -> Result<(), PageError> {
+/// Checks that a write from a page comes from this origin (`Origin`, else
+/// `Sec-Fetch-Site`); who may write is [`access::check_write`]'s.
+pub(crate) fn check_origin(headers: &HeaderMap) -> Result<(), PageError> {
     let text = |h: header::HeaderName| headers.get(h).and_then(|v| v.to_str().ok());
     let host = text(header::HOST).unwrap_or("");
     if let Some(origin) = text(header::ORIGIN) {
@@ -259,19 +262,6 @@ pub(crate) fn check_write(
             return Err(PageError::new(
                 StatusCode::FORBIDDEN,
                 format!("cross-site request refused (Sec-Fetch-Site: {site})"),
-            ));
-        }
-    }
-    if let Some(expected) = &state.config.token {
-        // The form's field, else the header the API reads (one check, `auth`).
-        let given = token
-            .filter(|t| !t.is_empty())
-            .or_else(|| auth::bearer_of(headers));
-        let ok = auth::accepts(expected, given);
-        if !ok {
-            return Err(PageError::new(
-                StatusCode::UNAUTHORIZED,
-                "this server needs its API token for writes: enter it in the form's token field",
             ));
         }
     }

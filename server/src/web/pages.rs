@@ -430,10 +430,10 @@ pub async fn replay(
     headers: HeaderMap,
     Form(f): Form<TokenForm>,
 ) -> PageResult {
-    check_write(&s, &headers, f.token.as_deref())?;
+    let caller = check_write(&s, &headers, f.token.as_deref()).await?;
     let id = parse_id(&raw)?;
     let doc = app::replay_doc(&s, id, None).await?;
-    let mission = app::queue(&s, doc, None).await?;
+    let mission = app::queue_as(&s, doc, None, &caller).await?;
     Ok(Redirect::to(&format!("/bank/{id}?replay={mission}")).into_response())
 }
 
@@ -562,6 +562,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 dt { "World" } dd { @if let Some(w) = r.world_id { a href=(format!("/worlds/{w}")) { "world " (w) } } @else { "inline" } }
                 dt { "Alphabet" } dd { @if let Some(a) = r.alphabet_id { a href=(format!("/alphabets/{a}")) { "alphabet " (a) } } @else { "inline" } }
                 dt { "Created" } dd { (r.created_at) }
+                dt { "Submitted by" } dd #submitted-by { @if let Some(by) = &r.submitted_by { "key " (by.id) " (" (by.name) ")" } @else { "—" } }
                 dt { "JSON" } dd { a href=(format!("/v1/missions/{}", r.id)) { "/v1/missions/" (r.id) } }
             }
             @if live {
@@ -658,8 +659,9 @@ pub async fn cancel(
     headers: HeaderMap,
     Form(f): Form<TokenForm>,
 ) -> PageResult {
-    check_write(&s, &headers, f.token.as_deref())?;
+    let caller = check_write(&s, &headers, f.token.as_deref()).await?;
     let id = parse_id(&raw)?;
+    crate::service::keys::check_owner(&s, &caller, id).await?;
     match app::cancel(&s, id).await {
         Ok(_) | Err(ApiError::Conflict { .. }) => {
             Ok(Redirect::to(&format!("/missions/{id}")).into_response())
@@ -856,7 +858,7 @@ pub async fn submit(
     headers: HeaderMap,
     Form(f): Form<SubmitForm>,
 ) -> PageResult {
-    check_write(&s, &headers, f.token.as_deref())?;
+    let caller = check_write(&s, &headers, f.token.as_deref()).await?;
     let limit = s.config.body_limit;
     if f.document.len() > limit {
         return Ok(page(
@@ -869,7 +871,7 @@ pub async fn submit(
         ));
     }
     let result = match parse_json::<MissionDoc>(f.document.as_bytes()) {
-        Ok(doc) => app::queue(&s, doc, Some(f.document.len())).await,
+        Ok(doc) => app::queue_as(&s, doc, Some(f.document.len()), &caller).await,
         Err(e) => Err(e),
     };
     match result {
