@@ -6,7 +6,11 @@ info:
   description: 'Runs MDLe programs (Manikonda, Krishnaprasad, Hendler) as simulated missions and keeps the behaviors that
     worked (docs/). Errors are `{"error": {"code", "message", "details"}}`; lists are `{"items", "next"}`. Request
     bodies are limited to 4 MiB; every number of an input document to ±1e9, strings to 4096 bytes, arrays to 10 000 items.
-    With MDLE_TOKEN set, writes need `Authorization: Bearer <token>` (the scheme name in any case). A stored mission
+    With MDLE_TOKEN set, writes need `Authorization: Bearer <token>` (the scheme name in any case): that token,
+    the bootstrap admin key, or an API key made at `/v1/keys` with the scope the route needs (`read`, `submit`,
+    `admin`; 401 `unauthorized` for a missing, malformed, unknown or revoked one, 403 `forbidden` for a key without
+    the scope or on another key''s mission, 429 `key_queue_full` over a key''s share of the queue). With `--private`
+    every `/v1` GET and `/metrics` need a `read` key too; `/healthz`, `/readyz` and `/openapi.yaml` stay public. A stored mission
     result is at most 8 MiB of JSON; a result inlines the first 100 decisions of its bank log. Every answer carries
     `x-request-id` (the client''s, or a new one); answers are compressed (gzip, br) when `Accept-Encoding` asks;
     CORS is off unless origins are configured. Serving limits (defaults, each a flag and an environment variable):
@@ -75,6 +79,8 @@ paths:
       summary: Counters in the Prometheus text format (requests by route and status with latency histograms, missions
         by status and outcome, queue, workers, simulated steps, bank entries by kind, decisions by reason)
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: Prometheus text format 0.0.4.
           content:
@@ -85,6 +91,10 @@ paths:
           $ref: '#/components/responses/Internal'
         '503':
           $ref: '#/components/responses/Unavailable'
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /openapi.yaml:
     get:
       operationId: openapi
@@ -106,6 +116,8 @@ paths:
       operationId: createAlphabet
       summary: Store an alphabet
       responses:
+        '403':
+          $ref: '#/components/responses/Forbidden'
         '201':
           description: Stored.
           content:
@@ -171,6 +183,8 @@ paths:
       operationId: listAlphabets
       summary: List alphabets (id order)
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           content:
@@ -223,11 +237,17 @@ paths:
           type: string
           maxLength: 200
           pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/alphabets/{id}:
     get:
       operationId: getAlphabet
       summary: One alphabet
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           content:
@@ -270,11 +290,17 @@ paths:
           type: integer
           format: int64
           minimum: 1
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/worlds:
     post:
       operationId: createWorld
       summary: Store a world
       responses:
+        '403':
+          $ref: '#/components/responses/Forbidden'
         '201':
           description: Stored.
           content:
@@ -335,6 +361,8 @@ paths:
       operationId: listWorlds
       summary: List worlds (id order)
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           content:
@@ -386,11 +414,17 @@ paths:
           type: string
           maxLength: 200
           pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/worlds/{id}:
     get:
       operationId: getWorld
       summary: One world
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           content:
@@ -432,12 +466,18 @@ paths:
           type: integer
           format: int64
           minimum: 1
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/models/analyze:
     post:
       operationId: analyzeModel
       summary: Which alphabets can steer a model (§6.4, Prop. 6.4.1)
       description: 'The rank of the span of the model''s vector fields and their iterated Lie brackets (up to depth n, computed exactly), at `at` or the least over eight sample states; whether the model is controllable (Chow''s theorem; null with drift); Prop. 6.4.1''s simple alphabet; and with `alphabet`, the rank its atoms reach. See docs/controllability.md. Nothing is stored.'
       responses:
+        '403':
+          $ref: '#/components/responses/Forbidden'
         '200':
           description: The analysis.
           content:
@@ -524,6 +564,10 @@ paths:
       operationId: submitMission
       summary: Submit a mission
       responses:
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '429':
+          $ref: '#/components/responses/KeyQueueFull'
         '200':
           description: 'With `wait=true`: the mission ended; its result.'
           content:
@@ -706,6 +750,8 @@ paths:
       operationId: listMissions
       summary: List missions, newest first
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           content:
@@ -755,6 +801,10 @@ paths:
           type: string
           maxLength: 200
           pattern: ^(i-?[0-9]+|t[-+.eE0-9]+:-?[0-9]+)$
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/missions/{id}:
     get:
       operationId: getMission
@@ -763,6 +813,8 @@ paths:
         `no-cache` for a finished mission (its promoted entries' counters may still change) and `no-store` for one
         that has not ended.
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           headers:
@@ -908,11 +960,17 @@ paths:
         required: false
         schema:
           type: string
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/missions/{id}/bank_log:
     get:
       operationId: missionBankLog
       summary: The bank log of a mission, by pages, in decision order
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           content:
@@ -949,11 +1007,17 @@ paths:
         schema:
           type: string
           maxLength: 200
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/missions/{id}/events:
     get:
       operationId: missionEvents
       summary: Server-Sent Events of a mission
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: '`status`, `progress` ({time, state, max_time, atom: the atom running now}) and `node` (an Event) events while it runs, then `result`
             (a MissionResult) and `end`; an ended mission replays its stored events. Every event has an `id:`, the
@@ -1009,11 +1073,17 @@ paths:
         description: Resume after this node number (anything else is read as 0).
         schema:
           type: string
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/missions/{id}/civ:
     post:
       operationId: missionCiv
       summary: Set a control interrupt vector entry of a running mission
       responses:
+        '403':
+          $ref: '#/components/responses/Forbidden'
         '202':
           description: Applied at the current simulated time. A behavior the mission does not have is a 422 on
             `behavior` (planner missions, whose behaviors are generated, take any name).
@@ -1077,6 +1147,8 @@ paths:
       operationId: cancelMission
       summary: Cancel a queued or running mission
       responses:
+        '403':
+          $ref: '#/components/responses/Forbidden'
         '202':
           description: '`cancelled` (it was queued) or `cancelling` (its worker stops it and it ends `cancelled`).'
           content:
@@ -1117,6 +1189,8 @@ paths:
       operationId: missionSvg
       summary: Picture of a mission
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: 'An SVG picture (800 px wide): axes with ticks in world units, a legend, start, end and goal labelled,
             heading ticks along the path, interrupt points coloured by level, obstacles and PNMR disks; a path with no
@@ -1141,6 +1215,10 @@ paths:
           type: integer
           format: int64
           minimum: 1
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/bank:
     get:
       operationId: listBank
@@ -1148,6 +1226,8 @@ paths:
       description: Newest first (default) or lowest Θ first, with a cursor; or, with `near=dx,dy,dtheta`, the entries
         whose effect is nearest, read from an R*Tree of the effects (docs/bank.md).
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           content:
@@ -1288,12 +1368,18 @@ paths:
           exclusiveMinimum: true
           minimum: 0
           maximum: 1000000000.0
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/bank/export:
     get:
       operationId: exportBank
       summary: Export the bank as JSON Lines
       description: "Streams the bank (the filters of `GET /v1/bank`) in id order, page by page: line 1 is `{\"format\": \"mdle-bank\", \"version\": 1, \"origin\": ID}` (`origin` is this store's identity), every further line one entry (`ExportEntry`) with what a replay needs elsewhere: its replay document (source world, robot, start, its atoms as the alphabet), the stored world and alphabet it refers to. See docs/bank.md, Export and import."
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: JSON Lines, one JSON object a line.
           content:
@@ -1333,12 +1419,18 @@ paths:
         schema:
           type: integer
           format: int64
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/bank/import:
     post:
       operationId: importBank
       summary: Import an export of the bank
       description: "Reads a stream written by `GET /v1/bank/export` line by line (lines of at most 4 MiB, at most 1 000 000 lines; the request body limit does not apply). A missing or unknown header line is a 400 and nothing is stored. Every entry line is checked like any document (its shape, its stored world and alphabet, its replay document) and merged by canonical key: a new key is stored with its counts; a known key gains the `times_seen` not yet counted from that origin and takes the imported execution when its Θ is lower; stored worlds and alphabets are matched by content. The import is per line, not all-or-nothing: a refused line is reported with its number (at most 1000 listed, all counted) and changes nothing, the other lines are stored. Importing the same export twice changes nothing the second time. The answer starts once the header is read; its body, the report, comes when every line is applied (so the request timeout does not cut a long import)."
       responses:
+        '403':
+          $ref: '#/components/responses/Forbidden'
         '200':
           description: What the import did.
           content:
@@ -1383,6 +1475,8 @@ paths:
       summary: One bank entry
       description: "With an `ETag`; `If-None-Match` with it answers 304 (`Cache-Control` is `no-cache`). The entry in the paper's notation is its own operation, `GET /v1/bank/{id}/notation` (this one also answers it to `Accept: text/x-mdle`), so that generated clients read this one as JSON."
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           headers:
@@ -1470,12 +1564,18 @@ paths:
         required: false
         schema:
           type: string
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/bank/{id}/notation:
     get:
       operationId: getBankEntryNotation
       summary: One bank entry in the notation
       description: "The entry's body (its atoms, then its behavior or partial plan) in the paper's notation (docs/notation.md), headed by comment lines."
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: OK
           content:
@@ -1504,11 +1604,19 @@ paths:
           type: integer
           format: int64
           minimum: 1
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
   /v1/bank/{id}/replay:
     post:
       operationId: replayBankEntry
       summary: Replay a bank entry
       responses:
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '429':
+          $ref: '#/components/responses/KeyQueueFull'
         '200':
           description: 'With `wait=true`: the replay ended.'
           content:
@@ -1685,6 +1793,8 @@ paths:
       operationId: bankSvg
       summary: Picture of a bank entry's source execution
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: 'An SVG picture of the source execution between the entry''s start and end, framed on it (same
             drawing as the mission picture).'
@@ -1708,12 +1818,246 @@ paths:
           type: integer
           format: int64
           minimum: 1
+      security:
+      - bearer: []
+      - pageCookie: []
+      - {}
+  /v1/keys:
+    post:
+      operationId: createKey
+      summary: Make an API key (admin)
+      description: The answer holds the key's secret, this once (`Cache-Control` is `no-store`); the server keeps only
+        its SHA-256. The name is 1 to 100 characters of text, not unique; at least one scope.
+      responses:
+        '201':
+          description: Made.
+          headers:
+            Location:
+              description: /v1/keys/{id}
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CreatedKey'
+              example:
+                id: 3
+                name: ci
+                scopes:
+                - submit
+                created_at: '2026-01-01T00:00:00.000Z'
+                secret: mdle_3_0f1e2d3c4b5a69788796a5b4c3d2e1f00f1e2d3c4b5a69788796a5b4c3d2e1f0
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/NewKey'
+      security:
+      - bearer: []
+    get:
+      operationId: listKeys
+      summary: The keys not revoked, in id order (admin; never a secret)
+      responses:
+        '200':
+          description: OK
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ApiKeyPage'
+              example:
+                items:
+                - id: 3
+                  name: ci
+                  scopes:
+                  - submit
+                  created_at: '2026-01-01T00:00:00.000Z'
+                  last_used_at: '2026-01-01T00:05:00.000Z'
+                next: null
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: limit
+        in: query
+        required: false
+        description: Page size (default 50).
+        schema:
+          type: integer
+          minimum: 1
+          maximum: 500
+          default: 50
+      - name: cursor
+        in: query
+        required: false
+        description: The `next` of the previous page.
+        schema:
+          type: string
+          maxLength: 200
+      security:
+      - bearer: []
+  /v1/keys/{id}:
+    delete:
+      operationId: revokeKey
+      summary: Revoke an API key at once (admin); the next request with it is 401 on every replica
+      responses:
+        '204':
+          description: Revoked.
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+      security:
+      - bearer: []
 components:
   securitySchemes:
     bearer:
       type: http
       scheme: bearer
+      description: The server's token (the bootstrap admin key) or an API key `mdle_<id>_<64 hex digits>`.
+    pageCookie:
+      type: apiKey
+      in: cookie
+      name: mdle_key
+      description: The key the web pages' sign-in keeps (HttpOnly, SameSite=Strict); read on GETs only.
   schemas:
+    Scope:
+      type: string
+      enum:
+      - read
+      - submit
+      - admin
+      description: '`read`: every GET; `submit`: read, plus POST of missions, worlds, alphabets, replays and analyses,
+        and cancel and CIV of its own missions; `admin`: everything (the bank import, others'' missions, keys).'
+    NewKey:
+      type: object
+      additionalProperties: false
+      required:
+      - name
+      - scopes
+      properties:
+        name:
+          type: string
+          minLength: 1
+          maxLength: 100
+        scopes:
+          type: array
+          minItems: 1
+          items:
+            $ref: '#/components/schemas/Scope'
+    ApiKey:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - name
+      - scopes
+      - created_at
+      - last_used_at
+      properties:
+        id:
+          type: integer
+          format: int64
+        name:
+          type: string
+        scopes:
+          type: array
+          items:
+            $ref: '#/components/schemas/Scope'
+        created_at:
+          type: string
+          description: RFC 3339
+        last_used_at:
+          type: string
+          nullable: true
+          description: RFC 3339, to the minute (written at most once a minute per replica)
+    ApiKeyPage:
+      type: object
+      additionalProperties: false
+      required:
+      - items
+      - next
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/ApiKey'
+        next:
+          type: string
+          nullable: true
+    CreatedKey:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - name
+      - scopes
+      - created_at
+      - secret
+      properties:
+        id:
+          type: integer
+          format: int64
+        name:
+          type: string
+        scopes:
+          type: array
+          items:
+            $ref: '#/components/schemas/Scope'
+        created_at:
+          type: string
+          description: RFC 3339
+        secret:
+          type: string
+          pattern: ^mdle_[0-9]+_[0-9a-f]{64}$
+          description: The bearer secret, shown this once.
+    Submitter:
+      type: object
+      additionalProperties: false
+      required:
+      - id
+      - name
+      properties:
+        id:
+          type: integer
+          format: int64
+        name:
+          type: string
     ImportReport:
       type: object
       required: [version, lines, inserted, merged, unchanged, failed, errors]
@@ -1793,6 +2137,7 @@ components:
               description: 'Machine-readable: malformed_json, invalid_document, unsupported_media_type, payload_too_large,
                 not_found, no_route, method_not_allowed, invalid_query, invalid_path, invalid_cursor, invalid_header, unauthorized,
                 conflict, not_running, already_finished, idempotency_mismatch, queue_full, overloaded, timeout, internal,
+                forbidden, key_queue_full,
                 ...'
             message:
               type: string
@@ -2732,6 +3077,11 @@ components:
           type: string
           nullable: true
           description: RFC 3339
+        submitted_by:
+          allOf:
+          - $ref: '#/components/schemas/Submitter'
+          nullable: true
+          description: The API key that submitted it; null for the bootstrap token or no token.
       example:
         id: 1
         name: example-6.2.2-gamma1
@@ -2801,6 +3151,11 @@ components:
           type: string
           nullable: true
           description: RFC 3339
+        submitted_by:
+          allOf:
+          - $ref: '#/components/schemas/Submitter'
+          nullable: true
+          description: The API key that submitted it; null for the bootstrap token or no token.
         final_state:
           type: array
           items:
@@ -3344,8 +3699,37 @@ components:
               code: malformed_json
               message: 'malformed JSON: EOF while parsing an object at line 1 column 14'
               details: null
+    Forbidden:
+      description: A valid API key without the scope the route needs, or another key's mission.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: forbidden
+              message: key 3 (ci) lacks the `admin` scope
+              details: null
+    KeyQueueFull:
+      description: The key already holds its share of the mission queue (`--key-queue-share`, a quarter by default),
+        waiting or running; other keys still submit.
+      headers:
+        Retry-After:
+          description: Seconds to wait.
+          schema:
+            type: integer
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: key_queue_full
+              message: key 3 already holds 16 missions in the queue, its share (16 of 64); retry when one ends
+              details: null
     Unauthorized:
-      description: A write without the configured bearer token.
+      description: A write without the configured bearer token, a missing read key on a private server, or a bearer that
+        is malformed, unknown or revoked.
       content:
         application/json:
           schema:
