@@ -475,3 +475,111 @@ async fn entries_of_an_older_bank_get_their_structure_at_open() {
         cleanup(&url);
     }
 }
+
+// ---------------------------------------------------------------------------
+// API keys (docs/http.md, "Keys and scopes")
+// ---------------------------------------------------------------------------
+
+mod keys {
+    use super::{databases, doc};
+    use mdle_server::store::{Store, StoreError};
+    use mdle_wire::keys::{Scope, Submitter};
+
+    const HASH: &str = "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad";
+
+    #[tokio::test]
+    async fn a_key_is_stored_by_its_hash_listed_touched_and_revoked() {
+        for url in databases(false) {
+            let store = Store::connect(&url).await.unwrap();
+            let row = store
+                .insert_key("ci", &[Scope::Submit, Scope::Read, Scope::Submit], HASH)
+                .await
+                .unwrap();
+            assert_eq!(row.secret_hash, HASH, "{url}");
+            assert_eq!(row.scope_list().unwrap(), [Scope::Read, Scope::Submit]);
+            let other = store.insert_key("ops", &[Scope::Admin], HASH).await.unwrap();
+            assert!(other.id > row.id);
+            let read = store.key_by_id(row.id).await.unwrap().unwrap();
+            assert_eq!((read.name.as_str(), read.revoked_at), ("ci", None));
+            assert!(read.last_used_at.is_none());
+            assert!(store.key_by_id(other.id + 100).await.unwrap().is_none());
+
+            store.touch_key(row.id).await.unwrap();
+            let touched = store.key_by_id(row.id).await.unwrap().unwrap();
+            assert!(touched.last_used_at.is_some(), "{url}");
+
+            // Pages of one, in id order.
+            let first = store.keys(1, None).await.unwrap();
+            assert_eq!(first.items[0].id, row.id);
+            let second = store.keys(1, first.next.as_deref()).await.unwrap();
+            assert_eq!(second.items[0].id, other.id);
+            assert!(second.next.is_none());
+
+            store.revoke_key(row.id).await.unwrap();
+            let revoked = store.key_by_id(row.id).await.unwrap().unwrap();
+            assert!(revoked.revoked_at.is_some(), "{url}");
+            let left = store.keys(10, None).await.unwrap();
+            assert_eq!(left.items.len(), 1);
+            assert_eq!(left.items[0].id, other.id);
+            assert!(matches!(
+                store.revoke_key(row.id).await,
+                Err(StoreError::NotFound(_))
+            ));
+            store.close().await;
+        }
+    }
+
+    #[tokio::test]
+    async fn a_revocation_is_seen_at_once_by_another_replica() {
+        for url in databases(true) {
+            let a = Store::connect(&url).await.unwrap();
+            let b = Store::connect(&url).await.unwrap();
+            let row = a.insert_key("ci", &[Scope::Submit], HASH).await.unwrap();
+            assert!(b.key_by_id(row.id).await.unwrap().unwrap().revoked_at.is_none());
+            a.revoke_key(row.id).await.unwrap();
+            // No cache anywhere: the other replica's next read sees it.
+            let seen = b.key_by_id(row.id).await.unwrap().unwrap();
+            assert!(seen.revoked_at.is_some(), "{url}");
+            a.close().await;
+            b.close().await;
+        }
+    }
+
+    #[tokio::test]
+    async fn missions_record_their_key_and_a_key_counts_what_it_holds() {
+        for url in databases(false) {
+            let store = Store::connect(&url).await.unwrap();
+            let key = store.insert_key("ci", &[Scope::Submit], HASH).await.unwrap();
+            let by = Submitter {
+                id: key.id,
+                name: "ci".into(),
+            };
+            // The insert batcher and the idempotent insert both record it.
+            let (m1, _) = store.insert_mission_by(&doc("a"), None, Some(&by)).await.unwrap();
+            let (m2, _) = store
+                .insert_mission_by(&doc("b"), Some("k-1"), Some(&by))
+                .await
+                .unwrap();
+            let (m3, _) = store.insert_mission(&doc("c"), None).await.unwrap();
+            for id in [m1.id, m2.id] {
+                let row = store.mission(id).await.unwrap();
+                assert_eq!(row.submitted_by(), Some(by.clone()), "{url}");
+                assert_eq!(row.record().unwrap().submitted_by, Some(by.clone()));
+                let result = store.mission_result(id).await.unwrap();
+                assert_eq!(result.submitted_by, Some(by.clone()));
+            }
+            assert_eq!(store.mission(m3.id).await.unwrap().submitted_by(), None);
+            let listed = store.missions(None, 10, None).await.unwrap();
+            let with_key = listed.items.iter().filter(|m| m.submitted_by.is_some()).count();
+            assert_eq!(with_key, 2);
+            // Queued and running count; an ended mission does not.
+            assert_eq!(store.key_queue_count(key.id).await.unwrap(), 2, "{url}");
+            store.start_mission(m1.id, "r", 10_000).await.unwrap().unwrap();
+            assert_eq!(store.key_queue_count(key.id).await.unwrap(), 2);
+            assert!(store.cancel_queued(m2.id).await.unwrap());
+            assert_eq!(store.key_queue_count(key.id).await.unwrap(), 1);
+            assert_eq!(store.key_queue_count(key.id + 1).await.unwrap(), 0);
+            store.close().await;
+        }
+    }
+}
