@@ -214,8 +214,9 @@ async fn a_submit_key_cancels_and_steers_only_its_own_missions() {
     assert_eq!(refused(bob.civ(a1, "spinning", false).await), (403, "forbidden".into()));
     assert_eq!(refused(bob.cancel(by_token).await).0, 403);
     assert_eq!(refused(bob.cancel(999_999).await).0, 404);
-    // Alice steers her running mission and cancels both of hers.
-    alice.civ(a1, "spinning", false).await.unwrap();
+    // Alice steers her running mission (enabling what runs keeps it running)
+    // and cancels both of hers.
+    alice.civ(a1, "spinning", true).await.unwrap();
     alice.cancel(a1).await.unwrap();
     alice.cancel(a2).await.unwrap();
     // An admin key and the token act on anyone's.
