@@ -14,4 +14,5 @@ mod restart;
 mod schema;
 mod transfer;
 mod web;
+mod web_keys;
 mod webdriver;

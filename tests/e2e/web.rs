@@ -12,7 +12,7 @@ use serde_json::json;
 use std::time::Duration;
 
 /// One browser at a time: the machine has two cores.
-static SERIAL: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+pub(crate) static SERIAL: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 const WAIT: Duration = Duration::from_secs(30);
 
