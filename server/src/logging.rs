@@ -69,6 +69,19 @@ impl<'w> FormatFields<'w> for CutFields {
         fields.record(&mut v);
         v.result
     }
+
+    /// Fields recorded on a span after it began (the access log's `key`):
+    /// appended after a `,` in JSON (the default appends after a space).
+    fn add_fields(
+        &self,
+        current: &'w mut FormattedFields<Self>,
+        fields: &tracing::span::Record<'_>,
+    ) -> fmt::Result {
+        if !current.fields.is_empty() {
+            current.fields.push(if self.json { ',' } else { ' ' });
+        }
+        self.format_fields(current.as_writer(), fields)
+    }
 }
 
 struct FieldWriter<'w> {
