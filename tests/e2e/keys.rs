@@ -447,3 +447,35 @@ async fn a_thousand_keys_each_still_work() {
     }
     app.stop().await;
 }
+
+/// Two replicas on one PostgreSQL database: a key made on one works on the
+/// other, and a revocation on one holds on the other's next request (no
+/// cache). Runs with `MDLE_E2E_POSTGRES` (SQLite has one process).
+#[tokio::test]
+async fn a_revocation_holds_at_once_on_every_replica() {
+    let url = crate::helpers::test_database();
+    if !url.starts_with("postgres") {
+        eprintln!("PostgreSQL not tested: MDLE_E2E_POSTGRES is not set");
+        return;
+    }
+    let a = TestApp::spawn_with(Config {
+        database_url: url.clone(),
+        ..with_token()
+    })
+    .await;
+    let b = TestApp::spawn_with(Config {
+        database_url: url,
+        ..with_token()
+    })
+    .await;
+    let made = admin(&a).create_key("ci", &[Scope::Submit]).await.unwrap();
+    let on_b = as_key(&b, &made.secret);
+    let id = on_b.submit(&small_mission(), true, None).await.unwrap().id();
+    let seen_on_a = a.client.mission(id).await.unwrap();
+    assert_eq!(seen_on_a.submitted_by.unwrap().id, made.id);
+    admin(&a).revoke_key(made.id).await.unwrap();
+    let (status, code) = refused(on_b.missions(None, None, None).await);
+    assert_eq!((status, code.as_str()), (401, "unauthorized"));
+    b.stop().await;
+    a.stop().await;
+}
