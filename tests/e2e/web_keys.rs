@@ -51,6 +51,13 @@ async fn web_a_private_server_signs_in_with_a_key_and_follows_its_mission() {
     b.wait_for_url(|u| u.ends_with(&format!("/missions/{id}")), WAIT, "the mission page")
         .await;
     assert!(b.text("#submitted-by").await.contains("alice"));
+    // The list names the key too, and the cookie opens every page.
+    b.goto(&format!("{base}/missions")).await;
+    assert!(b
+        .text("#missions-table [data-field=submitted-by]")
+        .await
+        .contains(&format!("key {} (alice)", alice.id)));
+    b.goto(&format!("{base}/missions/{id}")).await;
     // Followed live: the event stream (a /v1 GET) is read with the cookie.
     b.wait_until(
         "return Number(document.querySelector('#live').getAttribute('data-updates') || 0) > 0;",

@@ -482,6 +482,7 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
                     th scope="col" { "Mission" } th scope="col" { "Status" } th scope="col" { "Outcome" }
                     th scope="col" { "Progress" } th scope="col" { "Atom" }
                     th.num scope="col" { "Θ" } th scope="col" { "Created" }
+                    th scope="col" { "Submitted by" }
                 } }
                 tbody { @for m in &list.items {
                     @let live = !m.status.is_final();
@@ -500,6 +501,9 @@ pub async fn missions(State(s): State<AppState>, Query(q): Query<MissionsQuery>)
                         td data-label="Atom" data-field="atom" {}
                         td.num data-label="Θ" { (m.performance.as_ref().map(|p| num(p.theta)).unwrap_or_default()) }
                         td data-label="Created" { (m.created_at) }
+                        td data-label="Submitted by" data-field="submitted-by" {
+                            @if let Some(by) = &m.submitted_by { "key " (by.id) " (" (by.name) ")" }
+                        }
                     }
                 } }
             } }
