@@ -38,7 +38,9 @@ fn main() {
             workers: 1,
             ..Default::default()
         };
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("bind");
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
         let base = format!("http://{}", listener.local_addr().expect("addr"));
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let server = tokio::spawn(mdle_server::launch(config, listener, async {
@@ -55,16 +57,29 @@ fn main() {
         let first = admin.create_key("k0", &[Scope::Read]).await.expect("key");
         let with = |secret: &str| Client::new(base.clone()).with_token(Some(secret.to_string()));
         println!("GET /v1/missions?limit=1, {REQUESTS} sequential requests, p50 / p99 in µs");
-        let show = |what: &str, (p50, p99): (f64, f64)| println!("{what:<34} {p50:>8.0} {p99:>8.0}");
+        let show =
+            |what: &str, (p50, p99): (f64, f64)| println!("{what:<34} {p50:>8.0} {p99:>8.0}");
         show("no bearer", measure(&anonymous).await);
         show("bootstrap token", measure(&admin).await);
-        show("API key (1 key stored)", measure(&with(&first.secret)).await);
+        show(
+            "API key (1 key stored)",
+            measure(&with(&first.secret)).await,
+        );
         let mut last = first.clone();
         for i in 1..1000 {
-            last = admin.create_key(&format!("k{i}"), &[Scope::Read]).await.expect("key");
+            last = admin
+                .create_key(&format!("k{i}"), &[Scope::Read])
+                .await
+                .expect("key");
         }
-        show("first key (1 000 keys stored)", measure(&with(&first.secret)).await);
-        show("last key (1 000 keys stored)", measure(&with(&last.secret)).await);
+        show(
+            "first key (1 000 keys stored)",
+            measure(&with(&first.secret)).await,
+        );
+        show(
+            "last key (1 000 keys stored)",
+            measure(&with(&last.secret)).await,
+        );
         let _ = stop.send(());
         let _ = server.await;
         let _ = std::fs::remove_dir_all(&dir);

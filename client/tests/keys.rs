@@ -39,40 +39,65 @@ fn keys_are_made_listed_used_and_revoked_from_the_command_line() {
         .await;
     });
 
-    let made = mdle(&base, "boot", &["--json", "keys", "create", "ci", "--scope", "submit"]);
+    let made = mdle(
+        &base,
+        "boot",
+        &["--json", "keys", "create", "ci", "--scope", "submit"],
+    );
     assert!(made.status.success(), "{}", text(&made.stderr));
     let v: serde_json::Value = serde_json::from_slice(&made.stdout).unwrap();
     let secret = v["secret"].as_str().unwrap().to_string();
     let id = v["id"].as_i64().unwrap();
     assert!(secret.starts_with(&format!("mdle_{id}_")), "{secret}");
 
-    let human = mdle(&base, "boot", &["keys", "create", "reader", "--scope", "read"]);
+    let human = mdle(
+        &base,
+        "boot",
+        &["keys", "create", "reader", "--scope", "read"],
+    );
     let out = text(&human.stdout);
-    assert!(out.contains("scopes read") && out.contains("secret (shown once"), "{out}");
+    assert!(
+        out.contains("scopes read") && out.contains("secret (shown once"),
+        "{out}"
+    );
 
     let listed = mdle(&base, "boot", &["keys", "list"]);
     let out = text(&listed.stdout);
-    assert!(out.contains("ci") && out.contains("reader") && out.contains("submit"), "{out}");
+    assert!(
+        out.contains("ci") && out.contains("reader") && out.contains("submit"),
+        "{out}"
+    );
     assert!(!out.contains(secret.rsplit('_').next().unwrap()), "{out}");
 
     let mission = format!("{}/../examples/frog.json", env!("CARGO_MANIFEST_DIR"));
     let sub = mdle(&base, &secret, &["submit", &mission]);
     let out = text(&sub.stdout);
-    assert!(out.contains(&format!("by       key {id} (ci)")), "{out}{}", text(&sub.stderr));
+    assert!(
+        out.contains(&format!("by       key {id} (ci)")),
+        "{out}{}",
+        text(&sub.stderr)
+    );
     let missions = mdle(&base, &secret, &["missions"]);
     assert!(text(&missions.stdout).contains("KEY"));
 
     // The submit key may not list keys: a 403, said once.
     let refused = mdle(&base, &secret, &["keys", "list"]);
     assert!(!refused.status.success());
-    assert!(text(&refused.stderr).contains("403 forbidden"), "{}", text(&refused.stderr));
+    assert!(
+        text(&refused.stderr).contains("403 forbidden"),
+        "{}",
+        text(&refused.stderr)
+    );
 
     let revoked = mdle(&base, "boot", &["keys", "revoke", &id.to_string()]);
     assert!(text(&revoked.stdout).contains(&format!("key {id} revoked")));
     let after = mdle(&base, &secret, &["missions"]);
     assert!(!after.status.success());
     let err = text(&after.stderr);
-    assert!(err.contains("401 unauthorized") && err.contains("revoked"), "{err}");
+    assert!(
+        err.contains("401 unauthorized") && err.contains("revoked"),
+        "{err}"
+    );
     assert!(!err.contains(secret.rsplit('_').next().unwrap()));
 
     let _ = stop.send(());

@@ -136,7 +136,9 @@ fn seconds_ok(args: &ServeArgs) -> Result<(), String> {
 /// the key share is a fraction of the queue.
 fn keys_ok(args: &ServeArgs) -> Result<(), String> {
     if args.private && args.token.as_deref().unwrap_or("").is_empty() {
-        return Err("--private needs --token (MDLE_TOKEN), the admin key that makes the others".into());
+        return Err(
+            "--private needs --token (MDLE_TOKEN), the admin key that makes the others".into(),
+        );
     }
     let share = args.key_queue_share;
     if !(share.is_finite() && share > 0.0 && share <= 1.0) {

@@ -60,13 +60,22 @@ fn access_lines_name_the_key_id_and_never_a_secret() {
                 .bearer_auth(bearer)
                 .send()
         };
-        assert_eq!(get("k-good", key.secret.clone()).await.unwrap().status(), 200);
+        assert_eq!(
+            get("k-good", key.secret.clone()).await.unwrap().status(),
+            200
+        );
         // Malformed (one digit short), unknown (another id), revoked.
         let short = format!("mdle_{}_{}", key.id, &secret[..63]);
         assert_eq!(get("k-short", short).await.unwrap().status(), 401);
         let unknown = format!("mdle_999_{secret}");
         assert_eq!(get("k-unknown", unknown).await.unwrap().status(), 401);
-        assert_eq!(get("k-revoked", gone.secret.clone()).await.unwrap().status(), 401);
+        assert_eq!(
+            get("k-revoked", gone.secret.clone())
+                .await
+                .unwrap()
+                .status(),
+            401
+        );
         // A page with the key in its cookie.
         let page = http
             .get(format!("{base}/missions"))
@@ -98,7 +107,10 @@ fn access_lines_name_the_key_id_and_never_a_secret() {
     for rid in ["k-short", "k-unknown", "k-revoked"] {
         let a = access(rid);
         assert_eq!(a["status"], 401, "{a}");
-        assert!(a.get("key").is_none(), "no key is named for a refused bearer: {a}");
+        assert!(
+            a.get("key").is_none(),
+            "no key is named for a refused bearer: {a}"
+        );
     }
     assert_eq!(access("k-page")["status"], 200);
     // The keys made and revoked are logged by id.

@@ -497,7 +497,10 @@ mod keys {
                 .unwrap();
             assert_eq!(row.secret_hash, HASH, "{url}");
             assert_eq!(row.scope_list().unwrap(), [Scope::Read, Scope::Submit]);
-            let other = store.insert_key("ops", &[Scope::Admin], HASH).await.unwrap();
+            let other = store
+                .insert_key("ops", &[Scope::Admin], HASH)
+                .await
+                .unwrap();
             assert!(other.id > row.id);
             let read = store.key_by_id(row.id).await.unwrap().unwrap();
             assert_eq!((read.name.as_str(), read.revoked_at), ("ci", None));
@@ -535,7 +538,13 @@ mod keys {
             let a = Store::connect(&url).await.unwrap();
             let b = Store::connect(&url).await.unwrap();
             let row = a.insert_key("ci", &[Scope::Submit], HASH).await.unwrap();
-            assert!(b.key_by_id(row.id).await.unwrap().unwrap().revoked_at.is_none());
+            assert!(b
+                .key_by_id(row.id)
+                .await
+                .unwrap()
+                .unwrap()
+                .revoked_at
+                .is_none());
             a.revoke_key(row.id).await.unwrap();
             // No cache anywhere: the other replica's next read sees it.
             let seen = b.key_by_id(row.id).await.unwrap().unwrap();
@@ -549,13 +558,19 @@ mod keys {
     async fn missions_record_their_key_and_a_key_counts_what_it_holds() {
         for url in databases(false) {
             let store = Store::connect(&url).await.unwrap();
-            let key = store.insert_key("ci", &[Scope::Submit], HASH).await.unwrap();
+            let key = store
+                .insert_key("ci", &[Scope::Submit], HASH)
+                .await
+                .unwrap();
             let by = Submitter {
                 id: key.id,
                 name: "ci".into(),
             };
             // The insert batcher and the idempotent insert both record it.
-            let (m1, _) = store.insert_mission_by(&doc("a"), None, Some(&by)).await.unwrap();
+            let (m1, _) = store
+                .insert_mission_by(&doc("a"), None, Some(&by))
+                .await
+                .unwrap();
             let (m2, _) = store
                 .insert_mission_by(&doc("b"), Some("k-1"), Some(&by))
                 .await
@@ -570,11 +585,19 @@ mod keys {
             }
             assert_eq!(store.mission(m3.id).await.unwrap().submitted_by(), None);
             let listed = store.missions(None, 10, None).await.unwrap();
-            let with_key = listed.items.iter().filter(|m| m.submitted_by.is_some()).count();
+            let with_key = listed
+                .items
+                .iter()
+                .filter(|m| m.submitted_by.is_some())
+                .count();
             assert_eq!(with_key, 2);
             // Queued and running count; an ended mission does not.
             assert_eq!(store.key_queue_count(key.id).await.unwrap(), 2, "{url}");
-            store.start_mission(m1.id, "r", 10_000).await.unwrap().unwrap();
+            store
+                .start_mission(m1.id, "r", 10_000)
+                .await
+                .unwrap()
+                .unwrap();
             assert_eq!(store.key_queue_count(key.id).await.unwrap(), 2);
             assert!(store.cancel_queued(m2.id).await.unwrap());
             assert_eq!(store.key_queue_count(key.id).await.unwrap(), 1);

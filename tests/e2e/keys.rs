@@ -118,17 +118,29 @@ async fn unknown_malformed_revoked_and_wrong_case_keys_are_401() {
     for b in &bad {
         let c = as_key(&app, b);
         for r in [
-            c.raw(Method::POST, "/v1/missions", Some("application/json"), b"{}".to_vec())
+            c.raw(
+                Method::POST,
+                "/v1/missions",
+                Some("application/json"),
+                b"{}".to_vec(),
+            )
+            .await
+            .unwrap(),
+            c.raw(Method::GET, "/v1/keys", None, Vec::new())
                 .await
                 .unwrap(),
-            c.raw(Method::GET, "/v1/keys", None, Vec::new()).await.unwrap(),
             // A read presenting a bad bearer is refused too, not served as anonymous.
-            c.raw(Method::GET, "/v1/bank", None, Vec::new()).await.unwrap(),
+            c.raw(Method::GET, "/v1/bank", None, Vec::new())
+                .await
+                .unwrap(),
         ] {
             assert_eq!(r.status, 401, "{b}");
             let body = String::from_utf8_lossy(&r.body).to_string();
             assert_eq!(r.error().unwrap().error.code, "unauthorized", "{body}");
-            assert!(!body.contains(&secret) && !body.contains(&flipped), "{body}");
+            assert!(
+                !body.contains(&secret) && !body.contains(&flipped),
+                "{body}"
+            );
             assert!(!body.to_lowercase().contains(&secret), "{body}");
         }
     }
@@ -154,9 +166,22 @@ async fn unknown_malformed_revoked_and_wrong_case_keys_are_401() {
 async fn each_route_needs_its_scope() {
     let app = TestApp::spawn_with(with_token()).await;
     let admin = admin(&app);
-    let read = as_key(&app, &admin.create_key("r", &[Scope::Read]).await.unwrap().secret);
-    let submit = as_key(&app, &admin.create_key("s", &[Scope::Submit]).await.unwrap().secret);
-    let boss = as_key(&app, &admin.create_key("a", &[Scope::Admin]).await.unwrap().secret);
+    let read = as_key(
+        &app,
+        &admin.create_key("r", &[Scope::Read]).await.unwrap().secret,
+    );
+    let submit = as_key(
+        &app,
+        &admin
+            .create_key("s", &[Scope::Submit])
+            .await
+            .unwrap()
+            .secret,
+    );
+    let boss = as_key(
+        &app,
+        &admin.create_key("a", &[Scope::Admin]).await.unwrap().secret,
+    );
     let json = Some("application/json");
     let mission = serde_json::to_vec(&small_mission()).unwrap();
     let world = br#"{"name": "w", "obstacles": []}"#.to_vec();
@@ -180,7 +205,13 @@ async fn each_route_needs_its_scope() {
         (&boss, Method::POST, "/v1/bank/import", vec![], 400),
         // No bearer: reads open, writes 401 (as before keys).
         (&app.client, Method::GET, "/v1/missions", vec![], 200),
-        (&app.client, Method::POST, "/v1/missions", mission.clone(), 401),
+        (
+            &app.client,
+            Method::POST,
+            "/v1/missions",
+            mission.clone(),
+            401,
+        ),
         (&app.client, Method::GET, "/v1/keys", vec![], 401),
     ];
     for (c, method, path, body, want) in cases {
@@ -202,16 +233,52 @@ async fn a_submit_key_cancels_and_steers_only_its_own_missions() {
     })
     .await;
     let admin = admin(&app);
-    let alice = as_key(&app, &admin.create_key("alice", &[Scope::Submit]).await.unwrap().secret);
-    let bob = as_key(&app, &admin.create_key("bob", &[Scope::Submit]).await.unwrap().secret);
-    let boss = as_key(&app, &admin.create_key("boss", &[Scope::Admin]).await.unwrap().secret);
-    let a1 = alice.submit(&long_mission(1e5), false, None).await.unwrap().id();
+    let alice = as_key(
+        &app,
+        &admin
+            .create_key("alice", &[Scope::Submit])
+            .await
+            .unwrap()
+            .secret,
+    );
+    let bob = as_key(
+        &app,
+        &admin
+            .create_key("bob", &[Scope::Submit])
+            .await
+            .unwrap()
+            .secret,
+    );
+    let boss = as_key(
+        &app,
+        &admin
+            .create_key("boss", &[Scope::Admin])
+            .await
+            .unwrap()
+            .secret,
+    );
+    let a1 = alice
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
     app.wait_running(a1).await;
-    let a2 = alice.submit(&long_mission(1e5), false, None).await.unwrap().id();
-    let by_token = admin.submit(&long_mission(1e5), false, None).await.unwrap().id();
+    let a2 = alice
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
+    let by_token = admin
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
 
     assert_eq!(refused(bob.cancel(a1).await), (403, "forbidden".into()));
-    assert_eq!(refused(bob.civ(a1, "spinning", false).await), (403, "forbidden".into()));
+    assert_eq!(
+        refused(bob.civ(a1, "spinning", false).await),
+        (403, "forbidden".into())
+    );
     assert_eq!(refused(bob.cancel(by_token).await).0, 403);
     assert_eq!(refused(bob.cancel(999_999).await).0, 404);
     // Alice steers her running mission (enabling what runs keeps it running)
@@ -220,7 +287,11 @@ async fn a_submit_key_cancels_and_steers_only_its_own_missions() {
     alice.cancel(a1).await.unwrap();
     alice.cancel(a2).await.unwrap();
     // An admin key and the token act on anyone's.
-    let b1 = bob.submit(&long_mission(1e5), false, None).await.unwrap().id();
+    let b1 = bob
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
     boss.cancel(b1).await.unwrap();
     admin.cancel(by_token).await.unwrap();
     for id in [a1, a2, b1, by_token] {
@@ -237,14 +308,32 @@ async fn a_key_name_must_be_short_text_and_scopes_known() {
     let long = "x".repeat(mdle_wire::keys::MAX_KEY_NAME + 1);
     let cases = [
         (serde_json::json!({"name": "", "scopes": ["read"]}), "name"),
-        (serde_json::json!({"name": "  ", "scopes": ["read"]}), "name"),
-        (serde_json::json!({"name": long, "scopes": ["read"]}), "name"),
+        (
+            serde_json::json!({"name": "  ", "scopes": ["read"]}),
+            "name",
+        ),
+        (
+            serde_json::json!({"name": long, "scopes": ["read"]}),
+            "name",
+        ),
         (serde_json::json!({"name": 42, "scopes": ["read"]}), "name"),
-        (serde_json::json!({"name": ["ci"], "scopes": ["read"]}), "name"),
-        (serde_json::json!({"name": "a\u{7}b", "scopes": ["read"]}), "name"),
+        (
+            serde_json::json!({"name": ["ci"], "scopes": ["read"]}),
+            "name",
+        ),
+        (
+            serde_json::json!({"name": "a\u{7}b", "scopes": ["read"]}),
+            "name",
+        ),
         (serde_json::json!({"name": "ci", "scopes": []}), "scopes"),
-        (serde_json::json!({"name": "ci", "scopes": ["root"]}), "scopes[0]"),
-        (serde_json::json!({"name": "ci", "scopes": "read"}), "scopes"),
+        (
+            serde_json::json!({"name": "ci", "scopes": ["root"]}),
+            "scopes[0]",
+        ),
+        (
+            serde_json::json!({"name": "ci", "scopes": "read"}),
+            "scopes",
+        ),
         (serde_json::json!({"scopes": ["read"]}), ""),
     ];
     for (body, field) in cases {
@@ -259,9 +348,15 @@ async fn a_key_name_must_be_short_text_and_scopes_known() {
             .unwrap();
         assert_eq!(r.status, 422, "{body}: {:?}", r.json());
         let e = r.error().unwrap().error;
-        let paths: Vec<&str> = e.details.as_array().unwrap().iter().filter_map(|d| d["path"].as_str()).collect();
+        let paths: Vec<&str> = e
+            .details
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|d| d["path"].as_str())
+            .collect();
         assert!(
-            paths.iter().any(|p| *p == field) || (field.is_empty() && e.message.contains("name")),
+            paths.contains(&field) || (field.is_empty() && e.message.contains("name")),
             "{body}: {paths:?} {}",
             e.message
         );
@@ -279,7 +374,11 @@ async fn a_private_server_needs_a_read_key_for_every_read() {
     .await;
     let admin = admin(&app);
     let reader = admin.create_key("reader", &[Scope::Read]).await.unwrap();
-    let id = admin.submit(&small_mission(), true, None).await.unwrap().id();
+    let id = admin
+        .submit(&small_mission(), true, None)
+        .await
+        .unwrap()
+        .id();
     let anon = &app.client;
     let reads = [
         "/v1/missions".to_string(),
@@ -301,7 +400,10 @@ async fn a_private_server_needs_a_read_key_for_every_read() {
         assert_eq!(r.status, 200, "{path} with a read key");
     }
     for public in ["/healthz", "/readyz", "/openapi.yaml"] {
-        let r = anon.raw(Method::GET, public, None, Vec::new()).await.unwrap();
+        let r = anon
+            .raw(Method::GET, public, None, Vec::new())
+            .await
+            .unwrap();
         assert_eq!(r.status, 200, "{public}");
     }
     // The web pages: a page saying how to sign in, then the page with the key's cookie.
@@ -312,7 +414,12 @@ async fn a_private_server_needs_a_read_key_for_every_read() {
     let text = r.text().await.unwrap();
     assert!(text.contains("name=\"token\""), "{text}");
     let cookie = format!("mdle_key={}", reader.secret);
-    let r = http.get(&page).header("cookie", &cookie).send().await.unwrap();
+    let r = http
+        .get(&page)
+        .header("cookie", &cookie)
+        .send()
+        .await
+        .unwrap();
     assert_eq!(r.status(), 200);
     let text = r.text().await.unwrap();
     assert!(!text.contains(reader.secret.rsplit('_').next().unwrap()));
@@ -343,8 +450,16 @@ async fn a_key_holds_at_most_its_share_of_the_queue() {
     let other = admin.create_key("other", &[Scope::Submit]).await.unwrap();
     let g = as_key(&app, &greedy.secret);
     let o = as_key(&app, &other.secret);
-    let g1 = g.submit(&long_mission(1e5), false, None).await.unwrap().id();
-    let g2 = g.submit(&long_mission(1e5), false, None).await.unwrap().id();
+    let g1 = g
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
+    let g2 = g
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
     let over = g
         .raw(
             Method::POST,
@@ -359,12 +474,24 @@ async fn a_key_holds_at_most_its_share_of_the_queue() {
     let wait: u64 = over.retry_after.as_deref().unwrap().parse().unwrap();
     assert!(wait >= 1);
     // Another key still submits, and the token is not counted.
-    let o1 = o.submit(&long_mission(1e5), false, None).await.unwrap().id();
-    let t1 = admin.submit(&long_mission(1e5), false, None).await.unwrap().id();
+    let o1 = o
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
+    let t1 = admin
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
     // Once one of its missions ends, the key submits again.
     g.cancel(g1).await.unwrap();
     app.wait_final(g1, Duration::from_secs(60)).await;
-    let g3 = g.submit(&long_mission(1e5), false, None).await.unwrap().id();
+    let g3 = g
+        .submit(&long_mission(1e5), false, None)
+        .await
+        .unwrap()
+        .id();
     // The counters name the key by id; no secret in /metrics.
     let metrics = app
         .client
@@ -380,7 +507,10 @@ async fn a_key_holds_at_most_its_share_of_the_queue() {
     assert!(text.contains(&format!(
         "mdle_key_refusals_total{{key=\"{gid}\",reason=\"key_queue_full\"}} 1"
     )));
-    assert!(text.contains(&format!("mdle_key_submissions_total{{key=\"{}\"}} 1", other.id)));
+    assert!(text.contains(&format!(
+        "mdle_key_submissions_total{{key=\"{}\"}} 1",
+        other.id
+    )));
     for secret in [&greedy.secret, &other.secret] {
         assert!(!text.contains(secret.rsplit('_').next().unwrap()));
     }
@@ -426,7 +556,12 @@ async fn a_thousand_keys_each_still_work() {
     let admin = admin(&app);
     let mut made = Vec::new();
     for i in 0..1000 {
-        made.push(admin.create_key(&format!("k{i}"), &[Scope::Read]).await.unwrap());
+        made.push(
+            admin
+                .create_key(&format!("k{i}"), &[Scope::Read])
+                .await
+                .unwrap(),
+        );
     }
     // Every page of the list, and the first, middle and last keys in use.
     let mut seen = 0;
@@ -441,8 +576,15 @@ async fn a_thousand_keys_each_still_work() {
     }
     assert_eq!(seen, 1000);
     for k in [&made[0], &made[500], &made[999]] {
-        as_key(&app, &k.secret).missions(None, None, None).await.unwrap();
-        let (status, _) = refused(as_key(&app, &k.secret).submit(&small_mission(), false, None).await);
+        as_key(&app, &k.secret)
+            .missions(None, None, None)
+            .await
+            .unwrap();
+        let (status, _) = refused(
+            as_key(&app, &k.secret)
+                .submit(&small_mission(), false, None)
+                .await,
+        );
         assert_eq!(status, 403, "a read key does not submit");
     }
     app.stop().await;
@@ -470,7 +612,11 @@ async fn a_revocation_holds_at_once_on_every_replica() {
     .await;
     let made = admin(&a).create_key("ci", &[Scope::Submit]).await.unwrap();
     let on_b = as_key(&b, &made.secret);
-    let id = on_b.submit(&small_mission(), true, None).await.unwrap().id();
+    let id = on_b
+        .submit(&small_mission(), true, None)
+        .await
+        .unwrap()
+        .id();
     let seen_on_a = a.client.mission(id).await.unwrap();
     assert_eq!(seen_on_a.submitted_by.unwrap().id, made.id);
     admin(&a).revoke_key(made.id).await.unwrap();

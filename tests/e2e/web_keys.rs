@@ -48,8 +48,12 @@ async fn web_a_private_server_signs_in_with_a_key_and_follows_its_mission() {
     b.goto(&format!("{base}/missions/{id}")).await;
     b.type_into("#signin-token", &alice.secret).await;
     b.click_and_load("#signin").await;
-    b.wait_for_url(|u| u.ends_with(&format!("/missions/{id}")), WAIT, "the mission page")
-        .await;
+    b.wait_for_url(
+        |u| u.ends_with(&format!("/missions/{id}")),
+        WAIT,
+        "the mission page",
+    )
+    .await;
     assert!(b.text("#submitted-by").await.contains("alice"));
     // The list names the key too, and the cookie opens every page.
     b.goto(&format!("{base}/missions")).await;
@@ -73,8 +77,11 @@ async fn web_a_private_server_signs_in_with_a_key_and_follows_its_mission() {
     let secret_part = alice.secret.rsplit('_').next().unwrap();
     assert!(!html.as_str().unwrap().contains(secret_part));
     assert_eq!(
-        b.js("return document.querySelector('#cancel-token').value;", json!([]))
-            .await,
+        b.js(
+            "return document.querySelector('#cancel-token').value;",
+            json!([])
+        )
+        .await,
         json!(alice.secret),
         "the Cancel form carries the key kept for the tab"
     );

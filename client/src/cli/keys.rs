@@ -97,13 +97,17 @@ fn scopes(s: &[Scope]) -> String {
 
 /// Prints what a command did, as JSON with `json`.
 pub fn print(shown: &Shown, json: bool) {
-    let out = |v: serde_json::Value| {
-        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default())
-    };
+    let out =
+        |v: serde_json::Value| println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
     match shown {
         Shown::Created(k) if json => out(serde_json::to_value(k).unwrap_or_default()),
         Shown::Created(k) => {
-            println!("key {} ({}) made with scopes {}", k.id, k.name, scopes(&k.scopes));
+            println!(
+                "key {} ({}) made with scopes {}",
+                k.id,
+                k.name,
+                scopes(&k.scopes)
+            );
             println!("secret (shown once, keep it now): {}", k.secret);
         }
         Shown::Listed(items, next) if json => {

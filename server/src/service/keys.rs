@@ -72,7 +72,9 @@ impl KeyActivity {
         let now = Instant::now();
         {
             let mut t = self.touched.lock().unwrap_or_else(|e| e.into_inner());
-            if t.get(&id).is_some_and(|at| now.duration_since(*at) < TOUCH_EVERY) {
+            if t.get(&id)
+                .is_some_and(|at| now.duration_since(*at) < TOUCH_EVERY)
+            {
                 return;
             }
             t.insert(id, now);
@@ -107,7 +109,11 @@ impl KeyActivity {
         out.push_str("# HELP mdle_key_submissions_total Missions submitted, by API key id.\n");
         out.push_str("# TYPE mdle_key_submissions_total counter\n");
         for (id, c) in &counts {
-            let _ = writeln!(out, "mdle_key_submissions_total{{key=\"{id}\"}} {}", c.submissions);
+            let _ = writeln!(
+                out,
+                "mdle_key_submissions_total{{key=\"{id}\"}} {}",
+                c.submissions
+            );
         }
         out.push_str(
             "# HELP mdle_key_refusals_total Requests refused, by API key id and reason.\n",
@@ -167,9 +173,11 @@ pub async fn check_owner(s: &AppState, caller: &Caller, id: i64) -> AppResult<()
         return Ok(());
     };
     let row = s.store.mission(id).await?;
-    caller.check_owner(id, row.submitted_key_id).inspect_err(|_| {
-        s.keys.refused(key, "forbidden");
-    })
+    caller
+        .check_owner(id, row.submitted_key_id)
+        .inspect_err(|_| {
+            s.keys.refused(key, "forbidden");
+        })
 }
 
 /// Checks a new key's name and scopes (422 naming the field).
@@ -251,7 +259,10 @@ pub async fn list_keys(
 
 /// `DELETE /v1/keys/{id}` (admin): revokes the key at once (204); the next
 /// request with it, on any replica, is 401.
-pub async fn revoke_key(State(s): State<AppState>, AppPath(id): AppPath<i64>) -> AppResult<Response> {
+pub async fn revoke_key(
+    State(s): State<AppState>,
+    AppPath(id): AppPath<i64>,
+) -> AppResult<Response> {
     if id < 1 {
         return Err(ApiError::NotFound(format!("no key with id {id}")));
     }

@@ -161,7 +161,11 @@ pub fn api() -> Routes<AppState> {
         // API keys (docs/http.md, "Keys and scopes").
         .post("/v1/keys", keys::create_key)
         .get("/v1/keys", keys::list_keys)
-        .route(axum::http::Method::DELETE, "/v1/keys/{id}", keys::revoke_key)
+        .route(
+            axum::http::Method::DELETE,
+            "/v1/keys/{id}",
+            keys::revoke_key,
+        )
 }
 
 /// The `(method, path)` of every route of the API (see [`api`]).

@@ -4,8 +4,8 @@
 use super::app::{self, check_cursor, page_limit, Submission, Submitted};
 use super::auth::Caller;
 use super::error::ApiError;
-use super::keys;
 use super::extract::{AppJson, AppPath, AppQuery, RawBody};
+use super::keys;
 use super::notation::{self as http_notation, SizedDoc};
 use super::{sse, AppState, OPENAPI};
 use axum::extract::State;

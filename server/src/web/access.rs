@@ -43,9 +43,12 @@ pub async fn guard(State(s): State<AppState>, req: Request, next: Next) -> Respo
     match checked {
         Ok(()) => next.run(req).await,
         Err(ApiError::Forbidden(m)) => PageError::new(StatusCode::FORBIDDEN, m).into_response(),
-        Err(e @ (ApiError::Unauthorized | ApiError::Unauthenticated(_))) => {
-            signin_page(&s, StatusCode::UNAUTHORIZED, &next_path, Some(&e.to_string()))
-        }
+        Err(e @ (ApiError::Unauthorized | ApiError::Unauthenticated(_))) => signin_page(
+            &s,
+            StatusCode::UNAUTHORIZED,
+            &next_path,
+            Some(&e.to_string()),
+        ),
         Err(e) => PageError::from(e).into_response(),
     }
 }
@@ -107,7 +110,11 @@ pub struct SigninForm {
 
 /// `POST /signin` (form): checks the key (from this origin, with the `read`
 /// scope), keeps it in the cookie and goes back to the page asked for.
-pub async fn signin(State(s): State<AppState>, headers: HeaderMap, Form(f): Form<SigninForm>) -> PageResult {
+pub async fn signin(
+    State(s): State<AppState>,
+    headers: HeaderMap,
+    Form(f): Form<SigninForm>,
+) -> PageResult {
     super::check_origin(&headers)?;
     let next = local(f.next.as_deref());
     let key = f.token.trim();

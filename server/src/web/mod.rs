@@ -7,7 +7,10 @@
 //! Writes are HTML forms posted to these pages (`/submit`, `/missions/{id}/cancel`,
 //! `/bank/{id}/replay`): each is checked to come from this origin (`Origin`,
 //! else `Sec-Fetch-Site`) and, when a token is configured, to carry it in its
-//! `token` field (the script keeps it in the tab's sessionStorage).
+//! `token` field (the script keeps it in the tab's sessionStorage); an API
+//! key in that field is that key (its scopes, its own missions). On a
+//! `--private` server every page needs a `read` key ([`access`]: a sign-in
+//! form and a cookie).
 
 mod access;
 mod live;
@@ -15,10 +18,10 @@ mod pages;
 mod steering;
 mod timeline;
 
-pub(crate) use access::check_write;
-pub use access::guard;
 use crate::service::error::ApiError;
 use crate::service::AppState;
+pub(crate) use access::check_write;
+pub use access::guard;
 use axum::extract::DefaultBodyLimit;
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};

@@ -2,8 +2,8 @@
 //! authenticated request (no cache: a revocation holds on the next request, on
 //! every replica), listed, revoked, and how many missions a key holds in the queue.
 
-use super::Backend;
 use super::dialect::NOW;
+use super::Backend;
 use crate::store::codec::{id_cursor, parse_id_cursor};
 use crate::store::error::{Result, StoreError};
 use crate::store::keys::{scopes_text, KeyRow, KEY_COLUMNS};
