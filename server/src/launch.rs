@@ -38,7 +38,7 @@ pub fn router(state: AppState) -> Router {
         .layer(RequestBodyTimeoutLayer::new(config.body_timeout))
         // The web pages, outside the bearer-token layer: their forms carry the
         // token in a field and are checked by `crate::web`.
-        .merge(web::router())
+        .merge(web::router().layer(middleware::from_fn_with_state(state.clone(), web::guard)))
         .layer(
             ServiceBuilder::new()
                 .layer(CatchPanicLayer::custom(layers::panic_response))
@@ -136,6 +136,7 @@ pub async fn launch(
         runner: runner.clone(),
         config: Arc::new(config),
         metrics: metrics.clone(),
+        keys: Arc::default(),
     };
     let app = router(state);
     tracing::info!(addr = ?listener.local_addr().ok(), "serving");
