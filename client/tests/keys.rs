@@ -2,6 +2,7 @@
 //! test on 127.0.0.1:0; docs/http.md, "Keys and scopes"): the secret printed
 //! once, the listing without it, a submission as the key naming it, a
 //! refusal printed as 403, a revocation that the next command meets as 401.
+//! On SQLite, and on PostgreSQL with `MDLE_E2E_POSTGRES`.
 
 use std::process::{Command, Output};
 
@@ -18,6 +19,19 @@ fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
+/// SQLite in memory, or a database of its own on the PostgreSQL server that
+/// `MDLE_E2E_POSTGRES` names (as the end-to-end tests).
+fn database() -> String {
+    match std::env::var("MDLE_E2E_POSTGRES") {
+        Ok(server) if !server.is_empty() => format!(
+            "{}/cli_keys_{}",
+            server.trim_end_matches('/'),
+            std::process::id()
+        ),
+        _ => "sqlite::memory:".into(),
+    }
+}
+
 #[test]
 fn keys_are_made_listed_used_and_revoked_from_the_command_line() {
     let rt = tokio::runtime::Runtime::new().unwrap();
@@ -26,7 +40,7 @@ fn keys_are_made_listed_used_and_revoked_from_the_command_line() {
         .unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
     let config = mdle_server::Config {
-        database_url: "sqlite::memory:".into(),
+        database_url: database(),
         token: Some("boot".into()),
         workers: 1,
         ..Default::default()
