@@ -119,6 +119,12 @@ pub async fn launch(
         store.recover(runner::MAX_ATTEMPTS).await?
     };
     let workers = runner.start(store.clone());
+    let sweeper = tokio::spawn(crate::service::upkeep::sweeper(
+        store.clone(),
+        config.retention,
+        runner.replica().to_string(),
+        config.sweep_interval,
+    ));
     if !recovered.is_empty() {
         tracing::info!(count = recovered.len(), "re-queueing unfinished missions");
         let runner = runner.clone();
@@ -156,6 +162,8 @@ pub async fn launch(
     )
     .await;
     runner.shutdown();
+    // A sweep stopped here rolls its open batch back (each batch is one transaction).
+    sweeper.abort();
     for w in workers {
         let _ = tokio::time::timeout(Duration::from_secs(10), w).await;
     }

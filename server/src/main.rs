@@ -97,6 +97,49 @@ struct ServeArgs {
     /// An origin allowed by CORS (repeat, or comma-separated; `*` for any). None: no CORS.
     #[arg(long = "cors-origin", env = "MDLE_CORS_ORIGINS", value_delimiter = ',')]
     cors_origins: Vec<String>,
+    /// Retention: delete ended missions older than this many days (a positive
+    /// number, fractions allowed). Off by default. Their bank entries stay.
+    #[arg(long, env = "MDLE_RETAIN_DAYS", allow_hyphen_values = true)]
+    retain_days: Option<String>,
+    /// Retention: keep only the newest this many missions (a positive
+    /// integer), deleting older ended ones. Off by default. Their bank entries stay.
+    #[arg(long, env = "MDLE_RETAIN_MISSIONS", allow_hyphen_values = true)]
+    retain_missions: Option<String>,
+    /// How often the sweeper applies the retention policy and vacuums after
+    /// deletions, seconds.
+    #[arg(long, env = "MDLE_SWEEP_INTERVAL", default_value_t = mdle_server::service::upkeep::DEFAULT_SWEEP_INTERVAL_S as f64)]
+    sweep_interval: f64,
+}
+
+/// The retention policy of `--retain-days` and `--retain-missions`, or what
+/// is wrong with them (not a positive number).
+fn retention(args: &ServeArgs) -> Result<mdle_server::store::Retention, String> {
+    let max_age_s = match &args.retain_days {
+        None => None,
+        Some(v) => match v.trim().parse::<f64>() {
+            Ok(d) if d.is_finite() && d > 0.0 && d * 86_400.0 < 1e15 => Some(d * 86_400.0),
+            _ => {
+                return Err(format!(
+                    "--retain-days must be a positive number of days, got '{v}'"
+                ))
+            }
+        },
+    };
+    let max_missions = match &args.retain_missions {
+        None => None,
+        Some(v) => match v.trim().parse::<u64>() {
+            Ok(n) if n > 0 && n < i64::MAX as u64 => Some(n),
+            _ => {
+                return Err(format!(
+                    "--retain-missions must be a positive whole number of missions, got '{v}'"
+                ))
+            }
+        },
+    };
+    Ok(mdle_server::store::Retention {
+        max_age_s,
+        max_missions,
+    })
 }
 
 /// Seconds as a duration, at least 1 ms (a bad value is refused by [`seconds_ok`]).
@@ -114,6 +157,7 @@ fn seconds_ok(args: &ServeArgs) -> Result<(), String> {
         ("--idle-timeout", args.idle_timeout),
         ("--finish-retry", args.finish_retry),
         ("--lease", args.lease),
+        ("--sweep-interval", args.sweep_interval),
     ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(format!(
@@ -140,6 +184,13 @@ async fn serve(args: ServeArgs) -> ExitCode {
         eprintln!("mdle-server: {e}");
         return ExitCode::FAILURE;
     }
+    let retention = match retention(&args) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("mdle-server: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
     let defaults = Config::default();
     let mut config = Config {
         database_url: args.database,
@@ -158,6 +209,8 @@ async fn serve(args: ServeArgs) -> ExitCode {
         },
         finish_retry: secs(args.finish_retry),
         lease: secs(args.lease),
+        retention,
+        sweep_interval: secs(args.sweep_interval),
         cors_origins: args
             .cors_origins
             .into_iter()

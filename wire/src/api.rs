@@ -94,11 +94,15 @@ pub enum ErrorCode {
     NotRunning,
     /// 409: a cancel of a mission that has ended.
     AlreadyFinished,
+    /// 410: a mission that was deleted (its result is gone; the bank entries it promoted stay).
+    Gone,
+    /// 409: a delete of a mission that is queued or running (cancel it first).
+    StillRunning,
 }
 
 impl ErrorCode {
     /// Every code.
-    pub const ALL: [ErrorCode; 30] = [
+    pub const ALL: [ErrorCode; 32] = [
         ErrorCode::BadRequest,
         ErrorCode::Unauthorized,
         ErrorCode::NotFound,
@@ -129,6 +133,8 @@ impl ErrorCode {
         ErrorCode::IdempotencyMismatch,
         ErrorCode::NotRunning,
         ErrorCode::AlreadyFinished,
+        ErrorCode::Gone,
+        ErrorCode::StillRunning,
     ];
 }
 
@@ -185,6 +191,28 @@ pub struct Health {
     /// This process's replica id (the owner of its leases on a shared database).
     #[serde(default)]
     pub replica: String,
+    /// The database's size and the missions it holds (left out when it does not say).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub storage: Option<StorageHealth>,
+}
+
+/// The storage part of `GET /healthz` (docs/limits.md, "Storage").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StorageHealth {
+    /// Size of the database, bytes (SQLite: the file without its WAL).
+    pub database_bytes: i64,
+    /// Of which free pages, bytes (SQLite; null on PostgreSQL).
+    pub free_bytes: Option<i64>,
+    /// Missions stored (not deleted).
+    pub missions: i64,
+    /// Missions deleted (their rows stay for the bank's `source_mission`).
+    pub deleted_missions: i64,
+    /// Used bytes per stored mission, the bank included (0 with none).
+    pub bytes_per_mission: i64,
+    /// `--retain-days`, null when off.
+    pub retain_days: Option<f64>,
+    /// `--retain-missions`, null when off.
+    pub retain_missions: Option<u64>,
 }
 
 /// `GET /readyz`: whether the service takes missions now.

@@ -70,6 +70,7 @@ pub async fn health(s: &AppState) -> AppResult<Health> {
         database: "ok".into(),
         database_kind: s.store.kind().as_str().into(),
         replica: s.runner.replica().to_string(),
+        storage: super::upkeep::storage_health(s).await,
     })
 }
 
@@ -494,6 +495,7 @@ impl MissionPicture {
 
 /// The picture of mission `id` (empty path while it has not ended).
 pub async fn mission_picture(s: &AppState, id: i64) -> AppResult<String> {
+    super::upkeep::not_deleted(&s.store.mission(id).await?)?;
     MissionPicture::of(s, id).await?.render().await
 }
 

@@ -41,6 +41,9 @@ pub enum ApiError {
         /// For a human.
         message: String,
     },
+    /// 410: the resource was deleted.
+    #[error("{0}")]
+    Gone(String),
     /// 413: the request body is larger than the limit.
     #[error("request body larger than {0} bytes")]
     PayloadTooLarge(usize),
@@ -125,6 +128,7 @@ impl ApiError {
             ApiError::NotFound(_) | ApiError::NoRoute(_) => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Conflict { .. } => StatusCode::CONFLICT,
+            ApiError::Gone(_) => StatusCode::GONE,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::Invalid { .. } => StatusCode::UNPROCESSABLE_ENTITY,
@@ -145,6 +149,7 @@ impl ApiError {
             ApiError::NotFound(_) => ErrorCode::NotFound,
             ApiError::NoRoute(_) => ErrorCode::NoRoute,
             ApiError::MethodNotAllowed => ErrorCode::MethodNotAllowed,
+            ApiError::Gone(_) => ErrorCode::Gone,
             ApiError::PayloadTooLarge(_) => ErrorCode::PayloadTooLarge,
             ApiError::UnsupportedMediaType => ErrorCode::UnsupportedMediaType,
             ApiError::Invalid { .. } => ErrorCode::InvalidDocument,
@@ -163,6 +168,9 @@ impl From<StoreError> for ApiError {
                 code: ErrorCode::Conflict,
                 message: m,
             },
+            StoreError::Gone(what) => ApiError::Gone(format!(
+                "{what} deleted: its result is gone (the bank entries it promoted stay)"
+            )),
             StoreError::Full => ApiError::StorageFull,
             StoreError::Unavailable(e) => ApiError::Unavailable {
                 code: ErrorCode::DatabaseUnavailable,

@@ -27,6 +27,7 @@ pub mod runner;
 pub mod serve;
 pub mod sse;
 mod transfer;
+pub mod upkeep;
 
 use crate::engine::ksm::Caps;
 use crate::store::Store;
@@ -73,6 +74,10 @@ pub struct Config {
     pub cors_origins: Vec<String>,
     /// A replica's lease on a running mission, with a shared database (default 10 s).
     pub lease: Duration,
+    /// Which ended missions the sweeper deletes (none by default).
+    pub retention: crate::store::Retention,
+    /// How often the sweeper runs (retention, then vacuum; default 60 s).
+    pub sweep_interval: Duration,
 }
 
 impl Default for Config {
@@ -99,6 +104,8 @@ impl Default for Config {
             finish_retry: Duration::from_secs(limits::DEFAULT_FINISH_RETRY_S),
             cors_origins: Vec::new(),
             lease: Duration::from_secs(limits::DEFAULT_LEASE_S),
+            retention: crate::store::Retention::default(),
+            sweep_interval: Duration::from_secs(upkeep::DEFAULT_SWEEP_INTERVAL_S),
         }
     }
 }
@@ -147,6 +154,11 @@ pub fn api() -> Routes<AppState> {
         .get("/v1/bank/{id}/notation", routes::bank_notation)
         .post("/v1/bank/{id}/replay", routes::replay_bank)
         .get("/v1/bank/{id}/trajectory.svg", routes::bank_svg)
+        .route(
+            axum::http::Method::DELETE,
+            "/v1/missions/{id}",
+            upkeep::delete_mission,
+        )
 }
 
 /// The `(method, path)` of every route of the API (see [`api`]).

@@ -350,6 +350,7 @@ pub async fn metrics(State(s): State<AppState>) -> Response {
             "0"
         }
     };
+    super::upkeep::render_metrics(&s, &mut out).await;
     let help = "Whether the database answered this scrape.";
     scalar(&mut out, "mdle_database_up", help, "gauge", up);
     (

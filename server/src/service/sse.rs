@@ -23,6 +23,7 @@ pub async fn events(s: AppState, id: i64, after: u64) -> AppResult<BoxStream<'st
     let live = s.runner.follow(&s.store, id);
     let rx = live.as_ref().map(|l| l.subscribe());
     let row = s.store.mission(id).await?;
+    super::upkeep::not_deleted(&row)?;
     let status = row.status()?;
     let stream: BoxStream<'static, Vec<SseEvent>> = match (live, rx) {
         (Some(live), Some(rx)) if !status.is_final() => {

@@ -6,6 +6,9 @@ pub enum StoreError {
     /// No row with that id.
     #[error("{0} not found")]
     NotFound(&'static str),
+    /// The row was deleted (its result is gone): answered 410.
+    #[error("{0} deleted")]
+    Gone(&'static str),
     /// A uniqueness or state conflict.
     #[error("conflict: {0}")]
     Conflict(String),

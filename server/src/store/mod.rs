@@ -44,13 +44,16 @@
 //! cross replicas by `LISTEN`/`NOTIFY` ([`Store::listen`]).
 
 mod codec;
+mod compact;
 mod error;
 mod postgres;
 mod rows;
 mod sqlite;
+mod upkeep;
 
 pub use error::{Result, StoreError};
 pub use rows::{push_error, AppliedDecision, Finish, ImportCache, MissionRow, Stats};
+pub use upkeep::{Deletion, Retention, StorageStats};
 
 use crate::engine::bank::Decision;
 use crate::engine::document::PoolEntry;
@@ -312,4 +315,22 @@ forward! {
     /// the others are kept. Lines refused before (by validation) are reported
     /// as they are.
     fn import_batch(&self, origin: &str, lines: Vec<(usize, std::result::Result<ExportEntry, ImportError>)>, cache: &mut ImportCache, report: &mut ImportReport) -> Result<()>;
+}
+
+// Storage upkeep (docs/limits.md, "Storage"): deleting missions, retention, space.
+forward! {
+    /// Deletes an ended mission: its result, compressed parts and events go,
+    /// its row stays (the bank's `source_mission` names it); `NotFound` when
+    /// there is none.
+    fn delete_mission(&self, id: i64) -> Result<Deletion>;
+    /// Takes (or renews) the store lease `name` for `owner`; `false` while
+    /// another process holds it.
+    fn take_lease(&self, name: &str, owner: &str, lease_ms: i64) -> Result<bool>;
+    /// One sweep of the retention policy; how many missions it deleted.
+    fn sweep(&self, policy: &Retention) -> Result<u64>;
+    /// Gives deleted rows' pages back to the file system (SQLite) when
+    /// missions were deleted since the last time; whether it ran.
+    fn vacuum(&self) -> Result<bool>;
+    /// The size of the database and the missions it holds.
+    fn storage_stats(&self) -> Result<StorageStats>;
 }

@@ -26,12 +26,18 @@ mod dialect {
     pub const NOW_MS: &str = "CAST(extract(epoch FROM clock_timestamp()) * 1000 AS BIGINT)";
     /// A join (PostgreSQL plans the box query well by itself).
     pub const ORDERED_JOIN: &str = "JOIN";
-    /// Whether one prepared statement may hold several statements.
-    pub const MULTI_STATEMENT: bool = false;
     /// Row locking of a claim: replicas skip the rows others are claiming.
     pub const SKIP_LOCKED: &str = " FOR UPDATE SKIP LOCKED";
     /// How a write transaction begins.
     pub const BEGIN: &str = "BEGIN";
+    /// The text time `$1` seconds ago, as [`NOW`] writes it.
+    pub const AGO: &str =
+        "to_char((clock_timestamp() - $1 * interval '1 second') AT TIME ZONE 'UTC', \
+        'YYYY-MM-DD\"T\"HH24:MI:SS.MS\"Z\"')";
+    /// Nothing: PostgreSQL's autovacuum makes deleted rows' space reusable.
+    pub const VACUUM: &[&str] = &[];
+    /// The size of the database, bytes (free space inside it is not known: NULL).
+    pub const SIZE: &str = "SELECT pg_database_size(current_database()), CAST(NULL AS BIGINT)";
     /// Whether other processes share the database (leases, advisory locks).
     pub const SHARED: bool = true;
 }

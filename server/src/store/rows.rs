@@ -38,11 +38,23 @@ pub struct MissionRow {
     pub started_at: Option<String>,
     /// Ended at.
     pub finished_at: Option<String>,
+    /// Deleted at (its result is gone, `GET` answers 410).
+    pub deleted_at: Option<String>,
 }
 
 pub(super) const COLUMNS: &str =
     "id, name, document, status, outcome, message, result, world_id, alphabet_id, \
-                       attempts, created_at, started_at, finished_at";
+                       attempts, created_at, started_at, finished_at, deleted_at";
+
+/// A mission row with its compressed heavy parts (`store::compact`), for
+/// reading its result back.
+#[derive(Debug, sqlx::FromRow)]
+pub(super) struct FullRow {
+    #[sqlx(flatten)]
+    pub(super) row: MissionRow,
+    /// The heavy parts, `None` for a result stored before they were compressed.
+    pub(super) parts: Option<Vec<u8>>,
+}
 
 impl MissionRow {
     /// The mission's status.

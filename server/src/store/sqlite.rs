@@ -25,14 +25,25 @@ mod dialect {
     /// A join that keeps the written order: the R*Tree's box first, then each
     /// entry by its id (SQLite's planner otherwise walks a model index).
     pub const ORDERED_JOIN: &str = "CROSS JOIN";
-    /// Whether one prepared statement may hold several statements.
-    pub const MULTI_STATEMENT: bool = true;
     /// Row locking of a claim (SQLite's single writer needs none).
     pub const SKIP_LOCKED: &str = "";
     /// How a write transaction begins: taking the write lock at once, so
     /// that another process's writer makes it wait (`busy_timeout`) instead
     /// of failing when a read inside it would upgrade to a write.
     pub const BEGIN: &str = "BEGIN IMMEDIATE";
+    /// The text time `$1` seconds ago, as [`NOW`] writes it.
+    pub const AGO: &str =
+        "strftime('%Y-%m-%dT%H:%M:%fZ', 'now', '-' || CAST($1 AS TEXT) || ' seconds')";
+    /// What gives deleted rows' pages back to the file system: SQLite's
+    /// incremental vacuum (the file is `auto_vacuum=INCREMENTAL`, see
+    /// `connect`), then a checkpoint that truncates the WAL.
+    pub const VACUUM: &[&str] = &[
+        "PRAGMA incremental_vacuum",
+        "PRAGMA wal_checkpoint(TRUNCATE)",
+    ];
+    /// The size of the database and its free space, bytes.
+    pub const SIZE: &str = "SELECT p.page_count * s.page_size, f.freelist_count * s.page_size \
+        FROM pragma_page_count() p, pragma_page_size() s, pragma_freelist_count() f";
     /// Whether other processes share the database (leases, advisory locks).
     pub const SHARED: bool = false;
 }
@@ -76,6 +87,7 @@ pub(super) async fn connect(url: &str) -> Result<sql::Backend> {
         .max_lifetime(None)
         .connect_with(options.clone())
         .await?;
+    incremental_vacuum_on(&writer).await?;
     MIGRATOR.run(&writer).await?;
     sql::backfill_structures(&writer).await?;
     let reader = SqlitePoolOptions::new()
@@ -86,6 +98,36 @@ pub(super) async fn connect(url: &str) -> Result<sql::Backend> {
         .connect_with(options.read_only(true))
         .await?;
     Ok(sql::Backend::new(writer, reader))
+}
+
+/// Makes the file `auto_vacuum=INCREMENTAL`, so that the pages of deleted
+/// missions can be given back (`Backend::vacuum`). SQLite takes the mode
+/// only before the first table or by a `VACUUM`: a file made before is
+/// vacuumed once (logged; it rewrites the file, which needs as much free
+/// disk again for the time it takes).
+async fn incremental_vacuum_on(writer: &sqlx::SqlitePool) -> Result<()> {
+    /// `PRAGMA auto_vacuum`'s value for INCREMENTAL.
+    const INCREMENTAL: i64 = 2;
+    let mode: i64 = sqlx::query_scalar("PRAGMA auto_vacuum")
+        .fetch_one(writer)
+        .await?;
+    if mode == INCREMENTAL {
+        return Ok(());
+    }
+    let pages: i64 = sqlx::query_scalar("PRAGMA page_count")
+        .fetch_one(writer)
+        .await?;
+    sqlx::query("PRAGMA auto_vacuum = INCREMENTAL")
+        .execute(writer)
+        .await?;
+    if pages > 0 {
+        tracing::info!(
+            pages,
+            "switching the database file to incremental vacuum (a one-time VACUUM)"
+        );
+        sqlx::query("VACUUM").execute(writer).await?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -4,16 +4,14 @@ use super::decisions::apply_decisions_tx;
 use super::Backend;
 use super::{dialect, Db};
 use crate::store::codec::{from_json, id_cursor, parse_id_cursor, to_json};
+use crate::store::compact::{compact, expand, Compacted};
 use crate::store::error::{Result, StoreError};
-use crate::store::rows::{MissionRow, NewMission, COLUMNS};
+use crate::store::rows::{FullRow, MissionRow, NewMission, COLUMNS};
 use crate::store::{AppliedDecision, Finish};
 use dialect::{NOW, NOW_MS, SKIP_LOCKED};
 use mdle_wire::api::{MissionRecord, MissionResult, MissionStatus, Page};
 use mdle_wire::doc::{Event, Execution, MissionDoc, Outcome};
 use sqlx::{QueryBuilder, Row};
-
-/// Events inserted by one statement (3 parameters each, well under SQLite's limit).
-const EVENTS_PER_STATEMENT: usize = 1000;
 
 impl Backend {
     /// Stores a new queued mission. With an idempotency key already used, stores
@@ -99,7 +97,7 @@ impl Backend {
         let before = cursor.map(parse_id_cursor).transpose()?.unwrap_or(i64::MAX);
         let sql = format!(
             "SELECT {COLUMNS} FROM missions WHERE id < $1 AND ($2 IS NULL OR status = $3) \
-             ORDER BY id DESC LIMIT $4"
+             AND deleted_at IS NULL ORDER BY id DESC LIMIT $4"
         );
         let mut rows: Vec<MissionRow> = sqlx::query_as(&sql)
             .bind(before)
@@ -120,8 +118,22 @@ impl Backend {
         })
     }
 
-    /// The stored events of a mission, in order.
+    /// The stored events of a mission, in order (read from its compressed
+    /// parts, or for a result stored before them from `mission_events`).
     pub async fn mission_events(&self, id: i64) -> Result<Vec<Event>> {
+        let parts: Option<Option<Vec<u8>>> =
+            sqlx::query_scalar("SELECT parts FROM missions WHERE id = $1")
+                .bind(id)
+                .fetch_optional(&self.reader)
+                .await?;
+        match parts.flatten() {
+            Some(blob) => Ok(heavy(id, &blob)?.events),
+            None => self.legacy_events(id).await,
+        }
+    }
+
+    /// The events of a result stored before compact results, from their table.
+    async fn legacy_events(&self, id: i64) -> Result<Vec<Event>> {
         let rows =
             sqlx::query("SELECT event FROM mission_events WHERE mission_id = $1 ORDER BY seq")
                 .bind(id)
@@ -132,6 +144,35 @@ impl Backend {
             .collect()
     }
 
+    /// A mission row with its heavy parts.
+    async fn mission_full(&self, id: i64) -> Result<FullRow> {
+        let sql = format!("SELECT {COLUMNS}, parts FROM missions WHERE id = $1");
+        let row: Option<FullRow> = sqlx::query_as(&sql)
+            .bind(id)
+            .fetch_optional(&self.reader)
+            .await?;
+        row.ok_or(StoreError::NotFound("mission"))
+    }
+
+    /// The stored execution of a row with its events, whichever form it was
+    /// stored in: the light JSON and the compressed parts, or (before compact
+    /// results) the whole JSON and the `mission_events` table.
+    async fn stored_execution(&self, full: &FullRow) -> Result<Option<Execution>> {
+        let Some(mut e) = full.row.execution()? else {
+            return Ok(None);
+        };
+        match &full.parts {
+            Some(blob) => {
+                let h = heavy(full.row.id, blob)?;
+                e.events = h.events;
+                e.trajectory = h.trajectory;
+                e.planner = h.planner;
+            }
+            None => e.events = self.legacy_events(full.row.id).await?,
+        }
+        Ok(Some(e))
+    }
+
     /// A mission with everything it produced: the stored execution (at most
     /// `MAX_RESULT_BYTES`), its events, the first `BANK_LOG_IN_RESULT`
     /// decisions of the bank log with the entries they name, and the count of
@@ -140,9 +181,12 @@ impl Backend {
     /// of memory.
     pub async fn mission_result(&self, id: i64) -> Result<MissionResult> {
         let _permit = self.reads.acquire().await;
-        let row = self.mission(id).await?;
-        let execution = row.execution()?;
-        let events = self.mission_events(id).await?;
+        let full = self.mission_full(id).await?;
+        if full.row.deleted_at.is_some() {
+            return Err(StoreError::Gone("mission"));
+        }
+        let execution = self.stored_execution(&full).await?;
+        let row = full.row;
         let page = self
             .bank_log_page(id, mdle_wire::limits::BANK_LOG_IN_RESULT, None)
             .await?;
@@ -170,7 +214,7 @@ impl Backend {
             performance: record.performance,
             final_state: e.final_state,
             final_time: e.final_time,
-            events,
+            events: e.events,
             trajectory: e.trajectory,
             planner: e.planner,
             promoted,
@@ -187,17 +231,11 @@ impl Backend {
     }
 
     /// The stored execution of a mission with its events, if it ran (bounded
-    /// as [`Store::mission_result`]).
+    /// as [`Store::mission_result`]); `None` for a deleted mission too.
     pub async fn mission_execution(&self, id: i64) -> Result<Option<Execution>> {
         let _permit = self.reads.acquire().await;
-        let row = self.mission(id).await?;
-        match row.execution()? {
-            Some(mut e) => {
-                e.events = self.mission_events(id).await?;
-                Ok(Some(e))
-            }
-            None => Ok(None),
-        }
+        let full = self.mission_full(id).await?;
+        self.stored_execution(&full).await
     }
 
     /// Claims a queued mission for `owner` with a lease of `lease_ms`:
@@ -326,7 +364,12 @@ impl Backend {
             .as_mut()
             .map(|e| std::mem::take(&mut e.events))
             .unwrap_or_default();
-        let r = self.finish_tx(f, &events).await;
+        let compacted = f
+            .execution
+            .as_ref()
+            .map(|e| compact(e, &events))
+            .transpose()?;
+        let r = self.finish_tx(f, compacted.as_ref()).await;
         if let Some(e) = f.execution.as_mut() {
             e.events = events;
         }
@@ -338,9 +381,13 @@ impl Backend {
     /// after `SQLITE_FULL` SQLite may have rolled the transaction back on its
     /// own, and a connection whose driver still counts it open would nest
     /// the next transaction in a savepoint that is never committed.
-    async fn finish_tx(&self, f: &Finish, events: &[Event]) -> Result<Vec<AppliedDecision>> {
+    async fn finish_tx(
+        &self,
+        f: &Finish,
+        compacted: Option<&Compacted>,
+    ) -> Result<Vec<AppliedDecision>> {
         let mut conn = self.writer.acquire().await?;
-        let r = Self::finish_on(&mut conn, f, events).await;
+        let r = Self::finish_on(&mut conn, f, compacted).await;
         if matches!(
             r,
             Err(StoreError::Database(_) | StoreError::Full | StoreError::Unavailable(_))
@@ -353,23 +400,24 @@ impl Backend {
     async fn finish_on(
         conn: &mut sqlx::pool::PoolConnection<Db>,
         f: &Finish,
-        events: &[Event],
+        compacted: Option<&Compacted>,
     ) -> Result<Vec<AppliedDecision>> {
         use sqlx::Connection;
         // Every statement is a round trip to the writer's thread, and the writer
-        // serves every submission too: the status and the events take two.
+        // serves every submission too: the result and its compressed parts
+        // (events included) take one.
         let mut tx = conn.begin_with(dialect::BEGIN).await?;
-        let execution = &f.execution;
         let row = sqlx::query(&format!(
             "UPDATE missions SET status = $1, outcome = $2, message = $3, result = $4, \
-             finished_at = {NOW}, lease_until = NULL \
-             WHERE id = $5 AND (lease_owner IS NULL OR lease_owner = $6) \
+             parts = $5, finished_at = {NOW}, lease_until = NULL \
+             WHERE id = $6 AND (lease_owner IS NULL OR lease_owner = $7) \
              RETURNING world_id, alphabet_id"
         ))
         .bind(f.status.as_str())
         .bind(f.outcome.map(Outcome::as_str))
         .bind(&f.message)
-        .bind(execution.as_ref().map(to_json))
+        .bind(compacted.map(|c| c.light.as_str()))
+        .bind(compacted.map(|c| c.parts.as_slice()))
         .bind(f.id)
         .bind(&f.owner)
         .fetch_optional(&mut *tx)
@@ -377,30 +425,6 @@ impl Backend {
         .ok_or(StoreError::NotFound("mission"))?;
         let world_id: Option<i64> = row.get(0);
         let alphabet_id: Option<i64> = row.get(1);
-        // A re-run after a restart replaces the events of the first attempt.
-        let mut chunks = events.chunks(EVENTS_PER_STATEMENT).enumerate().peekable();
-        if chunks.peek().is_none() || !dialect::MULTI_STATEMENT {
-            sqlx::query("DELETE FROM mission_events WHERE mission_id = $1")
-                .bind(f.id)
-                .execute(&mut *tx)
-                .await?;
-        }
-        for (c, chunk) in chunks {
-            let mut q = QueryBuilder::<Db>::new("");
-            if c == 0 && dialect::MULTI_STATEMENT {
-                q.push("DELETE FROM mission_events WHERE mission_id = ")
-                    .push_bind(f.id)
-                    .push("; ");
-            }
-            q.push("INSERT INTO mission_events (mission_id, seq, event) ");
-            let first = c * EVENTS_PER_STATEMENT;
-            q.push_values(chunk.iter().enumerate(), |mut b, (i, e)| {
-                b.push_bind(f.id)
-                    .push_bind((first + i) as i64)
-                    .push_bind(to_json(e));
-            });
-            q.build().execute(&mut *tx).await?;
-        }
         let applied =
             apply_decisions_tx(&mut tx, f.id, alphabet_id, world_id, &f.decisions).await?;
         if let Some((world, memory)) = &f.world_memory {
@@ -468,6 +492,14 @@ impl Backend {
                 .await?,
         )
     }
+}
+
+/// The heavy parts of mission `id` from its blob; a corrupt blob is logged
+/// with the mission's id (and answered 500 by the service).
+fn heavy(id: i64, blob: &[u8]) -> Result<crate::store::compact::Heavy> {
+    expand(id, blob).inspect_err(|e| {
+        tracing::error!(mission = id, error = %e, "a stored result does not read back");
+    })
 }
 
 /// A mission naming a world or alphabet that vanished between validation and insert.
@@ -568,6 +600,7 @@ async fn insert_many(writer: &sqlx::Pool<Db>, batch: &[NewMission]) -> Result<Ve
             created_at,
             started_at: None,
             finished_at: None,
+            deleted_at: None,
         })
         .collect();
     Ok(rows)

@@ -9,6 +9,7 @@ mod decisions;
 mod missions;
 mod ops;
 mod resources;
+mod retention;
 mod transfer;
 
 #[cfg(test)]
@@ -34,6 +35,8 @@ pub(in crate::store) struct Backend {
     inserts: tokio::sync::mpsc::Sender<NewMission>,
     /// Mission results assembled at once (`CONCURRENT_RESULT_READS`).
     reads: std::sync::Arc<tokio::sync::Semaphore>,
+    /// Whether missions were deleted since the last vacuum (`retention.rs`).
+    deleted: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl Backend {
@@ -48,6 +51,7 @@ impl Backend {
             reads: std::sync::Arc::new(tokio::sync::Semaphore::new(
                 mdle_wire::limits::CONCURRENT_RESULT_READS,
             )),
+            deleted: Default::default(),
         }
     }
 
