@@ -882,6 +882,8 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '404':
           $ref: '#/components/responses/NotFound'
+        '410':
+          $ref: '#/components/responses/Gone'
         '500':
           $ref: '#/components/responses/Internal'
         '503':
@@ -908,6 +910,53 @@ paths:
         required: false
         schema:
           type: string
+    delete:
+      operationId: deleteMission
+      summary: Delete an ended mission
+      description: Removes the mission's result, its events, trajectory and planner report (docs/limits.md, "Storage").
+        The bank entries it promoted, their bank log lines and replays stay, and their `source_mission` still names
+        it; reading the mission (its result, events or picture) answers 410 `gone` from then on. A queued or running
+        mission is not deleted (409 `still_running`; cancel it first). A write; needs the bearer token when one is
+        configured.
+      responses:
+        '204':
+          description: Deleted.
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          description: The mission is queued or running.
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Error'
+              example:
+                error:
+                  code: still_running
+                  message: 'mission 3 has not ended: cancel it first, then delete it'
+                  details: null
+        '410':
+          $ref: '#/components/responses/Gone'
+        '500':
+          $ref: '#/components/responses/Internal'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
+      parameters:
+      - name: id
+        in: path
+        required: true
+        schema:
+          type: integer
+          format: int64
+          minimum: 1
+      security:
+      - bearer: []
+      - {}
   /v1/missions/{id}/bank_log:
     get:
       operationId: missionBankLog
@@ -991,6 +1040,8 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '404':
           $ref: '#/components/responses/NotFound'
+        '410':
+          $ref: '#/components/responses/Gone'
         '500':
           $ref: '#/components/responses/Internal'
         '503':
@@ -1129,6 +1180,8 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '404':
           $ref: '#/components/responses/NotFound'
+        '410':
+          $ref: '#/components/responses/Gone'
         '500':
           $ref: '#/components/responses/Internal'
         '503':
@@ -1792,7 +1845,7 @@ components:
               type: string
               description: 'Machine-readable: malformed_json, invalid_document, unsupported_media_type, payload_too_large,
                 not_found, no_route, method_not_allowed, invalid_query, invalid_path, invalid_cursor, invalid_header, unauthorized,
-                conflict, not_running, already_finished, idempotency_mismatch, queue_full, overloaded, timeout, internal,
+                conflict, not_running, already_finished, still_running, gone, idempotency_mismatch, queue_full, overloaded, timeout, internal,
                 ...'
             message:
               type: string
@@ -1855,6 +1908,51 @@ components:
         replica:
           type: string
           description: This process's replica id, the owner of its leases on a shared database.
+        storage:
+          $ref: '#/components/schemas/StorageHealth'
+    StorageHealth:
+      type: object
+      additionalProperties: false
+      description: The database's size and what it holds (docs/limits.md, "Storage"); left out when the database does
+        not say.
+      required:
+      - database_bytes
+      - free_bytes
+      - missions
+      - deleted_missions
+      - bytes_per_mission
+      - retain_days
+      - retain_missions
+      properties:
+        database_bytes:
+          type: integer
+          minimum: 0
+          description: "Size of the database, bytes (SQLite: the file without its WAL; PostgreSQL's pg_database_size)."
+        free_bytes:
+          type: integer
+          minimum: 0
+          nullable: true
+          description: Free pages inside the SQLite file, bytes (null on PostgreSQL).
+        missions:
+          type: integer
+          minimum: 0
+          description: Missions stored (not deleted).
+        deleted_missions:
+          type: integer
+          minimum: 0
+          description: Missions deleted; their rows stay for the bank's `source_mission`.
+        bytes_per_mission:
+          type: integer
+          minimum: 0
+          description: Used bytes of the database per stored mission, the bank included (0 with none).
+        retain_days:
+          type: number
+          nullable: true
+          description: '`--retain-days`, null when off.'
+        retain_missions:
+          type: integer
+          nullable: true
+          description: '`--retain-missions`, null when off.'
     Readiness:
       type: object
       additionalProperties: false
@@ -3376,6 +3474,18 @@ components:
             error:
               code: not_running
               message: mission 3 is succeeded, not running
+              details: null
+    Gone:
+      description: The mission was deleted (`DELETE /v1/missions/{id}` or the retention policy); the bank entries it
+        promoted stay.
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Error'
+          example:
+            error:
+              code: gone
+              message: 'mission deleted: its result is gone (the bank entries it promoted stay)'
               details: null
     PayloadTooLarge:
       description: Body over 4 MiB.

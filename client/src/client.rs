@@ -709,3 +709,4 @@ mod tests {
 }
 mod analyze;
 mod transfer;
+mod upkeep;

@@ -34,6 +34,8 @@ mod analyze_cli;
 mod notation_cli;
 #[path = "../cli/transfer.rs"]
 mod transfer_cli;
+#[path = "../cli/missions.rs"]
+mod missions_cli;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use futures::StreamExt;
@@ -89,8 +91,10 @@ enum Command {
         #[arg(long)]
         idempotency_key: Option<String>,
     },
-    /// List missions, newest first.
+    /// List missions, newest first (`missions delete ID...` to delete ended ones).
     Missions {
+        #[command(subcommand)]
+        action: Option<missions_cli::MissionsCommand>,
         /// Only missions of this status.
         #[arg(long, value_enum)]
         status: Option<StatusArg>,
@@ -398,7 +402,18 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             no_wait,
             idempotency_key,
         } => submit(cli, client, file, *no_wait, idempotency_key.as_deref()).await,
-        Command::Missions { status, page } => missions(cli, client, *status, page).await,
+        Command::Missions {
+            action: Some(command),
+            ..
+        } => {
+            missions_cli::run(client, command).await?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Missions {
+            action: None,
+            status,
+            page,
+        } => missions(cli, client, *status, page).await,
         Command::Mission { id, bank_log } => mission(cli, client, *id, *bank_log).await,
         Command::Watch { id } => {
             let r = follow(cli, client, *id, f64::NAN).await?;
