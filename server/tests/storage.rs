@@ -185,13 +185,12 @@ async fn a_compact_result_reads_back_exactly_and_is_stored_compressed() {
         let again = store.mission_execution(id).await.unwrap().unwrap();
         assert_eq!(bits(&again.trajectory), bits(&e.trajectory), "{url}");
         let pool = raw(&url).await;
-        let (light, parts): (i64, i64) = sqlx::query_as(
-            "SELECT LENGTH(result), LENGTH(parts) FROM missions WHERE id = $1",
-        )
-        .bind(id)
-        .fetch_one(&pool)
-        .await
-        .unwrap();
+        let (light, parts): (i64, i64) =
+            sqlx::query_as("SELECT LENGTH(result), LENGTH(parts) FROM missions WHERE id = $1")
+                .bind(id)
+                .fetch_one(&pool)
+                .await
+                .unwrap();
         let events: i64 =
             sqlx::query_scalar("SELECT COUNT(*) FROM mission_events WHERE mission_id = $1")
                 .bind(id)
@@ -321,7 +320,12 @@ async fn deleting_keeps_bank_knowledge() {
         assert_eq!(store.bank_entry(entry).await.unwrap().source_mission, id);
         assert_eq!(store.bank_log(id).await.unwrap(), entries, "{url}");
         assert_eq!(store.mission(id).await.unwrap().doc().unwrap(), doc("m"));
-        assert!(store.missions(None, 10, None).await.unwrap().items.is_empty());
+        assert!(store
+            .missions(None, 10, None)
+            .await
+            .unwrap()
+            .items
+            .is_empty());
         let (running, _) = store.insert_mission(&doc("r"), None).await.unwrap();
         assert_eq!(
             store.delete_mission(running.id).await.unwrap(),
@@ -450,4 +454,34 @@ async fn the_sqlite_file_gives_space_back() {
     pool.close().await;
     store.close().await;
     cleanup(&url);
+}
+
+/// A retention flag that is not a positive number stops the server at
+/// start with a message naming the flag.
+#[test]
+fn a_bad_retention_flag_is_a_clear_error_at_start() {
+    let cases = [
+        ("--retain-days", "0"),
+        ("--retain-days", "-3"),
+        ("--retain-days", "abc"),
+        ("--retain-days", "NaN"),
+        ("--retain-days", "inf"),
+        ("--retain-missions", "0"),
+        ("--retain-missions", "-1"),
+        ("--retain-missions", "2.5"),
+        ("--retain-missions", "many"),
+    ];
+    for (flag, value) in cases {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mdle-server"))
+            .args(["--database", "sqlite::memory:", "--listen", "127.0.0.1:0"])
+            .args([flag, value])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{flag} {value} was taken");
+        assert!(
+            stderr.contains(&format!("{flag} must be a positive")) && stderr.contains(value),
+            "{flag} {value}: {stderr}"
+        );
+    }
 }

@@ -30,12 +30,12 @@ macro_rules! println {
 
 #[path = "../cli/analyze.rs"]
 mod analyze_cli;
+#[path = "../cli/missions.rs"]
+mod missions_cli;
 #[path = "../cli/notation.rs"]
 mod notation_cli;
 #[path = "../cli/transfer.rs"]
 mod transfer_cli;
-#[path = "../cli/missions.rs"]
-mod missions_cli;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use futures::StreamExt;
