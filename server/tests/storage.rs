@@ -297,15 +297,38 @@ async fn a_corrupt_blob_is_an_error_naming_its_mission() {
 }
 
 /// Deleting: an ended mission once (then `Gone`), never a running one, an
-/// unknown id is not found. Its promoted entry, bank log and document stay;
-/// its result reads `Gone`.
+/// unknown id is not found. The entry it promoted, that entry's bank log
+/// line and its document stay; its result reads `Gone`; its refusals and its
+/// duplicate of another mission's entry go (that entry still counts it).
 #[tokio::test]
 async fn deleting_keeps_bank_knowledge() {
     for url in databases() {
         let store = Store::connect(&url).await.unwrap();
-        let id = ended(&store, execution(50), vec![promoted(2.0)]).await;
+        let other = ended(&store, execution(5), vec![promoted(3.0)]).await;
+        let refusal = Decision {
+            reason: DecisionReason::NotFinished,
+            candidate: None,
+            ..promoted(0.0)
+        };
+        let id = ended(
+            &store,
+            execution(50),
+            vec![promoted(2.0), promoted(3.0), refusal],
+        )
+        .await;
         let entries = store.bank_log(id).await.unwrap();
-        let entry = entries[0].entry_id.unwrap();
+        let reasons: Vec<DecisionReason> = entries.iter().map(|l| l.reason).collect();
+        assert_eq!(
+            reasons,
+            [
+                DecisionReason::Promoted,
+                DecisionReason::Duplicate,
+                DecisionReason::NotFinished
+            ],
+            "{url}"
+        );
+        let own = entries[0].entry_id.unwrap();
+        let theirs = entries[1].entry_id.unwrap();
         assert_eq!(
             store.delete_mission(id).await.unwrap(),
             Deletion::Deleted,
@@ -317,15 +340,21 @@ async fn deleting_keeps_bank_knowledge() {
             Err(StoreError::Gone(_))
         ));
         assert!(store.mission_execution(id).await.unwrap().is_none());
-        assert_eq!(store.bank_entry(entry).await.unwrap().source_mission, id);
-        assert_eq!(store.bank_log(id).await.unwrap(), entries, "{url}");
+        assert_eq!(store.bank_entry(own).await.unwrap().source_mission, id);
+        let seen = store.bank_entry(theirs).await.unwrap();
+        assert_eq!((seen.source_mission, seen.times_seen), (other, 2), "{url}");
+        assert_eq!(store.bank_log(id).await.unwrap(), entries[..1], "{url}");
+        assert_eq!(store.bank_log(other).await.unwrap().len(), 1, "{url}");
         assert_eq!(store.mission(id).await.unwrap().doc().unwrap(), doc("m"));
-        assert!(store
+        let listed: Vec<i64> = store
             .missions(None, 10, None)
             .await
             .unwrap()
             .items
-            .is_empty());
+            .iter()
+            .map(|m| m.id)
+            .collect();
+        assert_eq!(listed, vec![other], "{url}");
         let (running, _) = store.insert_mission(&doc("r"), None).await.unwrap();
         assert_eq!(
             store.delete_mission(running.id).await.unwrap(),
@@ -341,7 +370,7 @@ async fn deleting_keeps_bank_knowledge() {
             Err(StoreError::NotFound(_))
         ));
         let st = store.storage_stats().await.unwrap();
-        assert_eq!((st.missions, st.deleted), (1, 1), "{url}");
+        assert_eq!((st.missions, st.deleted), (2, 1), "{url}");
         assert!(st.database_bytes > 0, "{url}");
         store.close().await;
         cleanup(&url);

@@ -7,6 +7,7 @@ use mdle_client::client::Client;
 use mdle_server::store::Retention;
 use mdle_server::Config;
 use mdle_wire::api::{BankQuery, MissionStatus, ReplayRequest};
+use mdle_wire::doc::DecisionReason;
 use reqwest::Method;
 use std::time::Duration;
 
@@ -19,7 +20,7 @@ async fn answer(c: &Client, method: Method, path: &str) -> (u16, String) {
 
 /// A deleted mission answers 410 `gone` (its result, events and picture),
 /// a second delete 410, an unknown id 404; the entries it promoted stay,
-/// name it, keep their bank log and replay.
+/// name it, keep their bank log lines (its other lines go) and replay.
 #[tokio::test]
 async fn a_deleted_mission_is_gone_and_its_bank_knowledge_stays() {
     let app = TestApp::spawn().await;
@@ -51,7 +52,17 @@ async fn a_deleted_mission_is_gone_and_its_bank_knowledge_stays() {
         "ids start at 1"
     );
     assert!(c.missions(None, None, None).await.unwrap().items.is_empty());
-    assert_eq!(c.bank_log(r.id, Some(500), None).await.unwrap(), log);
+    let own: Vec<i64> = r.promoted.iter().map(|e| e.id).collect();
+    let kept: Vec<_> = log
+        .items
+        .iter()
+        .filter(|l| {
+            l.reason == DecisionReason::Promoted || l.entry_id.is_some_and(|e| own.contains(&e))
+        })
+        .cloned()
+        .collect();
+    assert!(!kept.is_empty());
+    assert_eq!(c.bank_log(r.id, Some(500), None).await.unwrap().items, kept);
     for promoted in &r.promoted {
         let entry = c.bank_entry(promoted.id).await.unwrap();
         assert_eq!(entry.source_mission, r.id);

@@ -4,7 +4,11 @@
 //! A deleted mission keeps its row: its document (replays and exports of the
 //! entries it promoted read it), its status and times; its result, its
 //! compressed parts and its events are removed and `deleted_at` is set, so
-//! `source_mission` of its bank entries and its bank log lines still name it.
+//! `source_mission` of its bank entries still names it. Of its bank log, the
+//! lines of the entries it promoted stay (`promoted`, and any line naming an
+//! entry whose `source_mission` it is); the others — refusals, and
+//! duplicates of entries other missions promoted, which those entries'
+//! `times_seen` still count — go with its result.
 //! Each batch of the sweep is one transaction: a crash in the middle of a
 //! sweep loses nothing but the rows of the batches already committed, which
 //! were deleted anyway.
@@ -28,6 +32,29 @@ fn tombstone() -> String {
     format!("deleted_at = {NOW}, result = NULL, parts = NULL, idempotency_key = NULL")
 }
 
+/// Deletes what goes with the result of the missions `ids` (just marked
+/// deleted in `tx`): their events stored before compact results, and the
+/// bank log lines that are not of an entry they promoted (module docs).
+async fn drop_heavy(tx: &mut sqlx::Transaction<'_, Db>, ids: &[i64]) -> Result<()> {
+    for (table, tail) in [
+        ("mission_events", ""),
+        (
+            "bank_log",
+            " AND reason <> 'promoted' AND NOT EXISTS (SELECT 1 FROM bank_entries b \
+             WHERE b.id = bank_log.entry_id AND b.source_mission = bank_log.mission_id)",
+        ),
+    ] {
+        let mut q = QueryBuilder::<Db>::new(format!("DELETE FROM {table} WHERE mission_id IN ("));
+        let mut list = q.separated(", ");
+        for id in ids {
+            list.push_bind(*id);
+        }
+        q.push(")").push(tail);
+        q.build().execute(&mut **tx).await?;
+    }
+    Ok(())
+}
+
 /// The statuses of an ended mission, as SQL.
 const ENDED: &str = "('succeeded', 'failed', 'cancelled')";
 
@@ -43,11 +70,8 @@ impl Backend {
         .bind(id)
         .fetch_optional(&mut *tx)
         .await?;
-        if done.is_some() {
-            sqlx::query("DELETE FROM mission_events WHERE mission_id = $1")
-                .bind(id)
-                .execute(&mut *tx)
-                .await?;
+        if let Some(id) = done {
+            drop_heavy(&mut tx, &[id]).await?;
             tx.commit().await?;
             self.deleted.store(true, Ordering::Relaxed);
             return Ok(Deletion::Deleted);
@@ -137,13 +161,7 @@ impl Backend {
         .fetch_all(&mut *tx)
         .await?;
         if !ids.is_empty() {
-            let mut q = QueryBuilder::<Db>::new("DELETE FROM mission_events WHERE mission_id IN (");
-            let mut list = q.separated(", ");
-            for id in &ids {
-                list.push_bind(*id);
-            }
-            q.push(")");
-            q.build().execute(&mut *tx).await?;
+            drop_heavy(&mut tx, &ids).await?;
         }
         tx.commit().await?;
         if !ids.is_empty() {
