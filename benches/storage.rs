@@ -15,7 +15,7 @@
 //!
 //! `--baseline PATH` runs the same missions with another `mdle-server`
 //! binary first (a build from before compact results: it has no `DELETE`,
-//! so only sizes and latencies are compared).
+//! so only sizes and latencies are compared); `--baseline-only` stops there.
 
 mod common;
 
@@ -32,6 +32,7 @@ struct Args {
     missions: usize,
     example: PathBuf,
     baseline: Option<PathBuf>,
+    baseline_only: bool,
 }
 
 fn args() -> Args {
@@ -39,6 +40,7 @@ fn args() -> Args {
         missions: 1000,
         example: Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/pnmr-field.json"),
         baseline: None,
+        baseline_only: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -46,6 +48,7 @@ fn args() -> Args {
             "--missions" => a.missions = it.next().and_then(|v| v.parse().ok()).unwrap_or(1000),
             "--example" => a.example = it.next().map(PathBuf::from).unwrap_or(a.example),
             "--baseline" => a.baseline = it.next().map(PathBuf::from),
+            "--baseline-only" => a.baseline_only = true,
             _ => {}
         }
     }
@@ -351,6 +354,9 @@ async fn main() {
             &parts(&db).await,
         );
         let _ = std::fs::remove_dir_all(db.parent().expect("dir"));
+        if a.baseline_only {
+            return;
+        }
     }
     let exe = server_binary();
     let db = fresh_db("compact");
