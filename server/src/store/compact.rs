@@ -24,9 +24,10 @@ use std::io::Read;
 /// The first bytes of a stored blob (format version 1).
 const MAGIC: &[u8; 4] = b"MDZ1";
 
-/// zstd's level for results: 3 (its default) compresses a PNMR field
-/// result about as well as gzip -9 at several times gzip's speed (measured
-/// by `cargo bench --bench storage`, docs/benchmarks.md "Storage").
+/// zstd's level for results: 3, its default. On the heavy parts of PNMR
+/// field results (331 KB of JSON each) it gives 36 KB in 0.75 ms where gzip
+/// -9 gives 47.5 KB in 11.7 ms, and decompresses in 0.21 ms against 0.72 ms
+/// (`cargo bench --bench storage`, docs/benchmarks.md "Storage").
 pub const LEVEL: i32 = 3;
 
 /// Largest decompressed blob read back: a stored result is bounded by
