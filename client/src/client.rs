@@ -710,3 +710,4 @@ mod tests {
 mod analyze;
 mod keys;
 mod transfer;
+mod upkeep;

@@ -12,6 +12,7 @@ mod openapi;
 mod operations;
 mod restart;
 mod schema;
+mod storage;
 mod transfer;
 mod web;
 mod web_keys;

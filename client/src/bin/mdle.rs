@@ -34,6 +34,8 @@ macro_rules! println {
 mod analyze_cli;
 #[path = "../cli/keys.rs"]
 mod keys_cli;
+#[path = "../cli/missions.rs"]
+mod missions_cli;
 #[path = "../cli/notation.rs"]
 mod notation_cli;
 #[path = "../cli/transfer.rs"]
@@ -93,8 +95,10 @@ enum Command {
         #[arg(long)]
         idempotency_key: Option<String>,
     },
-    /// List missions, newest first.
+    /// List missions, newest first (`missions delete ID...` to delete ended ones).
     Missions {
+        #[command(subcommand)]
+        action: Option<missions_cli::MissionsCommand>,
         /// Only missions of this status.
         #[arg(long, value_enum)]
         status: Option<StatusArg>,
@@ -407,7 +411,18 @@ async fn run(cli: &Cli, client: &Client) -> Res<ExitCode> {
             no_wait,
             idempotency_key,
         } => submit(cli, client, file, *no_wait, idempotency_key.as_deref()).await,
-        Command::Missions { status, page } => missions(cli, client, *status, page).await,
+        Command::Missions {
+            action: Some(command),
+            ..
+        } => {
+            missions_cli::run(client, command).await?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Missions {
+            action: None,
+            status,
+            page,
+        } => missions(cli, client, *status, page).await,
         Command::Mission { id, bank_log } => mission(cli, client, *id, *bank_log).await,
         Command::Watch { id } => {
             let r = follow(cli, client, *id, f64::NAN).await?;

@@ -138,6 +138,10 @@ pub fn scope_of(method: &Method, path: &str) -> Option<Scope> {
     if path == "/v1/keys" || path.starts_with("/v1/keys/") || path == "/v1/bank/import" {
         return Some(Scope::Admin);
     }
+    // Deleting a mission (docs/limits.md, "Storage") is an admin's act.
+    if *method == Method::DELETE && path.starts_with("/v1/missions/") {
+        return Some(Scope::Admin);
+    }
     if matches!(*method, Method::GET | Method::HEAD | Method::OPTIONS) {
         Some(Scope::Read)
     } else {
@@ -383,6 +387,10 @@ mod tests {
         );
         assert_eq!(scope_of(&Method::GET, "/v1/keys"), Some(Scope::Admin));
         assert_eq!(scope_of(&Method::DELETE, "/v1/keys/3"), Some(Scope::Admin));
+        assert_eq!(
+            scope_of(&Method::DELETE, "/v1/missions/3"),
+            Some(Scope::Admin)
+        );
     }
 
     #[test]

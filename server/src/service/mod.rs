@@ -29,6 +29,7 @@ pub mod runner;
 pub mod serve;
 pub mod sse;
 mod transfer;
+pub mod upkeep;
 
 use crate::engine::ksm::Caps;
 use crate::store::Store;
@@ -80,6 +81,10 @@ pub struct Config {
     /// The share of the mission queue one API key may hold, in (0, 1]
     /// (`keys::DEFAULT_KEY_QUEUE_SHARE`).
     pub key_queue_share: f64,
+    /// Which ended missions the sweeper deletes (none by default).
+    pub retention: crate::store::Retention,
+    /// How often the sweeper runs (retention, then vacuum; default 60 s).
+    pub sweep_interval: Duration,
 }
 
 impl Default for Config {
@@ -108,6 +113,8 @@ impl Default for Config {
             lease: Duration::from_secs(limits::DEFAULT_LEASE_S),
             private: false,
             key_queue_share: keys::DEFAULT_KEY_QUEUE_SHARE,
+            retention: crate::store::Retention::default(),
+            sweep_interval: Duration::from_secs(upkeep::DEFAULT_SWEEP_INTERVAL_S),
         }
     }
 }
@@ -165,6 +172,11 @@ pub fn api() -> Routes<AppState> {
             axum::http::Method::DELETE,
             "/v1/keys/{id}",
             keys::revoke_key,
+        )
+        .route(
+            axum::http::Method::DELETE,
+            "/v1/missions/{id}",
+            upkeep::delete_mission,
         )
 }
 

@@ -42,11 +42,24 @@ pub struct MissionRow {
     pub submitted_key_id: Option<i64>,
     /// That key's name when it submitted.
     pub submitted_key_name: Option<String>,
+    /// Deleted at (its result is gone, `GET` answers 410).
+    pub deleted_at: Option<String>,
 }
 
 pub(super) const COLUMNS: &str =
     "id, name, document, status, outcome, message, result, world_id, alphabet_id, \
-                       attempts, created_at, started_at, finished_at, submitted_key_id, submitted_key_name";
+                       attempts, created_at, started_at, finished_at, submitted_key_id, submitted_key_name, \
+                       deleted_at";
+
+/// A mission row with its compressed heavy parts (`store::compact`), for
+/// reading its result back.
+#[derive(Debug, sqlx::FromRow)]
+pub(super) struct FullRow {
+    #[sqlx(flatten)]
+    pub(super) row: MissionRow,
+    /// The heavy parts, `None` for a result stored before they were compressed.
+    pub(super) parts: Option<Vec<u8>>,
+}
 
 impl MissionRow {
     /// The mission's status.
