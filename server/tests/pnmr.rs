@@ -337,7 +337,7 @@ fn a_field_with_no_path_ends_bounded_with_a_clear_outcome() {
 #[test]
 fn a_robot_without_a_ring_sensor_is_a_validation_error() {
     let mut doc = mission(json!([]), [0.0, 0.0, 0.0], [10.0, 0.0], json!({}));
-    doc.robot.sensors =
+    doc.robot.as_mut().expect("a robot").sensors =
         vec![
             serde_json::from_value(json!({"name": "front", "type": "range", "max_range": 5}))
                 .unwrap(),
@@ -356,7 +356,7 @@ fn a_thin_wall_between_two_rays_is_caught_by_the_proximity_floor_of_xi_nc() {
     // and the robot backs off and goes round.
     let wall = json!([{"type": "segment", "from": [5, 0.05], "to": [14, 0.05]}]);
     let mut doc = mission(wall, [0.0, 0.0, 0.0], [20.0, 0.0], json!({"v_max": 2}));
-    doc.robot.sensors.push(
+    doc.robot.as_mut().expect("a robot").sensors.push(
         serde_json::from_value(json!({"name": "near", "type": "proximity", "max_range": 2}))
             .unwrap(),
     );
@@ -619,7 +619,7 @@ fn a_thin_wall_met_edge_on_during_a_trace_is_found_by_the_sweep() {
         [56.541658972102105, 15.39611351300212],
         json!({"sensor": "sonar", "v_max": 2}),
     );
-    doc.robot.sensors = vec![serde_json::from_value(
+    doc.robot.as_mut().expect("a robot").sensors = vec![serde_json::from_value(
         json!({"name": "sonar", "type": "ring", "count": 16, "max_range": 6}),
     )
     .unwrap()];

@@ -401,6 +401,9 @@ pub struct MissionResult {
     pub started_at: Option<String>,
     /// When it ended.
     pub finished_at: Option<String>,
+    /// A mission with `machines` (§6.3): what each machine did.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub machines: Vec<crate::doc::MachineExecution>,
 }
 
 /// A bank entry (docs/bank.md).

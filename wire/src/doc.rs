@@ -786,10 +786,21 @@ pub struct MissionDoc {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[serde(deserialize_with = "some")]
     pub world_id: Option<i64>,
-    /// The robot.
-    pub robot: RobotDoc,
-    /// Initial state, one value per model state (a unicycle may omit theta).
-    pub start: Vec<f64>,
+    /// The robot (required unless the mission gives `machines`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub robot: Option<RobotDoc>,
+    /// Initial state, one value per model state (a unicycle may omit theta;
+    /// required unless the mission gives `machines`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub start: Option<Vec<f64>>,
+    /// Several kinetic state machines on one clock (§6.3, docs/mission.md),
+    /// instead of the top-level `robot`, `start`, `alphabet`, `signals`,
+    /// `plan`, `goal`, `planner` and `civ`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub machines: Option<Vec<MachineDoc>>,
     /// Mission time at the start, s (default 0; a bank replay starts at its
     /// source's start time so that time-dependent signals agree).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -845,6 +856,79 @@ pub struct MissionDoc {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[serde(deserialize_with = "some")]
     pub sample_interval: Option<f64>,
+}
+
+/// One kinetic state machine of a mission with `machines` (§6.3): its own
+/// robot, start, alphabet, signals, plan or planner, goal and CIV schedule;
+/// the world, `dt`, `tau`, `max_time` and `bank` are the mission's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MachineDoc {
+    /// Its name: other machines read its state as `name.x`, `name.pp`, `name.done`.
+    pub name: String,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub description: Option<String>,
+    /// The robot.
+    pub robot: RobotDoc,
+    /// Initial state, one value per model state (a unicycle may omit theta).
+    pub start: Vec<f64>,
+    /// An inline alphabet (or give `alphabet_id`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub alphabet: Option<AlphabetDoc>,
+    /// A stored alphabet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub alphabet_id: Option<i64>,
+    /// Named signals.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub signals: Option<Signals>,
+    /// The plan Γ (or give `planner`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub plan: Option<Vec<PartialPlanItem>>,
+    /// This machine's goal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub goal: Option<GoalDoc>,
+    /// A planner instead of a written plan.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub planner: Option<PlannerDoc>,
+    /// Scheduled changes of this machine's control interrupt vector.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub civ: Vec<CivDoc>,
+}
+
+/// What one machine of a mission with `machines` did (docs/mission.md).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MachineExecution {
+    /// The machine's name.
+    pub name: String,
+    /// How this machine ended: `completed` (its plan ran out),
+    /// `goal_reached`, or the mission's ending outcome.
+    pub outcome: Option<Outcome>,
+    /// A note on the outcome.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub message: Option<String>,
+    /// T, |Γ|, τ, Θ, switches of its plan.
+    pub performance: Performance,
+    /// Its state at the end.
+    pub final_state: Vec<f64>,
+    /// Mission time when its plan ended (or the mission's end).
+    pub final_time: f64,
+    /// Its executed nodes, in the order they ended.
+    pub events: Vec<Event>,
+    /// Its `[time, x, y, theta]` samples.
+    pub trajectory: Vec<[f64; 4]>,
+    /// A planner machine's report.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub planner: Option<crate::planner::PlannerReport>,
 }
 
 // ---------------------------------------------------------------------------
@@ -1070,6 +1154,9 @@ pub enum DecisionReason {
     NearDuplicate,
     /// The mission's bank mode is `off`.
     BankOff,
+    /// It reads another machine of the mission (`a.x`, `a.done`...): it
+    /// cannot run alone, so it is no skill of its own (§6.3, docs/bank.md).
+    Coupled,
 }
 
 /// What the engine reports of one simulated mission (the part of a mission
@@ -1096,6 +1183,10 @@ pub struct Execution {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[serde(deserialize_with = "some")]
     pub planner: Option<crate::planner::PlannerReport>,
+    /// A mission with `machines`: what each machine did (the top-level
+    /// `events` and `trajectory` are then empty).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub machines: Vec<MachineExecution>,
 }
 
 /// Reads an optional field that, when present, must hold a value: `null` is

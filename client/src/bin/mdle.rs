@@ -895,6 +895,25 @@ fn print_bank_log(log: &[mdle_wire::api::BankLogRow]) {
     }
 }
 
+/// One line per machine of a mission with `machines` (§6.3).
+fn machine_lines(r: &MissionResult) {
+    let models = r.document.machines.as_deref().unwrap_or_default();
+    for m in &r.machines {
+        let model = models.iter().find(|d| d.name == m.name).map(|d| &d.robot.model);
+        let state = match model {
+            Some(model) => pose(&m.final_state, model),
+            None => format!("{:?}", m.final_state),
+        };
+        println!(
+            "  machine  {:<10} {:<12} Θ = {:.4}, switches {}, state {state}",
+            m.name,
+            opt(&m.outcome),
+            m.performance.theta,
+            m.performance.switches
+        );
+    }
+}
+
 fn print_result(r: &MissionResult) {
     println!("mission {} ({})", r.id, r.name);
     println!("  status   {}", r.status.as_str());
@@ -908,11 +927,15 @@ fn print_result(r: &MissionResult) {
             p.duration, p.length, p.tau, p.theta, p.switches
         );
     }
-    println!(
-        "  final    t = {}, state {}",
-        num(r.final_time),
-        pose(&r.final_state, &r.document.robot.model)
-    );
+    match &r.document.robot {
+        Some(robot) => println!(
+            "  final    t = {}, state {}",
+            num(r.final_time),
+            pose(&r.final_state, &robot.model)
+        ),
+        None => println!("  final    t = {}", num(r.final_time)),
+    }
+    machine_lines(r);
     println!("  events   {}", r.events.len());
     if !r.bank_summary.is_empty() {
         let parts: Vec<String> = r

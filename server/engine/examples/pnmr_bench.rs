@@ -346,7 +346,9 @@ fn repeat(doc: &MissionDoc, k: usize) {
     let mut memory = None;
     for i in 0..k {
         let mut d = doc.clone();
-        d.start[1] += (i % 5) as f64 * 2.0 - 4.0;
+        if let Some(s) = d.start.as_mut() {
+            s[1] += (i % 5) as f64 * 2.0 - 4.0;
+        }
         let r = run(&d, memory.clone(), Vec::new());
         let m = r.memory.clone().unwrap_or_default();
         println!(

@@ -25,7 +25,7 @@ use crate::angle::wrap;
 use mdle_wire::doc::{
     AlphabetDoc, AtomDoc, BankBody, BankMode, BehaviorDoc, BehaviorItem, DecisionReason, Effect,
     EntryKind, Event, Execution, InterruptCounts, MissionDoc, NodeKind, Outcome, PartialPlanDoc,
-    PartialPlanItem, Performance, Reason, ScaledAtomDoc,
+    ModelDoc, PartialPlanItem, Performance, Reason, ScaledAtomDoc,
 };
 use std::sync::Arc;
 
@@ -728,6 +728,30 @@ fn clean_partial_plan(
     })
 }
 
+/// [`replay_document`] for the entry named `entry_name`: when the source
+/// mission has `machines`, the entry of machine `a` is named `a.<name>` and
+/// replays alone on machine `a`'s robot, with its signals and goal (an
+/// uncoupled node reads nothing of the others, §6.3).
+pub fn replay_machine_document(
+    source: &MissionDoc,
+    entry_name: &str,
+    body: &BankBody,
+    start: Vec<f64>,
+    start_time: f64,
+) -> MissionDoc {
+    let machine = source.machines.as_deref().and_then(|ms| {
+        let (who, _) = entry_name.split_once('.')?;
+        ms.iter().find(|m| m.name == who)
+    });
+    match machine {
+        Some(m) => {
+            let single = crate::document::single_document(source, m);
+            replay_document(&single, body, start, start_time)
+        }
+        None => replay_document(source, body, start, start_time),
+    }
+}
+
 /// A mission document that replays a bank entry from `start` (at mission time
 /// `start_time`) in the world, with the robot, signals and goal of `source`.
 /// The entry's atoms form the alphabet; the bank mode is `off` (a replay does
@@ -738,16 +762,30 @@ pub fn replay_document(
     start: Vec<f64>,
     start_time: f64,
 ) -> MissionDoc {
+    // A machine of a mission with `machines` replays alone, on its own robot
+    // (see [`replay_machine_document`]; without the entry's name, the first).
+    let own;
+    let source = match source.machines.as_deref().and_then(|ms| ms.first()) {
+        Some(m) => {
+            own = crate::document::single_document(source, m);
+            &own
+        }
+        None => source,
+    };
     let mut doc = source.clone();
     doc.name = format!("replay of {}", source.name);
-    doc.start = start;
+    doc.start = Some(start);
     doc.start_time = Some(start_time);
     doc.start_readings = body.start_readings.clone();
     doc.alphabet_id = None;
     doc.alphabet = Some(AlphabetDoc {
         name: "bank entry".into(),
         description: None,
-        model: source.robot.model.clone(),
+        model: source
+            .robot
+            .as_ref()
+            .map(|r| r.model.clone())
+            .unwrap_or(ModelDoc::Named(String::new())),
         atoms: body.atoms.clone(),
         alpha_range: None,
     });

@@ -78,6 +78,22 @@ fn generic<T: serde::Serialize>(doc: &T) -> Vec<FieldError> {
     out
 }
 
+/// A start state of 1 to [`MAX_STATE`] components.
+fn check_start(out: &mut Vec<FieldError>, path: &str, start: &[f64]) {
+    if start.is_empty() || start.len() > MAX_STATE {
+        push(out, path, format!("must have 1 to {MAX_STATE} components"));
+    }
+}
+
+/// Scheduled CIV changes at times >= 0.
+fn check_civ(out: &mut Vec<FieldError>, path: &str, civ: &[mdle_wire::doc::CivDoc]) {
+    for (i, c) in civ.iter().enumerate() {
+        if c.at.is_some_and(|t| t < 0.0) {
+            push(out, &format!("{path}[{i}].at"), "must be >= 0");
+        }
+    }
+}
+
 /// The contract's limits on a mission document.
 pub fn check_mission(doc: &MissionDoc) -> Vec<FieldError> {
     let mut out = generic(doc);
@@ -98,25 +114,25 @@ pub fn check_mission(doc: &MissionDoc) -> Vec<FieldError> {
     if doc.tau.is_nan() || doc.tau < 0.0 {
         push(&mut out, "tau", "must be >= 0");
     }
-    if doc.start.is_empty() || doc.start.len() > MAX_STATE {
-        push(
-            &mut out,
-            "start",
-            format!("must have 1 to {MAX_STATE} components"),
-        );
+    if let Some(start) = &doc.start {
+        check_start(&mut out, "start", start);
     }
     if let Some(s) = doc.sample_interval {
         if s.is_nan() || s <= 0.0 {
             push(&mut out, "sample_interval", "must be > 0");
         }
     }
-    if doc.robot.radius < 0.0 {
+    if doc.robot.as_ref().is_some_and(|r| r.radius < 0.0) {
         push(&mut out, "robot.radius", "must be >= 0");
     }
-    for (i, c) in doc.civ.iter().enumerate() {
-        if c.at.is_some_and(|t| t < 0.0) {
-            push(&mut out, &format!("civ[{i}].at"), "must be >= 0");
+    check_civ(&mut out, "civ", &doc.civ);
+    for (k, m) in doc.machines.iter().flatten().enumerate() {
+        let p = format!("machines[{k}]");
+        check_start(&mut out, &format!("{p}.start"), &m.start);
+        if m.robot.radius < 0.0 {
+            push(&mut out, &format!("{p}.robot.radius"), "must be >= 0");
         }
+        check_civ(&mut out, &format!("{p}.civ"), &m.civ);
     }
     if doc.world.is_some() && doc.world_id.is_some() {
         push(

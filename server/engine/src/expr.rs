@@ -634,6 +634,13 @@ fn lex(c: &[char]) -> PResult<Vec<(Tok, usize)>> {
             while i < n && (c[i].is_ascii_alphanumeric() || c[i] == '_') {
                 i += 1;
             }
+            // Another machine's name (§6.3): `a.x`, `lead.sonar_3`, `a.done`.
+            if i + 1 < n && c[i] == '.' && (c[i + 1].is_ascii_alphabetic() || c[i + 1] == '_') {
+                i += 1;
+                while i < n && (c[i].is_ascii_alphanumeric() || c[i] == '_') {
+                    i += 1;
+                }
+            }
             out.push((Tok::Ident(c[start..i].iter().collect()), start));
             continue;
         }

@@ -57,6 +57,9 @@ pub fn simulate(mission: &Mission, opts: RunOptions<'_>) -> Execution {
         control,
         observer,
     } = opts;
+    if !mission.machines.is_empty() {
+        return crate::ksm::multi::simulate(mission, &caps, control, observer);
+    }
     let mut ksm = Ksm::new(mission, &caps, control, observer);
     let mut report = None;
     if ksm.begin() {

@@ -644,7 +644,7 @@ fn pose_indices_of(model: &str) -> Option<(usize, usize, Option<usize>)> {
 /// Where the pose sits in the state of the built-in models (`"x y θ"`), for the
 /// live drawing of a running mission; none for custom models.
 fn pose_indices(doc: &MissionDoc) -> Option<String> {
-    let (x, y, theta) = doc.robot.model.named()?.pose();
+    let (x, y, theta) = doc.robot.as_ref()?.model.named()?.pose();
     Some(match theta {
         Some(t) => format!("{x} {y} {t}"),
         None => format!("{x} {y}"),

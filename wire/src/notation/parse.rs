@@ -985,12 +985,9 @@ impl<'a> Parser<'a> {
             description,
             world: None,
             world_id: None,
-            robot: RobotDoc {
-                model: ModelDoc::Named(String::new()),
-                radius: 0.0,
-                sensors: Vec::new(),
-            },
-            start: Vec::new(),
+            robot: None,
+            start: None,
+            machines: None,
             start_time: None,
             start_readings: None,
             alphabet: None,
@@ -1019,11 +1016,11 @@ impl<'a> Parser<'a> {
                 "world" => m.world = Some(self.world()?),
                 "world_id" => m.world_id = Some(self.integer("world_id")?),
                 "robot" => {
-                    m.robot = self.robot()?;
+                    m.robot = Some(self.robot()?);
                     robot = true;
                 }
                 "start" => {
-                    m.start = self.number_tuple("the start state")?;
+                    m.start = Some(self.number_tuple("the start state")?);
                     start = true;
                 }
                 "start_time" => m.start_time = Some(self.number("start_time")?),

@@ -463,15 +463,23 @@ pub fn mission(m: &MissionDoc) -> String {
     if let Some(id) = m.world_id {
         section(vec![format!("world_id {id}")]);
     }
-    section(robot_lines(&m.robot));
-    let mut start = vec![format!("start {}", tuple(&m.start, |v| number(*v)))];
+    if let Some(r) = &m.robot {
+        section(robot_lines(r));
+    }
+    let mut start: Vec<String> = m
+        .start
+        .iter()
+        .map(|s| format!("start {}", tuple(s, |v| number(*v))))
+        .collect();
     if let Some(t) = m.start_time {
         start.push(format!("start_time {}", number(t)));
     }
     if let Some(r) = &m.start_readings {
         start.push(format!("start_readings {}", tuple(r, |v| number(*v))));
     }
-    section(start);
+    if !start.is_empty() {
+        section(start);
+    }
     if let Some(s) = &m.signals {
         let width =
             s.0.iter()

@@ -492,12 +492,13 @@ fn mission_doc() -> BoxedStrategy<MissionDoc> {
                 description,
                 world,
                 world_id,
-                robot: RobotDoc {
+                robot: Some(RobotDoc {
                     model,
                     radius,
                     sensors,
-                },
-                start,
+                }),
+                start: Some(start),
+                machines: None,
                 start_time,
                 start_readings,
                 alphabet,

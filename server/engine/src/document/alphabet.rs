@@ -6,7 +6,7 @@ use super::scope::is_identifier;
 use super::{finish, Errors, Resolved, ValidationErrors, MAX_TIMER};
 use crate::expr::{Expr, Scope};
 use crate::language::{Alphabet, Atom};
-use mdle_wire::doc::{AlphabetDoc, AtomDoc, ExprSrc, MissionDoc};
+use mdle_wire::doc::{AlphabetDoc, AtomDoc, ExprSrc, MissionDoc, ModelDoc};
 use std::sync::Arc;
 
 /// The mission's alphabet, inline (`alphabet`) or stored (`alphabet_id`), its
@@ -16,6 +16,7 @@ use std::sync::Arc;
 pub(super) fn alphabet(
     errs: &mut Errors,
     doc: &MissionDoc,
+    robot_model: &ModelDoc,
     resolved: &Resolved,
     inputs: usize,
     scope: &Scope,
@@ -44,7 +45,7 @@ pub(super) fn alphabet(
         alpha_range: None,
     };
     if let Some(a) = &alphabet_doc {
-        if a.model != doc.robot.model {
+        if a.model != *robot_model {
             errs.push(
                 "alphabet.model",
                 "the alphabet's model differs from the robot's model",
@@ -147,7 +148,13 @@ pub(super) fn build_atoms(
 
 /// Whether `a = (α, β) b` for some α (componentwise) and β: same normalised ξ
 /// and every component of U_a a constant multiple of U_b's (`2*x` of `x`).
+/// A dummy atom (§6.3) — every `u` component the constant 0 — is exempt:
+/// it waits, and two waits on different machines' events are not copies of
+/// a moving atom (SPEC of several machines, docs/semantics.md).
 fn scaled_copy(a: &Atom, b: &Atom) -> bool {
+    if is_dummy(a) || is_dummy(b) {
+        return false;
+    }
     if a.xi.normalized() != b.xi.normalized() || a.u.len() != b.u.len() {
         return false;
     }
@@ -163,6 +170,11 @@ fn scaled_copy(a: &Atom, b: &Atom) -> bool {
                 ra == rb && cb != 0.0
             }
         })
+}
+
+/// Whether every input of the atom is the constant 0 (a dummy atom, §6.3).
+pub(crate) fn is_dummy(a: &Atom) -> bool {
+    a.u.iter().all(|u| u.as_constant() == Some(0.0))
 }
 
 /// Splits a normalised expression into a constant factor and the rest:

@@ -16,6 +16,7 @@ mod analyze;
 mod bank;
 mod civ;
 mod horizon;
+mod machines;
 mod plan;
 mod robot;
 mod scope;
@@ -26,6 +27,7 @@ pub use alphabet::validate_alphabet;
 pub use analyze::{analyze, simple_alphabet, steering_warning};
 pub use bank::BankRule;
 pub use robot::fnv_hex;
+pub use machines::{single_document, ForeignRead, ForeignValue, Machine, MAX_MACHINES};
 pub use world::validate_world;
 
 use crate::expr::{Expr, Scope};
@@ -80,6 +82,8 @@ pub struct References {
     pub alphabet_id: Option<i64>,
     /// Every `{"bank": id}` in the plan, in order, with its field path.
     pub bank: Vec<BankRef>,
+    /// Every machine's `alphabet_id` (a mission with `machines`), with its field path.
+    pub machine_alphabets: Vec<(String, i64)>,
 }
 
 /// A `{"bank": id}` of a plan.
@@ -112,6 +116,8 @@ pub struct Resolved {
     pub world_memory: Option<mdle_wire::planner::WorldMemory>,
     /// Bank entries a planner may draw on (same model), best Θ first.
     pub bank_pool: Vec<PoolEntry>,
+    /// The stored alphabets of a mission's machines, by id.
+    pub alphabets: HashMap<i64, AlphabetDoc>,
 }
 
 /// A bank entry offered to a planner as a candidate behavior or partial plan.
@@ -129,32 +135,50 @@ pub struct PoolEntry {
     pub performance: mdle_wire::doc::Performance,
 }
 
-/// The ids a mission document refers to.
+/// The ids a mission document refers to (with `machines`, every machine's).
 pub fn references(doc: &MissionDoc) -> References {
-    use mdle_wire::doc::{BehaviorItem, PartialPlanItem};
     let mut bank = Vec::new();
-    for (i, pp) in doc.plan.iter().flatten().enumerate() {
-        match pp {
-            PartialPlanItem::Bank(b) => bank.push(BankRef {
-                path: format!("plan[{i}].bank"),
-                id: b.bank,
-            }),
-            PartialPlanItem::PartialPlan(p) => {
-                for (j, b) in p.behaviors.iter().enumerate() {
-                    if let BehaviorItem::Bank(b) = b {
-                        bank.push(BankRef {
-                            path: format!("plan[{i}].behaviors[{j}].bank"),
-                            id: b.bank,
-                        });
-                    }
-                }
-            }
+    plan_bank_refs(&mut bank, "", doc.plan.as_deref());
+    let mut machine_alphabets = Vec::new();
+    for (k, m) in doc.machines.iter().flatten().enumerate() {
+        let prefix = format!("machines[{k}].");
+        plan_bank_refs(&mut bank, &prefix, m.plan.as_deref());
+        if let Some(id) = m.alphabet_id {
+            machine_alphabets.push((format!("{prefix}alphabet_id"), id));
         }
     }
     References {
         world_id: doc.world_id,
         alphabet_id: doc.alphabet_id,
         bank,
+        machine_alphabets,
+    }
+}
+
+/// The `{"bank": id}` of a plan, their paths prefixed with `prefix`.
+fn plan_bank_refs(
+    bank: &mut Vec<BankRef>,
+    prefix: &str,
+    plan: Option<&[mdle_wire::doc::PartialPlanItem]>,
+) {
+    use mdle_wire::doc::{BehaviorItem, PartialPlanItem};
+    for (i, pp) in plan.into_iter().flatten().enumerate() {
+        match pp {
+            PartialPlanItem::Bank(b) => bank.push(BankRef {
+                path: format!("{prefix}plan[{i}].bank"),
+                id: b.bank,
+            }),
+            PartialPlanItem::PartialPlan(p) => {
+                for (j, b) in p.behaviors.iter().enumerate() {
+                    if let BehaviorItem::Bank(b) = b {
+                        bank.push(BankRef {
+                            path: format!("{prefix}plan[{i}].behaviors[{j}].bank"),
+                            id: b.bank,
+                        });
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -247,23 +271,62 @@ pub struct Mission {
     pub sample_interval: f64,
     /// What the caller resolved (bank pool and world memory for planners).
     pub resolved: Resolved,
+    /// The slots of this machine's scope that hold another machine's values
+    /// (`a.x`, `a.pp`, `a.done`), filled by the engine of several machines;
+    /// empty for a mission of one robot.
+    pub foreign: Vec<ForeignRead>,
+    /// A mission with `machines` (§6.3): each machine validated as a mission
+    /// of its own (sharing the world, `dt`, `tau`, `max_time` and `bank`).
+    /// The single-robot fields above then describe the first machine.
+    pub machines: Vec<Machine>,
 }
 
 /// Validates a mission document against the stored documents it refers to,
 /// parsing it once into a [`Mission`]. Every error names its field.
 pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, ValidationErrors> {
+    if doc.machines.is_some() {
+        return machines::prepare(doc, resolved);
+    }
+    let mut errs = Errors::default();
+    let (Some(robot), Some(start)) = (&doc.robot, &doc.start) else {
+        for (field, given) in [("robot", doc.robot.is_some()), ("start", doc.start.is_some())] {
+            if !given {
+                errs.push(field, "required (or give `machines`)");
+            }
+        }
+        return Err(ValidationErrors(errs.0));
+    };
+    prepare_one(doc, robot, start, resolved, &[])
+}
+
+/// Validates one kinetic state machine's mission: `robot` and `start` are
+/// the document's (or a machine's), `foreign` the other machines' names its
+/// expressions may read (placed before the signals, which may read them).
+fn prepare_one(
+    doc: &MissionDoc,
+    robot_doc: &mdle_wire::doc::RobotDoc,
+    start_doc: &[f64],
+    resolved: &Resolved,
+    foreign: &[String],
+) -> Result<Mission, ValidationErrors> {
     let mut errs = Errors::default();
     let (world_doc, shapes) = world::world(&mut errs, doc, resolved);
-    let (model, sensors) = robot::robot(&mut errs, &doc.robot);
+    let (model, sensors) = robot::robot(&mut errs, robot_doc);
     let Some(model) = model else {
         // Nothing else can be checked without the model but the times.
         horizon::horizon(&mut errs, doc, &plan::Planned::default());
         return Err(ValidationErrors(errs.0));
     };
-    let scoped = scope::scope(&mut errs, doc, &model, &sensors);
-    let start = start::start(&mut errs, doc, &model);
-    let (alphabet_doc, alphabet) =
-        alphabet::alphabet(&mut errs, doc, resolved, model.inputs.len(), &scoped.scope);
+    let scoped = scope::scope(&mut errs, doc, &model, &sensors, foreign);
+    let start = start::start(&mut errs, start_doc, &model);
+    let (alphabet_doc, alphabet) = alphabet::alphabet(
+        &mut errs,
+        doc,
+        &robot_doc.model,
+        resolved,
+        model.inputs.len(),
+        &scoped.scope,
+    );
     let planned = plan::plan(
         &mut errs,
         doc,
@@ -287,7 +350,7 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
         doc: doc.clone(),
         world_doc: world_doc.unwrap_or_else(world::empty),
         world: Arc::new(Obstacles::new(shapes)),
-        radius: doc.robot.radius,
+        radius: robot_doc.radius,
         model,
         sensors,
         scope: scoped.scope,
@@ -306,6 +369,8 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
         bank,
         sample_interval: horizon.sample_interval,
         resolved: resolved.clone(),
+        foreign: Vec::new(),
+        machines: Vec::new(),
     })
 }
 

@@ -30,6 +30,7 @@ pub(super) fn scope(
     doc: &MissionDoc,
     model: &Model,
     sensors: &[Sensor],
+    foreign: &[String],
 ) -> Scoped {
     let mut scope = Scope::new();
     for s in &model.state {
@@ -58,6 +59,10 @@ pub(super) fn scope(
         }
         b
     });
+    // Other machines' names (`a.x`, `a.done`), read by this machine (§6.3).
+    for n in foreign {
+        scope.add(n);
+    }
     let mut signals = Vec::new();
     let mut signal_slots = Vec::new();
     if let Some(sig) = &doc.signals {

@@ -3,11 +3,10 @@
 
 use super::{Errors, MAX_COORD};
 use crate::model::Model;
-use mdle_wire::doc::MissionDoc;
 
 /// The initial state, one value per state, every value within ±[`MAX_COORD`].
-pub(super) fn start(errs: &mut Errors, doc: &MissionDoc, model: &Model) -> Vec<f64> {
-    let start = doc.start.clone();
+pub(super) fn start(errs: &mut Errors, start: &[f64], model: &Model) -> Vec<f64> {
+    let start = start.to_vec();
     if start.len() != model.dim() {
         errs.push(
             "start",

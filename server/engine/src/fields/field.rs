@@ -115,11 +115,11 @@ pub fn mission_doc(field: &Field, name: &str, options: &MissionOptions) -> Missi
         "max_time": MAX_TIME
     });
     let mut m: MissionDoc = serde_json::from_value(base).expect("the benchmark mission is valid");
-    m.robot = RobotDoc {
+    m.robot = Some(RobotDoc {
         model: ModelDoc::Named("unicycle".into()),
         radius: ROBOT_RADIUS,
         sensors,
-    };
+    });
     m.goal = Some(GoalDoc {
         x: field.goal[0],
         y: field.goal[1],

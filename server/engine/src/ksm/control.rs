@@ -81,6 +81,14 @@ pub trait Observer {
     /// Simulated time advanced (called every few hundred steps), with the
     /// state and the name of the atom running now.
     fn on_progress(&mut self, _time: f64, _state: &[f64], _atom: &str) {}
+    /// A node of machine `machine` ended (a mission with `machines`); by
+    /// default reported as [`Observer::on_event`].
+    fn on_machine_event(&mut self, _machine: &str, event: &Event) {
+        self.on_event(event);
+    }
+    /// Progress of machine `machine` (a mission with `machines`); by default
+    /// nothing (a single progress line cannot tell the machines apart).
+    fn on_machine_progress(&mut self, _machine: &str, _time: f64, _state: &[f64], _atom: &str) {}
 }
 
 /// An observer that ignores everything.

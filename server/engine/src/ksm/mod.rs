@@ -22,6 +22,7 @@ pub mod control;
 mod hierarchy;
 pub mod integrator;
 mod log;
+pub mod multi;
 mod recorder;
 mod sensing;
 pub mod zeno;
@@ -358,6 +359,7 @@ impl<'m> Ksm<'m> {
             events: std::mem::take(&mut rec.events),
             trajectory: std::mem::take(&mut rec.traj),
             planner: None,
+            machines: Vec::new(),
         }
     }
 

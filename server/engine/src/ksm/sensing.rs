@@ -29,7 +29,7 @@ impl SensorHold {
     }
 
     /// Moves the next sample instant past `time`.
-    fn advance_past(&mut self, time: f64) {
+    pub(super) fn advance_past(&mut self, time: f64) {
         if let Some(rate) = self.rate {
             self.next_k = (time * rate).floor() + 1.0;
             while self.next_k / rate <= time {

@@ -183,6 +183,7 @@ impl Backend {
             created_at: record.created_at,
             started_at: record.started_at,
             finished_at: record.finished_at,
+            machines: e.machines,
         })
     }
 
