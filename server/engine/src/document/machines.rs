@@ -179,6 +179,12 @@ fn structure(errs: &mut Errors, doc: &MissionDoc, machines: &[MachineDoc]) {
     }
     let mut seen = HashSet::new();
     for (k, m) in machines.iter().enumerate() {
+        if let Some(mdle_wire::doc::PlannerDoc::Pnmr(_)) = &m.planner {
+            errs.push(
+                format!("machines[{k}].planner"),
+                "the PNMR planner drives a mission of one robot: beside other machines give a written plan or the waypoint planner",
+            );
+        }
         let p = format!("machines[{k}].name");
         if check_name(errs, &p, &m.name, "machine") && !seen.insert(m.name.as_str()) {
             errs.push(p, format!("machine `{}` is named twice", m.name));
