@@ -16,6 +16,7 @@
 //! mission's group tolerances, by which the store gathers near-duplicates.
 
 mod groups;
+mod machines;
 
 pub use groups::{nearest, place, stored_meanwhile, Found, Placement};
 
@@ -118,6 +119,9 @@ fn executed_plan(mission: &Mission, execution: &Execution) -> Result<Vec<Partial
 pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>, BankError> {
     if mission.bank.mode == BankMode::Off {
         return Ok(Vec::new());
+    }
+    if !mission.machines.is_empty() {
+        return machines::decide(mission, execution);
     }
     let plan = executed_plan(mission, execution)?;
     // A mission that collided, chattered or failed promotes nothing.

@@ -255,3 +255,45 @@ fn dummy_atoms_are_exempt_from_the_scaled_copy_check() {
             json!([{"name": "p", "behaviors": [{"atom": "go"}]}]))]});
     assert!(document::prepare(&doc(v), &Resolved::default()).is_ok());
 }
+
+/// The bank rule per machine (docs/bank.md): in the door example b's wait
+/// reads `a.pp`, so `hold` and its partial plan `queue` are refused
+/// `coupled`; a's `go` and b's `line_up` read nothing of the other and are
+/// promoted, named after their machine, and replay alone on their machine's
+/// robot to the end state they reached beside the other.
+#[test]
+fn the_bank_refuses_coupled_nodes_and_promotes_the_others_as_if_alone() {
+    use mdle_engine::bank;
+    use mdle_wire::doc::DecisionReason;
+    let path = format!("{}/../../examples/machines-door.json", env!("CARGO_MANIFEST_DIR"));
+    let d: MissionDoc = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let m = document::prepare(&d, &Resolved::default()).unwrap();
+    let e = mission::simulate(&m, RunOptions::default());
+    let decisions = bank::decide(&m, &e).unwrap();
+    let reason = |n: &str| {
+        decisions
+            .iter()
+            .find(|d| d.name == n)
+            .unwrap_or_else(|| panic!("no decision on {n}"))
+            .reason
+    };
+    assert_eq!(reason("b.hold"), DecisionReason::Coupled);
+    assert_eq!(reason("b.queue"), DecisionReason::Coupled);
+    assert_eq!(reason("a.go"), DecisionReason::Promoted);
+    assert_eq!(reason("b.line_up"), DecisionReason::Promoted);
+    for name in ["a.go", "b.line_up"] {
+        let c = decisions
+            .iter()
+            .find(|d| d.name == name)
+            .and_then(|d| d.candidate.as_ref())
+            .unwrap();
+        let replay =
+            bank::replay_machine_document(&d, name, &c.body, c.start_state.clone(), c.start_time);
+        let rm = document::prepare(&replay, &Resolved::default()).expect("a valid replay");
+        assert!(rm.machines.is_empty(), "a replay runs one machine");
+        let re = mission::simulate(&rm, RunOptions::default());
+        for (got, want) in re.final_state.iter().zip(&c.end_state) {
+            assert!((got - want).abs() < 1e-6, "{name}: {:?} vs {:?}", re.final_state, c.end_state);
+        }
+    }
+}
