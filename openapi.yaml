@@ -955,7 +955,7 @@ paths:
       summary: Server-Sent Events of a mission
       responses:
         '200':
-          description: '`status`, `progress` ({time, state, max_time, atom: the atom running now}) and `node` (an Event) events while it runs, then `result`
+          description: '`status`, `progress` ({time, state, max_time, atom: the atom running now, machine: the machine it is of in a mission with `machines`}) and `node` (an Event) events while it runs, then `result`
             (a MissionResult) and `end`; an ended mission replays its stored events. Every event has an `id:`, the
             number of the last node event sent (nodes are numbered from 1 in the order they ended): a late subscriber
             first gets the nodes already ended (the last 4096), `Last-Event-ID: k` resumes after node k, `gap`
@@ -2414,10 +2414,9 @@ components:
       additionalProperties: false
       required:
       - name
-      - robot
-      - start
       description: A mission (docs/mission.md). Give `world` or `world_id`, `alphabet` or `alphabet_id`, `plan` or `planner`. Unknown
-        fields are rejected (422).
+        fields are rejected (422). `robot` and `start` are required unless the mission gives `machines` (then it gives
+        none of robot, start, alphabet, alphabet_id, signals, plan, goal, planner and civ at the top level).
       properties:
         name:
           $ref: '#/components/schemas/Name'
@@ -2505,6 +2504,14 @@ components:
           exclusiveMinimum: true
           minimum: 0
           maximum: 1000000000.0
+        machines:
+          description: Several kinetic state machines on one clock (§6.3, docs/mission.md); each reads the others'
+            names as `a.x`, `a.pp`, `a.done`.
+          type: array
+          minItems: 1
+          maxItems: 64
+          items:
+            $ref: '#/components/schemas/Machine'
       example:
         name: small
         world:
@@ -2536,6 +2543,97 @@ components:
         dt: 0.01
         max_time: 10
         bank: append
+    Machine:
+      type: object
+      additionalProperties: false
+      description: One kinetic state machine of a mission with `machines` (docs/mission.md); the world, dt, tau, max_time
+        and bank are the mission's.
+      required:
+      - name
+      - robot
+      - start
+      properties:
+        name:
+          $ref: '#/components/schemas/Name'
+        description:
+          $ref: '#/components/schemas/Text'
+        robot:
+          $ref: '#/components/schemas/Robot'
+        start:
+          type: array
+          minItems: 1
+          maxItems: 32
+          items:
+            $ref: '#/components/schemas/Num'
+        alphabet:
+          $ref: '#/components/schemas/Alphabet'
+        alphabet_id:
+          type: integer
+          format: int64
+        signals:
+          type: object
+          maxProperties: 10000
+          additionalProperties:
+            $ref: '#/components/schemas/Expr'
+        plan:
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/PartialPlanItem'
+        goal:
+          $ref: '#/components/schemas/Goal'
+        planner:
+          $ref: '#/components/schemas/Planner'
+        civ:
+          type: array
+          maxItems: 10000
+          items:
+            $ref: '#/components/schemas/Civ'
+    MachineExecution:
+      type: object
+      additionalProperties: false
+      description: What one machine of a mission with `machines` did.
+      required:
+      - name
+      - outcome
+      - performance
+      - final_state
+      - final_time
+      - events
+      - trajectory
+      properties:
+        name:
+          type: string
+        outcome:
+          allOf:
+          - $ref: '#/components/schemas/Outcome'
+          nullable: true
+        message:
+          type: string
+        performance:
+          $ref: '#/components/schemas/Performance'
+        final_state:
+          type: array
+          items:
+            type: number
+        final_time:
+          type: number
+        events:
+          type: array
+          items:
+            $ref: '#/components/schemas/Event'
+        trajectory:
+          type: array
+          description: '[time, x, y, theta] samples'
+          items:
+            type: array
+            items:
+              type: number
+            minItems: 4
+            maxItems: 4
+        planner:
+          type: object
+          nullable: true
     MissionStatus:
       type: string
       enum:
@@ -2679,6 +2777,9 @@ components:
         distance:
           type: number
           description: For behaviors and partial plans, the path length the robot's centre travelled while it ran.
+        machine:
+          type: string
+          description: The machine whose node it is (live events of a mission with `machines`).
     MissionRecord:
       type: object
       additionalProperties: false
@@ -2824,6 +2925,11 @@ components:
           type: object
           nullable: true
           description: 'Planner missions: generated partial plans, obstacle-free disks, reuse.'
+        machines:
+          type: array
+          description: A mission with `machines`, what each machine did (docs/mission.md).
+          items:
+            $ref: '#/components/schemas/MachineExecution'
         promoted:
           type: array
           items:
@@ -3180,6 +3286,7 @@ components:
           - too_small
           - near_duplicate
           - bank_off
+          - coupled
         message:
           type: string
         entry_id:

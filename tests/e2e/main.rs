@@ -5,6 +5,7 @@ mod analyze;
 mod bad_inputs;
 mod bank;
 mod helpers;
+mod machines;
 mod missions;
 mod notation;
 mod openapi;

@@ -628,6 +628,9 @@ pub struct Progress {
     /// The atom running now.
     #[serde(default)]
     pub atom: String,
+    /// The machine this progress is of, in a mission with `machines`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub machine: Option<String>,
 }
 
 /// Data of the `status` Server-Sent Event.

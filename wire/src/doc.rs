@@ -1021,6 +1021,11 @@ pub struct Event {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[serde(deserialize_with = "some")]
     pub distance: Option<f64>,
+    /// The machine whose node it is, in a mission with `machines` (set on
+    /// the live Server-Sent Events; the result lists events per machine).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    pub machine: Option<String>,
 }
 
 /// How a mission ended.

@@ -899,7 +899,10 @@ fn print_bank_log(log: &[mdle_wire::api::BankLogRow]) {
 fn machine_lines(r: &MissionResult) {
     let models = r.document.machines.as_deref().unwrap_or_default();
     for m in &r.machines {
-        let model = models.iter().find(|d| d.name == m.name).map(|d| &d.robot.model);
+        let model = models
+            .iter()
+            .find(|d| d.name == m.name)
+            .map(|d| &d.robot.model);
         let state = match model {
             Some(model) => pose(&m.final_state, model),
             None => format!("{:?}", m.final_state),

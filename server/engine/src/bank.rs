@@ -25,8 +25,8 @@ use super::language::{Atom, PartialPlan};
 use crate::angle::wrap;
 use mdle_wire::doc::{
     AlphabetDoc, AtomDoc, BankBody, BankMode, BehaviorDoc, BehaviorItem, DecisionReason, Effect,
-    EntryKind, Event, Execution, InterruptCounts, MissionDoc, NodeKind, Outcome, PartialPlanDoc,
-    ModelDoc, PartialPlanItem, Performance, Reason, ScaledAtomDoc,
+    EntryKind, Event, Execution, InterruptCounts, MissionDoc, ModelDoc, NodeKind, Outcome,
+    PartialPlanDoc, PartialPlanItem, Performance, Reason, ScaledAtomDoc,
 };
 use std::sync::Arc;
 

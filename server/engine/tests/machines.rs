@@ -22,13 +22,19 @@ fn run(v: Value) -> Execution {
 }
 
 fn load(name: &str) -> Execution {
-    let path = format!("{}/../../examples/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../examples/machines/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let text = std::fs::read_to_string(path).expect("the example");
     run(serde_json::from_str(&text).expect("JSON"))
 }
 
 fn machine<'a>(e: &'a Execution, name: &str) -> &'a MachineExecution {
-    e.machines.iter().find(|m| m.name == name).expect("the machine")
+    e.machines
+        .iter()
+        .find(|m| m.name == name)
+        .expect("the machine")
 }
 
 fn event<'a>(m: &'a MachineExecution, kind: NodeKind, name: &str) -> &'a Event {
@@ -81,7 +87,12 @@ fn a_wait_on_done_ends_at_the_instant_the_other_plan_ends() {
     let wait = event(mb, NodeKind::Atom, "wait");
     assert_eq!(wait.reason, Reason::Interrupt);
     // The same instant, not a step later.
-    assert!((wait.end - pa.end).abs() < LOCATE_TOL, "{} vs {}", wait.end, pa.end);
+    assert!(
+        (wait.end - pa.end).abs() < LOCATE_TOL,
+        "{} vs {}",
+        wait.end,
+        pa.end
+    );
     assert!((mb.final_state[0] - 1.0).abs() < 1e-9);
     assert!((mb.final_time - 3.5).abs() < TOL);
     // a stands still once its plan ended.
@@ -128,7 +139,11 @@ fn a_head_on_contact_is_located_at_its_analytic_instant() {
     assert_eq!(e.outcome, Some(Outcome::Collision));
     let msg = e.message.clone().unwrap_or_default();
     assert!(msg.contains("`a`") && msg.contains("`b`"), "{msg}");
-    assert!((e.final_time - 4.5).abs() < TOL, "contact at {}", e.final_time);
+    assert!(
+        (e.final_time - 4.5).abs() < TOL,
+        "contact at {}",
+        e.final_time
+    );
     for m in &e.machines {
         assert_eq!(m.outcome, Some(Outcome::Collision));
         assert_eq!(event(m, NodeKind::Atom, "go").reason, Reason::Collision);
@@ -137,14 +152,14 @@ fn a_head_on_contact_is_located_at_its_analytic_instant() {
     assert!((machine(&e, "b").final_state[0] - 5.5).abs() < 1e-8);
 }
 
-/// examples/machines-door.json: a reaches x = 8 at t = 8 (speed 1), ending
+/// examples/machines/door.json: a reaches x = 8 at t = 8 (speed 1), ending
 /// `through`; b's dummy atom on `a.pp < 1` ends then; b drives 3 s north,
 /// turns π/2 in π/2 s and drives east from x = 0 to x = 8: it ends at
 /// t = 8 + 3 + π/2 + 8. a turns π/2 and drives 3 north: (8, 3, π/2) at
 /// 8 + π/2 + 3. T = (8 + π/2 + 3) + (8 + 3 + π/2 + 8), |Γ| = 3 + 4.
 #[test]
 fn the_door_example_takes_the_robots_through_in_turn() {
-    let e = load("machines-door.json");
+    let e = load("door.json");
     assert_eq!(e.outcome, Some(Outcome::Completed), "{:?}", e.message);
     let (a, b) = (machine(&e, "a"), machine(&e, "b"));
     let through = event(a, NodeKind::PartialPlan, "through");
@@ -166,12 +181,12 @@ fn the_door_example_takes_the_robots_through_in_turn() {
     assert!((e.performance.theta - (ta + tb + 7.0)).abs() < 1e-7);
 }
 
-/// examples/machines-convoy.json: the lead at x = t; mid follows with
+/// examples/machines/convoy.json: the lead at x = t; mid follows with
 /// x' = 2 (lead.x - x - 2) from -2: x = t - 2 - (1 - e^(-2t))/2; tail
 /// follows mid from -4: x = t - 5 + (t + 1) e^(-2t) (solved by hand). At t = 10.
 #[test]
 fn the_convoy_keeps_its_distance_as_solved_by_hand() {
-    let e = load("machines-convoy.json");
+    let e = load("convoy.json");
     assert_eq!(e.outcome, Some(Outcome::Completed), "{:?}", e.message);
     let t: f64 = 10.0;
     let mid = t - 2.0 - (1.0 - (-2.0 * t).exp()) / 2.0;
@@ -195,11 +210,23 @@ fn two(a_xi: &str) -> Value {
 fn references_to_machines_are_checked_at_their_field() {
     let path = "machines[0].alphabet.atoms[0].xi";
     let e = errors(two("c.x < 1"));
-    assert!(e.iter().any(|(p, m)| p == path && m.contains("unknown machine `c`")), "{e:?}");
+    assert!(
+        e.iter()
+            .any(|(p, m)| p == path && m.contains("unknown machine `c`")),
+        "{e:?}"
+    );
     let e = errors(two("a.x < 1"));
-    assert!(e.iter().any(|(p, m)| p == path && m.contains("names itself")), "{e:?}");
+    assert!(
+        e.iter()
+            .any(|(p, m)| p == path && m.contains("names itself")),
+        "{e:?}"
+    );
     let e = errors(two("b.speed < 1"));
-    assert!(e.iter().any(|(p, m)| p == path && m.contains("has no `speed`")), "{e:?}");
+    assert!(
+        e.iter()
+            .any(|(p, m)| p == path && m.contains("has no `speed`")),
+        "{e:?}"
+    );
     // What a machine shows is accepted.
     for ok in ["b.x < 1", "b.theta < 1", "b.pp < 1", "b.done < 1"] {
         let m = document::prepare(&doc(two(ok)), &Resolved::default());
@@ -212,7 +239,11 @@ fn names_counts_and_mixing_are_checked() {
     let mut v = two("true");
     v["machines"][1]["name"] = json!("a");
     let e = errors(v);
-    assert!(e.iter().any(|(p, m)| p == "machines[1].name" && m.contains("twice")), "{e:?}");
+    assert!(
+        e.iter()
+            .any(|(p, m)| p == "machines[1].name" && m.contains("twice")),
+        "{e:?}"
+    );
     let mut v = two("true");
     v["robot"] = json!({"model": "unicycle"});
     v["plan"] = json!([]);
@@ -233,7 +264,9 @@ fn names_counts_and_mixing_are_checked() {
             })
             .collect(),
     );
-    assert!(errors(v).iter().any(|(p, m)| p == "machines" && m.contains("1 to 64")));
+    assert!(errors(v)
+        .iter()
+        .any(|(p, m)| p == "machines" && m.contains("1 to 64")));
     // A machine's own error names its path.
     let mut v = two("true");
     v["machines"][1]["start"] = json!([0, 0]);
@@ -265,7 +298,10 @@ fn dummy_atoms_are_exempt_from_the_scaled_copy_check() {
 fn the_bank_refuses_coupled_nodes_and_promotes_the_others_as_if_alone() {
     use mdle_engine::bank;
     use mdle_wire::doc::DecisionReason;
-    let path = format!("{}/../../examples/machines-door.json", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../examples/machines/door.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let d: MissionDoc = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let m = document::prepare(&d, &Resolved::default()).unwrap();
     let e = mission::simulate(&m, RunOptions::default());
@@ -293,7 +329,12 @@ fn the_bank_refuses_coupled_nodes_and_promotes_the_others_as_if_alone() {
         assert!(rm.machines.is_empty(), "a replay runs one machine");
         let re = mission::simulate(&rm, RunOptions::default());
         for (got, want) in re.final_state.iter().zip(&c.end_state) {
-            assert!((got - want).abs() < 1e-6, "{name}: {:?} vs {:?}", re.final_state, c.end_state);
+            assert!(
+                (got - want).abs() < 1e-6,
+                "{name}: {:?} vs {:?}",
+                re.final_state,
+                c.end_state
+            );
         }
     }
 }

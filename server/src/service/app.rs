@@ -586,7 +586,8 @@ pub async fn replay_doc(s: &AppState, id: i64, start: Option<Vec<f64>>) -> AppRe
     let entry = s.store.bank_entry(id).await?;
     let source = s.store.mission(entry.source_mission).await?.doc()?;
     let start = start.unwrap_or_else(|| entry.start_state.clone());
-    let mut doc = bank::replay_document(&source, &entry.body, start, entry.start_time);
+    let mut doc =
+        bank::replay_machine_document(&source, &entry.name, &entry.body, start, entry.start_time);
     doc.bank = BankMode::Off.into();
     Ok(doc)
 }

@@ -33,6 +33,16 @@ pub async fn resolve(store: &Store, doc: &MissionDoc) -> Result<Resolved, ApiErr
             .map_err(|e| missing(e, "alphabet_id", "alphabet", id))?;
         resolved.alphabet = Some(a.document);
     }
+    for (path, id) in &refs.machine_alphabets {
+        if resolved.alphabets.contains_key(id) {
+            continue;
+        }
+        let a = store
+            .alphabet(*id)
+            .await
+            .map_err(|e| missing(e, path, "alphabet", *id))?;
+        resolved.alphabets.insert(*id, a.document);
+    }
     for r in &refs.bank {
         if resolved.bank.contains_key(&r.id) {
             continue;

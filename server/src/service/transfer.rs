@@ -75,7 +75,13 @@ impl ExportState {
 
     /// One entry with what a replay needs elsewhere.
     async fn entry(&mut self, e: BankEntry, source: MissionDoc) -> ApiResult<ExportEntry> {
-        let replay = bank::replay_document(&source, &e.body, e.start_state.clone(), e.start_time);
+        let replay = bank::replay_machine_document(
+            &source,
+            &e.name,
+            &e.body,
+            e.start_state.clone(),
+            e.start_time,
+        );
         let world = match replay.world_id {
             Some(id) => Some(self.world(id).await?),
             None => None,

@@ -50,7 +50,15 @@ pub struct ForeignRead {
 
 /// The top-level fields a mission with `machines` gives inside each machine.
 const PER_MACHINE: [&str; 9] = [
-    "robot", "start", "alphabet", "alphabet_id", "signals", "plan", "goal", "planner", "civ",
+    "robot",
+    "start",
+    "alphabet",
+    "alphabet_id",
+    "signals",
+    "plan",
+    "goal",
+    "planner",
+    "civ",
 ];
 
 /// The paths of a machine's own fields (errors from them are prefixed with
@@ -77,7 +85,14 @@ pub(super) fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, 
     let mut built = Vec::with_capacity(machines.len());
     for (k, m) in machines.iter().enumerate() {
         let resolved_k = machine_resolved(resolved, m);
-        let reads = foreign_names(&mut errs, k, m, resolved_k.alphabet.as_ref(), &index, &exports);
+        let reads = foreign_names(
+            &mut errs,
+            k,
+            m,
+            resolved_k.alphabet.as_ref(),
+            &index,
+            &exports,
+        );
         let single = single_document(doc, m);
         let names: Vec<String> = reads.iter().map(|(n, _, _)| n.clone()).collect();
         match prepare_one(&single, &m.robot, &m.start, &resolved_k, &names) {
@@ -210,7 +225,9 @@ fn exported_names(m: &MachineDoc) -> Vec<String> {
 /// The stored documents as machine `m` sees them: its own stored alphabet.
 fn machine_resolved(resolved: &Resolved, m: &MachineDoc) -> Resolved {
     let mut r = resolved.clone();
-    r.alphabet = m.alphabet_id.and_then(|id| resolved.alphabets.get(&id).cloned());
+    r.alphabet = m
+        .alphabet_id
+        .and_then(|id| resolved.alphabets.get(&id).cloned());
     r
 }
 

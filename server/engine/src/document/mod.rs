@@ -26,8 +26,8 @@ mod world;
 pub use alphabet::validate_alphabet;
 pub use analyze::{analyze, simple_alphabet, steering_warning};
 pub use bank::BankRule;
-pub use robot::fnv_hex;
 pub use machines::{single_document, ForeignRead, ForeignValue, Machine, MAX_MACHINES};
+pub use robot::fnv_hex;
 pub use world::validate_world;
 
 use crate::expr::{Expr, Scope};
@@ -289,7 +289,10 @@ pub fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, Validat
     }
     let mut errs = Errors::default();
     let (Some(robot), Some(start)) = (&doc.robot, &doc.start) else {
-        for (field, given) in [("robot", doc.robot.is_some()), ("start", doc.start.is_some())] {
+        for (field, given) in [
+            ("robot", doc.robot.is_some()),
+            ("start", doc.start.is_some()),
+        ] {
             if !given {
                 errs.push(field, "required (or give `machines`)");
             }

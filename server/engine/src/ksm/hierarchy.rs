@@ -72,6 +72,7 @@ impl<'m> Ksm<'m> {
             end_state,
             start_readings,
             distance,
+            machine: None,
         };
         self.observer.on_event(&ev);
         self.sample(true);

@@ -227,6 +227,27 @@ fn finish_of(
 /// the trajectory is thinned to every k-th sample (first and last kept); the
 /// message says what was left out.
 pub fn bound_result(e: &mut Execution, max: usize) {
+    // A mission with `machines`: each machine's share of the bound.
+    if !e.machines.is_empty() {
+        let share = max / e.machines.len();
+        for m in e.machines.iter_mut() {
+            let mut one = Execution {
+                events: std::mem::take(&mut m.events),
+                trajectory: std::mem::take(&mut m.trajectory),
+                ..Default::default()
+            };
+            bound_result(&mut one, share);
+            m.events = one.events;
+            m.trajectory = one.trajectory;
+            if let Some(note) = one.message {
+                m.message = Some(match m.message.take() {
+                    Some(old) => format!("{old}; {note}"),
+                    None => note,
+                });
+            }
+        }
+        return;
+    }
     let size = |v: &dyn erased::Json| v.json_len();
     // (`&dyn` so that one closure measures events, samples and the rest.)
     let events: Vec<usize> = e.events.iter().map(|ev| size(ev) + 1).collect();

@@ -139,6 +139,10 @@ pub(super) struct LiveObserver {
     nodes: u64,
     last: Instant,
     max_time: f64,
+    /// The first machine of a mission with `machines` (it opens each round of progress).
+    round: Option<String>,
+    /// Whether the current round of progress is sent.
+    sending: bool,
 }
 
 impl LiveObserver {
@@ -150,6 +154,8 @@ impl LiveObserver {
             nodes: 0,
             last: Instant::now(),
             max_time,
+            round: None,
+            sending: false,
         }
     }
 }
@@ -173,17 +179,46 @@ impl Observer for LiveObserver {
         }
     }
 
+    fn on_machine_event(&mut self, machine: &str, event: &Event) {
+        let mut e = event.clone();
+        e.machine = Some(machine.to_string());
+        self.on_event(&e);
+    }
+
+    fn on_machine_progress(&mut self, machine: &str, time: f64, state: &[f64], atom: &str) {
+        self.progress(time, state, atom, Some(machine));
+    }
+
     fn on_progress(&mut self, time: f64, state: &[f64], atom: &str) {
+        self.progress(time, state, atom, None);
+    }
+}
+
+impl LiveObserver {
+    /// A progress message, at most every 100 ms per machine (one timer for
+    /// all machines: each round of machines reports together).
+    fn progress(&mut self, time: f64, state: &[f64], atom: &str, machine: Option<&str>) {
         let watched = self.relay.is_some() && self.live.watched();
-        if (self.live.events.receiver_count() > 0 || watched)
-            && self.last.elapsed() >= Duration::from_millis(100)
-        {
-            self.last = Instant::now();
+        // A round of machines (every machine's progress at one instant) is
+        // sent whole or not at all; the first machine opens the round.
+        let opens = match machine {
+            None => true,
+            Some(m) => self.round.get_or_insert_with(|| m.to_string()) == m,
+        };
+        if opens {
+            self.sending = (self.live.events.receiver_count() > 0 || watched)
+                && self.last.elapsed() >= Duration::from_millis(100);
+            if self.sending {
+                self.last = Instant::now();
+            }
+        }
+        if self.sending {
             let p = Progress {
                 time,
                 state: state.to_vec(),
                 max_time: self.max_time,
                 atom: atom.to_string(),
+                machine: machine.map(str::to_string),
             };
             if let Some(r) = self.relay.as_ref().filter(|_| watched) {
                 r.send(Msg::Progress { p: p.clone() });

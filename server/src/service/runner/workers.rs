@@ -200,6 +200,21 @@ async fn prepare(store: &Store, row: &MissionRow) -> Result<(MissionDoc, Mission
 /// The behavior names a mission's control interrupt vector knows (`None`
 /// for a planner mission, whose behaviors are generated).
 fn behavior_names(mission: &Mission) -> Option<HashSet<String>> {
+    if !mission.machines.is_empty() {
+        // A mission with `machines`: `machine.behavior` (§6.3).
+        return Some(
+            mission
+                .machines
+                .iter()
+                .flat_map(|m| {
+                    behavior_names(&m.mission)
+                        .into_iter()
+                        .flatten()
+                        .map(move |b| format!("{}.{b}", m.name))
+                })
+                .collect(),
+        );
+    }
     mission.planner.is_none().then(|| {
         mission
             .plan

@@ -262,7 +262,12 @@ impl<'m> Hybrid<'m> {
     }
 
     /// The first failing condition of running machine i.
-    fn failing(&self, i: usize, chords: Option<&[Point]>, which: Which) -> Option<(Stop, Option<String>)> {
+    fn failing(
+        &self,
+        i: usize,
+        chords: Option<&[Point]>,
+        which: Which,
+    ) -> Option<(Stop, Option<String>)> {
         if which != Which::Landed {
             if let Some(s) = self.mission_row(i, chords) {
                 return Some(s);
@@ -271,7 +276,12 @@ impl<'m> Hybrid<'m> {
             return Some((p.clone(), None));
         }
         self.runs[i]
-            .own_failing(self.time, self.time >= self.end_time, chords.map(|c| c[i]), which)
+            .own_failing(
+                self.time,
+                self.time >= self.end_time,
+                chords.map(|c| c[i]),
+                which,
+            )
             .map(|s| (s, None))
     }
 
@@ -299,7 +309,8 @@ impl<'m> Hybrid<'m> {
                     _ => None,
                 };
                 if let Some(s) = stop {
-                    if s.level == Level::Mission && s.cause != Cause::Goal && self.pending.is_none() {
+                    if s.level == Level::Mission && s.cause != Cause::Goal && self.pending.is_none()
+                    {
                         self.pending = Some(s.clone());
                     }
                     self.runs[i].next = Next::AfterAtom(s);
@@ -393,7 +404,10 @@ impl<'m> Hybrid<'m> {
     /// One stage of the joint RK4: every running machine's derivative at
     /// its stage state (in its state slots) and time `t`, into stage `out`.
     fn stage(&mut self, t: f64, out: usize) {
-        let any_sensors = self.runs.iter().any(|r| r.running() && r.f.a.as_ref().is_some_and(|a| a.needs_sensors));
+        let any_sensors = self
+            .runs
+            .iter()
+            .any(|r| r.running() && r.f.a.as_ref().is_some_and(|a| a.needs_sensors));
         if any_sensors || !self.runs.iter().all(|r| r.m.foreign.is_empty()) {
             self.update_disks();
         }
@@ -475,7 +489,8 @@ impl<'m> Hybrid<'m> {
         for r in self.runs.iter_mut().filter(|r| r.running()) {
             let n = r.m.model.dim();
             for j in 0..n {
-                r.env[j] = r.x0[j] + h / 6.0 * (r.k[0][j] + 2.0 * r.k[1][j] + 2.0 * r.k[2][j] + r.k[3][j]);
+                r.env[j] =
+                    r.x0[j] + h / 6.0 * (r.k[0][j] + 2.0 * r.k[1][j] + 2.0 * r.k[2][j] + r.k[3][j]);
             }
         }
     }
@@ -591,8 +606,12 @@ impl<'m> Hybrid<'m> {
         if self.steps.is_multiple_of(PROGRESS_EVERY) {
             for r in &self.runs {
                 let atom = r.f.a.as_ref().map_or("", |a| a.sa.atom.name.as_str());
-                self.observer
-                    .on_machine_progress(r.name, self.time, &r.env[..r.m.model.dim()], atom);
+                self.observer.on_machine_progress(
+                    r.name,
+                    self.time,
+                    &r.env[..r.m.model.dim()],
+                    atom,
+                );
             }
         }
         if self.pending.is_some() {
@@ -616,7 +635,11 @@ impl<'m> Hybrid<'m> {
             chords.push(Point::new(x, y));
         }
         self.rk4(t0, h);
-        if let Some(r) = self.runs.iter_mut().find(|r| r.running() && !r.env[..r.m.model.dim()].iter().all(|v| v.is_finite())) {
+        if let Some(r) = self
+            .runs
+            .iter_mut()
+            .find(|r| r.running() && !r.env[..r.m.model.dim()].iter().all(|v| v.is_finite()))
+        {
             let msg = format!(
                 "the state of machine `{}` became non-finite in the step after t = {t0}: the last finite state is kept",
                 r.name
@@ -669,7 +692,10 @@ impl<'m> Hybrid<'m> {
                 r.sample(time, false);
             }
         }
-        self.settle(Some(&chords), if fails { Which::All } else { Which::Landed });
+        self.settle(
+            Some(&chords),
+            if fails { Which::All } else { Which::Landed },
+        );
     }
 
     // -----------------------------------------------------------------------
@@ -683,14 +709,18 @@ impl<'m> Hybrid<'m> {
         match &self.stop {
             Some(s) => match &s.cause {
                 Cause::Collision => (Outcome::Collision, self.contact.clone()),
-                Cause::MaxTime => (Outcome::MaxTime, Some(format!("mission time reached {}", self.time))),
+                Cause::MaxTime => (
+                    Outcome::MaxTime,
+                    Some(format!("mission time reached {}", self.time)),
+                ),
                 Cause::Cancelled => (Outcome::Cancelled, None),
                 Cause::Zeno(m) => (Outcome::Zeno, Some(m.clone())),
                 Cause::Error(m) => (Outcome::Error, Some(m.clone())),
                 _ => (Outcome::Error, Some("unexpected mission-level stop".into())),
             },
             None => {
-                let with_goal: Vec<&Run> = self.runs.iter().filter(|r| r.m.goal.is_some()).collect();
+                let with_goal: Vec<&Run> =
+                    self.runs.iter().filter(|r| r.m.goal.is_some()).collect();
                 if !with_goal.is_empty() && with_goal.iter().all(|r| reached(r)) {
                     (Outcome::GoalReached, None)
                 } else {

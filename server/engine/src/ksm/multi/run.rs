@@ -197,7 +197,14 @@ impl<'m> Run<'m> {
         self.rec.sample([time, x, y, th], event);
     }
 
-    fn node(&self, time: f64, kind: NodeKind, name: &'m str, path: Vec<usize>, pp_pass: usize) -> Node<'m> {
+    fn node(
+        &self,
+        time: f64,
+        kind: NodeKind,
+        name: &'m str,
+        path: Vec<usize>,
+        pp_pass: usize,
+    ) -> Node<'m> {
         let composite = (kind != NodeKind::Atom).then(|| {
             (
                 self.env[..self.m.model.dim()].to_vec(),
@@ -217,7 +224,14 @@ impl<'m> Run<'m> {
     }
 
     /// Records the event of a node that ends at `time`.
-    fn end_node(&mut self, time: f64, n: Node, reason: Reason, level: Option<u8>, out: &mut Vec<Event>) {
+    fn end_node(
+        &mut self,
+        time: f64,
+        n: Node,
+        reason: Reason,
+        level: Option<u8>,
+        out: &mut Vec<Event>,
+    ) {
         let n_state = self.m.model.dim();
         let (start_state, end_state, start_readings, distance) = match n.composite {
             Some((s, r, d)) => (
@@ -243,6 +257,7 @@ impl<'m> Run<'m> {
             end_state,
             start_readings,
             distance,
+            machine: None,
         };
         out.push(ev.clone());
         self.sample(time, true);
@@ -327,7 +342,13 @@ impl<'m> Run<'m> {
 
     fn start_pp(&mut self, time: f64) -> Next {
         let pp = self.pp();
-        self.pp_node = Some(self.node(time, NodeKind::PartialPlan, &pp.name, vec![self.cur.p, 0], 0));
+        self.pp_node = Some(self.node(
+            time,
+            NodeKind::PartialPlan,
+            &pp.name,
+            vec![self.cur.p, 0],
+            0,
+        ));
         self.rec.length += pp.length();
         self.f = Frames {
             pp: Some(PlanFrame {
@@ -354,7 +375,8 @@ impl<'m> Run<'m> {
         let pp = self.pp();
         if let Some(beh) = pp.behaviors.get(self.cur.b) {
             let (p, b, pass) = (self.cur.p, self.cur.b, self.cur.pp_pass);
-            self.b_node = Some(self.node(time, NodeKind::Behavior, &beh.name, vec![p, b, pass], pass));
+            self.b_node =
+                Some(self.node(time, NodeKind::Behavior, &beh.name, vec![p, b, pass], pass));
             self.cur.b_start = time;
             let civ = Some(self.civ.slot(&beh.name));
             self.f.b = Some(BehaviorFrame {

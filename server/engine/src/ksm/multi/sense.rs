@@ -3,8 +3,8 @@
 //! collisions are with the world and with the other disks; its conditions
 //! (eq. 2) are those of one machine, judged on its own evaluation vector.
 
-use super::run::Run;
 use super::super::{Cause, Level, Stop};
+use super::run::Run;
 use crate::geometry::Point;
 use crate::language::Goal;
 use crate::sensors::{Sensor, SensorKind};
@@ -35,7 +35,15 @@ fn ray_circle(o: Point, d: Point, c: Point, r: f64, max: f64) -> Option<f64> {
 /// Lowers a sensor's world reading at (x, y, θ) to the nearest other disk
 /// (`own` excluded), as the contract asks: other machines are circular
 /// obstacles where they are now.
-pub(super) fn with_disks(s: &Sensor, x: f64, y: f64, th: f64, disks: &[Disk], own: usize, out: &mut [f64]) {
+pub(super) fn with_disks(
+    s: &Sensor,
+    x: f64,
+    y: f64,
+    th: f64,
+    disks: &[Disk],
+    own: usize,
+    out: &mut [f64],
+) {
     let o = Point::new(x, y);
     let max = s.max_range;
     let near = |dk: &Disk| dk.owner != own && dk.r > 0.0 && (dk.c - o).norm() <= max + dk.r;
@@ -44,7 +52,8 @@ pub(super) fn with_disks(s: &Sensor, x: f64, y: f64, th: f64, disks: &[Disk], ow
             let (sn, cs) = (th + angle).sin_cos();
             let d = Point::new(cs, sn);
             for dk in disks.iter().filter(|d| near(d)) {
-                if let (Some(t), Some(slot)) = (ray_circle(o, d, dk.c, dk.r, max), out.first_mut()) {
+                if let (Some(t), Some(slot)) = (ray_circle(o, d, dk.c, dk.r, max), out.first_mut())
+                {
                     *slot = slot.min(t);
                 }
             }
@@ -64,9 +73,10 @@ pub(super) fn with_disks(s: &Sensor, x: f64, y: f64, th: f64, disks: &[Disk], ow
                 for k in 0..count {
                     let a = th + std::f64::consts::TAU * k as f64 / count as f64;
                     let (sn, cs) = a.sin_cos();
-                    if let (Some(t), Some(slot)) =
-                        (ray_circle(o, Point::new(cs, sn), dk.c, dk.r, max), out.get_mut(k + 1))
-                    {
+                    if let (Some(t), Some(slot)) = (
+                        ray_circle(o, Point::new(cs, sn), dk.c, dk.r, max),
+                        out.get_mut(k + 1),
+                    ) {
                         *slot = slot.min(t);
                     }
                 }
@@ -170,14 +180,14 @@ impl Run<'_> {
                 Row::PlanGoal => pp_goal(),
                 Row::PlanXi => f.pp.as_ref().is_some_and(|pp| !pp.xi.holds(env)),
                 Row::PlanTimer => f.pp.as_ref().is_some_and(|pp| time >= pp.deadline),
-                Row::Inhibited => f
-                    .b
-                    .as_ref()
-                    .is_some_and(|b| b.civ.is_some_and(|i| !self.civ.value(i))),
-                Row::BehaviorXi => f
-                    .b
-                    .as_ref()
-                    .is_some_and(|b| b.xi.is_some_and(|xi| !xi.holds(env))),
+                Row::Inhibited => {
+                    f.b.as_ref()
+                        .is_some_and(|b| b.civ.is_some_and(|i| !self.civ.value(i)))
+                }
+                Row::BehaviorXi => {
+                    f.b.as_ref()
+                        .is_some_and(|b| b.xi.is_some_and(|xi| !xi.holds(env)))
+                }
                 Row::BehaviorTimer => f.b.as_ref().is_some_and(|b| time >= b.deadline),
                 Row::AtomXi => f.a.as_ref().is_some_and(|a| !a.sa.atom.xi.holds(env)),
                 Row::AtomTimer => f.a.as_ref().is_some_and(|a| time >= a.deadline),

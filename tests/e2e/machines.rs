@@ -1,0 +1,176 @@
+//! Several kinetic state machines in one mission (§6.3) over HTTP, through
+//! the client: the door example end to end (results per machine, the bank
+//! rule per machine, a replay alone), a stored alphabet named by a machine,
+//! the 422s naming the field, and the SSE events naming their machine.
+
+use crate::helpers::{examples_dir, TestApp};
+use crate::schema::Spec;
+use futures::StreamExt;
+use mdle_client::client::{Error, MissionEvent};
+use mdle_wire::api::{MissionStatus, ReplayRequest};
+use mdle_wire::doc::{AlphabetDoc, DecisionReason, MissionDoc, NodeKind, Outcome};
+use serde_json::Value;
+
+fn door_json() -> Value {
+    let text = std::fs::read_to_string(examples_dir().join("machines/door.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+fn doc(v: Value) -> MissionDoc {
+    serde_json::from_value(v).unwrap()
+}
+
+#[tokio::test]
+async fn the_door_runs_over_http_with_results_and_bank_decisions_per_machine() {
+    let app = TestApp::spawn().await;
+    let r = app
+        .client
+        .submit(&doc(door_json()), true, None)
+        .await
+        .unwrap()
+        .finished()
+        .unwrap();
+    assert_eq!(r.status, MissionStatus::Succeeded, "{:?}", r.message);
+    assert_eq!(r.outcome, Some(Outcome::Completed));
+    Spec::load()
+        .validate_named("MissionResult", &serde_json::to_value(&r).unwrap())
+        .unwrap();
+    // Read back from the store: the same machines.
+    let back = app.client.mission(r.id).await.unwrap();
+    assert_eq!(back.machines.len(), 2);
+    let find = |name: &str| back.machines.iter().find(|m| m.name == name).unwrap();
+    let (a, b) = (find("a"), find("b"));
+    let through = a
+        .events
+        .iter()
+        .find(|e| e.kind == NodeKind::PartialPlan && e.name == "through")
+        .unwrap();
+    let wait = b.events.iter().find(|e| e.name == "wait").unwrap();
+    assert!((through.end - 8.0).abs() < 1e-9);
+    assert!((wait.end - through.end).abs() < 1e-10);
+    assert!((b.final_state[0] - 8.0).abs() < 1e-8);
+    // The bank rule per machine.
+    let reason = |n: &str| back.bank_log.iter().find(|l| l.name == n).map(|l| l.reason);
+    assert_eq!(reason("b.hold"), Some(DecisionReason::Coupled));
+    assert_eq!(reason("a.go"), Some(DecisionReason::Promoted));
+    // a's `go` replays alone on a's robot to where it ended beside b.
+    let entry = back
+        .bank_log
+        .iter()
+        .find(|l| l.name == "a.go")
+        .and_then(|l| l.entry_id)
+        .unwrap();
+    let replay = app
+        .client
+        .replay(entry, &ReplayRequest::default(), true)
+        .await
+        .unwrap()
+        .finished()
+        .unwrap();
+    assert_eq!(
+        replay.outcome,
+        Some(Outcome::Completed),
+        "{:?}",
+        replay.message
+    );
+    assert!(
+        (replay.final_state[0] - 8.0).abs() < 1e-6,
+        "{:?}",
+        replay.final_state
+    );
+    let svg = app.client.mission_svg(r.id).await.unwrap();
+    assert!(svg.contains("<svg"));
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_machine_may_name_a_stored_alphabet() {
+    let app = TestApp::spawn().await;
+    let mut v = door_json();
+    let alphabet: AlphabetDoc =
+        serde_json::from_value(v["machines"][0]["alphabet"].clone()).unwrap();
+    let stored = app.client.create_alphabet(&alphabet).await.unwrap();
+    let m0 = v["machines"][0].as_object_mut().unwrap();
+    m0.remove("alphabet");
+    m0.insert("alphabet_id".into(), stored.id.into());
+    let r = app
+        .client
+        .submit(&doc(v), true, None)
+        .await
+        .unwrap()
+        .finished()
+        .unwrap();
+    assert_eq!(r.outcome, Some(Outcome::Completed), "{:?}", r.message);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn bad_machine_references_are_422s_naming_the_field() {
+    let app = TestApp::spawn().await;
+    let cases: [(&str, fn(&mut Value), &str); 4] = [
+        (
+            "unknown machine",
+            |v| v["machines"][1]["alphabet"]["atoms"][0]["xi"] = "c.pp < 1".into(),
+            "machines[1].alphabet.atoms[0].xi",
+        ),
+        (
+            "naming itself",
+            |v| v["machines"][1]["alphabet"]["atoms"][0]["xi"] = "b.pp < 1".into(),
+            "machines[1].alphabet.atoms[0].xi",
+        ),
+        (
+            "duplicate names",
+            |v| v["machines"][1]["name"] = "a".into(),
+            "machines[1].name",
+        ),
+        (
+            "mixing with a top-level robot",
+            |v| v["robot"] = serde_json::json!({"model": "unicycle"}),
+            "robot",
+        ),
+    ];
+    for (what, f, field) in cases {
+        let mut v = door_json();
+        f(&mut v);
+        let err = app.client.submit(&doc(v), true, None).await.unwrap_err();
+        let Error::Api {
+            status, details, ..
+        } = err
+        else {
+            panic!("{what}: not an API error");
+        };
+        assert_eq!(status, 422, "{what}");
+        let paths: Vec<&str> = details
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|d| d["path"].as_str())
+            .collect();
+        assert!(paths.contains(&field), "{what}: {paths:?}");
+    }
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn live_events_name_their_machine() {
+    let app = TestApp::spawn().await;
+    let mut v = door_json();
+    v["dt"] = 0.0005.into();
+    let rec = match app.client.submit(&doc(v), false, None).await.unwrap() {
+        mdle_client::client::Submitted::Accepted(r) => r,
+        mdle_client::client::Submitted::Finished(_) => panic!("accepted expected"),
+    };
+    let mut stream = app.client.events(rec.id).await.unwrap();
+    let mut named = std::collections::BTreeSet::new();
+    while let Some(ev) = stream.next().await {
+        match ev.unwrap() {
+            MissionEvent::Node(e) => {
+                named.insert(e.machine.clone().unwrap_or_default());
+            }
+            MissionEvent::Result(_) | MissionEvent::End => break,
+            _ => {}
+        }
+    }
+    assert!(named.contains("a") && named.contains("b"), "{named:?}");
+    app.stop().await;
+}
