@@ -770,7 +770,7 @@ pub const DEFAULT_DT: f64 = 0.01;
 
 /// A mission document (docs/mission.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, try_from = "MissionDocShape")]
 pub struct MissionDoc {
     /// Name.
     pub name: String,
@@ -856,6 +856,106 @@ pub struct MissionDoc {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[serde(deserialize_with = "some")]
     pub sample_interval: Option<f64>,
+}
+
+/// The shape of a mission document as read, before the rule that a mission
+/// without `machines` gives `robot` and `start` ([`MissionDoc`]).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MissionDocShape {
+    name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    description: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    world: Option<WorldDoc>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    world_id: Option<i64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    robot: Option<RobotDoc>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    start: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    machines: Option<Vec<MachineDoc>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    start_time: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    start_readings: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    alphabet: Option<AlphabetDoc>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    alphabet_id: Option<i64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    signals: Option<Signals>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    plan: Option<Vec<PartialPlanItem>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    goal: Option<GoalDoc>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    planner: Option<PlannerDoc>,
+    #[serde(default = "default_tau")]
+    tau: f64,
+    #[serde(default = "default_dt")]
+    dt: f64,
+    #[serde(default = "default_max_time")]
+    max_time: f64,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    civ: Vec<CivDoc>,
+    #[serde(default, with = "bank_field")]
+    bank: BankOptions,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(deserialize_with = "some")]
+    sample_interval: Option<f64>,
+}
+
+impl TryFrom<MissionDocShape> for MissionDoc {
+    type Error = String;
+
+    fn try_from(d: MissionDocShape) -> Result<Self, String> {
+        if d.machines.is_none() {
+            for (field, given) in [("robot", d.robot.is_some()), ("start", d.start.is_some())] {
+                if !given {
+                    return Err(format!("missing field `{field}`"));
+                }
+            }
+        }
+        Ok(MissionDoc {
+            name: d.name,
+            description: d.description,
+            world: d.world,
+            world_id: d.world_id,
+            robot: d.robot,
+            start: d.start,
+            machines: d.machines,
+            start_time: d.start_time,
+            start_readings: d.start_readings,
+            alphabet: d.alphabet,
+            alphabet_id: d.alphabet_id,
+            signals: d.signals,
+            plan: d.plan,
+            goal: d.goal,
+            planner: d.planner,
+            tau: d.tau,
+            dt: d.dt,
+            max_time: d.max_time,
+            civ: d.civ,
+            bank: d.bank,
+            sample_interval: d.sample_interval,
+        })
+    }
 }
 
 /// One kinetic state machine of a mission with `machines` (§6.3): its own

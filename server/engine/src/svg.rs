@@ -16,6 +16,9 @@ use std::fmt::Write;
 
 /// Width of every picture, px.
 pub const WIDTH: f64 = 800.0;
+mod machines;
+pub use machines::{machine_color, MACHINE_COLORS};
+
 const LEFT: f64 = 70.0;
 const RIGHT: f64 = 16.0;
 const TOP: f64 = 16.0;
@@ -32,6 +35,9 @@ const LEVEL_COLORS: [&str; 3] = ["#e76f00", "#d62828", "#7b2cbf"];
 
 /// Draws `execution` in `world`, with the mission's goal disk when given.
 pub fn render(world: &WorldDoc, execution: &Execution, goal: Option<&GoalDoc>) -> String {
+    if !execution.machines.is_empty() {
+        return machines::plane(world, execution);
+    }
     let disks = disks(execution);
     if degenerate(world, execution, goal, &disks) {
         return time_plot(execution);

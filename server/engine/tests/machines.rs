@@ -272,9 +272,18 @@ fn names_counts_and_mixing_are_checked() {
     v["machines"][1]["start"] = json!([0, 0]);
     let e = errors(v);
     assert!(e.iter().any(|(p, _)| p == "machines[1].start"), "{e:?}");
-    // Without machines, robot and start are required.
-    let e = errors(json!({"name": "x", "plan": []}));
-    assert!(e.iter().any(|(p, _)| p == "robot") && e.iter().any(|(p, _)| p == "start"));
+    // Without machines, robot and start are required (already by the document's shape).
+    let e = serde_json::from_value::<MissionDoc>(json!({"name": "x", "start": [0]})).unwrap_err();
+    assert!(e.to_string().contains("missing field `robot`"), "{e}");
+    let e = document::prepare(
+        &MissionDoc {
+            machines: None,
+            ..doc(two("true"))
+        },
+        &Resolved::default(),
+    )
+    .unwrap_err();
+    assert!(e.0.iter().any(|v| v.path == "robot"), "{e:?}");
 }
 
 /// A dummy atom (u = 0) beside another with the same ξ is no scaled copy
@@ -337,4 +346,26 @@ fn the_bank_refuses_coupled_nodes_and_promotes_the_others_as_if_alone() {
             );
         }
     }
+}
+
+/// The paper's notation for several machines (docs/notation.md): each
+/// example prints and parses back to the same document, and its `.mdle`
+/// twin parses to it.
+#[test]
+fn the_examples_round_trip_through_the_notation() {
+    use mdle_wire::notation::{mission as print, parse_mission};
+    for name in ["door", "convoy"] {
+        let dir = format!("{}/../../examples/machines", env!("CARGO_MANIFEST_DIR"));
+        let json: MissionDoc =
+            serde_json::from_str(&std::fs::read_to_string(format!("{dir}/{name}.json")).unwrap())
+                .unwrap();
+        assert!(json.machines.is_some());
+        let text = print(&json);
+        assert_eq!(parse_mission(&text).unwrap(), json, "{name}:\n{text}");
+        let twin = std::fs::read_to_string(format!("{dir}/{name}.mdle")).unwrap();
+        assert_eq!(parse_mission(&twin).unwrap(), json, "{name}.mdle");
+    }
+    // A machine without its robot is an error of the notation.
+    let bad = "mission m\n\nmachine a\n\nstart (0, 0)\n";
+    assert!(parse_mission(bad).is_err());
 }

@@ -132,7 +132,7 @@ impl Document {
         // so that the order of `signals` is kept.
         let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
         let has = |k: &str| v.get(k).is_some();
-        let r = if has("robot") || has("start") {
+        let r = if has("robot") || has("start") || has("machines") {
             serde_json::from_str(text).map(|m| Document::Mission(Box::new(m)))
         } else if has("atoms") && has("model") {
             serde_json::from_str(text).map(Document::Alphabet)

@@ -1005,10 +1005,31 @@ impl<'a> Parser<'a> {
         };
         let (mut robot, mut start) = (false, false);
         let mut seen: Vec<&str> = Vec::new();
+        // Several machines (§6.3): `machine NAME` opens a machine; its own
+        // sections follow it (docs/notation.md).
+        let mut machines: Vec<(PendingMachine, Vec<&str>)> = Vec::new();
         while !self.eof() {
             let at = self.pos;
             let w = self.word();
             let kw = canonical(w);
+            if kw == "machine" {
+                let name = self.name("the machine's name")?;
+                let description = self.opt_string()?;
+                machines.push((PendingMachine::new(name, description, at), Vec::new()));
+                continue;
+            }
+            if let Some((pm, mseen)) = machines.last_mut().filter(|_| PER_MACHINE.contains(&kw)) {
+                if kw != "civ" && mseen.contains(&kw) {
+                    return self.err_at(
+                        at,
+                        "each section of a machine once",
+                        format!("a second `{w}`"),
+                    );
+                }
+                mseen.push(kw);
+                self.machine_section(pm, kw)?;
+                continue;
+            }
             if kw != "civ" && seen.contains(&kw) {
                 return self.err_at(at, "each section once", format!("a second `{w}`"));
             }
@@ -1090,11 +1111,19 @@ impl<'a> Parser<'a> {
                     return self.err(
                         "a section (world, world_id, robot, start, start_time, start_readings, \
                          alphabet, alphabet_id, signals, plan, goal, planner, civ, tau, dt, \
-                         max_time, sample_interval, bank)",
+                         max_time, sample_interval, bank, machine)",
                     );
                 }
             }
             seen.push(kw);
+        }
+        if !machines.is_empty() {
+            let mut out = Vec::with_capacity(machines.len());
+            for (pm, _) in machines {
+                out.push(self.finish_machine(pm)?);
+            }
+            m.machines = Some(out);
+            return Ok(m);
         }
         for (given, field) in [(robot, "robot"), (start, "start")] {
             if !given {
@@ -1109,6 +1138,63 @@ impl<'a> Parser<'a> {
             }
         }
         Ok(m)
+    }
+
+    /// One section of the machine opened last (`robot`, `start`, `alphabet`, ...).
+    fn machine_section(&mut self, pm: &mut PendingMachine, kw: &str) -> R<()> {
+        let m = &mut pm.doc;
+        match kw {
+            "robot" => pm.robot = Some(self.robot()?),
+            "start" => pm.start = Some(self.number_tuple("the start state")?),
+            "alphabet" => m.alphabet = Some(self.alphabet()?),
+            "alphabet_id" => m.alphabet_id = Some(self.integer("alphabet_id")?),
+            "signals" => {
+                let mut s = Vec::new();
+                while self.definition_follows() {
+                    let n = self.name("a signal's name")?;
+                    self.expect("=")?;
+                    s.push((n, self.some_expr("the signal")?));
+                }
+                m.signals = Some(Signals(s));
+            }
+            "plan" => m.plan = Some(self.plan()?),
+            "goal" => m.goal = Some(self.goal()?),
+            "planner" => m.planner = Some(self.planner()?),
+            _ => {
+                let behavior = self.name("the behavior whose CIV entry changes")?;
+                let value = self.boolean("the CIV value")?;
+                let at = if self.eat_kw("at") {
+                    Some(self.number("at")?)
+                } else {
+                    None
+                };
+                m.civ.push(CivDoc {
+                    at,
+                    behavior,
+                    value,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// A machine with its required `robot` and `start`.
+    fn finish_machine(&self, pm: PendingMachine) -> R<crate::doc::MachineDoc> {
+        let (Some(robot), Some(start)) = (pm.robot, pm.start) else {
+            let (line, column) = self.at(pm.at);
+            return Err(NotationError {
+                line,
+                column,
+                expected: format!("`robot` and `start` sections for machine `{}`", pm.doc.name),
+                found: "a machine without them".into(),
+                path: Some("machines".into()),
+            });
+        };
+        Ok(crate::doc::MachineDoc {
+            robot,
+            start,
+            ..pm.doc
+        })
     }
 
     fn bank_body(&mut self) -> R<BankBody> {
@@ -1173,4 +1259,52 @@ enum WordItem {
     Bank(i64),
     /// A behavior's name and where it was written.
     Name(String, usize),
+}
+
+/// The sections a machine of a mission with `machines` gives itself.
+const PER_MACHINE: [&str; 9] = [
+    "robot",
+    "start",
+    "alphabet",
+    "alphabet_id",
+    "signals",
+    "plan",
+    "goal",
+    "planner",
+    "civ",
+];
+
+/// A machine being read: its sections so far.
+struct PendingMachine {
+    doc: crate::doc::MachineDoc,
+    robot: Option<RobotDoc>,
+    start: Option<Vec<f64>>,
+    at: usize,
+}
+
+impl PendingMachine {
+    fn new(name: String, description: Option<String>, at: usize) -> Self {
+        PendingMachine {
+            doc: crate::doc::MachineDoc {
+                name,
+                description,
+                robot: RobotDoc {
+                    model: ModelDoc::Named(String::new()),
+                    radius: 0.0,
+                    sensors: Vec::new(),
+                },
+                start: Vec::new(),
+                alphabet: None,
+                alphabet_id: None,
+                signals: None,
+                plan: None,
+                goal: None,
+                planner: None,
+                civ: Vec::new(),
+            },
+            robot: None,
+            start: None,
+            at,
+        }
+    }
 }

@@ -447,6 +447,62 @@ fn civ_line(c: &CivDoc) -> String {
     s
 }
 
+/// The sections a robot of the mission gives (robot, start, signals,
+/// alphabet, plan, goal, planner, civ), in order: the mission's own or a machine's.
+fn own_sections(m: &MissionDoc) -> Vec<Vec<String>> {
+    let mut out: Vec<Vec<String>> = Vec::new();
+    if let Some(r) = &m.robot {
+        out.push(robot_lines(r));
+    }
+    let mut start: Vec<String> = m
+        .start
+        .iter()
+        .map(|s| format!("start {}", tuple(s, |v| number(*v))))
+        .collect();
+    if let Some(t) = m.start_time {
+        start.push(format!("start_time {}", number(t)));
+    }
+    if let Some(r) = &m.start_readings {
+        start.push(format!("start_readings {}", tuple(r, |v| number(*v))));
+    }
+    if !start.is_empty() {
+        out.push(start);
+    }
+    if let Some(s) = &m.signals {
+        let width =
+            s.0.iter()
+                .map(|(n, _)| name(n).chars().count())
+                .max()
+                .unwrap_or(0);
+        let mut lines = vec!["signals".to_string()];
+        for (n, e) in &s.0 {
+            lines.push(format!("  {:<width$} = {}", name(n), expr(e)));
+        }
+        out.push(lines);
+    }
+    if let Some(a) = &m.alphabet {
+        out.push(alphabet_lines(a));
+    }
+    if let Some(id) = m.alphabet_id {
+        out.push(vec![format!("alphabet_id {id}")]);
+    }
+    if let Some(plan) = &m.plan {
+        let mut lines = vec!["plan".to_string()];
+        lines.extend(plan_lines(plan).into_iter().map(|l| format!("  {l}")));
+        out.push(lines);
+    }
+    if let Some(g) = &m.goal {
+        out.push(vec![goal(g)]);
+    }
+    if let Some(p) = &m.planner {
+        out.push(planner_lines(p));
+    }
+    if !m.civ.is_empty() {
+        out.push(m.civ.iter().map(civ_line).collect());
+    }
+    out
+}
+
 /// A whole mission document, one section after the other (docs/notation.md).
 pub fn mission(m: &MissionDoc) -> String {
     let mut out = vec![described(
@@ -463,54 +519,33 @@ pub fn mission(m: &MissionDoc) -> String {
     if let Some(id) = m.world_id {
         section(vec![format!("world_id {id}")]);
     }
-    if let Some(r) = &m.robot {
-        section(robot_lines(r));
+    for lines in own_sections(m) {
+        section(lines);
     }
-    let mut start: Vec<String> = m
-        .start
-        .iter()
-        .map(|s| format!("start {}", tuple(s, |v| number(*v))))
-        .collect();
-    if let Some(t) = m.start_time {
-        start.push(format!("start_time {}", number(t)));
-    }
-    if let Some(r) = &m.start_readings {
-        start.push(format!("start_readings {}", tuple(r, |v| number(*v))));
-    }
-    if !start.is_empty() {
-        section(start);
-    }
-    if let Some(s) = &m.signals {
-        let width =
-            s.0.iter()
-                .map(|(n, _)| name(n).chars().count())
-                .max()
-                .unwrap_or(0);
-        let mut lines = vec!["signals".to_string()];
-        for (n, e) in &s.0 {
-            lines.push(format!("  {:<width$} = {}", name(n), expr(e)));
+    // Several machines (§6.3): each opens with `machine NAME` and gives its own sections.
+    for mc in m.machines.iter().flatten() {
+        section(vec![described(
+            format!("machine {}", name(&mc.name)),
+            &mc.description,
+        )]);
+        let own = MissionDoc {
+            robot: Some(mc.robot.clone()),
+            start: Some(mc.start.clone()),
+            start_time: None,
+            start_readings: None,
+            alphabet: mc.alphabet.clone(),
+            alphabet_id: mc.alphabet_id,
+            signals: mc.signals.clone(),
+            plan: mc.plan.clone(),
+            goal: mc.goal.clone(),
+            planner: mc.planner.clone(),
+            civ: mc.civ.clone(),
+            machines: None,
+            ..m.clone()
+        };
+        for lines in own_sections(&own) {
+            section(lines);
         }
-        section(lines);
-    }
-    if let Some(a) = &m.alphabet {
-        section(alphabet_lines(a));
-    }
-    if let Some(id) = m.alphabet_id {
-        section(vec![format!("alphabet_id {id}")]);
-    }
-    if let Some(plan) = &m.plan {
-        let mut lines = vec!["plan".to_string()];
-        lines.extend(plan_lines(plan).into_iter().map(|l| format!("  {l}")));
-        section(lines);
-    }
-    if let Some(g) = &m.goal {
-        section(vec![goal(g)]);
-    }
-    if let Some(p) = &m.planner {
-        section(planner_lines(p));
-    }
-    if !m.civ.is_empty() {
-        section(m.civ.iter().map(civ_line).collect());
     }
     let mut timing = vec![
         format!("tau {}", number(m.tau)),
