@@ -78,8 +78,30 @@ async fn the_door_runs_over_http_with_results_and_bank_decisions_per_machine() {
         "{:?}",
         replay.final_state
     );
+    // One colour per machine in the picture, named in its legend.
     let svg = app.client.mission_svg(r.id).await.unwrap();
-    assert!(svg.contains("<svg"));
+    for name in ["a", "b"] {
+        assert!(svg.contains(&format!(r#"data-machine="{name}""#)), "{name}");
+        assert!(
+            svg.contains(&format!("machine {name}</text>")),
+            "legend of {name}"
+        );
+    }
+    // The web page: a row and a timeline per machine, in the same colours.
+    let html = reqwest::get(format!("{}/missions/{}", app.client.base(), r.id))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(html.contains(r#"id="machines""#));
+    for (k, name) in ["a", "b"].iter().enumerate() {
+        assert!(html.contains(&format!("Timeline of {name}")), "{name}");
+        assert!(
+            html.contains(mdle_server::engine::svg::MACHINE_COLORS[k]),
+            "{name}"
+        );
+    }
     app.stop().await;
 }
 

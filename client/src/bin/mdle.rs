@@ -773,6 +773,8 @@ async fn follow(cli: &Cli, client: &Client, id: i64, max_time: f64) -> Res<Missi
     };
     let mut events = client.events(id).await?;
     let mut result = None;
+    // A mission with `machines`: each machine's atom running now, in order of appearance.
+    let mut machines: Vec<(String, String)> = Vec::new();
     while let Some(ev) = events.next().await {
         match ev? {
             MissionEvent::Status(s) => bar.set_message(s.status.as_str()),
@@ -781,8 +783,26 @@ async fn follow(cli: &Cli, client: &Client, id: i64, max_time: f64) -> Res<Missi
                     bar.set_length(p.max_time.ceil() as u64);
                 }
                 bar.set_position(p.time.max(0.0) as u64);
+                if let Some(m) = &p.machine {
+                    match machines.iter_mut().find(|(n, _)| n == m) {
+                        Some(slot) => slot.1 = p.atom.clone(),
+                        None => machines.push((m.clone(), p.atom.clone())),
+                    }
+                    let line: Vec<String> =
+                        machines.iter().map(|(n, a)| format!("{n}: {a}")).collect();
+                    bar.set_message(line.join(" | "));
+                }
             }
-            MissionEvent::Node(e) => bar.set_message(format!("{} {} ended", wire(&e.kind), e.name)),
+            MissionEvent::Node(e) if e.machine.is_some() && !machines.is_empty() => {}
+            MissionEvent::Node(e) => bar.set_message(format!(
+                "{}{} {} ended",
+                e.machine
+                    .as_ref()
+                    .map(|m| format!("{m}: "))
+                    .unwrap_or_default(),
+                wire(&e.kind),
+                e.name
+            )),
             MissionEvent::Result(r) => {
                 bar.set_position(r.final_time.max(0.0) as u64);
                 result = Some(*r);

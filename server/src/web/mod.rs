@@ -10,6 +10,7 @@
 //! `token` field (the script keeps it in the tab's sessionStorage).
 
 mod live;
+mod machines;
 mod pages;
 mod steering;
 mod timeline;

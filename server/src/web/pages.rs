@@ -576,7 +576,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
         div.two {
             section aria-labelledby="picture-h" {
                 h2 #picture-h { "Trajectory" }
-                figure.picture #picture data-pose=[live.then_some(pose_indices(&r.document)).flatten()] {
+                figure.picture #picture data-pose=[live.then_some(pose_indices(&r.document)).flatten()] data-machines=[live.then(|| super::machines::live_poses(&r.document)).flatten()] {
                     (inline_svg(&picture))
                     @if live { figcaption { "While it runs, the robot's position is drawn live (with JavaScript); the full picture comes when the mission has ended." } }
                 }
@@ -594,6 +594,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 }
             }
         }
+        (super::machines::section(&r, if live { horizon } else { r.final_time }))
         section.timeline aria-labelledby="tl-h" {
             h2 #tl-h { "Event timeline" }
             p.muted { "One lane per level of the stop; in each lane atoms on top, behaviors below them, partial plans at the bottom. Hover a bar for its name and reason; the table lists them all." }

@@ -52,7 +52,7 @@
       if (bar) { bar.max = p.max_time; bar.value = p.time; }
       set("time", "t = " + fmt(p.time) + " / " + fmt(p.max_time) + " s");
       if (p.atom) set("atom", p.atom);
-      if (draw) draw(p.state);
+      if (draw) draw(p.state, p.machine);
       el.setAttribute("data-updates", String(Number(el.getAttribute("data-updates") || 0) + 1));
     });
     src.addEventListener("node", function (e) {
@@ -88,20 +88,46 @@
   // The running mission's position on its picture: a growing path, the robot
   // and its heading (the picture's plot carries its world-to-pixel map).
   function livePicture() {
+    var several = document.querySelector("#picture[data-machines]");
+    if (several) return liveMachines(several);
     var fig = document.querySelector("#picture[data-pose]");
     var plot = fig && fig.querySelector("svg.plot[data-map]");
     if (!plot) return null;
     var m = plot.getAttribute("data-map").split(" ").map(Number);
     var pose = fig.getAttribute("data-pose").split(" ").map(Number);
+    return drawer(plot, m, pose, "#1f6feb", "#f4a261");
+  }
+
+  // A mission with several machines: one path and robot per machine, in the
+  // colour of its legend line (data-machines: "name color x y th;...").
+  function liveMachines(fig) {
+    var plot = fig.querySelector("svg.plot[data-map]");
+    if (!plot) return null;
+    var m = plot.getAttribute("data-map").split(" ").map(Number);
+    var byName = {};
+    fig.getAttribute("data-machines").split(";").forEach(function (row) {
+      var f = row.split(" ");
+      var pose = [Number(f[2]), Number(f[3])];
+      if (Number(f[4]) >= 0) pose.push(Number(f[4]));
+      byName[f[0]] = drawer(plot, m, pose, f[1], f[1]);
+    });
+    return function (state, machine) {
+      var d = byName[machine];
+      if (d) d(state);
+    };
+  }
+
+  // One robot's live drawing on the plot: its path, its disk and its heading.
+  function drawer(plot, m, pose, pathColor, robotColor) {
     var NS = "http://www.w3.org/2000/svg";
     var line = document.createElementNS(NS, "polyline");
     line.setAttribute("class", "live-path");
     line.setAttribute("fill", "none");
-    line.setAttribute("stroke", "#1f6feb");
+    line.setAttribute("stroke", pathColor);
     line.setAttribute("stroke-width", "1.6");
     var robot = document.createElementNS(NS, "circle");
     robot.setAttribute("r", "6");
-    robot.setAttribute("fill", "#f4a261");
+    robot.setAttribute("fill", robotColor);
     robot.setAttribute("class", "live-robot");
     var head = document.createElementNS(NS, "line");
     head.setAttribute("stroke", "#0b3d91");
