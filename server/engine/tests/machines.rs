@@ -369,3 +369,104 @@ fn the_examples_round_trip_through_the_notation() {
     let bad = "mission m\n\nmachine a\n\nstart (0, 0)\n";
     assert!(parse_mission(bad).is_err());
 }
+
+/// A waypoint machine (Example 6.2.3) beside a written one: its leg from
+/// (0, 0, 0) to (4, 0, 0) is one move of 4 s at speed 1 (no turn), its
+/// partial plan `a.pp` = 0 ends at t = 4, when b's wait on `a.pp < 1` ends.
+#[test]
+fn a_waypoint_machine_runs_beside_a_written_one() {
+    let a = json!({"name": "a", "robot": {"model": "unicycle"}, "start": [0, 0, 0],
+        "alphabet": {"name": "steer", "model": "unicycle", "atoms": [
+            {"name": "move", "u": [1, 0], "xi": "true", "t": 1},
+            {"name": "turn", "u": [0, 1], "xi": "true", "t": 1}]},
+        "planner": {"kind": "waypoints", "speed": 1, "waypoints": [[4, 0, 0], [4, 3, 1.5707963267948966]]}});
+    let b = unicycle(
+        "b",
+        [0.0, 5.0, 0.0],
+        0.0,
+        json!([{"name": "wait", "u": [0, 0], "xi": "a.pp < 1", "t": 1}]),
+        json!([{"name": "q", "behaviors": [{"atom": "wait", "beta": 100}]}]),
+    );
+    let e = run(json!({"name": "wp", "machines": [a, b], "max_time": 50}));
+    assert_eq!(e.outcome, Some(Outcome::Completed), "{:?}", e.message);
+    let wait = event(machine(&e, "b"), NodeKind::Atom, "wait");
+    assert!((wait.end - 4.0).abs() < TOL, "{}", wait.end);
+    let fa = &machine(&e, "a").final_state;
+    assert!(
+        (fa[0] - 4.0).abs() < 1e-9 && (fa[1] - 3.0).abs() < 1e-9,
+        "{fa:?}"
+    );
+}
+
+/// A chatter in one machine (two atoms on complementary ξ of a continuous
+/// range: each lasts as long as the bisection) ends the whole mission `zeno`,
+/// the message naming the machine; the other machine's nodes end `parent`.
+#[test]
+fn a_chattering_machine_ends_the_mission_zeno() {
+    let mut a = unicycle(
+        "a",
+        [0.0, 0.0, 0.0],
+        0.0,
+        json!([{"name": "fwd", "u": [1, 0], "xi": "range > 10", "t": 1},
+               {"name": "back", "u": [-1, 0], "xi": "range <= 10", "t": 1}]),
+        json!([{"name": "p", "repeat": true, "t": 100, "behaviors": [
+            {"name": "b", "repeat": true, "t": 100, "atoms": [{"atom": "fwd", "beta": 100}, {"atom": "back", "beta": 100}]}]}]),
+    );
+    a["robot"]["sensors"] = json!([{"name": "range", "type": "range", "max_range": 50}]);
+    let b = unicycle(
+        "b",
+        [0.0, 5.0, 0.0],
+        0.0,
+        json!([{"name": "stay", "u": [0, 0], "xi": "true", "t": 1}]),
+        json!([{"name": "q", "behaviors": [{"atom": "stay", "beta": 100}]}]),
+    );
+    let world =
+        json!({"name": "w", "obstacles": [{"type": "segment", "from": [15, -3], "to": [15, 3]}]});
+    let t0 = std::time::Instant::now();
+    let e = run(json!({"name": "zeno", "world": world, "machines": [a, b], "max_time": 100}));
+    assert!(t0.elapsed().as_secs_f64() < 10.0, "bounded");
+    assert_eq!(e.outcome, Some(Outcome::Zeno), "{:?}", e.message);
+    assert!(e
+        .message
+        .clone()
+        .unwrap_or_default()
+        .contains("machine `a`"));
+    assert!(
+        e.final_time < 6.0,
+        "caught at the chatter (x = 5 at t = 5): {}",
+        e.final_time
+    );
+    assert_eq!(
+        event(machine(&e, "b"), NodeKind::Atom, "stay").reason,
+        Reason::Parent
+    );
+}
+
+/// Each machine's CIV schedule addresses its own behaviors: b's `hold`
+/// (a dummy atom waiting for ever) is inhibited at t = 3, level 1.
+#[test]
+fn a_machines_civ_schedule_inhibits_its_behavior() {
+    let a = unicycle(
+        "a",
+        [0.0, 0.0, 0.0],
+        0.0,
+        json!([{"name": "go", "u": [1, 0], "xi": "true", "t": 1}]),
+        json!([{"name": "p", "behaviors": [{"name": "hold", "atoms": [{"atom": "go", "beta": 10}]}]}]),
+    );
+    let mut b = unicycle(
+        "b",
+        [0.0, 5.0, 0.0],
+        0.0,
+        json!([{"name": "wait", "u": [0, 0], "xi": "a.done < 1", "t": 1}]),
+        json!([{"name": "q", "behaviors": [{"name": "hold", "atoms": [{"atom": "wait", "beta": 100}]}]}]),
+    );
+    b["civ"] = json!([{"at": 3, "behavior": "hold", "value": false}]);
+    let e = run(json!({"name": "civ", "machines": [a, b], "max_time": 50}));
+    let hb = event(machine(&e, "b"), NodeKind::Behavior, "hold");
+    assert_eq!((hb.reason, hb.level), (Reason::Inhibited, Some(1)));
+    assert!((hb.end - 3.0).abs() < 1e-12);
+    // a's behavior of the same name is not inhibited: it runs its 10 s.
+    let ha = event(machine(&e, "a"), NodeKind::Behavior, "hold");
+    assert_eq!(ha.reason, Reason::Completed);
+    assert!((ha.end - 10.0).abs() < 1e-9);
+}
