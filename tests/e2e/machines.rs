@@ -126,10 +126,13 @@ async fn a_machine_may_name_a_stored_alphabet() {
     app.stop().await;
 }
 
+/// What is wrong, how the door example is changed, the field the 422 names.
+type Case = (&'static str, fn(&mut Value), &'static str);
+
 #[tokio::test]
 async fn bad_machine_references_are_422s_naming_the_field() {
     let app = TestApp::spawn().await;
-    let cases: [(&str, fn(&mut Value), &str); 4] = [
+    let cases: [Case; 4] = [
         (
             "unknown machine",
             |v| v["machines"][1]["alphabet"]["atoms"][0]["xi"] = "c.pp < 1".into(),

@@ -48,7 +48,7 @@ pub(super) enum Next {
     /// The partial plan ends with this stop.
     EndPp(Stop),
     /// The partial plan ended: the next one, or the plan's end.
-    NextPp,
+    FollowingPp,
     /// The atom runs: integrate until a condition fails.
     Integrate,
     /// The machine's plan is over (or the mission is).
@@ -327,7 +327,7 @@ impl<'m> Run<'m> {
                 },
                 Next::EndBehavior(r) => self.end_behavior(time, r, out),
                 Next::EndPp(s) => self.end_pp(time, s, out),
-                Next::NextPp => {
+                Next::FollowingPp => {
                     self.cur.p += 1;
                     if self.cur.p < self.m.plan.len() {
                         Next::StartPp
@@ -396,13 +396,13 @@ impl<'m> Run<'m> {
                 Some(s) if s.level >= Level::PartialPlan => Next::EndPp(s),
                 _ => {
                     self.finish_pp(time, Reason::Completed, None, out);
-                    Next::NextPp
+                    Next::FollowingPp
                 }
             };
         }
         if time == self.cur.pp_pass_start {
             self.finish_pp(time, Reason::Stalled, Some(2), out);
-            return Next::NextPp;
+            return Next::FollowingPp;
         }
         self.cur.pp_pass += 1;
         Next::PpPass
@@ -512,7 +512,7 @@ impl<'m> Run<'m> {
             self.stop = Some(s);
             return Next::Done;
         }
-        Next::NextPp
+        Next::FollowingPp
     }
 
     /// The Zeno guard counts the atoms an interrupt ended (timers are progress).
