@@ -470,3 +470,26 @@ fn a_machines_civ_schedule_inhibits_its_behavior() {
     assert_eq!(ha.reason, Reason::Completed);
     assert!((ha.end - 10.0).abs() < 1e-9);
 }
+
+/// The step cap holds for the whole mission: three machines of 1e7 steps
+/// each (100 000 s at dt = 0.01) need 3e7 machine-steps, over the cap of
+/// 2e7 that one of them alone is within: a 422 on `dt`.
+#[test]
+fn the_step_cap_counts_every_machine() {
+    let one = |name: &str| {
+        unicycle(
+            name,
+            [0.0, 0.0, 0.0],
+            0.0,
+            json!([{"name": "spin", "u": [0, 1], "xi": "true", "t": 1}]),
+            json!([{"name": "p", "repeat": true, "t": 100000, "behaviors": [{"atom": "spin"}]}]),
+        )
+    };
+    let v = |n: usize| {
+        let ms: Vec<Value> = (0..n).map(|k| one(&format!("m{k}"))).collect();
+        json!({"name": "cap", "machines": ms, "dt": 0.01, "max_time": 100000})
+    };
+    assert!(document::prepare(&doc(v(1)), &Resolved::default()).is_ok());
+    let e = errors(v(3));
+    assert!(e.iter().any(|(p, m)| p == "dt" && m.contains("machine-steps")), "{e:?}");
+}

@@ -128,6 +128,10 @@ pub(super) fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, 
     if !errs.0.is_empty() {
         return Err(ValidationErrors(errs.0));
     }
+    machine_steps(&mut errs, doc, &built);
+    if !errs.0.is_empty() {
+        return Err(ValidationErrors(errs.0));
+    }
     // Resolve every foreign slot's source in the machine it reads.
     let slots: Vec<HashMap<String, usize>> = built
         .iter()
@@ -163,6 +167,37 @@ pub(super) fn prepare(doc: &MissionDoc, resolved: &Resolved) -> Result<Mission, 
     outer.doc = doc.clone();
     outer.machines = built;
     Ok(outer)
+}
+
+/// The step cap over the whole mission: every joint step integrates every
+/// machine, so the machine-steps — the machines times the joint steps of the
+/// longest horizon (`max_time`, or the longest plan's timers) — are held to
+/// the cap of one mission ([`super::MAX_STEPS`]), a 422 on `dt` otherwise.
+fn machine_steps(errs: &mut Errors, doc: &MissionDoc, built: &[Machine]) {
+    let longest = built
+        .iter()
+        .map(|m| {
+            if m.mission.planner.is_some() {
+                f64::INFINITY
+            } else {
+                m.mission.plan.iter().map(|p| p.timer).sum()
+            }
+        })
+        .fold(0.0, f64::max);
+    let horizon = doc.max_time.min(longest);
+    let steps = built.len() as f64 * horizon / doc.dt;
+    if doc.dt > 0.0 && horizon.is_finite() && steps > super::MAX_STEPS as f64 {
+        errs.push(
+            "dt",
+            format!(
+                "these {} machines may need {steps:.0} machine-steps ({} machines × horizon {horizon} s / dt {}), more than the cap of {}: raise dt or lower max_time",
+                built.len(),
+                built.len(),
+                doc.dt,
+                super::MAX_STEPS
+            ),
+        );
+    }
 }
 
 /// Count, names, and no top-level field that belongs to a machine.

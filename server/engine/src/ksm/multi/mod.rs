@@ -591,12 +591,15 @@ impl<'m> Hybrid<'m> {
     /// One joint integration step, its located instant and the walks there.
     fn step(&mut self) {
         self.steps += 1;
-        if self.steps > self.caps.max_steps {
+        // The cap counts machine-steps: every joint step integrates every machine.
+        let cap = self.caps.max_steps / self.runs.len().max(1) as u64;
+        if self.steps > cap {
             self.pending.get_or_insert(Stop {
                 level: Level::Mission,
                 cause: Cause::Error(format!(
-                    "the server's cap of {} integration steps was reached",
-                    self.caps.max_steps
+                    "the server's cap of {} integration steps was reached ({cap} joint steps of {} machines)",
+                    self.caps.max_steps,
+                    self.runs.len()
                 )),
             });
         }
