@@ -199,3 +199,46 @@ async fn live_events_name_their_machine() {
     assert!(named.contains("a") && named.contains("b"), "{named:?}");
     app.stop().await;
 }
+
+/// Chromium: the page of a running mission with two machines moves both
+/// robots live, each in its machine's colour (from the `progress` events
+/// that name their machine).
+#[tokio::test]
+async fn the_live_page_moves_every_machine_in_its_colour() {
+    let Some(b) = crate::webdriver::Browser::start().await else {
+        return;
+    };
+    let app = TestApp::spawn().await;
+    let spin = |name: &str, y: f64| {
+        serde_json::json!({"name": name, "robot": {"model": "unicycle", "radius": 0.2},
+            "start": [0, y, 0],
+            "alphabet": {"name": name, "model": "unicycle",
+                         "atoms": [{"name": "spin", "u": [0.5, 1], "xi": "true", "t": 1}]},
+            "plan": [{"name": "p", "repeat": true, "t": 4000, "behaviors": [{"atom": "spin"}]}]})
+    };
+    let v = serde_json::json!({"name": "spin-two", "dt": 0.0005, "max_time": 4000,
+        "world": {"name": "box", "obstacles": [{"type": "segment", "from": [-20, -20], "to": [20, -20]}]},
+        "machines": [spin("a", 0.0), spin("b", 6.0)]});
+    let id = app.client.submit(&doc(v), false, None).await.unwrap().id();
+    app.wait_running(id).await;
+    b.goto(&format!("{}/missions/{id}", app.client.base()))
+        .await;
+    b.wait_until(
+        "return [...document.querySelectorAll('#picture .live-robot')].filter(r => r.getAttribute('cx') !== null).length === 2;",
+        std::time::Duration::from_secs(30),
+        "both machines drawn live",
+    )
+    .await;
+    let fills = b
+        .js(
+            "return [...document.querySelectorAll('#picture .live-robot')].map(r => r.getAttribute('fill'));",
+            serde_json::json!([]),
+        )
+        .await;
+    let want: Vec<&str> = (0..2)
+        .map(mdle_server::engine::svg::machine_color)
+        .collect();
+    assert_eq!(fills, serde_json::json!(want));
+    app.client.cancel(id).await.unwrap();
+    app.stop().await;
+}

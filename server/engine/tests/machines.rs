@@ -491,5 +491,9 @@ fn the_step_cap_counts_every_machine() {
     };
     assert!(document::prepare(&doc(v(1)), &Resolved::default()).is_ok());
     let e = errors(v(3));
-    assert!(e.iter().any(|(p, m)| p == "dt" && m.contains("machine-steps")), "{e:?}");
+    assert!(
+        e.iter()
+            .any(|(p, m)| p == "dt" && m.contains("machine-steps")),
+        "{e:?}"
+    );
 }
