@@ -81,14 +81,10 @@ impl<'m> Hybrid<'m> {
     ) -> Self {
         let n = machines.len().max(1);
         // The caps on kept events and samples are shared by the machines.
-        let share = Box::leak(Box::new(Caps {
-            max_samples: (caps.max_samples / n).max(64),
-            max_events: (caps.max_events / n).max(64),
-            ..caps.clone()
-        }));
+        let (samples, events) = ((caps.max_samples / n).max(64), (caps.max_events / n).max(64));
         let runs: Vec<Run> = machines
             .iter()
-            .map(|m| Run::new(&m.name, &m.mission, share))
+            .map(|m| Run::new(&m.name, &m.mission, samples, events))
             .collect();
         let mut sensors_read = vec![false; runs.len()];
         for m in machines {

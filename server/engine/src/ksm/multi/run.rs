@@ -123,8 +123,9 @@ fn reason_for(own: Level, stop: &Stop) -> (Reason, Option<u8>) {
 }
 
 impl<'m> Run<'m> {
-    /// Machine `name` at its start state.
-    pub(super) fn new(name: &'m str, m: &'m Mission, caps: &super::super::Caps) -> Self {
+    /// Machine `name` at its start state, keeping at most `max_samples`
+    /// trajectory samples and `max_events` events.
+    pub(super) fn new(name: &'m str, m: &'m Mission, max_samples: usize, max_events: usize) -> Self {
         let n = m.model.dim();
         let mut env = vec![0.0; m.layout.n_slots];
         env[..n].copy_from_slice(&m.start);
@@ -138,8 +139,8 @@ impl<'m> Run<'m> {
             rec: Recorder::new(
                 m.start_time,
                 m.sample_interval.max(m.dt),
-                caps.max_samples,
-                caps.max_events,
+                max_samples,
+                max_events,
             ),
             zeno: ZenoGuard::new(m.dt),
             x0: vec![0.0; n],
