@@ -242,3 +242,49 @@ async fn the_live_page_moves_every_machine_in_its_colour() {
     app.client.cancel(id).await.unwrap();
     app.stop().await;
 }
+
+/// A live CIV change names `machine.behavior`: b's `hold` (a dummy atom on
+/// `a.done`, while a drives for 2000 s) is inhibited while it runs, and a's
+/// behavior of the same name runs on; an unknown `machine.behavior` is a 422.
+#[tokio::test]
+async fn a_live_civ_change_addresses_one_machines_behavior() {
+    let app = TestApp::spawn().await;
+    let one = |name: &str, atom: Value| {
+        serde_json::json!({"name": name, "robot": {"model": "unicycle"}, "start": [0, 0, 0],
+            "alphabet": {"name": name, "model": "unicycle", "atoms": [atom]},
+            "plan": [{"name": "p", "behaviors": [{"name": "hold", "atoms": [{"atom": "x", "beta": 2000}]}]}]})
+    };
+    let v = serde_json::json!({"name": "live-civ", "dt": 0.0005, "max_time": 3000, "machines": [
+        one("a", serde_json::json!({"name": "x", "u": [0, 1], "xi": "true", "t": 1})),
+        one("b", serde_json::json!({"name": "x", "u": [0, 0], "xi": "a.done < 1", "t": 1}))]});
+    let id = app.client.submit(&doc(v), false, None).await.unwrap().id();
+    app.wait_running(id).await;
+    let bad = app.client.civ(id, "c.hold", false).await.unwrap_err();
+    assert!(matches!(bad, Error::Api { status: 422, .. }), "{bad}");
+    app.client.civ(id, "b.hold", false).await.unwrap();
+    // b ended, a still runs: wait for b's behavior event, then cancel.
+    let mut stream = app.client.events(id).await.unwrap();
+    let mut inhibited = None;
+    while let Some(ev) = stream.next().await {
+        if let MissionEvent::Node(e) = ev.unwrap() {
+            if e.kind == NodeKind::Behavior && e.name == "hold" {
+                inhibited = Some((e.machine.clone(), e.reason));
+                break;
+            }
+        }
+    }
+    assert_eq!(
+        inhibited,
+        Some((Some("b".to_string()), mdle_wire::doc::Reason::Inhibited))
+    );
+    app.client.cancel(id).await.unwrap();
+    let r = app.wait_final(id, std::time::Duration::from_secs(60)).await;
+    let a = r.machines.iter().find(|m| m.name == "a").unwrap();
+    let ha = a
+        .events
+        .iter()
+        .find(|e| e.kind == NodeKind::Behavior)
+        .unwrap();
+    assert_ne!(ha.reason, mdle_wire::doc::Reason::Inhibited);
+    app.stop().await;
+}

@@ -81,7 +81,10 @@ impl<'m> Hybrid<'m> {
     ) -> Self {
         let n = machines.len().max(1);
         // The caps on kept events and samples are shared by the machines.
-        let (samples, events) = ((caps.max_samples / n).max(64), (caps.max_events / n).max(64));
+        let (samples, events) = (
+            (caps.max_samples / n).max(64),
+            (caps.max_events / n).max(64),
+        );
         let runs: Vec<Run> = machines
             .iter()
             .map(|m| Run::new(&m.name, &m.mission, samples, events))

@@ -125,7 +125,12 @@ fn reason_for(own: Level, stop: &Stop) -> (Reason, Option<u8>) {
 impl<'m> Run<'m> {
     /// Machine `name` at its start state, keeping at most `max_samples`
     /// trajectory samples and `max_events` events.
-    pub(super) fn new(name: &'m str, m: &'m Mission, max_samples: usize, max_events: usize) -> Self {
+    pub(super) fn new(
+        name: &'m str,
+        m: &'m Mission,
+        max_samples: usize,
+        max_events: usize,
+    ) -> Self {
         let n = m.model.dim();
         let mut env = vec![0.0; m.layout.n_slots];
         env[..n].copy_from_slice(&m.start);
