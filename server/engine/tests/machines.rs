@@ -497,3 +497,13 @@ fn the_step_cap_counts_every_machine() {
         "{e:?}"
     );
 }
+
+/// Names and descriptions are not read as expressions: a description
+/// "e.g" names no machine `e`.
+#[test]
+fn descriptions_are_not_references() {
+    let mut v = two("true");
+    v["machines"][0]["description"] = json!("e.g");
+    v["machines"][0]["alphabet"]["description"] = json!("b.x");
+    assert!(document::prepare(&doc(v), &Resolved::default()).is_ok());
+}

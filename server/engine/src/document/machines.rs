@@ -350,6 +350,20 @@ fn foreign_names(
     out
 }
 
+/// The keys whose string values are names or free text, never expressions.
+const NOT_EXPRESSIONS: [&str; 10] = [
+    "name",
+    "description",
+    "atom",
+    "behavior",
+    "model",
+    "kind",
+    "type",
+    "move",
+    "turn",
+    "guide",
+];
+
 /// Every string of a JSON document with its field path (the texts that may
 /// be expressions: ξ, U, signals, a model's fields).
 fn strings(v: &serde_json::Value, path: &mut String, out: &mut Vec<(String, String)>) {
@@ -365,6 +379,10 @@ fn strings(v: &serde_json::Value, path: &mut String, out: &mut Vec<(String, Stri
         }
         serde_json::Value::Object(o) => {
             for (key, x) in o {
+                // Names and free text are no expressions (`"description": "e.g"`).
+                if NOT_EXPRESSIONS.contains(&key.as_str()) && x.is_string() {
+                    continue;
+                }
                 let len = path.len();
                 path.push('.');
                 path.push_str(key);
