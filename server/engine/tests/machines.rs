@@ -507,3 +507,30 @@ fn descriptions_are_not_references() {
     v["machines"][0]["alphabet"]["description"] = json!("b.x");
     assert!(document::prepare(&doc(v), &Resolved::default()).is_ok());
 }
+
+/// A sampled range sensor (10 Hz) on another machine's disk: the reading
+/// 9 - x is held between samples k / 10, so ξ `range > 3.05` first fails at
+/// the sample where 9 - t <= 3.05, t = 6.0 (at t = 5.9 it reads 3.1).
+#[test]
+fn a_sampled_sensor_sees_another_disk_at_its_sample_instants() {
+    let mut a = unicycle(
+        "a",
+        [0.0, 0.0, 0.0],
+        0.0,
+        json!([{"name": "go", "u": [1, 0], "xi": "range > 3.05", "t": 1}]),
+        json!([{"name": "p", "behaviors": [{"atom": "go", "beta": 20}]}]),
+    );
+    a["robot"]["sensors"] =
+        json!([{"name": "range", "type": "range", "max_range": 50, "rate": 10}]);
+    let b = unicycle(
+        "b",
+        [10.0, 0.0, 0.0],
+        1.0,
+        json!([{"name": "stay", "u": [0, 0], "xi": "true", "t": 1}]),
+        json!([{"name": "q", "behaviors": [{"atom": "stay", "beta": 8}]}]),
+    );
+    let e = run(json!({"name": "sampled", "machines": [a, b], "max_time": 50}));
+    let go = event(machine(&e, "a"), NodeKind::Atom, "go");
+    assert_eq!(go.reason, Reason::Interrupt);
+    assert!((go.end - 6.0).abs() < TOL, "ended at {}", go.end);
+}
