@@ -6,6 +6,7 @@ mod bad_inputs;
 mod bank;
 mod helpers;
 mod keys;
+mod machines;
 mod missions;
 mod notation;
 mod openapi;

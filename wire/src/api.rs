@@ -441,6 +441,9 @@ pub struct MissionResult {
     /// The API key that submitted it (null for the bootstrap token or no token).
     #[serde(default)]
     pub submitted_by: Option<crate::keys::Submitter>,
+    /// A mission with `machines` (§6.3): what each machine did.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub machines: Vec<crate::doc::MachineExecution>,
 }
 
 /// A bank entry (docs/bank.md).
@@ -665,6 +668,9 @@ pub struct Progress {
     /// The atom running now.
     #[serde(default)]
     pub atom: String,
+    /// The machine this progress is of, in a mission with `machines`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub machine: Option<String>,
 }
 
 /// Data of the `status` Server-Sent Event.

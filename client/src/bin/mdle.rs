@@ -802,6 +802,8 @@ async fn follow(cli: &Cli, client: &Client, id: i64, max_time: f64) -> Res<Missi
     };
     let mut events = client.events(id).await?;
     let mut result = None;
+    // A mission with `machines`: each machine's atom running now, in order of appearance.
+    let mut machines: Vec<(String, String)> = Vec::new();
     while let Some(ev) = events.next().await {
         match ev? {
             MissionEvent::Status(s) => bar.set_message(s.status.as_str()),
@@ -810,8 +812,26 @@ async fn follow(cli: &Cli, client: &Client, id: i64, max_time: f64) -> Res<Missi
                     bar.set_length(p.max_time.ceil() as u64);
                 }
                 bar.set_position(p.time.max(0.0) as u64);
+                if let Some(m) = &p.machine {
+                    match machines.iter_mut().find(|(n, _)| n == m) {
+                        Some(slot) => slot.1 = p.atom.clone(),
+                        None => machines.push((m.clone(), p.atom.clone())),
+                    }
+                    let line: Vec<String> =
+                        machines.iter().map(|(n, a)| format!("{n}: {a}")).collect();
+                    bar.set_message(line.join(" | "));
+                }
             }
-            MissionEvent::Node(e) => bar.set_message(format!("{} {} ended", wire(&e.kind), e.name)),
+            MissionEvent::Node(e) if e.machine.is_some() && !machines.is_empty() => {}
+            MissionEvent::Node(e) => bar.set_message(format!(
+                "{}{} {} ended",
+                e.machine
+                    .as_ref()
+                    .map(|m| format!("{m}: "))
+                    .unwrap_or_default(),
+                wire(&e.kind),
+                e.name
+            )),
             MissionEvent::Result(r) => {
                 bar.set_position(r.final_time.max(0.0) as u64);
                 result = Some(*r);
@@ -927,6 +947,28 @@ fn print_bank_log(log: &[mdle_wire::api::BankLogRow]) {
     }
 }
 
+/// One line per machine of a mission with `machines` (§6.3).
+fn machine_lines(r: &MissionResult) {
+    let models = r.document.machines.as_deref().unwrap_or_default();
+    for m in &r.machines {
+        let model = models
+            .iter()
+            .find(|d| d.name == m.name)
+            .map(|d| &d.robot.model);
+        let state = match model {
+            Some(model) => pose(&m.final_state, model),
+            None => format!("{:?}", m.final_state),
+        };
+        println!(
+            "  machine  {:<10} {:<12} Θ = {:.4}, switches {}, state {state}",
+            m.name,
+            opt(&m.outcome),
+            m.performance.theta,
+            m.performance.switches
+        );
+    }
+}
+
 fn print_result(r: &MissionResult) {
     println!("mission {} ({})", r.id, r.name);
     println!("  status   {}", r.status.as_str());
@@ -943,11 +985,15 @@ fn print_result(r: &MissionResult) {
             p.duration, p.length, p.tau, p.theta, p.switches
         );
     }
-    println!(
-        "  final    t = {}, state {}",
-        num(r.final_time),
-        pose(&r.final_state, &r.document.robot.model)
-    );
+    match &r.document.robot {
+        Some(robot) => println!(
+            "  final    t = {}, state {}",
+            num(r.final_time),
+            pose(&r.final_state, &robot.model)
+        ),
+        None => println!("  final    t = {}", num(r.final_time)),
+    }
+    machine_lines(r);
     println!("  events   {}", r.events.len());
     if !r.bank_summary.is_empty() {
         let parts: Vec<String> = r

@@ -9,14 +9,15 @@
 //! its previous sample and byte-shuffled (every value's first byte, then
 //! every second byte...), which turns the slowly varying samples of a
 //! trajectory into long runs zstd compresses well. The events and the
-//! planner report are JSON inside the same frame.
+//! planner report (and, for a mission with `machines`, each machine's
+//! execution) are JSON inside the same frame.
 //!
 //! Layout: the magic `MDZ1`, then one zstd frame of: the sample count n
 //! (u64, little-endian), 4·8·n bytes of shuffled columns, then the JSON of
 //! [`Tail`].
 
 use super::error::{Result, StoreError};
-use mdle_wire::doc::{Event, Execution};
+use mdle_wire::doc::{Event, Execution, MachineExecution};
 use mdle_wire::planner::PlannerReport;
 use serde::{Deserialize, Serialize};
 use std::io::Read;
@@ -41,6 +42,9 @@ struct Tail {
     events: Vec<Event>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     planner: Option<PlannerReport>,
+    /// A mission with `machines`: each machine's execution, heavy parts and all.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    machines: Vec<MachineExecution>,
 }
 
 /// What is stored for an execution: the light JSON (the execution without
@@ -61,6 +65,7 @@ pub(super) fn compact(e: &Execution, events: &[Event]) -> Result<Compacted> {
     let tail = TailRef {
         events,
         planner: e.planner.as_ref(),
+        machines: &e.machines,
     };
     // Serializing wire types to a Vec cannot fail (no maps with non-string keys).
     serde_json::to_writer(&mut payload, &tail).unwrap_or_default();
@@ -88,6 +93,8 @@ struct TailRef<'a> {
     events: &'a [Event],
     #[serde(skip_serializing_if = "Option::is_none")]
     planner: Option<&'a PlannerReport>,
+    #[serde(skip_serializing_if = "<[MachineExecution]>::is_empty")]
+    machines: &'a [MachineExecution],
 }
 
 /// The heavy parts read back from a stored blob.
@@ -95,6 +102,7 @@ pub(super) struct Heavy {
     pub(super) events: Vec<Event>,
     pub(super) trajectory: Vec<[f64; 4]>,
     pub(super) planner: Option<PlannerReport>,
+    pub(super) machines: Vec<MachineExecution>,
 }
 
 /// Reads a blob written by [`compact`]; a corrupt one is [`StoreError::Corrupt`]
@@ -129,6 +137,7 @@ pub(super) fn expand(id: i64, blob: &[u8]) -> Result<Heavy> {
         events: tail.events,
         trajectory,
         planner: tail.planner,
+        machines: tail.machines,
     })
 }
 
@@ -184,6 +193,7 @@ impl CloneLight for Execution {
             events: Vec::new(),
             trajectory: Vec::new(),
             planner: None,
+            machines: Vec::new(),
         }
     }
 }

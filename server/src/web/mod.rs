@@ -14,6 +14,7 @@
 
 mod access;
 mod live;
+mod machines;
 mod pages;
 mod steering;
 mod timeline;

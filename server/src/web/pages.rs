@@ -581,7 +581,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
         div.two {
             section aria-labelledby="picture-h" {
                 h2 #picture-h { "Trajectory" }
-                figure.picture #picture data-pose=[live.then_some(pose_indices(&r.document)).flatten()] {
+                figure.picture #picture data-pose=[live.then_some(pose_indices(&r.document)).flatten()] data-machines=[live.then(|| super::machines::live_poses(&r.document)).flatten()] {
                     (inline_svg(&picture))
                     @if live { figcaption { "While it runs, the robot's position is drawn live (with JavaScript); the full picture comes when the mission has ended." } }
                 }
@@ -599,6 +599,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 }
             }
         }
+        (super::machines::section(&r, if live { horizon } else { r.final_time }))
         section.timeline aria-labelledby="tl-h" {
             h2 #tl-h { "Event timeline" }
             p.muted { "One lane per level of the stop; in each lane atoms on top, behaviors below them, partial plans at the bottom. Hover a bar for its name and reason; the table lists them all." }
@@ -649,7 +650,7 @@ fn pose_indices_of(model: &str) -> Option<(usize, usize, Option<usize>)> {
 /// Where the pose sits in the state of the built-in models (`"x y θ"`), for the
 /// live drawing of a running mission; none for custom models.
 fn pose_indices(doc: &MissionDoc) -> Option<String> {
-    let (x, y, theta) = doc.robot.model.named()?.pose();
+    let (x, y, theta) = doc.robot.as_ref()?.model.named()?.pose();
     Some(match theta {
         Some(t) => format!("{x} {y} {t}"),
         None => format!("{x} {y}"),

@@ -182,6 +182,7 @@ impl Backend {
                 e.events = h.events;
                 e.trajectory = h.trajectory;
                 e.planner = h.planner;
+                e.machines = h.machines;
             }
             None => e.events = self.legacy_events(full.row.id).await?,
         }
@@ -243,6 +244,7 @@ impl Backend {
             started_at: record.started_at,
             finished_at: record.finished_at,
             submitted_by: record.submitted_by,
+            machines: e.machines,
         })
     }
 
