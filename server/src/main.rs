@@ -31,7 +31,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Serve the HTTP API (the default).
-    Serve(ServeArgs),
+    Serve(Box<ServeArgs>),
     /// Run one mission document and print its execution as JSON.
     Run {
         /// The mission document (JSON, or the paper's notation in a `.mdle` file).
@@ -197,7 +197,7 @@ async fn main() -> ExitCode {
     logging::init(cli.log_format, "info,sqlx=warn,tower_http=info");
     match cli.command {
         Some(Command::Run { file, svg }) => run_file(&file, svg.as_deref()),
-        Some(Command::Serve(args)) => serve(args).await,
+        Some(Command::Serve(args)) => serve(*args).await,
         None => serve(cli.serve).await,
     }
 }

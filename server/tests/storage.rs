@@ -116,6 +116,7 @@ fn execution(n: usize) -> Execution {
             end_state: None,
             start_readings: None,
             distance: None,
+            machine: None,
         })
         .collect();
     Execution {
@@ -130,6 +131,7 @@ fn execution(n: usize) -> Execution {
         events,
         trajectory,
         planner: None,
+        machines: Vec::new(),
     }
 }
 

@@ -379,7 +379,7 @@ fn a_waypoint_machine_runs_beside_a_written_one() {
         "alphabet": {"name": "steer", "model": "unicycle", "atoms": [
             {"name": "move", "u": [1, 0], "xi": "true", "t": 1},
             {"name": "turn", "u": [0, 1], "xi": "true", "t": 1}]},
-        "planner": {"kind": "waypoints", "speed": 1, "waypoints": [[4, 0, 0], [4, 3, 1.5707963267948966]]}});
+        "planner": {"kind": "waypoints", "speed": 1, "waypoints": [[4, 0, 0], [4, 3, std::f64::consts::FRAC_PI_2]]}});
     let b = unicycle(
         "b",
         [0.0, 5.0, 0.0],

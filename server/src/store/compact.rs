@@ -273,4 +273,23 @@ mod tests {
             }
         }
     }
+
+    /// A mission with `machines` keeps each machine's execution in the
+    /// compressed parts, not the light JSON, and reads it back whole.
+    #[test]
+    fn each_machine_reads_back_from_the_parts() {
+        let machine = |name: &str, x: f64| MachineExecution {
+            name: name.into(),
+            final_state: vec![x, 0.0, 0.0],
+            final_time: 2.0,
+            trajectory: vec![[0.0, 0.0, 0.0, 0.0], [2.0, x, 0.0, 0.0]],
+            ..MachineExecution::default()
+        };
+        let mut e = execution(Vec::new());
+        e.machines = vec![machine("a", 1.0), machine("b", -1.0)];
+        let c = compact(&e, &[]).unwrap();
+        let light: Execution = serde_json::from_str(&c.light).unwrap();
+        assert!(light.machines.is_empty());
+        assert_eq!(expand(3, &c.parts).unwrap().machines, e.machines);
+    }
 }
