@@ -514,3 +514,50 @@ fn a_bad_retention_flag_is_a_clear_error_at_start() {
         );
     }
 }
+
+/// A sweep that fails in the middle of a batch (a trigger aborts it, as a
+/// crash would cut it) loses nothing but the rows of the batches already
+/// committed: the failed batch's missions read back whole, their bank log
+/// untouched; the next sweep finishes the work.
+#[tokio::test]
+async fn a_sweep_cut_in_a_batch_loses_only_committed_rows() {
+    let url = databases().remove(0);
+    let store = Store::connect(&url).await.unwrap();
+    let mut ids = Vec::new();
+    for k in 0..150 {
+        ids.push(ended(&store, execution(10), vec![promoted(10.0 + k as f64)]).await);
+    }
+    let last = ended(&store, execution(10), vec![]).await;
+    let pool = raw(&url).await;
+    // The 120th mission cannot be deleted: the second batch (ids 101-150) aborts.
+    sqlx::query(&format!(
+        "CREATE TRIGGER cut BEFORE UPDATE OF deleted_at ON missions WHEN NEW.id = {} \
+         BEGIN SELECT RAISE(ABORT, 'cut'); END",
+        ids[119]
+    ))
+    .execute(&pool)
+    .await
+    .unwrap();
+    let policy = Retention {
+        max_age_s: None,
+        max_missions: Some(1),
+    };
+    assert!(store.sweep(&policy).await.is_err());
+    let st = store.storage_stats().await.unwrap();
+    assert_eq!((st.deleted, st.missions), (100, 51));
+    for id in &ids[100..] {
+        let r = store.mission_result(*id).await.unwrap();
+        assert_eq!(r.trajectory.len(), 10);
+        assert_eq!(store.bank_log(*id).await.unwrap().len(), 1);
+    }
+    sqlx::query("DROP TRIGGER cut")
+        .execute(&pool)
+        .await
+        .unwrap();
+    assert_eq!(store.sweep(&policy).await.unwrap(), 50);
+    assert!(store.mission_result(last).await.is_ok());
+    assert_eq!(store.count_bank().await.unwrap(), 150, "no entry lost");
+    pool.close().await;
+    store.close().await;
+    cleanup(&url);
+}
