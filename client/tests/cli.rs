@@ -267,3 +267,38 @@ fn cancel_says_what_happens_and_svg_writes_a_file() {
     assert_eq!(seen[0], "POST /v1/missions/4/cancel");
     assert_eq!(seen[1], "GET /v1/bank/3/trajectory.svg");
 }
+
+#[test]
+fn missions_delete_reports_each_and_stops_at_a_running_one() {
+    let route = |method: &str, target: &str| match (method, target) {
+        ("DELETE", "/v1/missions/4") => Answer {
+            status: "204 No Content",
+            content_type: "application/json",
+            pieces: vec![],
+        },
+        ("DELETE", "/v1/missions/5") => json(
+            "410 Gone",
+            serde_json::json!({"error": {"code": "gone", "message": "mission 5 was deleted before", "details": null}}),
+        ),
+        _ => json(
+            "409 Conflict",
+            serde_json::json!({"error": {"code": "still_running",
+                "message": "mission 6 has not ended: cancel it first, then delete it", "details": null}}),
+        ),
+    };
+    let (base, seen) = fake_server(3, route);
+    let out = mdle(&base, &["missions", "delete", "4", "5", "6", "7"]);
+    assert!(!out.status.success());
+    assert_eq!(
+        text(&out.stdout),
+        "mission 4: deleted\nmission 5: deleted before\n"
+    );
+    assert!(
+        text(&out.stderr).contains("cancel it first"),
+        "{}",
+        text(&out.stderr)
+    );
+    let seen = seen.lock().unwrap();
+    assert_eq!(seen.len(), 3, "stops at the running one: {seen:?}");
+    assert_eq!(seen[2], "DELETE /v1/missions/6");
+}
