@@ -264,6 +264,83 @@ async fn delete_half(exe: &Path, db: &Path, ids: &[i64]) -> (u64, Vec<Duration>)
     (file_bytes(db), lat)
 }
 
+/// A copy of the compact store at `db` with every result rewritten in the
+/// form before compact results (the whole execution as JSON in `result`,
+/// its events in `mission_events`, no blob), which this server still reads;
+/// then `GET` of each mission from both, alternately, so that the machine's
+/// load weighs on both alike. Prints both files' bytes and both p50/p99.
+async fn uncompressed_reads(exe: &Path, db: &Path, ids: &[i64]) {
+    use sqlx::ConnectOptions;
+    let copy = db.with_file_name("uncompressed.db");
+    std::fs::copy(db, &copy).expect("copy the file");
+    let s = Server::start(exe, db, &[]).await;
+    let mut results = Vec::new();
+    for id in ids {
+        results.push(s.client.mission(*id).await.expect("get"));
+    }
+    s.stop();
+    let mut c = sqlx::sqlite::SqliteConnectOptions::new()
+        .filename(&copy)
+        .connect()
+        .await
+        .expect("open the copy");
+    for r in &results {
+        let mut whole = serde_json::json!({
+            "outcome": r.outcome, "performance": r.performance, "final_state": r.final_state,
+            "final_time": r.final_time, "events": [], "trajectory": r.trajectory
+        });
+        if let Some(p) = &r.planner {
+            whole["planner"] = serde_json::to_value(p).expect("json");
+        }
+        sqlx::query("UPDATE missions SET result = $1, parts = NULL WHERE id = $2")
+            .bind(whole.to_string())
+            .bind(r.id)
+            .execute(&mut c)
+            .await
+            .expect("rewrite");
+        for (seq, e) in r.events.iter().enumerate() {
+            sqlx::query("INSERT INTO mission_events (mission_id, seq, event) VALUES ($1, $2, $3)")
+                .bind(r.id)
+                .bind(seq as i64)
+                .bind(serde_json::to_string(e).expect("json"))
+                .execute(&mut c)
+                .await
+                .expect("insert an event");
+        }
+    }
+    sqlx::query("VACUUM")
+        .execute(&mut c)
+        .await
+        .expect("vacuum the copy");
+    drop(c);
+    let (a, b) = (
+        Server::start(exe, db, &[]).await,
+        Server::start(exe, &copy, &[]).await,
+    );
+    let (mut compact, mut plain) = (Vec::new(), Vec::new());
+    for id in ids {
+        for (server, lat) in [(&a, &mut compact), (&b, &mut plain)] {
+            let t = Instant::now();
+            server.client.mission(*id).await.expect("get");
+            lat.push(t.elapsed());
+        }
+    }
+    a.stop();
+    b.stop();
+    compact.sort();
+    plain.sort();
+    println!(
+        "GET, the same results read alternately: compact p50 {:.2} ms, p99 {:.2} ms; \
+         uncompressed p50 {:.2} ms, p99 {:.2} ms (its file {:.1} KB per mission, vacuumed)",
+        quantile(&compact, 0.5),
+        quantile(&compact, 0.99),
+        quantile(&plain, 0.5),
+        quantile(&plain, 0.99),
+        file_bytes(&copy) as f64 / ids.len().max(1) as f64 / 1e3
+    );
+    let _ = std::fs::remove_file(&copy);
+}
+
 /// gzip and zstd on the heavy parts of a few results, as the JSON they are
 /// served as: mean bytes, compress and decompress time.
 async fn codecs(exe: &Path, db: &Path, ids: &[i64]) {
@@ -363,6 +440,7 @@ async fn main() {
     let r = run(&exe, &db, &doc, n, &[]).await;
     report("compact results", &r, n, &parts(&db).await);
     codecs(&exe, &db, &r.ids).await;
+    uncompressed_reads(&exe, &db, &r.ids).await;
     let before = file_bytes(&db);
     let (after, lat) = delete_half(&exe, &db, &r.ids).await;
     println!(
