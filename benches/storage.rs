@@ -284,6 +284,8 @@ async fn uncompressed_reads(exe: &Path, db: &Path, ids: &[i64]) {
         .connect()
         .await
         .expect("open the copy");
+    // One transaction: the copy is rewritten at once, not one commit per row.
+    sqlx::query("BEGIN").execute(&mut c).await.expect("begin");
     for r in &results {
         let mut whole = serde_json::json!({
             "outcome": r.outcome, "performance": r.performance, "final_state": r.final_state,
@@ -308,6 +310,7 @@ async fn uncompressed_reads(exe: &Path, db: &Path, ids: &[i64]) {
                 .expect("insert an event");
         }
     }
+    sqlx::query("COMMIT").execute(&mut c).await.expect("commit");
     sqlx::query("VACUUM")
         .execute(&mut c)
         .await
