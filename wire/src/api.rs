@@ -444,6 +444,18 @@ pub struct BankEntry {
     pub times_used: i64,
     /// When it was first stored (RFC 3339).
     pub created_at: String,
+    /// For a skill: what the ring read where it began, and where the goal
+    /// lay (docs/bank.md, "Skills"); null for any other entry.
+    #[serde(default)]
+    pub situation: Option<crate::skill::Situation>,
+    /// For a skill: the mean gain in Θ measured over its uses by a planner
+    /// (docs/bank.md, "Gain"); null before its first measured use.
+    #[serde(default)]
+    pub gain: Option<f64>,
+    /// A skill that fell out of its bounded library: kept, browsable,
+    /// replayable, never retrieved.
+    #[serde(default)]
+    pub retired: bool,
 }
 
 /// One decision of the bank rule, also a refusal.
@@ -567,6 +579,14 @@ pub struct BankQuery {
     /// With `near`: only entries whose effect lies within this distance.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<f64>,
+    /// `goal_bearing,goal_distance,r0,…`: skills ordered by the distance of
+    /// their situation to this one ([`crate::skill::distance`]), nearest
+    /// first, in one page; retired skills are left out. Needs `layout`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub situation: Option<String>,
+    /// The sensor layout of `situation`, `ring:<count>:<max_range>`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout: Option<String>,
 }
 
 impl BankQuery {

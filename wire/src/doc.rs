@@ -583,6 +583,15 @@ pub struct BankOptions {
     /// Near-duplicate tolerance on `dtheta`, rad (default [`crate::limits::DEFAULT_GROUP_TURN`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub group_turn: Option<f64>,
+    /// Most skills the library keeps per model and sensor layout after this
+    /// mission (default: the server's `--skill-library`); the others are
+    /// retired (docs/bank.md, "A bounded library").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub library: Option<u32>,
+    /// Whether a planner mission's single partial plans and behaviors are
+    /// promoted besides its skills (default false: skills only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<bool>,
 }
 
 impl BankOptions {
@@ -593,6 +602,8 @@ impl BankOptions {
             && self.min_turn.is_none()
             && self.group_displacement.is_none()
             && self.group_turn.is_none()
+            && self.library.is_none()
+            && self.steps.is_none()
     }
 }
 
@@ -1060,6 +1071,9 @@ pub enum DecisionReason {
     GoalMissed,
     /// Nothing executed (every atom skipped): nothing to store.
     Empty,
+    /// A single partial plan or behavior of a planner mission: only its
+    /// skills are promoted (bank option `steps`, default false).
+    Step,
     /// Ran to its end but did too little to be a skill: shorter than the
     /// mission's `min_duration`, or moved and turned less than
     /// `min_displacement` and `min_turn`.
@@ -1070,6 +1084,10 @@ pub enum DecisionReason {
     NearDuplicate,
     /// The mission's bank mode is `off`.
     BankOff,
+    /// A skill that fell out of its bounded library (per model and sensor
+    /// layout, ranked by measured gain and use): kept and browsable, no
+    /// longer retrieved.
+    Retired,
 }
 
 /// What the engine reports of one simulated mission (the part of a mission

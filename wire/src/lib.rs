@@ -25,4 +25,5 @@ pub mod limits;
 mod names;
 pub mod notation;
 pub mod planner;
+pub mod skill;
 pub mod transfer;

@@ -123,3 +123,9 @@ pub const DEFAULT_MIN_TURN: f64 = 0.01;
 pub const DEFAULT_GROUP_DISPLACEMENT: f64 = 0.1;
 /// Default `bank.group_turn`, rad (about 3°).
 pub const DEFAULT_GROUP_TURN: f64 = 0.05;
+
+/// Largest bound of a skill library (bank option `library`, `--skill-library`).
+pub const MAX_SKILL_LIBRARY: u32 = 100_000;
+/// Default bound of a skill library per model and sensor layout
+/// (docs/bank.md, "A bounded library").
+pub const DEFAULT_SKILL_LIBRARY: u32 = 200;

@@ -235,6 +235,8 @@ mod tests {
             D::TooSmall,
             D::NearDuplicate,
             D::BankOff,
+            D::Retired,
+            D::Step,
         ]);
         assert_eq!(Outcome::GoalReached.as_str(), "goal_reached");
         assert_eq!(

@@ -55,6 +55,16 @@ pub struct PlannerReport {
     /// Bank entries whose programs it ran (each counts as a use).
     #[serde(default)]
     pub bank_used: Vec<i64>,
+    /// The local situations this mission resolved (docs/bank.md, "Skills"):
+    /// runs of consecutive partial plans from where the robot stopped getting
+    /// nearer the goal to where it was nearer again, each with what the ring
+    /// read where it began. The bank rule judges each as one partial plan.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub skills: Vec<SkillSpan>,
+    /// The mission's bound on the skills kept per model and sensor layout
+    /// (its bank option `library`), if it set one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub skill_library: Option<u32>,
     /// Σ of the planned Θ of its partial plans.
     #[serde(default)]
     pub planned_theta: f64,
@@ -186,6 +196,11 @@ pub struct PartialPlanInfo {
     /// The bank entry it ran, for mode `bank`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bank: Option<i64>,
+    /// For a skill the planner ran (mode `bank`): its measured gain in Θ,
+    /// what the planner's own way would take for the progress the skill
+    /// made minus what the skill took (docs/bank.md, "Gain").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gain: Option<f64>,
     /// Planned Θ.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub planned_theta: Option<f64>,
@@ -320,4 +335,16 @@ pub struct WorldMemory {
     pub plans: Vec<StoredPlan>,
     /// Missions that contributed.
     pub missions: usize,
+}
+
+/// A run of consecutive partial plans that resolved a local situation: a
+/// skill candidate for the bank rule (docs/bank.md, "Skills").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SkillSpan {
+    /// Its first and last partial plan (p), inclusive.
+    pub partial_plans: [usize; 2],
+    /// Its readable name, from its effect and situation (`escape-pocket-left`).
+    pub name: String,
+    /// What the ring read where it began, and where the goal lay.
+    pub situation: crate::skill::Situation,
 }

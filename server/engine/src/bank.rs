@@ -16,6 +16,7 @@
 //! mission's group tolerances, by which the store gathers near-duplicates.
 
 mod groups;
+mod skills;
 
 pub use groups::{nearest, place, stored_meanwhile, Found, Placement};
 
@@ -192,6 +193,9 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
             }
         }
         out.push(d);
+    }
+    if mission.planner.is_some() {
+        skills::planner_decisions(mission, &plan, execution, refusal, &mut out);
     }
     Ok(out)
 }
@@ -608,14 +612,25 @@ fn normalize_src(mission: &Mission, src: &str) -> String {
         .unwrap_or_else(|_| src.to_string())
 }
 
-fn clean_partial_plan(
+/// The executed behaviors of the partial plan whose event is `events[i]`,
+/// each cleaned (in order, those that executed nothing left out), with the
+/// key text of their words, every executed atom, and the level-0 and level-1
+/// interrupts they received.
+struct CleanedBehaviors {
+    behaviors: Vec<BehaviorItem>,
+    words: KeyText,
+    all: Vec<Exec>,
+    level0: usize,
+    level1: usize,
+}
+
+fn cleaned_behaviors(
     mission: &Mission,
     plan: &[PartialPlan],
     e: &Event,
     events: &[Event],
     i: usize,
-) -> Option<Candidate> {
-    let pp = plan.get(e.path[0])?;
+) -> CleanedBehaviors {
     let mut behaviors: Vec<BehaviorItem> = Vec::new();
     let mut words = KeyText::default();
     let mut all: Vec<Exec> = Vec::new();
@@ -663,6 +678,30 @@ fn clean_partial_plan(
         all.extend(word);
         behaviors.push(BehaviorItem::Behavior(doc));
     }
+    CleanedBehaviors {
+        behaviors,
+        words,
+        all,
+        level0,
+        level1,
+    }
+}
+
+fn clean_partial_plan(
+    mission: &Mission,
+    plan: &[PartialPlan],
+    e: &Event,
+    events: &[Event],
+    i: usize,
+) -> Option<Candidate> {
+    let pp = plan.get(e.path[0])?;
+    let CleanedBehaviors {
+        behaviors,
+        words,
+        all,
+        level0,
+        level1,
+    } = cleaned_behaviors(mission, plan, e, events, i);
     if behaviors.is_empty() {
         return None;
     }

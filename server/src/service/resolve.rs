@@ -51,6 +51,34 @@ pub async fn resolve(store: &Store, doc: &MissionDoc) -> Result<Resolved, ApiErr
         if let Some(w) = doc.world_id {
             resolved.world_memory = store.world_memory(w).await?;
         }
+        if let Some(layout) = planner_layout(doc) {
+            resolved.skills = store
+                .skill_pool(ModelName::Unicycle.as_str(), &layout, SKILL_POOL)
+                .await?;
+        }
     }
     Ok(resolved)
+}
+
+/// Most skills offered to a planner: a whole library of the default bound
+/// (`limits::DEFAULT_SKILL_LIBRARY`), best ranked first.
+pub const SKILL_POOL: u32 = 200;
+
+/// The sensor layout of the ring a PNMR mission's planner reads (the one it
+/// names, or the robot's first ring), as `ring:<count>:<max_range>`.
+fn planner_layout(doc: &MissionDoc) -> Option<String> {
+    let Some(PlannerDoc::Pnmr(cfg)) = &doc.planner else {
+        return None;
+    };
+    doc.robot.sensors.iter().find_map(|s| match s {
+        mdle_wire::doc::SensorDoc::Ring {
+            name,
+            count,
+            max_range,
+            ..
+        } if cfg.sensor.as_ref().is_none_or(|n| n == name) => {
+            Some(mdle_wire::skill::layout_key(*count, *max_range))
+        }
+        _ => None,
+    })
 }

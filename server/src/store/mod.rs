@@ -54,6 +54,8 @@ pub use rows::{push_error, AppliedDecision, Finish, ImportCache, MissionRow, Sta
 
 use crate::engine::bank::Decision;
 use crate::engine::document::PoolEntry;
+use crate::engine::document::SkillEntry;
+use mdle_wire::skill::Situation;
 use mdle_wire::api::{
     BankEntry, BankLogRow, BankQuery, MissionRecord, MissionResult, MissionStatus, Page,
     StoredAlphabet, StoredWorld,
@@ -228,6 +230,14 @@ forward! {
     fn bank_near(&self, query: &BankQuery, near: [f64; 3], tolerance: Option<f64>, limit: u32) -> Result<Page<BankEntry>>;
     /// Up to `limit` entries of a model, lowest Θ first, for a planner.
     fn bank_pool(&self, model: &str, limit: u32) -> Result<Vec<PoolEntry>>;
+    /// Up to `limit` skills of a model and sensor layout, not retired, best
+    /// ranked first (docs/bank.md, "A bounded library"), for a planner.
+    fn skill_pool(&self, model: &str, layout: &str, limit: u32) -> Result<Vec<SkillEntry>>;
+    /// `GET /v1/bank?situation=`: retrievable skills nearest a situation,
+    /// nearest first, one page, as JSON text (docs/bank.md, "Retrieval").
+    fn bank_situation_json(&self, query: &BankQuery, situation: &Situation, tolerance: Option<f64>, limit: u32) -> Result<Vec<u8>>;
+    /// [`Store::bank_situation_json`] as typed entries.
+    fn bank_situation(&self, query: &BankQuery, situation: &Situation, tolerance: Option<f64>, limit: u32) -> Result<Page<BankEntry>>;
     /// The bank log of a mission, in order.
     fn bank_log(&self, mission_id: i64) -> Result<Vec<BankLogRow>>;
     /// Number of bank entries.

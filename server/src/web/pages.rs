@@ -128,6 +128,8 @@ impl BankPageQuery {
             },
             near,
             tolerance: None,
+            situation: None,
+            layout: None,
         })
     }
 

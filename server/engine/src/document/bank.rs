@@ -5,7 +5,7 @@ use super::Errors;
 use mdle_wire::doc::{BankMode, MissionDoc};
 use mdle_wire::limits::{
     DEFAULT_GROUP_DISPLACEMENT, DEFAULT_GROUP_TURN, DEFAULT_MIN_DISPLACEMENT, DEFAULT_MIN_TURN,
-    MAX_ABS_NUMBER, MAX_TIMER,
+    MAX_ABS_NUMBER, MAX_SKILL_LIBRARY, MAX_TIMER,
 };
 use std::f64::consts::PI;
 
@@ -24,6 +24,10 @@ pub struct BankRule {
     pub group_displacement: f64,
     /// Near-duplicate tolerance on `dtheta`, rad.
     pub group_turn: f64,
+    /// The mission's bound on the skill library, if it set one.
+    pub library: Option<u32>,
+    /// Promote a planner mission's single steps besides its skills.
+    pub steps: bool,
 }
 
 impl BankRule {
@@ -38,6 +42,8 @@ impl BankRule {
             min_turn: DEFAULT_MIN_TURN,
             group_displacement: DEFAULT_GROUP_DISPLACEMENT,
             group_turn: DEFAULT_GROUP_TURN,
+            library: None,
+            steps: false,
         }
     }
 }
@@ -73,5 +79,16 @@ pub(super) fn bank(errs: &mut Errors, doc: &MissionDoc) -> BankRule {
         &mut rule.group_displacement,
     );
     take("group_turn", o.group_turn, PI, &mut rule.group_turn);
+    if let Some(n) = o.library {
+        if (1..=MAX_SKILL_LIBRARY).contains(&n) {
+            rule.library = Some(n);
+        } else {
+            errs.push(
+                "bank.library",
+                format!("must be within [1, {MAX_SKILL_LIBRARY}]"),
+            );
+        }
+    }
+    rule.steps = o.steps.unwrap_or(false);
     rule
 }

@@ -112,6 +112,28 @@ pub struct Resolved {
     pub world_memory: Option<mdle_wire::planner::WorldMemory>,
     /// Bank entries a planner may draw on (same model), best Θ first.
     pub bank_pool: Vec<PoolEntry>,
+    /// Skills a planner may draw on where it would begin a trace or enter a
+    /// pocket (same model and sensor layout, not retired; docs/bank.md).
+    pub skills: Vec<SkillEntry>,
+}
+
+/// A skill offered to a planner: a bank entry with the situation it solved.
+#[derive(Clone, Debug)]
+pub struct SkillEntry {
+    /// Bank entry id.
+    pub id: i64,
+    /// Its readable name.
+    pub name: String,
+    /// The cleaned program (a partial plan).
+    pub body: BankBody,
+    /// What the ring read where it began, and where the goal lay.
+    pub situation: mdle_wire::skill::Situation,
+    /// Its displacement in its start frame.
+    pub effect: mdle_wire::doc::Effect,
+    /// Its measures.
+    pub performance: mdle_wire::doc::Performance,
+    /// Mean measured gain in Θ over its uses, if it was used.
+    pub gain: Option<f64>,
 }
 
 /// A bank entry offered to a planner as a candidate behavior or partial plan.

@@ -265,6 +265,19 @@ impl Planner<'_> {
     pub(super) fn bank_doc(&mut self, sim: &Ksm, i: usize) -> Option<PartialPlanDoc> {
         let e = &self.pool[i];
         let (id, body, kind) = (e.id, e.body.clone(), e.kind);
+        self.entry_doc(sim, id, kind, body, true)
+    }
+
+    /// Bank entry `id` (its kind and cleaned body) as a partial plan of this
+    /// mission, as [`Planner::bank_doc`] describes.
+    pub(super) fn entry_doc(
+        &mut self,
+        sim: &Ksm,
+        id: i64,
+        kind: EntryKind,
+        body: mdle_wire::doc::BankBody,
+        forward: bool,
+    ) -> Option<PartialPlanDoc> {
         let mut trial = self.alpha.clone();
         let names = trial.add(sim, &body.atoms, &format!("bank{id}"))?;
         let rename: HashMap<String, String> = body
@@ -278,13 +291,20 @@ impl Planner<'_> {
                 sa.atom = n.clone();
             }
         };
-        let guard = format!(
-            "{} > {:?} && {}",
-            self.ring.name,
-            self.prm.clearance(),
-            self.ring
-                .xi_nc(true, self.prm.clearance(), 2.0 * self.prm.epsilon)
-        );
+        // A skill begins near a boundary, often facing it, with a turn: its
+        // guard is the ring's minimum alone (nothing within radius + ε in
+        // any direction), and each of its moves keeps its own ξ_nc.
+        let guard = if forward {
+            format!(
+                "{} > {:?} && {}",
+                self.ring.name,
+                self.prm.clearance(),
+                self.ring
+                    .xi_nc(true, self.prm.clearance(), 2.0 * self.prm.epsilon)
+            )
+        } else {
+            format!("{} > {:?}", self.ring.name, self.prm.clearance())
+        };
         let mut doc = match (kind, body.behavior, body.partial_plan) {
             (EntryKind::Behavior, Some(mut b), _) => {
                 b.atoms.iter_mut().for_each(fix);

@@ -51,10 +51,11 @@ pub mod local;
 pub mod map;
 pub mod memory;
 mod shortcut;
+pub mod skills;
 pub mod trace;
 
 use crate::angle::wrap;
-use crate::document::PoolEntry;
+use crate::document::{PoolEntry, SkillEntry};
 use crate::geometry::Point;
 use crate::ksm::{Cause, Ksm, PartialPlanEnd};
 use crate::sensors::SensorKind;
@@ -287,6 +288,14 @@ struct Planner<'m> {
     known: Option<map::KnownMap>,
     /// Map-guided steps in a row that did not move.
     map_stuck: usize,
+    /// The skills offered (docs/bank.md, "Skills").
+    skills: &'m [SkillEntry],
+    /// Skills tried (indices), where, how many times, and the partial plans
+    /// that ran them.
+    skill_tried: Vec<usize>,
+    skill_at: Vec<Point>,
+    skill_tries: usize,
+    skill_runs: Vec<(usize, usize)>,
 }
 
 /// A report of a mission the planner could not start.
@@ -381,6 +390,11 @@ pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
         take_gaps: true,
         known: None,
         map_stuck: 0,
+        skills: &m.resolved.skills,
+        skill_tried: Vec::new(),
+        skill_at: Vec::new(),
+        skill_tries: 0,
+        skill_runs: Vec::new(),
     };
     pl.offset = pl.prm.trace_offset();
     if pl.prm.guide == Guide::Map {
@@ -756,6 +770,9 @@ impl Planner<'_> {
                 self.best_at = x;
                 self.stall = 0;
             }
+            if self.known.is_some() && self.try_skill(sim, &scan, false) {
+                continue;
+            }
             if self.known.is_some() {
                 match self.map_step(sim, &scan, disk) {
                     guide::MapStep::Ran => continue,
@@ -780,6 +797,9 @@ impl Planner<'_> {
             let stuck = self.stall >= STALL_STEPS;
             if dg > disk.r && (disk.r < self.prm.critical_radius || stuck) {
                 self.stall = 0;
+                if self.try_skill(sim, &scan, true) {
+                    continue;
+                }
                 match self.trace_episode(sim, &scan) {
                     Episode::Left => continue,
                     Episode::Over => return,
@@ -835,6 +855,9 @@ impl Planner<'_> {
             partial_plans: self.plans.clone(),
         });
         memory.merge(&self.disks, &self.links, stored);
+        self.skill_gains();
+        let skills = self.skill_spans(sim);
+        let skill_library = sim.mission().bank.library;
         self.bank_used.sort_unstable();
         self.bank_used.dedup();
         let modes = PlanMode::ALL
@@ -868,6 +891,8 @@ impl Planner<'_> {
             known_map: self.known.as_ref().map(|k| k.report()),
             reused: self.reused,
             bank_used: self.bank_used,
+            skills,
+            skill_library,
             planned_theta,
             theta,
             world_memory: Some(memory),

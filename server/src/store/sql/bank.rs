@@ -38,8 +38,8 @@ const NEAR_ALL: f64 = 1e8;
 const NEAR_PASSES: usize = 30;
 
 #[derive(sqlx::FromRow)]
-struct EntryRow {
-    id: i64,
+pub(super) struct EntryRow {
+    pub(super) id: i64,
     kind: String,
     name: String,
     key: String,
@@ -58,14 +58,26 @@ struct EntryRow {
     times_used: i64,
     created_at: String,
     theta: f64,
+    situation: Option<String>,
+    gain_sum: f64,
+    gain_uses: i64,
+    retired: i64,
 }
 
-const ENTRY_COLUMNS: &str = "id, kind, name, key, model, alphabet_id, world_id, body, performance, \
+pub(super) const ENTRY_COLUMNS: &str = "id, kind, name, key, model, alphabet_id, world_id, body, performance, \
      effect, interrupts, source_mission, start_state, start_time, end_state, times_seen, times_used, \
-     created_at, theta";
+     created_at, theta, situation, gain_sum, gain_uses, retired";
 
 impl EntryRow {
-    fn entry(self) -> Result<BankEntry> {
+    /// The mean measured gain, if the skill was used.
+    fn gain(&self) -> Option<f64> {
+        (self.gain_uses > 0).then(|| self.gain_sum / self.gain_uses as f64)
+    }
+}
+
+impl EntryRow {
+    pub(super) fn entry(self) -> Result<BankEntry> {
+        let gain = self.gain();
         Ok(BankEntry {
             id: self.id,
             kind: from_name("entry kind", &self.kind, EntryKind::parse)?,
@@ -84,6 +96,12 @@ impl EntryRow {
             end_state: from_json("bank end state", &self.end_state)?,
             times_seen: self.times_seen,
             times_used: self.times_used,
+            gain,
+            retired: self.retired != 0,
+            situation: match &self.situation {
+                Some(t) => Some(from_json("bank situation", t)?),
+                None => None,
+            },
             created_at: self.created_at,
         })
     }
@@ -112,6 +130,9 @@ struct RawEntry<'a> {
     times_seen: i64,
     times_used: i64,
     created_at: &'a str,
+    situation: Option<&'a RawValue>,
+    gain: Option<f64>,
+    retired: bool,
 }
 
 /// Checks that a stored column is one JSON value (a scan, no decoding into types).
@@ -144,6 +165,12 @@ impl EntryRow {
             times_seen: self.times_seen,
             times_used: self.times_used,
             created_at: &self.created_at,
+            situation: match &self.situation {
+                Some(t) => Some(raw("bank situation", t)?),
+                None => None,
+            },
+            gain: self.gain(),
+            retired: self.retired != 0,
         };
         serde_json::to_writer(out, &e).map_err(|e| StoreError::Corrupt(format!("bank entry: {e}")))
     }
@@ -151,7 +178,7 @@ impl EntryRow {
 
 /// A page of entries as JSON text (`{"items": [...], "next": ...}`), each
 /// entry written from its stored JSON columns without decoding them.
-fn page_json(rows: &[EntryRow], next: Option<&str>) -> Result<Vec<u8>> {
+pub(super) fn page_json(rows: &[EntryRow], next: Option<&str>) -> Result<Vec<u8>> {
     let mut out = Vec::with_capacity(256 + 1024 * rows.len());
     out.extend_from_slice(b"{\"items\":[");
     for (i, r) in rows.iter().enumerate() {
@@ -408,7 +435,8 @@ impl Backend {
     /// Up to `limit` entries of a model, lowest Θ first, for a planner.
     pub async fn bank_pool(&self, model: &str, limit: u32) -> Result<Vec<PoolEntry>> {
         let sql = format!(
-            "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE model = $1 ORDER BY theta, id LIMIT $2"
+            "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE model = $1 AND situation IS NULL AND retired = 0 \
+             ORDER BY theta, id LIMIT $2"
         );
         let rows: Vec<EntryRow> = sqlx::query_as(&sql)
             .bind(model)

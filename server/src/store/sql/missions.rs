@@ -403,6 +403,8 @@ impl Backend {
         }
         let applied =
             apply_decisions_tx(&mut tx, f.id, alphabet_id, world_id, &f.decisions).await?;
+        super::skills::record_skills_tx(&mut tx, f.id, execution.as_ref(), &f.decisions, &applied)
+            .await?;
         if let Some((world, memory)) = &f.world_memory {
             sqlx::query(&format!(
                 "INSERT INTO world_memory (world_id, memory, mission_id) VALUES ($1, $2, $3) \

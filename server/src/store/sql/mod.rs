@@ -9,6 +9,7 @@ mod decisions;
 mod missions;
 mod ops;
 mod resources;
+mod skills;
 mod transfer;
 
 #[cfg(test)]
