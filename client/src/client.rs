@@ -708,4 +708,5 @@ mod tests {
     }
 }
 mod analyze;
+mod skills;
 mod transfer;

@@ -108,6 +108,7 @@ pub async fn launch(
             caps: config.caps.clone(),
             finish_retry: config.finish_retry,
             lease: config.lease,
+            skill_library: config.skill_library,
         },
         metrics.clone(),
     );

@@ -57,6 +57,11 @@ struct ServeArgs {
     /// Concurrent simulations (default: number of cores).
     #[arg(long, env = "MDLE_WORKERS")]
     workers: Option<usize>,
+    /// Most skills kept per model and sensor layout; the rest are retired
+    /// (docs/bank.md, "A bounded library"). A mission's bank option `library` overrides it.
+    #[arg(long, env = "MDLE_SKILL_LIBRARY", default_value_t = limits::DEFAULT_SKILL_LIBRARY,
+          value_parser = clap::value_parser!(u32).range(1..=limits::MAX_SKILL_LIBRARY as i64))]
+    skill_library: u32,
     /// Missions that may wait for a worker before submissions get 503.
     #[arg(long, env = "MDLE_QUEUE", default_value_t = limits::DEFAULT_QUEUE_CAPACITY)]
     queue: usize,
@@ -158,6 +163,7 @@ async fn serve(args: ServeArgs) -> ExitCode {
         },
         finish_retry: secs(args.finish_retry),
         lease: secs(args.lease),
+        skill_library: args.skill_library,
         cors_origins: args
             .cors_origins
             .into_iter()

@@ -250,6 +250,25 @@ enum BankCommand {
         /// The JSON Lines file.
         file: std::path::PathBuf,
     },
+    /// The skills whose situation is nearest (docs/bank.md, "Retrieval by
+    /// situation"): `--layout ring:16:6 --situation b,g,r0,...,r15`.
+    Skills {
+        /// The ring's layout, `ring:<count>:<max_range>`.
+        #[arg(long)]
+        layout: String,
+        /// `goal_bearing,goal_distance,r0,...`: bearing (rad), distance, readings.
+        #[arg(long, allow_hyphen_values = true)]
+        situation: String,
+        /// Model name (e.g. `unicycle`).
+        #[arg(long)]
+        model: Option<String>,
+        /// Only skills within this distance.
+        #[arg(long)]
+        tolerance: Option<f64>,
+        /// Most skills listed.
+        #[arg(long, default_value_t = 10)]
+        limit: u32,
+    },
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -686,6 +705,32 @@ async fn bank_command(cli: &Cli, client: &Client, command: &BankCommand) -> Res<
             } else {
                 ExitCode::FAILURE
             })
+        }
+        BankCommand::Skills {
+            layout,
+            situation,
+            model,
+            tolerance,
+            limit,
+        } => {
+            let s = mdle_wire::skill::parse_query(layout, situation).map_err(CliError::Local)?;
+            let items = client
+                .bank_situation(model.as_deref(), &s, *tolerance, Some(*limit))
+                .await?;
+            show(cli, &items, |items| {
+                for e in items {
+                    let d = e
+                        .situation
+                        .as_ref()
+                        .map_or(f64::NAN, |o| mdle_wire::skill::distance(&s, o));
+                    let gain = e.gain.map_or("-".to_string(), |g| format!("{g:.1}"));
+                    println!(
+                        "{:>6}  {:<28} distance {d:.3}  Θ {:.1}  used {}  gain {gain}",
+                        e.id, e.name, e.performance.theta, e.times_used
+                    );
+                }
+            });
+            Ok(ExitCode::SUCCESS)
         }
         BankCommand::Show { id, notation: true } => {
             print!("{}", client.bank_entry_notation(*id).await?);

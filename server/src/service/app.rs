@@ -552,6 +552,9 @@ pub async fn bank_page(s: &AppState, q: &BankQuery) -> AppResult<Vec<u8>> {
             "near too long",
         ));
     }
+    if q.situation.is_some() || q.layout.is_some() {
+        return super::skills::situation_page(s, q).await;
+    }
     let limit = page_limit(q.limit)?;
     let Some(near) = &q.near else {
         if q.tolerance.is_some() {

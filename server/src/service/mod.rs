@@ -25,6 +25,7 @@ pub(crate) mod routes;
 pub mod routing;
 pub mod runner;
 pub mod serve;
+pub mod skills;
 pub mod sse;
 mod transfer;
 
@@ -73,6 +74,10 @@ pub struct Config {
     pub cors_origins: Vec<String>,
     /// A replica's lease on a running mission, with a shared database (default 10 s).
     pub lease: Duration,
+    /// Most skills kept per model and sensor layout (`--skill-library`,
+    /// `limits::DEFAULT_SKILL_LIBRARY`; a mission's bank option `library`
+    /// overrides it): the rest are retired (docs/bank.md).
+    pub skill_library: u32,
 }
 
 impl Default for Config {
@@ -99,6 +104,7 @@ impl Default for Config {
             finish_retry: Duration::from_secs(limits::DEFAULT_FINISH_RETRY_S),
             cors_origins: Vec::new(),
             lease: Duration::from_secs(limits::DEFAULT_LEASE_S),
+            skill_library: limits::DEFAULT_SKILL_LIBRARY,
         }
     }
 }

@@ -26,7 +26,12 @@ impl Runner {
     /// The end to store of a simulation that returned (or panicked).
     pub(super) fn finish_of_run(&self, id: i64, doc: &MissionDoc, joined: Joined) -> Finish {
         match joined {
-            Ok(Ok((execution, Ok(decisions)))) => {
+            Ok(Ok((mut execution, Ok(decisions)))) => {
+                // The library bound of the skills this mission may add: its
+                // bank option `library`, else the server's.
+                if let Some(p) = execution.planner.as_mut() {
+                    p.skill_library.get_or_insert(self.config.skill_library);
+                }
                 finish_of(id, doc, execution, decisions, &self.replica)
             }
             Ok(Ok((_, Err(e)))) => {

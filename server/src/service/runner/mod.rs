@@ -61,6 +61,8 @@ pub struct RunnerConfig {
     pub finish_retry: Duration,
     /// The lease on a running mission (`limits::DEFAULT_LEASE_S`).
     pub lease: Duration,
+    /// The default bound of a skill library (`Config::skill_library`).
+    pub skill_library: u32,
 }
 
 /// The queue, its workers and the registry of live missions.
