@@ -1146,7 +1146,8 @@ paths:
       operationId: listBank
       summary: Browse the behavior bank
       description: Newest first (default) or lowest Θ first, with a cursor; or, with `near=dx,dy,dtheta`, the entries
-        whose effect is nearest, read from an R*Tree of the effects (docs/bank.md).
+        whose effect is nearest, read from an R*Tree of the effects (docs/bank.md); or, with `situation` and
+        `layout`, the skills whose situation is nearest, read from an index of situation features.
       responses:
         '200':
           description: OK
@@ -1279,10 +1280,31 @@ paths:
           maxLength: 200
           pattern: ^ *[-+.eE0-9]+ *, *[-+.eE0-9]+ *, *[-+.eE0-9]+ *$
         example: 2.5,0,0.3
+      - name: situation
+        in: query
+        required: false
+        description: '`goal_bearing,goal_distance,r0,…,r{n-1}` (with `layout`): the skills whose situation is nearest
+          this one, nearest first, in one page, retired skills left out (`next` is null; not with `near`, `sort` or
+          `cursor`). The distance is rms_k((a_k − b_k)/R) + |Δbearing|/π + 0.25·min(1, |Δgoal_distance|/R),
+          readings capped at the range R (docs/bank.md, Retrieval by situation).'
+        schema:
+          type: string
+          maxLength: 98304
+        example: 0,12,2.1,2.3,3.0,6,6,6,6,6,6,6,6,6,6,6,3.0,2.3
+      - name: layout
+        in: query
+        required: false
+        description: With `situation`, the ring's layout `ring:<count>:<max_range>` (count readings follow the bearing
+          and the distance).
+        schema:
+          type: string
+          maxLength: 200
+          pattern: ^ring:[0-9]+:[-+.eE0-9]+$
+        example: ring:16:6
       - name: tolerance
         in: query
         required: false
-        description: 'With `near` only: keep the entries whose effect lies within this distance.'
+        description: 'With `near` or `situation` only: keep the entries whose effect (situation) lies within this distance.'
         schema:
           type: number
           exclusiveMinimum: true
@@ -2985,6 +3007,44 @@ components:
           minimum: 0
           maximum: 3.141592653589793
           default: 0.05
+        library:
+          type: integer
+          minimum: 1
+          maximum: 100000
+          description: Most skills the library keeps per model and sensor layout after this mission (default the
+            server's `--skill-library`, 200); the others are retired (docs/bank.md, A bounded library).
+        steps:
+          type: boolean
+          default: true
+          description: Whether a planner mission's single partial plans and behaviors are promoted besides its skills
+            (refused `step` otherwise).
+    Situation:
+      type: object
+      additionalProperties: false
+      description: What the ring read where a skill began (relative to the heading) and where the goal lay
+        (docs/bank.md, Skills).
+      required:
+      - layout
+      - readings
+      - goal_bearing
+      - goal_distance
+      properties:
+        layout:
+          type: string
+          description: '`ring:<count>:<max_range>`: ray k points 2πk/count from the heading, counter-clockwise.'
+          example: ring:16:6
+        readings:
+          type: array
+          items:
+            type: number
+            minimum: 0
+          description: The ring's readings, ray 0 (the heading) first.
+        goal_bearing:
+          type: number
+          description: Bearing of the goal from the heading, rad in (-π, π], left positive.
+        goal_distance:
+          type: number
+          minimum: 0
     BankBody:
       type: object
       additionalProperties: false
@@ -3078,6 +3138,19 @@ components:
         created_at:
           type: string
           description: RFC 3339
+        situation:
+          allOf:
+          - $ref: '#/components/schemas/Situation'
+          nullable: true
+          description: For a skill, the situation it solved; null for any other entry.
+        gain:
+          type: number
+          nullable: true
+          description: For a skill, the mean gain in Θ measured over its uses by a planner (docs/bank.md, Gain); null
+            before its first measured use.
+        retired:
+          type: boolean
+          description: A skill that fell out of its bounded library (kept, browsable, replayable, never retrieved).
       example:
         id: 1
         kind: behavior
@@ -3180,6 +3253,8 @@ components:
           - too_small
           - near_duplicate
           - bank_off
+          - step
+          - retired
         message:
           type: string
         entry_id:

@@ -108,8 +108,15 @@ fn a_detour_is_promoted_as_one_skill_named_after_what_it_did() {
         .map(|i| i.time[1] - i.time[0] + m.tau * i.length as f64)
         .sum();
     assert!(skills[0].performance.theta < 0.5 * spent, "{} of {spent}", skills[0].performance.theta);
-    // The single steps are not promoted (bank option steps, default false).
-    let decisions = bank::decide(&m, &ex).unwrap();
+    // With bank option steps false, the single steps are not promoted.
+    let mut doc = mission(u_trap(20.0, 0.0, 6.0, 10.0), 0.0, 32.0, "potential");
+    doc.bank = serde_json::from_value(json!({"steps": false})).unwrap();
+    let only = document::prepare(&doc, &Resolved::default()).unwrap();
+    let decisions = bank::decide(&only, &ex).unwrap();
+    assert_eq!(
+        decisions.iter().filter(|d| d.reason == DecisionReason::Promoted).count(),
+        1
+    );
     assert!(decisions
         .iter()
         .filter(|d| d.path.len() != 2 || d.kind != EntryKind::PartialPlan)

@@ -11,6 +11,7 @@ mod openapi;
 mod operations;
 mod restart;
 mod schema;
+mod skills;
 mod transfer;
 mod web;
 mod webdriver;

@@ -589,7 +589,8 @@ pub struct BankOptions {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub library: Option<u32>,
     /// Whether a planner mission's single partial plans and behaviors are
-    /// promoted besides its skills (default false: skills only).
+    /// promoted besides its skills (default true; false: skills only, the
+    /// others refused `step`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub steps: Option<bool>,
 }
@@ -1071,8 +1072,8 @@ pub enum DecisionReason {
     GoalMissed,
     /// Nothing executed (every atom skipped): nothing to store.
     Empty,
-    /// A single partial plan or behavior of a planner mission: only its
-    /// skills are promoted (bank option `steps`, default false).
+    /// A single partial plan or behavior of a planner mission with bank
+    /// option `steps` false: only its skills are promoted.
     Step,
     /// Ran to its end but did too little to be a skill: shorter than the
     /// mission's `min_duration`, or moved and turned less than

@@ -12,8 +12,8 @@
 use super::*;
 use mdle_wire::planner::{PartialPlanInfo, PlanMode};
 
-/// Adds the skill decisions of a planner mission to `out`, and, unless the
-/// mission's bank option `steps` is set, turns every promoted single step
+/// Adds the skill decisions of a planner mission to `out`, and, with the
+/// mission's bank option `steps` false, turns every promoted single step
 /// into a `step` refusal (only skills are what the planner reaches for).
 pub(super) fn planner_decisions(
     mission: &Mission,

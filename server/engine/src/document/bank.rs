@@ -43,7 +43,7 @@ impl BankRule {
             group_displacement: DEFAULT_GROUP_DISPLACEMENT,
             group_turn: DEFAULT_GROUP_TURN,
             library: None,
-            steps: false,
+            steps: true,
         }
     }
 }
@@ -89,6 +89,6 @@ pub(super) fn bank(errs: &mut Errors, doc: &MissionDoc) -> BankRule {
             );
         }
     }
-    rule.steps = o.steps.unwrap_or(false);
+    rule.steps = o.steps.unwrap_or(true);
     rule
 }
