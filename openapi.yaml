@@ -1289,7 +1289,7 @@ paths:
           readings capped at the range R (docs/bank.md, Retrieval by situation).'
         schema:
           type: string
-          maxLength: 98304
+          maxLength: 4096
         example: 0,12,2.1,2.3,3.0,6,6,6,6,6,6,6,6,6,6,6,3.0,2.3
       - name: layout
         in: query

@@ -43,6 +43,9 @@ use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::time::Instant;
 
+/// The planner's guide (`--guide map|potential`; the engine's default when absent).
+static GUIDE: std::sync::OnceLock<Option<mdle_wire::doc::Guide>> = std::sync::OnceLock::new();
+
 /// The classes of a run, in turn.
 const CLASSES: [Class; 4] = [
     Class::ClutterDense,
@@ -80,7 +83,9 @@ fn run_fields(seed: u64, n: usize) -> Vec<(Class, Field)> {
 /// The benchmark's PNMR mission on `field`, with the bank options `bank`
 /// (`"append"`, `"off"` or an object of thresholds).
 fn mission(name: String, field: &Field, bank: serde_json::Value) -> MissionDoc {
-    let doc = fields::mission_doc(field, &name, &MissionOptions::default());
+    let mut options = MissionOptions::default();
+    options.planner.guide = GUIDE.get().copied().flatten();
+    let doc = fields::mission_doc(field, &name, &options);
     let mut v = serde_json::to_value(&doc).expect("a mission serializes");
     v["bank"] = bank;
     serde_json::from_value(v).expect("benchmark mission")
@@ -173,6 +178,22 @@ async fn growth(seed: u64, n: usize, rule: &str, bank: serde_json::Value, verbos
     }
     let entries = all_entries(&client).await;
     let used = entries.iter().filter(|e| e.times_used >= 1).count();
+    let skills: Vec<&BankEntry> = entries.iter().filter(|e| e.situation.is_some()).collect();
+    let skills_used = skills.iter().filter(|e| e.times_used >= 1).count();
+    let retired = skills.iter().filter(|e| e.retired).count();
+    println!(
+        "skills: {} ({:.2} per mission), {skills_used} used by a later mission, {retired} retired; entries per mission {:.2}, share used later {:.3}",
+        skills.len(),
+        skills.len() as f64 / n as f64,
+        entries.len() as f64 / n as f64,
+        used as f64 / entries.len().max(1) as f64
+    );
+    let mut names: BTreeMap<String, usize> = BTreeMap::new();
+    for e in &skills {
+        let kind = e.name.split('-').take(2).collect::<Vec<_>>().join("-");
+        *names.entry(kind).or_default() += 1;
+    }
+    println!("skill names: {names:?}");
     let seen2 = entries.iter().filter(|e| e.times_seen >= 2).count();
     let behaviors = entries
         .iter()
@@ -210,13 +231,19 @@ async fn growth(seed: u64, n: usize, rule: &str, bank: serde_json::Value, verbos
     println!("decisions: {}", rs.join(", "));
 }
 
-async fn transfer(seed: u64, per_class: usize) {
+async fn transfer(seed: u64, per_class: usize, bank: serde_json::Value) {
     let learned = service().await;
     let t0 = Instant::now();
     for (k, (class, field)) in run_fields(seed.wrapping_add(1000), 50).iter().enumerate() {
-        let doc = mission(format!("learn-{class}-{k}"), field, "append".into());
+        let doc = mission(format!("learn-{class}-{k}"), field, bank.clone());
         submit(&learned, &doc).await;
     }
+    let skills = all_entries(&learned)
+        .await
+        .iter()
+        .filter(|e| e.situation.is_some())
+        .count();
+    println!("learned with bank {bank}: {skills} skills");
     let size = all_entries(&learned).await.len();
     let empty = service().await;
     let by_effect = effect_pool(&learned).await;
@@ -373,6 +400,10 @@ async fn main() {
     let seed: u64 = arg(&args, "--seed")
         .and_then(|v| v.parse().ok())
         .unwrap_or(1);
+    let guide = arg(&args, "--guide").map(|g| {
+        serde_json::from_value(serde_json::Value::String(g)).expect("--guide map or potential")
+    });
+    GUIDE.set(guide).expect("set once");
     let per_class: usize = arg(&args, "--transfer")
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
@@ -390,6 +421,16 @@ async fn main() {
             verbose,
         )
         .await;
+        if args.iter().any(|a| a == "--skills-only") {
+            growth(
+                seed,
+                n,
+                "skills only (bank option steps false)",
+                serde_json::json!({"steps": false}),
+                verbose,
+            )
+            .await;
+        }
         if args.iter().any(|a| a == "--raw") {
             let raw = serde_json::json!({"min_duration": 0, "min_displacement": 0, "min_turn": 0,
                                          "group_displacement": 0, "group_turn": 0});
@@ -404,6 +445,11 @@ async fn main() {
         }
     }
     if per_class > 0 {
-        transfer(seed, per_class).await;
+        let bank = if args.iter().any(|a| a == "--skills-only") {
+            serde_json::json!({"steps": false})
+        } else {
+            "append".into()
+        };
+        transfer(seed, per_class, bank).await;
     }
 }

@@ -7,8 +7,9 @@ use super::error::ApiError;
 use mdle_wire::api::{BankQuery, ErrorCode};
 use mdle_wire::skill::parse_query;
 
-/// Longest `situation=` value read (a ring of up to 4096 rays).
-const MAX_SITUATION_LEN: usize = 4096 * 24;
+/// Longest `situation=` value read: the contract's longest string (a ring
+/// of a few hundred rays written with short numbers).
+const MAX_SITUATION_LEN: usize = mdle_wire::limits::MAX_STRING;
 
 /// The page of `GET /v1/bank` when `situation` or `layout` is given.
 pub async fn situation_page(s: &AppState, q: &BankQuery) -> AppResult<Vec<u8>> {
