@@ -152,7 +152,10 @@ async fn main() {
     let mut i = 0;
     while i < entries {
         let n = 5000.min(entries - i);
-        let (row, _) = store.insert_mission(&mission(), None).await.expect("mission");
+        let (row, _) = store
+            .insert_mission(&mission(), None)
+            .await
+            .expect("mission");
         let decisions: Vec<Decision> = (i..i + n).map(decision).collect();
         let skills = (i..i + n)
             .map(|k| SkillSpan {

@@ -101,20 +101,31 @@ fn a_detour_is_promoted_as_one_skill_named_after_what_it_did() {
     assert!(s.readings[0] < 3.0 && s.goal_bearing.abs() < 0.5, "{s:?}");
     // One partial plan: the behaviors of the run, without those the
     // retraces undid, so cheaper than what the mission spent on that run.
-    let pp = skills[0].body.partial_plan.as_ref().expect("a partial plan");
+    let pp = skills[0]
+        .body
+        .partial_plan
+        .as_ref()
+        .expect("a partial plan");
     assert!(pp.xi.is_none() && pp.behaviors.len() > b - a);
     let spent: f64 = rep.partial_plans_info[a..=b]
         .iter()
         .map(|i| i.time[1] - i.time[0] + m.tau * i.length as f64)
         .sum();
-    assert!(skills[0].performance.theta < 0.5 * spent, "{} of {spent}", skills[0].performance.theta);
+    assert!(
+        skills[0].performance.theta < 0.5 * spent,
+        "{} of {spent}",
+        skills[0].performance.theta
+    );
     // With bank option steps false, the single steps are not promoted.
     let mut doc = mission(u_trap(20.0, 0.0, 6.0, 10.0), 0.0, 32.0, "potential");
     doc.bank = serde_json::from_value(json!({"steps": false})).unwrap();
     let only = document::prepare(&doc, &Resolved::default()).unwrap();
     let decisions = bank::decide(&only, &ex).unwrap();
     assert_eq!(
-        decisions.iter().filter(|d| d.reason == DecisionReason::Promoted).count(),
+        decisions
+            .iter()
+            .filter(|d| d.reason == DecisionReason::Promoted)
+            .count(),
         1
     );
     assert!(decisions
@@ -139,7 +150,11 @@ fn a_skill_replays_to_where_its_source_ended() {
     let rx = mission::simulate(&rm, RunOptions::default());
     let end = rx.trajectory.last().expect("a trajectory");
     for (k, want) in c.end_state.iter().enumerate() {
-        assert!((end[k + 1] - want).abs() < 1e-6, "state {k}: {} against {want}", end[k + 1]);
+        assert!(
+            (end[k + 1] - want).abs() < 1e-6,
+            "state {k}: {} against {want}",
+            end[k + 1]
+        );
     }
 }
 

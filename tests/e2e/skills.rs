@@ -49,7 +49,11 @@ async fn log(app: &TestApp, id: i64) -> Vec<BankLogRow> {
     let mut out = Vec::new();
     let mut cursor: Option<String> = None;
     for _ in 0..100 {
-        let page = app.client.bank_log(id, Some(500), cursor.as_deref()).await.unwrap();
+        let page = app
+            .client
+            .bank_log(id, Some(500), cursor.as_deref())
+            .await
+            .unwrap();
         out.extend(page.items);
         match page.next {
             Some(n) => cursor = Some(n),
@@ -141,7 +145,10 @@ async fn skills_are_retrieved_by_situation_used_and_retired_beyond_the_library()
         .bank_situation(None, &s, Some(2.5), Some(500))
         .await
         .unwrap();
-    assert!(found.iter().all(|e| e.id != gone), "a retired skill is not retrieved");
+    assert!(
+        found.iter().all(|e| e.id != gone),
+        "a retired skill is not retrieved"
+    );
     let replay = app
         .client
         .replay(gone, &ReplayRequest::default(), true)
@@ -150,8 +157,36 @@ async fn skills_are_retrieved_by_situation_used_and_retired_beyond_the_library()
         .finished()
         .unwrap();
     for (x, y) in replay.final_state.iter().zip(&entry.end_state) {
-        assert!((x - y).abs() < 1e-6 * (1.0 + y.abs()), "{:?} against {:?}", replay.final_state, entry.end_state);
+        assert!(
+            (x - y).abs() < 1e-6 * (1.0 + y.abs()),
+            "{:?} against {:?}",
+            replay.final_state,
+            entry.end_state
+        );
     }
+    // The pages: the bank groups skills by what they do, with use and gain;
+    // an entry page draws its situation as a polar plot.
+    let base = app.client.base().to_string();
+    let page = reqwest::get(format!("{base}/bank"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        page.contains("skill-groups") && page.contains("escape-pocket"),
+        "{page}"
+    );
+    let page = reqwest::get(format!("{base}/bank/{old_id}"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        page.contains("situation-h") && page.contains("<polygon"),
+        "{page}"
+    );
     // A situation with the wrong number of readings is a 400 naming it.
     let bad = BankQuery {
         situation: Some("0,10,1,2".into()),

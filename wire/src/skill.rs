@@ -101,7 +101,11 @@ impl Features {
         }
         let mut quarters = [0.0; 4];
         for j in 0..4 {
-            quarters[j] = if cnt[j] == 0 { 1.0 } else { sum[j] / cnt[j] as f64 };
+            quarters[j] = if cnt[j] == 0 {
+                1.0
+            } else {
+                sum[j] / cnt[j] as f64
+            };
         }
         Some(Features {
             bearing: s.goal_bearing,
@@ -194,19 +198,32 @@ mod tests {
     fn the_feature_box_bounds_the_distance_from_below() {
         let mut seed = 7u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         for n in [3usize, 4, 7, 16] {
             for _ in 0..500 {
-                let a = sit((0..n).map(|_| 6.0 * rnd()).collect(), 6.0 * rnd() - 3.0, 0.0);
-                let b = sit((0..n).map(|_| 6.0 * rnd()).collect(), 6.0 * rnd() - 3.0, 0.0);
+                let a = sit(
+                    (0..n).map(|_| 6.0 * rnd()).collect(),
+                    6.0 * rnd() - 3.0,
+                    0.0,
+                );
+                let b = sit(
+                    (0..n).map(|_| 6.0 * rnd()).collect(),
+                    6.0 * rnd() - 3.0,
+                    0.0,
+                );
                 let d = distance(&a, &b);
                 let (fa, fb) = (Features::of(&a).unwrap(), Features::of(&b).unwrap());
                 let (hb, hq) = Features::reach(n, d);
                 assert!(diff(fa.bearing, fb.bearing) <= hb + 1e-12);
                 for j in 0..4 {
-                    assert!((fa.quarters[j] - fb.quarters[j]).abs() <= hq + 1e-12, "n {n}");
+                    assert!(
+                        (fa.quarters[j] - fb.quarters[j]).abs() <= hq + 1e-12,
+                        "n {n}"
+                    );
                 }
             }
         }
@@ -217,7 +234,9 @@ mod tests {
         let s = parse_query("ring:4:6", "0.5,10,1,2,3,4").unwrap();
         assert_eq!(s.readings, [1.0, 2.0, 3.0, 4.0]);
         assert_eq!(parse_query("ring:4:6", &query_value(&s)).unwrap(), s);
-        assert!(parse_query("ring:4:6", "0.5,10,1,2,3").unwrap_err().contains("6 numbers"));
+        assert!(parse_query("ring:4:6", "0.5,10,1,2,3")
+            .unwrap_err()
+            .contains("6 numbers"));
         assert!(parse_query("ring:4", "0.5").is_err());
         assert!(parse_query("ring:4:6", "a,b").is_err());
         assert!(parse_query("ring:4:6", "0,1,1,2,3,-4").is_err());

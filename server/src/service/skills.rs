@@ -2,8 +2,8 @@
 //! situation"): the skills nearest a situation, one page, nearest first.
 
 use super::app::{page_limit, AppResult};
-use super::AppState;
 use super::error::ApiError;
+use super::AppState;
 use mdle_wire::api::{BankQuery, ErrorCode};
 use mdle_wire::skill::parse_query;
 
@@ -38,8 +38,7 @@ pub async fn situation_page(s: &AppState, q: &BankQuery) -> AppResult<Vec<u8>> {
         }
     }
     let limit = page_limit(q.limit)?;
-    Ok(s
-        .store
+    Ok(s.store
         .bank_situation_json(q, &situation, q.tolerance, limit)
         .await?)
 }

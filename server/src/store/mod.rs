@@ -55,13 +55,13 @@ pub use rows::{push_error, AppliedDecision, Finish, ImportCache, MissionRow, Sta
 use crate::engine::bank::Decision;
 use crate::engine::document::PoolEntry;
 use crate::engine::document::SkillEntry;
-use mdle_wire::skill::Situation;
 use mdle_wire::api::{
     BankEntry, BankLogRow, BankQuery, MissionRecord, MissionResult, MissionStatus, Page,
     StoredAlphabet, StoredWorld,
 };
 use mdle_wire::doc::{AlphabetDoc, Event, Execution, MissionDoc, WorldDoc};
 use mdle_wire::planner::WorldMemory;
+use mdle_wire::skill::Situation;
 use mdle_wire::transfer::{ExportEntry, ExportQuery, ImportError, ImportReport};
 use std::collections::BTreeMap;
 

@@ -11,6 +11,7 @@
 
 mod live;
 mod pages;
+mod skills;
 mod steering;
 mod timeline;
 

@@ -204,6 +204,7 @@ pub async fn bank(State(s): State<AppState>, Query(q): Query<BankPageQuery>) -> 
             }
             button type="submit" { "Apply" }
         }
+        (super::skills::skill_groups(&result.items))
         @if result.items.is_empty() {
             p #empty { "No entries match." }
         } @else {
@@ -351,6 +352,7 @@ pub async fn entry(
                         @if replay.as_ref().is_some_and(|r| r.status.is_final()) { " The orange ring is where the replay ended." }
                     }
                 }
+                @if let Some(sit) = &e.situation { (super::skills::situation_figure(sit)) }
             }
             section aria-labelledby="facts-h" {
                 h2 #facts-h { "Effect and measures" }
@@ -366,6 +368,10 @@ pub async fn entry(
                     dt { "Effect (dx, dy, dθ)" } dd { "(" (num(e.effect.dx)) ", " (num(e.effect.dy)) ", " (num(e.effect.dtheta)) ")" }
                     dt { "Interrupts" } dd { "level 0: " (e.interrupts.level0) ", level 1: " (e.interrupts.level1) }
                     dt { "Seen / used" } dd { (e.times_seen) " / " (e.times_used) }
+                    @if e.situation.is_some() {
+                        dt { "Skill" } dd { (super::skills::skill_kind(&e.name)) @if e.retired { " (retired)" } }
+                        dt { "Mean gain" } dd { @if let Some(g) = e.gain { (num(g)) } @else { "not measured yet" } }
+                    }
                     dt { "Start state" } dd { (vector(&e.start_state)) " at t = " (num(e.start_time)) }
                     dt { "End state" } dd { (vector(&e.end_state)) }
                     dt { "Source mission" } dd { a #source href=(format!("/missions/{}", e.source_mission)) { "mission " (e.source_mission) } }

@@ -178,14 +178,23 @@ fn clean_skill(
         distance += e.distance.unwrap_or(0.0);
     }
     let (Some(first), Some(last)) = (first, last) else {
-        return Err((DecisionReason::Empty, "the skill spans no partial plan".into()));
+        return Err((
+            DecisionReason::Empty,
+            "the skill spans no partial plan".into(),
+        ));
     };
     if behaviors.is_empty() {
-        return Err((DecisionReason::Empty, "no atom executed: nothing to store".into()));
+        return Err((
+            DecisionReason::Empty,
+            "no atom executed: nothing to store".into(),
+        ));
     }
     let length = all.len();
     let mut text = KeyText::default();
-    text.text(&format!("partial_plan|{}|xi=true|goal=|", mission.model.key));
+    text.text(&format!(
+        "partial_plan|{}|xi=true|goal=|",
+        mission.model.key
+    ));
     let (key, structure) = KeyText {
         key: text.key + &words.key,
         shape: text.shape + &words.shape,

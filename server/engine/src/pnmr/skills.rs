@@ -292,7 +292,11 @@ pub fn skill_name(effect: &Effect, s: &Situation) -> String {
 pub fn step_name(effect: &Effect) -> String {
     let d = effect.dx.hypot(effect.dy);
     let deg = (effect.dtheta.abs().to_degrees() / 5.0).round() * 5.0;
-    let side = if effect.dtheta >= 0.0 { "left" } else { "right" };
+    let side = if effect.dtheta >= 0.0 {
+        "left"
+    } else {
+        "right"
+    };
     if d < 0.1 {
         format!("turn-{deg}-{side}")
     } else if effect.dtheta.abs() < 0.05 {
@@ -324,7 +328,10 @@ mod tests {
     fn names_follow_the_situation_and_the_effect() {
         // Walls ahead and on both sides: a pocket; the skill went right.
         let pocket = sit(vec![2.0, 2.5, 3.0, 3.0, 6.0, 3.0, 3.0, 2.5], 0.0);
-        assert_eq!(skill_name(&fx(3.0, -6.0, 0.5), &pocket), "escape-pocket-right");
+        assert_eq!(
+            skill_name(&fx(3.0, -6.0, 0.5), &pocket),
+            "escape-pocket-right"
+        );
         // A wall ahead only: following it to the left for 6 m.
         let wall = sit(vec![2.0, 2.9, 6.0, 6.0, 6.0, 6.0, 6.0, 2.9], 0.0);
         assert_eq!(skill_name(&fx(5.2, 3.0, 0.0), &wall), "follow-wall-left-6m");
@@ -334,7 +341,10 @@ mod tests {
         assert_eq!(skill_name(&fx(4.0, 0.0, 0.0), &gap), "pass-gap-2.8m");
         let open = sit(vec![6.0; 8], 0.0);
         assert_eq!(skill_name(&fx(3.0, -4.0, 0.0), &open), "detour-right-5m");
-        assert_eq!(step_name(&fx(0.0, 0.0, std::f64::consts::FRAC_PI_2)), "turn-90-left");
+        assert_eq!(
+            step_name(&fx(0.0, 0.0, std::f64::consts::FRAC_PI_2)),
+            "turn-90-left"
+        );
         assert_eq!(step_name(&fx(2.5, 0.0, 0.0)), "move-2.5m");
         assert_eq!(step_name(&fx(0.0, 0.01, -0.79)), "turn-45-right");
     }

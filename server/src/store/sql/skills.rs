@@ -177,7 +177,12 @@ async fn retire_beyond(
 impl Backend {
     /// Up to `limit` skills of a model and sensor layout, not retired, best
     /// ranked first (mean measured gain, uses, newest), for a planner.
-    pub async fn skill_pool(&self, model: &str, layout: &str, limit: u32) -> Result<Vec<SkillEntry>> {
+    pub async fn skill_pool(
+        &self,
+        model: &str,
+        layout: &str,
+        limit: u32,
+    ) -> Result<Vec<SkillEntry>> {
         let sql = format!(
             "SELECT {ENTRY_COLUMNS} FROM bank_entries \
              WHERE model = $1 AND layout = $2 AND retired = 0 ORDER BY {RANK} LIMIT $3"
@@ -233,7 +238,10 @@ impl Backend {
     ) -> Result<Page<BankEntry>> {
         let rows = self.situation_rows(query, s, tolerance, limit).await?;
         Ok(Page {
-            items: rows.into_iter().map(EntryRow::entry).collect::<Result<_>>()?,
+            items: rows
+                .into_iter()
+                .map(EntryRow::entry)
+                .collect::<Result<_>>()?,
             next: None,
         })
     }
@@ -279,7 +287,12 @@ impl Backend {
     }
 
     /// `(distance, id)` of the retrievable skills within `r` of `s`.
-    async fn situation_box(&self, query: &BankQuery, s: &Situation, r: f64) -> Result<Vec<(f64, i64)>> {
+    async fn situation_box(
+        &self,
+        query: &BankQuery,
+        s: &Situation,
+        r: f64,
+    ) -> Result<Vec<(f64, i64)>> {
         let Some((n, _)) = parse_layout(&s.layout) else {
             return Ok(Vec::new());
         };
