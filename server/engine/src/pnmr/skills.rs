@@ -15,8 +15,9 @@
 //! robot and the goal within half the rays' reach, it asks its skills for
 //! those whose situation is within [`SKILL_MATCH`] of the one it reads and
 //! whose effect, applied at its pose, ends [`TOWARD`] nearer the goal, and
-//! runs the nearest (ties: the larger measured gain), guarded by ξ_nc. Cut
-//! short, the reactive planner goes on from where it stopped.
+//! runs the nearest (ties: the larger measured gain), guarded by ξ_nc; a
+//! skill whose mean measured gain is negative is not used. Cut short, the
+//! reactive planner goes on from where it stopped.
 
 use super::local::Scan;
 use super::*;
@@ -86,6 +87,8 @@ impl Planner<'_> {
             .iter()
             .enumerate()
             .filter(|(i, _)| !self.skill_tried.contains(i))
+            // One that lost Θ on average where it was used is not used again.
+            .filter(|(_, e)| e.gain.is_none_or(|g| g >= 0.0))
             .filter_map(|(i, e)| {
                 let d = distance(&here, &e.situation);
                 let (dx, dy) = (e.effect.dx, e.effect.dy);
