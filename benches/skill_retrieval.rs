@@ -5,8 +5,9 @@
 //! Run: `cargo bench --bench skill_retrieval` (optionally `-- --quick`: a
 //! tenth of the skills). Fills the bank through `Store::finish_mission` (the
 //! path a planner mission's skills take: situation, layout, features index),
-//! then times 2000 queries at situations drawn like the stored ones: the 10
-//! nearest, and those within 0.1. Prints p50, p99 and the mean count found.
+//! then times queries at situations drawn like the stored ones: 2000 for
+//! those within 0.1, 200 for the 10 nearest. Prints p50, p99 and the mean
+//! count found.
 
 use mdle_server::engine::bank::{Candidate, Decision};
 use mdle_server::store::{Finish, Store};
@@ -197,10 +198,13 @@ async fn main() {
         model: Some("unicycle".into()),
         ..Default::default()
     };
-    for (what, tolerance, limit) in [("10 nearest", None, 10), ("within 0.1", Some(0.1), 500)] {
+    for (what, tolerance, limit, queries) in [
+        ("within 0.1", Some(0.1), 500, 2000),
+        ("10 nearest", None, 10, 200),
+    ] {
         let mut ms = Vec::new();
         let mut found = 0usize;
-        for k in 0..2000 {
+        for k in 0..queries {
             let s = situation(2, k);
             let t = Instant::now();
             let page = store
@@ -213,8 +217,8 @@ async fn main() {
         let p50 = percentile(&mut ms, 0.5);
         let p99 = percentile(&mut ms, 0.99);
         println!(
-            "situation query, {what}: p50 {p50:.2} ms, p99 {p99:.2} ms, {:.1} skills found on average (2000 queries)",
-            found as f64 / 2000.0
+            "situation query, {what}: p50 {p50:.2} ms, p99 {p99:.2} ms, {:.1} skills found on average ({queries} queries)",
+            found as f64 / queries as f64
         );
     }
     store.close().await;
