@@ -217,8 +217,10 @@ fn side(effect: &Effect) -> &'static str {
 }
 
 /// Least reading of the rays whose angle from the heading lies in [lo, hi]
-/// (degrees), the range when none does.
-fn sector_min(s: &Situation, lo: f64, hi: f64) -> f64 {
+/// (degrees; the bounds left out when `open`), the range when none does.
+/// Angles are compared to a millionth of a degree, so that a ray at 45° is
+/// at 45° whatever the rounding of 2πk/n.
+fn sector_min(s: &Situation, lo: f64, hi: f64, open: bool) -> f64 {
     let n = s.readings.len().max(1);
     let range = mdle_wire::skill::parse_layout(&s.layout).map_or(f64::INFINITY, |l| l.1);
     s.readings
@@ -226,7 +228,12 @@ fn sector_min(s: &Situation, lo: f64, hi: f64) -> f64 {
         .enumerate()
         .filter(|(k, _)| {
             let a = wrap(std::f64::consts::TAU * *k as f64 / n as f64).to_degrees();
-            a >= lo && a <= hi
+            let a = (a * 1e6).round() / 1e6;
+            if open {
+                a > lo && a < hi
+            } else {
+                a >= lo && a <= hi
+            }
         })
         .map(|(_, d)| *d)
         .fold(range, f64::min)
@@ -264,16 +271,17 @@ fn gap_width(effect: &Effect, s: &Situation) -> Option<f64> {
 
 /// A skill's readable name from its effect and situation:
 /// `escape-pocket-<side>` when the ring read boundaries ahead (within half
-/// its range, ±45°) and on both sides (within three quarters, 45°-135°),
+/// its range, strictly within ±45°) and on both sides (within three
+/// quarters, 45°-135°),
 /// `pass-gap-<w>m` when it heads through a gap of width w (one decimal),
 /// `follow-wall-<side>-<d>m` when a boundary was ahead (d the net
 /// displacement, whole metres), `detour-<side>-<d>m` otherwise. The side is
 /// where the skill took the robot (left of its start heading or right).
 pub fn skill_name(effect: &Effect, s: &Situation) -> String {
     let range = mdle_wire::skill::parse_layout(&s.layout).map_or(f64::INFINITY, |l| l.1);
-    let front = sector_min(s, -45.0, 45.0);
-    let left = sector_min(s, 45.0, 135.0);
-    let right = sector_min(s, -135.0, -45.0);
+    let front = sector_min(s, -45.0, 45.0, true);
+    let left = sector_min(s, 45.0, 135.0, false);
+    let right = sector_min(s, -135.0, -45.0, false);
     let d = effect.dx.hypot(effect.dy).round();
     let side = side(effect);
     if front < 0.5 * range && left < 0.75 * range && right < 0.75 * range {
@@ -336,7 +344,7 @@ mod tests {
             "escape-pocket-right"
         );
         // A wall ahead only: following it to the left for 6 m.
-        let wall = sit(vec![2.0, 2.9, 6.0, 6.0, 6.0, 6.0, 6.0, 2.9], 0.0);
+        let wall = sit(vec![2.0, 6.0, 6.0, 6.0, 6.0, 6.0, 6.0, 6.0], 0.0);
         assert_eq!(skill_name(&fx(5.2, 3.0, 0.0), &wall), "follow-wall-left-6m");
         // Open ahead between two close posts at ±45°, 2 m out: the gap is
         // the chord between (√2, √2) and (√2, −√2), 2√2 ≈ 2.8.
