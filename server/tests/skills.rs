@@ -50,14 +50,19 @@ fn skills_of(m: &Mission, ex: &Execution) -> Vec<SkillEntry> {
     let mut out = Vec::new();
     for (k, d) in decisions.iter().enumerate() {
         let Some(c) = &d.candidate else { continue };
-        if d.path.len() != 2 {
+        // A skill is a partial plan decision whose path is its first and
+        // last partial plans (a behavior's path also has two numbers).
+        if d.kind != EntryKind::PartialPlan || d.path.len() != 2 {
             continue;
         }
-        let span = rep
+        // (A single partial plan's path is [p, 0]: no span ends before it begins.)
+        let Some(span) = rep
             .skills
             .iter()
             .find(|s| s.partial_plans.to_vec() == d.path)
-            .expect("a span for each skill decision");
+        else {
+            continue;
+        };
         out.push(entry(100 + k as i64, &d.name, c, span.situation.clone()));
     }
     out
@@ -143,7 +148,11 @@ fn a_skill_replays_to_where_its_source_ended() {
     let decisions = bank::decide(&m, &ex).unwrap();
     let c = decisions
         .iter()
-        .find_map(|d| d.candidate.as_ref().filter(|_| d.path.len() == 2))
+        .find_map(|d| {
+            d.candidate.as_ref().filter(|_| {
+                d.kind == EntryKind::PartialPlan && d.path.len() == 2 && d.path[1] > d.path[0]
+            })
+        })
         .expect("a skill");
     let replay = replay_document(&doc, &c.body, c.start_state.clone(), c.start_time);
     let rm = document::prepare(&replay, &Resolved::default()).expect("a valid replay");
