@@ -709,5 +709,6 @@ mod tests {
 }
 mod analyze;
 mod keys;
+mod skills;
 mod transfer;
 mod upkeep;

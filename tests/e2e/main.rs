@@ -13,6 +13,7 @@ mod openapi;
 mod operations;
 mod restart;
 mod schema;
+mod skills;
 mod storage;
 mod transfer;
 mod web;

@@ -27,6 +27,7 @@ pub(crate) mod routes;
 pub mod routing;
 pub mod runner;
 pub mod serve;
+pub mod skills;
 pub mod sse;
 mod transfer;
 pub mod upkeep;
@@ -85,6 +86,10 @@ pub struct Config {
     pub retention: crate::store::Retention,
     /// How often the sweeper runs (retention, then vacuum; default 60 s).
     pub sweep_interval: Duration,
+    /// Most skills kept per model and sensor layout (`--skill-library`,
+    /// `limits::DEFAULT_SKILL_LIBRARY`; a mission's bank option `library`
+    /// overrides it): the rest are retired (docs/bank.md).
+    pub skill_library: u32,
 }
 
 impl Default for Config {
@@ -115,6 +120,7 @@ impl Default for Config {
             key_queue_share: keys::DEFAULT_KEY_QUEUE_SHARE,
             retention: crate::store::Retention::default(),
             sweep_interval: Duration::from_secs(upkeep::DEFAULT_SWEEP_INTERVAL_S),
+            skill_library: limits::DEFAULT_SKILL_LIBRARY,
         }
     }
 }

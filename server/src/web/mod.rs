@@ -16,6 +16,7 @@ mod access;
 mod live;
 mod machines;
 mod pages;
+mod skills;
 mod steering;
 mod timeline;
 

@@ -11,6 +11,7 @@ mod missions;
 mod ops;
 mod resources;
 mod retention;
+mod skills;
 mod transfer;
 
 #[cfg(test)]
