@@ -1904,7 +1904,8 @@ paths:
       operationId: createKey
       summary: Make an API key (admin)
       description: The answer holds the key's secret, this once (`Cache-Control` is `no-store`); the server keeps only
-        its SHA-256. The name is 1 to 100 characters of text, not unique; at least one scope.
+        its SHA-256. The name is 1 to 100 characters of text, not unique; at least one scope. Like every write, it
+        needs no key on a server run without `--token` (docs/http.md, "Keys and scopes").
       responses:
         '201':
           description: Made.
@@ -1946,6 +1947,7 @@ paths:
               $ref: '#/components/schemas/NewKey'
       security:
       - bearer: []
+      - {}
     get:
       operationId: listKeys
       summary: The keys not revoked, in id order (admin; never a secret)
@@ -1994,6 +1996,7 @@ paths:
           maxLength: 200
       security:
       - bearer: []
+      - {}
   /v1/keys/{id}:
     delete:
       operationId: revokeKey
@@ -2001,6 +2004,8 @@ paths:
       responses:
         '204':
           description: Revoked.
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
@@ -2021,6 +2026,7 @@ paths:
           minimum: 1
       security:
       - bearer: []
+      - {}
 components:
   securitySchemes:
     bearer:
