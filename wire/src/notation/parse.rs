@@ -1003,7 +1003,6 @@ impl<'a> Parser<'a> {
             bank: BankMode::Append.into(),
             sample_interval: None,
         };
-        let (mut robot, mut start) = (false, false);
         let mut seen: Vec<&str> = Vec::new();
         // Several machines (§6.3): `machine NAME` opens a machine; its own
         // sections follow it (docs/notation.md).
@@ -1033,88 +1032,7 @@ impl<'a> Parser<'a> {
             if kw != "civ" && seen.contains(&kw) {
                 return self.err_at(at, "each section once", format!("a second `{w}`"));
             }
-            match kw {
-                "world" => m.world = Some(self.world()?),
-                "world_id" => m.world_id = Some(self.integer("world_id")?),
-                "robot" => {
-                    m.robot = Some(self.robot()?);
-                    robot = true;
-                }
-                "start" => {
-                    m.start = Some(self.number_tuple("the start state")?);
-                    start = true;
-                }
-                "start_time" => m.start_time = Some(self.number("start_time")?),
-                "start_readings" => m.start_readings = Some(self.number_tuple("start_readings")?),
-                "alphabet" => m.alphabet = Some(self.alphabet()?),
-                "alphabet_id" => m.alphabet_id = Some(self.integer("alphabet_id")?),
-                "signals" => {
-                    let mut s = Vec::new();
-                    while self.definition_follows() {
-                        let n = self.name("a signal's name")?;
-                        self.expect("=")?;
-                        s.push((n, self.some_expr("the signal")?));
-                    }
-                    m.signals = Some(Signals(s));
-                }
-                "plan" => m.plan = Some(self.plan()?),
-                "goal" => m.goal = Some(self.goal()?),
-                "planner" => m.planner = Some(self.planner()?),
-                "civ" => {
-                    let behavior = self.name("the behavior whose CIV entry changes")?;
-                    let value = self.boolean("the CIV value")?;
-                    let at = if self.eat_kw("at") {
-                        Some(self.number("at")?)
-                    } else {
-                        None
-                    };
-                    m.civ.push(CivDoc {
-                        at,
-                        behavior,
-                        value,
-                    });
-                }
-                "tau" => m.tau = self.number("tau")?,
-                "dt" => m.dt = self.number("dt")?,
-                "max_time" => m.max_time = self.number("max_time")?,
-                "sample_interval" => m.sample_interval = Some(self.number("sample_interval")?),
-                "bank" => {
-                    let mode = if self.eat_kw("append") {
-                        BankMode::Append
-                    } else if self.eat_kw("off") {
-                        BankMode::Off
-                    } else {
-                        return self.err("a bank mode (`append` or `off`)");
-                    };
-                    let mut o = crate::doc::BankOptions::from(mode);
-                    // The thresholds of the bank rule, each optional, in any order.
-                    for _ in 0..5 {
-                        let slot = if self.eat_kw("min_duration") {
-                            &mut o.min_duration
-                        } else if self.eat_kw("min_displacement") {
-                            &mut o.min_displacement
-                        } else if self.eat_kw("min_turn") {
-                            &mut o.min_turn
-                        } else if self.eat_kw("group_displacement") {
-                            &mut o.group_displacement
-                        } else if self.eat_kw("group_turn") {
-                            &mut o.group_turn
-                        } else {
-                            break;
-                        };
-                        *slot = Some(self.number("bank")?);
-                    }
-                    m.bank = o;
-                }
-                _ => {
-                    self.pos = at;
-                    return self.err(
-                        "a section (world, world_id, robot, start, start_time, start_readings, \
-                         alphabet, alphabet_id, signals, plan, goal, planner, civ, tau, dt, \
-                         max_time, sample_interval, bank, machine)",
-                    );
-                }
-            }
+            self.mission_section(&mut m, kw, at)?;
             seen.push(kw);
         }
         if !machines.is_empty() {
@@ -1125,7 +1043,7 @@ impl<'a> Parser<'a> {
             m.machines = Some(out);
             return Ok(m);
         }
-        for (given, field) in [(robot, "robot"), (start, "start")] {
+        for (given, field) in [(m.robot.is_some(), "robot"), (m.start.is_some(), "start")] {
             if !given {
                 let (line, column) = self.at(self.pos);
                 return Err(NotationError {
@@ -1140,6 +1058,96 @@ impl<'a> Parser<'a> {
         Ok(m)
     }
 
+    /// One top-level section of a mission (`kw` already read at `at`).
+    fn mission_section(&mut self, m: &mut MissionDoc, kw: &str, at: usize) -> R<()> {
+        match kw {
+            "world" => m.world = Some(self.world()?),
+            "world_id" => m.world_id = Some(self.integer("world_id")?),
+            "robot" => m.robot = Some(self.robot()?),
+            "start" => m.start = Some(self.number_tuple("the start state")?),
+            "start_time" => m.start_time = Some(self.number("start_time")?),
+            "start_readings" => m.start_readings = Some(self.number_tuple("start_readings")?),
+            "alphabet" => m.alphabet = Some(self.alphabet()?),
+            "alphabet_id" => m.alphabet_id = Some(self.integer("alphabet_id")?),
+            "signals" => m.signals = Some(self.signals_section()?),
+            "plan" => m.plan = Some(self.plan()?),
+            "goal" => m.goal = Some(self.goal()?),
+            "planner" => m.planner = Some(self.planner()?),
+            "civ" => m.civ.push(self.civ_entry()?),
+            "tau" => m.tau = self.number("tau")?,
+            "dt" => m.dt = self.number("dt")?,
+            "max_time" => m.max_time = self.number("max_time")?,
+            "sample_interval" => m.sample_interval = Some(self.number("sample_interval")?),
+            "bank" => m.bank = self.bank_section()?,
+            _ => {
+                self.pos = at;
+                self.err(
+                    "a section (world, world_id, robot, start, start_time, start_readings, \
+                     alphabet, alphabet_id, signals, plan, goal, planner, civ, tau, dt, \
+                     max_time, sample_interval, bank, machine)",
+                )?
+            }
+        }
+        Ok(())
+    }
+
+    /// A `bank` section: its mode, then the bank rule's thresholds, each
+    /// optional, in any order.
+    fn bank_section(&mut self) -> R<crate::doc::BankOptions> {
+        let mode = if self.eat_kw("append") {
+            BankMode::Append
+        } else if self.eat_kw("off") {
+            BankMode::Off
+        } else {
+            return self.err("a bank mode (`append` or `off`)");
+        };
+        let mut o = crate::doc::BankOptions::from(mode);
+        for _ in 0..5 {
+            let slot = if self.eat_kw("min_duration") {
+                &mut o.min_duration
+            } else if self.eat_kw("min_displacement") {
+                &mut o.min_displacement
+            } else if self.eat_kw("min_turn") {
+                &mut o.min_turn
+            } else if self.eat_kw("group_displacement") {
+                &mut o.group_displacement
+            } else if self.eat_kw("group_turn") {
+                &mut o.group_turn
+            } else {
+                break;
+            };
+            *slot = Some(self.number("bank")?);
+        }
+        Ok(o)
+    }
+
+    /// A `signals` section: `name = expression` definitions.
+    fn signals_section(&mut self) -> R<Signals> {
+        let mut s = Vec::new();
+        while self.definition_follows() {
+            let n = self.name("a signal's name")?;
+            self.expect("=")?;
+            s.push((n, self.some_expr("the signal")?));
+        }
+        Ok(Signals(s))
+    }
+
+    /// A `civ` entry: `behavior on|off [at t]`.
+    fn civ_entry(&mut self) -> R<CivDoc> {
+        let behavior = self.name("the behavior whose CIV entry changes")?;
+        let value = self.boolean("the CIV value")?;
+        let at = if self.eat_kw("at") {
+            Some(self.number("at")?)
+        } else {
+            None
+        };
+        Ok(CivDoc {
+            at,
+            behavior,
+            value,
+        })
+    }
+
     /// One section of the machine opened last (`robot`, `start`, `alphabet`, ...).
     fn machine_section(&mut self, pm: &mut PendingMachine, kw: &str) -> R<()> {
         let m = &mut pm.doc;
@@ -1148,32 +1156,11 @@ impl<'a> Parser<'a> {
             "start" => pm.start = Some(self.number_tuple("the start state")?),
             "alphabet" => m.alphabet = Some(self.alphabet()?),
             "alphabet_id" => m.alphabet_id = Some(self.integer("alphabet_id")?),
-            "signals" => {
-                let mut s = Vec::new();
-                while self.definition_follows() {
-                    let n = self.name("a signal's name")?;
-                    self.expect("=")?;
-                    s.push((n, self.some_expr("the signal")?));
-                }
-                m.signals = Some(Signals(s));
-            }
+            "signals" => m.signals = Some(self.signals_section()?),
             "plan" => m.plan = Some(self.plan()?),
             "goal" => m.goal = Some(self.goal()?),
             "planner" => m.planner = Some(self.planner()?),
-            _ => {
-                let behavior = self.name("the behavior whose CIV entry changes")?;
-                let value = self.boolean("the CIV value")?;
-                let at = if self.eat_kw("at") {
-                    Some(self.number("at")?)
-                } else {
-                    None
-                };
-                m.civ.push(CivDoc {
-                    at,
-                    behavior,
-                    value,
-                });
-            }
+            _ => m.civ.push(self.civ_entry()?),
         }
         Ok(())
     }
