@@ -103,8 +103,8 @@ async fn main() {
     for i in 0..n {
         let mut e = templates[(rng.next() % templates.len() as u64) as usize].clone();
         e.origin_id = 1_000_000 + i as i64;
-        e.key = format!("{}|bench{i}", e.key);
-        e.performance.theta *= 0.5 + rng.unit();
+        e.core.key = format!("{}|bench{i}", e.core.key);
+        e.core.performance.theta *= 0.5 + rng.unit();
         e.times_seen = 1 + (rng.next() % 5) as i64;
         body.extend(serde_json::to_vec(&e).unwrap());
         body.push(b'\n');

@@ -26,8 +26,8 @@ use mdle_server::store::Store;
 use mdle_server::Config;
 use mdle_wire::api::{BankQuery, BankSort};
 use mdle_wire::doc::{
-    AtomDoc, BankBody, BehaviorDoc, DecisionReason, Effect, EntryKind, ExprSrc, InterruptCounts,
-    MissionDoc, Performance, ScaledAtomDoc,
+    AtomDoc, BankBody, BehaviorDoc, DecisionReason, Effect, EntryCore, EntryKind, ExprSrc,
+    InterruptCounts, MissionDoc, Performance, ScaledAtomDoc,
 };
 use std::future::Future;
 use std::sync::Arc;
@@ -103,30 +103,32 @@ fn decision(i: usize) -> Decision {
         reason: DecisionReason::Promoted,
         message: "bench".into(),
         candidate: Some(Candidate {
-            key: format!("bench|forward|{i}"),
             structure: "bench|forward".into(),
             // No near-duplicate groups: every one of the entries is kept.
             group: [0.0, 0.0],
-            body,
-            performance: Performance {
-                duration: beta,
-                length: 1,
-                tau: 1.0,
-                theta: beta + 1.0,
-                switches: 1,
-                distance: beta,
+            core: EntryCore {
+                key: format!("bench|forward|{i}"),
+                body,
+                performance: Performance {
+                    duration: beta,
+                    length: 1,
+                    tau: 1.0,
+                    theta: beta + 1.0,
+                    switches: 1,
+                    distance: beta,
+                },
+                effect: spread_effect(i),
+                interrupts: InterruptCounts::default(),
+                start_state: vec![0.0, 0.0, 0.0],
+                start_time: 0.0,
+                end_state: vec![beta, 0.0, 0.0],
+                model: if i.is_multiple_of(2) {
+                    "unicycle"
+                } else {
+                    "point2d"
+                }
+                .into(),
             },
-            effect: spread_effect(i),
-            interrupts: InterruptCounts::default(),
-            start_state: vec![0.0, 0.0, 0.0],
-            start_time: 0.0,
-            end_state: vec![beta, 0.0, 0.0],
-            model: if i.is_multiple_of(2) {
-                "unicycle"
-            } else {
-                "point2d"
-            }
-            .into(),
         }),
     }
 }

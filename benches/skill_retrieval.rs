@@ -13,8 +13,9 @@ use mdle_server::engine::bank::{Candidate, Decision};
 use mdle_server::store::{Finish, Store};
 use mdle_wire::api::{BankQuery, MissionStatus};
 use mdle_wire::doc::{
-    AtomDoc, BankBody, BehaviorDoc, BehaviorItem, DecisionReason, Effect, EntryKind, Execution,
-    ExprSrc, InterruptCounts, MissionDoc, Outcome, PartialPlanDoc, Performance, ScaledAtomDoc,
+    AtomDoc, BankBody, BehaviorDoc, BehaviorItem, DecisionReason, Effect, EntryCore, EntryKind,
+    Execution, ExprSrc, InterruptCounts, MissionDoc, Outcome, PartialPlanDoc, Performance,
+    ScaledAtomDoc,
 };
 use mdle_wire::planner::{PlannerReport, SkillSpan};
 use mdle_wire::skill::{layout_key, Situation};
@@ -107,28 +108,30 @@ fn decision(i: usize) -> Decision {
         reason: DecisionReason::Promoted,
         message: "bench".into(),
         candidate: Some(Candidate {
-            key: format!("bench|skill|{i}"),
             structure: format!("bench|skill|{i}"),
             group: [0.0, 0.0],
-            body,
-            performance: Performance {
-                duration: 10.0,
-                length: 1,
-                tau: 1.0,
-                theta: 11.0,
-                switches: 1,
-                distance: 10.0,
+            core: EntryCore {
+                key: format!("bench|skill|{i}"),
+                body,
+                performance: Performance {
+                    duration: 10.0,
+                    length: 1,
+                    tau: 1.0,
+                    theta: 11.0,
+                    switches: 1,
+                    distance: 10.0,
+                },
+                effect: Effect {
+                    dx: 3.0,
+                    dy: 1.0,
+                    dtheta: 0.2,
+                },
+                interrupts: InterruptCounts::default(),
+                start_state: vec![0.0, 0.0, 0.0],
+                start_time: 0.0,
+                end_state: vec![3.0, 1.0, 0.2],
+                model: "unicycle".into(),
             },
-            effect: Effect {
-                dx: 3.0,
-                dy: 1.0,
-                dtheta: 0.2,
-            },
-            interrupts: InterruptCounts::default(),
-            start_state: vec![0.0, 0.0, 0.0],
-            start_time: 0.0,
-            end_state: vec![3.0, 1.0, 0.2],
-            model: "unicycle".into(),
         }),
     }
 }

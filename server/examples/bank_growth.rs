@@ -199,7 +199,10 @@ async fn growth(seed: u64, n: usize, rule: &str, bank: serde_json::Value, verbos
         .iter()
         .filter(|e| e.kind == mdle_wire::doc::EntryKind::Behavior)
         .count();
-    let mut durations: Vec<f64> = entries.iter().map(|e| e.performance.duration).collect();
+    let mut durations: Vec<f64> = entries
+        .iter()
+        .map(|e| e.core.performance.duration)
+        .collect();
     let shortest = durations.iter().cloned().fold(f64::INFINITY, f64::min);
     let med = median(&mut durations);
     println!(
@@ -215,7 +218,7 @@ async fn growth(seed: u64, n: usize, rule: &str, bank: serde_json::Value, verbos
     println!("entry duration: shortest {shortest:.3e} s, median {med:.3} s");
     let mut structures: BTreeMap<String, usize> = BTreeMap::new();
     for e in &entries {
-        *structures.entry(structure_of(&e.key)).or_default() += 1;
+        *structures.entry(structure_of(&e.core.key)).or_default() += 1;
     }
     let mut top: Vec<(&String, &usize)> = structures.iter().collect();
     top.sort_by(|a, b| b.1.cmp(a.1));
@@ -362,9 +365,9 @@ async fn effect_pool(client: &Client) -> Vec<PoolEntry> {
                     out.push(PoolEntry {
                         id: e.id,
                         kind: e.kind,
-                        body: e.body,
-                        effect: e.effect,
-                        performance: e.performance,
+                        body: e.core.body,
+                        effect: e.core.effect,
+                        performance: e.core.performance,
                     });
                 }
             }

@@ -206,7 +206,7 @@ impl Store {
                 .and_then(|id| self.alphabets.get(&id).cloned()),
             bank: refs
                 .bank_ids()
-                .filter_map(|id| self.entries.get(&id).map(|e| (id, e.body.clone())))
+                .filter_map(|id| self.entries.get(&id).map(|e| (id, e.core.body.clone())))
                 .collect(),
             ..Default::default()
         }
@@ -420,9 +420,9 @@ fn check_run(b: &Block, m: &document::Mission) -> Result<(), String> {
             .expect("bank rule")
             .iter()
             .map(|d| match &d.candidate {
-                Some(c) if !seen.insert(c.key.clone()) => "duplicate".to_string(),
+                Some(c) if !seen.insert(c.core.key.clone()) => "duplicate".to_string(),
                 Some(c) => {
-                    let e = &c.effect;
+                    let e = &c.core.effect;
                     let grouped = c.group[0] > 0.0 || c.group[1] > 0.0;
                     let near = grouped
                         && groups.iter().any(|(s, g)| {
@@ -978,7 +978,9 @@ fn every_json_document_of_the_docs_round_trips_through_the_notation() {
                 Err(_) => continue,
             },
             "entry" => match serde_json::from_str::<api::BankEntry>(&b.text) {
-                Ok(e) => reread(e.body, notation::bank_body, notation::parse_bank_body).map(|_| ()),
+                Ok(e) => {
+                    reread(e.core.body, notation::bank_body, notation::parse_bank_body).map(|_| ())
+                }
                 Err(_) => continue,
             },
             _ => continue,

@@ -88,14 +88,14 @@ fn gamma1_bank_decisions() {
     );
     let mut by_key: BTreeMap<String, Vec<&bank::Candidate>> = BTreeMap::new();
     for c in d.iter().filter_map(|x| x.candidate.as_ref()) {
-        by_key.entry(c.key.clone()).or_default().push(c);
+        by_key.entry(c.core.key.clone()).or_default().push(c);
     }
     assert_eq!(by_key.len(), 5, "{:#?}", by_key.keys());
     let mut betas: Vec<(String, f64, usize)> = by_key
         .values()
-        .filter(|cs| cs[0].body.behavior.is_some())
+        .filter(|cs| cs[0].core.body.behavior.is_some())
         .map(|cs| {
-            let b = cs[0].body.behavior.as_ref().unwrap();
+            let b = cs[0].core.body.behavior.as_ref().unwrap();
             assert_eq!(b.atoms.len(), 1);
             (b.atoms[0].atom.clone(), b.atoms[0].beta.unwrap(), cs.len())
         })
@@ -117,19 +117,19 @@ fn gamma1_bank_decisions() {
     let f38 = by_key
         .values()
         .flatten()
-        .find(|c| close(c.performance.duration, 38.0, 1e-7))
+        .find(|c| close(c.core.performance.duration, 38.0, 1e-7))
         .unwrap();
-    assert!(close(f38.performance.theta, 39.0, 1e-7));
+    assert!(close(f38.core.performance.theta, 39.0, 1e-7));
     // Its effect: 190 forward in its start frame.
-    assert!(close(f38.effect.dx, 190.0, 1e-6) && close(f38.effect.dy, 0.0, 1e-9));
+    assert!(close(f38.core.effect.dx, 190.0, 1e-6) && close(f38.core.effect.dy, 0.0, 1e-9));
     // The partial plan: the unrolled word of 8 atoms, its timer its duration.
     let pp = d.iter().find(|x| x.kind == EntryKind::PartialPlan).unwrap();
     assert_eq!(pp.reason, DecisionReason::Promoted);
     let c = pp.candidate.as_ref().unwrap();
-    assert_eq!(c.performance.length, 8);
-    assert!(close(c.performance.theta, 608.0, 1e-7));
-    assert_eq!(c.interrupts.level0, 2);
-    assert_eq!(c.interrupts.level1, 0);
+    assert_eq!(c.core.performance.length, 8);
+    assert!(close(c.core.performance.theta, 608.0, 1e-7));
+    assert_eq!(c.core.interrupts.level0, 2);
+    assert_eq!(c.core.interrupts.level1, 0);
 }
 
 /// Replaying a cleaned entry from its source start reproduces the source end.
@@ -139,21 +139,26 @@ fn gamma1_replay_reproduces_end_poses() {
     let (m, ex) = run(&doc);
     for d in bank::decide(&m, &ex).expect("bank rule") {
         let Some(c) = d.candidate else { continue };
-        let replay = bank::replay_document(&doc, &c.body, c.start_state.clone(), c.start_time);
+        let replay = bank::replay_document(
+            &doc,
+            &c.core.body,
+            c.core.start_state.clone(),
+            c.core.start_time,
+        );
         let (_, rx) = run(&replay);
         assert_eq!(rx.outcome, Some(Outcome::Completed), "{}", d.name);
         for k in 0..3 {
             assert!(
-                close(rx.final_state[k], c.end_state[k], 1e-6),
+                close(rx.final_state[k], c.core.end_state[k], 1e-6),
                 "{}: {:?} vs {:?}",
                 d.name,
                 rx.final_state,
-                c.end_state
+                c.core.end_state
             );
         }
         // No interrupt fires earlier than in the source: same duration.
         assert!(
-            close(rx.performance.duration, c.performance.duration, 1e-8),
+            close(rx.performance.duration, c.core.performance.duration, 1e-8),
             "{}",
             d.name
         );
@@ -215,7 +220,7 @@ fn frog_approaches_small_and_retreats_from_large() {
     let d = bank::decide(&m, &ex).expect("bank rule");
     let pi = d.iter().find(|x| x.kind == EntryKind::Behavior).unwrap();
     let c = pi.candidate.as_ref().expect("promoted");
-    let w = &c.body.behavior.as_ref().unwrap().atoms;
+    let w = &c.core.body.behavior.as_ref().unwrap().atoms;
     assert_eq!(w.len(), 2);
     assert_eq!(
         (w[0].atom.as_str(), w[1].atom.as_str()),
@@ -223,8 +228,8 @@ fn frog_approaches_small_and_retreats_from_large() {
     );
     assert!(close(w[0].beta.unwrap(), 30.0, 1e-9) && close(w[1].beta.unwrap(), 30.0, 1e-9));
     // 58 skips and the interrupt at t = 30.
-    assert_eq!(c.interrupts.level0, 59);
-    assert!(close(c.performance.theta, 62.0, 1e-9));
+    assert_eq!(c.core.interrupts.level0, 59);
+    assert!(close(c.core.performance.theta, 62.0, 1e-9));
 }
 
 /// Lesioned pretectum (S_pretectum = 0): σ2 is always inhibited, σ1 always

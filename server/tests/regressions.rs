@@ -87,18 +87,23 @@ fn executions_of_an_atom_whose_xi_reads_t_are_not_merged() {
     let d = bank::decide(&m, &ex).expect("bank rule");
     let b = d.iter().find(|x| x.kind == EntryKind::Behavior).unwrap();
     let c = b.candidate.as_ref().expect("promoted");
-    assert_eq!(c.body.behavior.as_ref().unwrap().atoms.len(), 4);
-    let replay = bank::replay_document(&doc, &c.body, c.start_state.clone(), c.start_time);
+    assert_eq!(c.core.body.behavior.as_ref().unwrap().atoms.len(), 4);
+    let replay = bank::replay_document(
+        &doc,
+        &c.core.body,
+        c.core.start_state.clone(),
+        c.core.start_time,
+    );
     let (_, rx) = run(&replay);
     assert!(
-        (rx.final_state[0] - c.end_state[0]).abs() < 1e-9,
+        (rx.final_state[0] - c.core.end_state[0]).abs() < 1e-9,
         "{:?} vs {:?}",
         rx.final_state,
-        c.end_state
+        c.core.end_state
     );
     // The partial plan's behavior ended by its own timer: not an interrupt.
     let pp = d.iter().find(|x| x.kind == EntryKind::PartialPlan).unwrap();
-    assert_eq!(pp.candidate.as_ref().unwrap().interrupts.level1, 0);
+    assert_eq!(pp.candidate.as_ref().unwrap().core.interrupts.level1, 0);
 }
 
 #[test]
@@ -204,8 +209,13 @@ fn a_replay_continues_the_samples_of_its_source() {
         .find(|x| x.name == "b1")
         .and_then(|x| x.candidate.as_ref())
         .expect("b1 promoted");
-    assert_eq!(c.body.start_readings.as_deref(), Some(&[8.7][..]));
-    let replay = bank::replay_document(&doc, &c.body, c.start_state.clone(), c.start_time);
+    assert_eq!(c.core.body.start_readings.as_deref(), Some(&[8.7][..]));
+    let replay = bank::replay_document(
+        &doc,
+        &c.core.body,
+        c.core.start_state.clone(),
+        c.core.start_time,
+    );
     let (_, rx) = run(&replay);
     assert!(
         (rx.final_state[0] - 1.0).abs() < 1e-9,
@@ -254,9 +264,9 @@ fn a_bank_entry_reports_the_distance_its_source_travelled() {
         .and_then(|d| d.candidate.as_ref())
         .expect("promoted");
     assert!(
-        (beh.performance.distance - 3.0).abs() < 1e-9,
+        (beh.core.performance.distance - 3.0).abs() < 1e-9,
         "{:?}",
-        beh.performance
+        beh.core.performance
     );
     assert!((ex.performance.distance - 3.0).abs() < 1e-9);
 }

@@ -72,10 +72,10 @@ fn entry(id: i64, name: &str, c: &Candidate, situation: mdle_wire::skill::Situat
     SkillEntry {
         id,
         name: name.into(),
-        body: c.body.clone(),
+        body: c.core.body.clone(),
         situation,
-        effect: c.effect.clone(),
-        performance: c.performance.clone(),
+        effect: c.core.effect.clone(),
+        performance: c.core.performance.clone(),
         gain: None,
     }
 }
@@ -154,11 +154,16 @@ fn a_skill_replays_to_where_its_source_ended() {
             })
         })
         .expect("a skill");
-    let replay = replay_document(&doc, &c.body, c.start_state.clone(), c.start_time);
+    let replay = replay_document(
+        &doc,
+        &c.core.body,
+        c.core.start_state.clone(),
+        c.core.start_time,
+    );
     let rm = document::prepare(&replay, &Resolved::default()).expect("a valid replay");
     let rx = mission::simulate(&rm, RunOptions::default());
     let end = rx.trajectory.last().expect("a trajectory");
-    for (k, want) in c.end_state.iter().enumerate() {
+    for (k, want) in c.core.end_state.iter().enumerate() {
         assert!(
             (end[k + 1] - want).abs() < 1e-6,
             "state {k}: {} against {want}",

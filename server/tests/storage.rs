@@ -10,8 +10,8 @@ use mdle_server::engine::bank::{structure_of, Candidate, Decision};
 use mdle_server::store::{Deletion, Finish, Retention, Store, StoreError};
 use mdle_wire::api::MissionStatus;
 use mdle_wire::doc::{
-    BankBody, DecisionReason, Effect, EntryKind, Event, Execution, MissionDoc, NodeKind, Outcome,
-    Performance, Reason,
+    BankBody, DecisionReason, Effect, EntryCore, EntryKind, Event, Execution, MissionDoc, NodeKind,
+    Outcome, Performance, Reason,
 };
 use std::sync::atomic::{AtomicU32, Ordering};
 
@@ -65,28 +65,30 @@ fn promoted(dx: f64) -> Decision {
         message: String::new(),
         candidate: Some(Candidate {
             structure: structure_of(&key),
-            key,
             group: [0.1, 0.05],
-            body: BankBody {
-                atoms: vec![],
-                behavior: None,
-                partial_plan: None,
-                start_readings: None,
+            core: EntryCore {
+                key,
+                body: BankBody {
+                    atoms: vec![],
+                    behavior: None,
+                    partial_plan: None,
+                    start_readings: None,
+                },
+                performance: Performance {
+                    theta: 1.0,
+                    ..Default::default()
+                },
+                effect: Effect {
+                    dx,
+                    dy: 0.0,
+                    dtheta: 0.0,
+                },
+                interrupts: Default::default(),
+                start_state: vec![0.0, 0.0],
+                start_time: 0.0,
+                end_state: vec![dx, 0.0],
+                model: "point2d".into(),
             },
-            performance: Performance {
-                theta: 1.0,
-                ..Default::default()
-            },
-            effect: Effect {
-                dx,
-                dy: 0.0,
-                dtheta: 0.0,
-            },
-            interrupts: Default::default(),
-            start_state: vec![0.0, 0.0],
-            start_time: 0.0,
-            end_state: vec![dx, 0.0],
-            model: "point2d".into(),
         }),
     }
 }

@@ -15,7 +15,7 @@ use mdle_server::engine::bank::{structure_of, Candidate, Decision};
 use mdle_server::store::{Finish, Store, StoreError};
 use mdle_wire::api::MissionStatus;
 use mdle_wire::doc::{
-    BankBody, DecisionReason, Effect, EntryKind, MissionDoc, Outcome, Performance,
+    BankBody, DecisionReason, Effect, EntryCore, EntryKind, MissionDoc, Outcome, Performance,
 };
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -73,29 +73,31 @@ fn decision(key: &str, dx: f64, theta: f64) -> Decision {
         reason: DecisionReason::Promoted,
         message: String::new(),
         candidate: Some(Candidate {
-            key: key.into(),
             structure: structure_of(key),
             group: [0.1, 0.05],
-            body: BankBody {
-                atoms: vec![],
-                behavior: None,
-                partial_plan: None,
-                start_readings: None,
+            core: EntryCore {
+                key: key.into(),
+                body: BankBody {
+                    atoms: vec![],
+                    behavior: None,
+                    partial_plan: None,
+                    start_readings: None,
+                },
+                performance: Performance {
+                    theta,
+                    ..Default::default()
+                },
+                effect: Effect {
+                    dx,
+                    dy: 0.0,
+                    dtheta: 0.0,
+                },
+                interrupts: Default::default(),
+                start_state: vec![0.0, 0.0],
+                start_time: 0.0,
+                end_state: vec![dx, 0.0],
+                model: "point2d".into(),
             },
-            performance: Performance {
-                theta,
-                ..Default::default()
-            },
-            effect: Effect {
-                dx,
-                dy: 0.0,
-                dtheta: 0.0,
-            },
-            interrupts: Default::default(),
-            start_state: vec![0.0, 0.0],
-            start_time: 0.0,
-            end_state: vec![dx, 0.0],
-            model: "point2d".into(),
         }),
     }
 }
@@ -213,7 +215,7 @@ async fn duplicates_and_near_duplicates_join_one_entry() {
         let e = store.bank_entry(id).await.unwrap();
         assert_eq!(e.times_seen, 3, "{url}");
         assert_eq!(
-            e.performance.theta, 2.0,
+            e.core.performance.theta, 2.0,
             "{url}: the lowest Θ represents the group"
         );
         assert_eq!(store.count_bank().await.unwrap(), 2, "{url}");
@@ -421,7 +423,7 @@ async fn concurrent_promotions_store_a_program_once() {
             page.items.len(),
             2,
             "{url}: {:?}",
-            page.items.iter().map(|e| &e.key).collect::<Vec<_>>()
+            page.items.iter().map(|e| &e.core.key).collect::<Vec<_>>()
         );
         let seen: Vec<i64> = page.items.iter().map(|e| e.times_seen).collect();
         assert_eq!(seen.iter().sum::<i64>(), 80, "{url}: {seen:?}");
@@ -506,7 +508,7 @@ async fn entries_of_an_older_bank_get_their_structure_at_open() {
             "{url}"
         );
         let e = store.bank_entry(id).await.unwrap();
-        assert_eq!((e.times_seen, e.effect.dx), (2, 2.04), "{url}");
+        assert_eq!((e.times_seen, e.core.effect.dx), (2, 2.04), "{url}");
         store.close().await;
         cleanup(&url);
     }

@@ -40,7 +40,7 @@ async fn gamma1_promotes_exactly_what_the_rule_gives() {
         spec.validate_named("BankEntry", &serde_json::to_value(e).unwrap())
             .unwrap_or_else(|err| panic!("entry {}: {err}", e.id));
         assert_eq!(e.source_mission, r.id);
-        assert_eq!(e.model, "unicycle");
+        assert_eq!(e.core.model, "unicycle");
     }
     let behaviors: Vec<_> = bank
         .items
@@ -59,7 +59,7 @@ async fn gamma1_promotes_exactly_what_the_rule_gives() {
         .map(|e| {
             (
                 e.name.clone(),
-                e.performance.duration.round() as i64,
+                e.core.performance.duration.round() as i64,
                 e.times_seen,
             )
         })
@@ -80,11 +80,11 @@ async fn gamma1_promotes_exactly_what_the_rule_gives() {
     );
     // Θ = T + τ|π| with |π| = 1 for a behavior of one scaled atom.
     for e in &behaviors {
-        assert_eq!(e.performance.length, 1);
-        assert!((e.performance.theta - (e.performance.duration + 1.0)).abs() < 1e-6);
+        assert_eq!(e.core.performance.length, 1);
+        assert!((e.core.performance.theta - (e.core.performance.duration + 1.0)).abs() < 1e-6);
     }
     // The partial plan: the whole 600 s.
-    assert!((plans[0].performance.duration - 600.0).abs() < 1e-6);
+    assert!((plans[0].core.performance.duration - 600.0).abs() < 1e-6);
     assert_eq!(plans[0].times_seen, 1);
     // The log: every decision, also the refusal.
     let log = &r.bank_log;
@@ -133,7 +133,7 @@ async fn gamma1_promotes_exactly_what_the_rule_gives() {
             })
             .await
             .unwrap();
-        by_theta.extend(page.items.iter().map(|e| e.performance.theta));
+        by_theta.extend(page.items.iter().map(|e| e.core.performance.theta));
         match page.next {
             Some(n) => cursor = Some(n),
             None => break,
@@ -214,7 +214,7 @@ async fn replaying_an_entry_ends_where_its_source_ended() {
             replay.bank_log.is_empty(),
             "a replay must not touch the bank"
         );
-        let (a, b) = (&replay.final_state, &entry.end_state);
+        let (a, b) = (&replay.final_state, &entry.core.end_state);
         assert_eq!(a.len(), b.len());
         for (x, y) in a.iter().zip(b) {
             assert!(
@@ -233,7 +233,7 @@ async fn replaying_an_entry_ends_where_its_source_ended() {
         .iter()
         .find(|e| e.kind == EntryKind::PartialPlan)
         .unwrap();
-    for (x, y) in plan.end_state.iter().zip(&source.final_state) {
+    for (x, y) in plan.core.end_state.iter().zip(&source.final_state) {
         assert!((x - y).abs() < 1e-6 * (1.0 + y.abs()));
     }
     // A plan may use the entry by id.
@@ -241,7 +241,7 @@ async fn replaying_an_entry_ends_where_its_source_ended() {
     let forward38 = bank
         .items
         .iter()
-        .find(|e| e.name == "forward" && (e.performance.duration - 38.0).abs() < 1e-3)
+        .find(|e| e.name == "forward" && (e.core.performance.duration - 38.0).abs() < 1e-3)
         .unwrap();
     doc.plan = Some(
         serde_json::from_value(serde_json::json!([
@@ -266,9 +266,9 @@ async fn replaying_an_entry_ends_where_its_source_ended() {
     // at 5 units/s for 38 s), not 0; and a document's use counts in
     // times_used, once per mission.
     assert!(
-        (forward38.performance.distance - 190.0).abs() < 1e-6,
+        (forward38.core.performance.distance - 190.0).abs() < 1e-6,
         "{:?}",
-        forward38.performance
+        forward38.core.performance
     );
     assert_eq!(forward38.times_used, 0);
     let used = app.client.bank_entry(forward38.id).await.unwrap();
@@ -474,8 +474,12 @@ async fn too_small_nodes_are_refused_and_thresholds_are_per_mission() {
         .iter()
         .find(|e| e.kind == EntryKind::PartialPlan)
         .unwrap();
-    assert!((plan.performance.duration - 7.005).abs() < 1e-9);
-    assert!((plan.effect.dx - 2.005).abs() < 1e-9, "{:?}", plan.effect);
+    assert!((plan.core.performance.duration - 7.005).abs() < 1e-9);
+    assert!(
+        (plan.core.effect.dx - 2.005).abs() < 1e-9,
+        "{:?}",
+        plan.core.effect
+    );
 
     // The object form: every threshold 0 (the mode defaults to append). The
     // 2 s east and the partial plan (which holds all three) are in the bank.
@@ -575,11 +579,11 @@ async fn near_duplicates_form_one_group_represented_by_the_lowest_theta() {
     assert_eq!(rep.times_seen, 2);
     assert_eq!(rep.source_mission, b.id);
     assert!(
-        (rep.performance.theta - 2.02).abs() < 1e-9,
+        (rep.core.performance.theta - 2.02).abs() < 1e-9,
         "{:?}",
-        rep.performance
+        rep.core.performance
     );
-    assert!((rep.effect.dx - 2.04).abs() < 1e-9);
+    assert!((rep.core.effect.dx - 2.04).abs() < 1e-9);
     let c = run(
         &app,
         &point_mission("c", &[("east", [1.0, 0.0], 2.5)], append()),
@@ -661,8 +665,8 @@ async fn near_orders_entries_by_the_distance_of_their_effect() {
             .iter()
             .map(|e| {
                 (
-                    (e.effect.dx * 1e6).round() / 1e6,
-                    (e.effect.dy * 1e6).round() / 1e6,
+                    (e.core.effect.dx * 1e6).round() / 1e6,
+                    (e.core.effect.dy * 1e6).round() / 1e6,
                 )
             })
             .collect()
@@ -683,7 +687,10 @@ async fn near_orders_entries_by_the_distance_of_their_effect() {
         .unwrap();
     // Each mission's partial plan has its behavior's effect: 8 entries.
     assert_eq!(all.len(), 8);
-    let d: Vec<f64> = all.iter().map(|e| e.effect.dx.hypot(e.effect.dy)).collect();
+    let d: Vec<f64> = all
+        .iter()
+        .map(|e| e.core.effect.dx.hypot(e.core.effect.dy))
+        .collect();
     assert!(d.windows(2).all(|w| w[0] <= w[1] + 1e-12), "{d:?}");
     let near3 = app
         .client
@@ -718,7 +725,7 @@ async fn near_orders_entries_by_the_distance_of_their_effect() {
     let both = app.client.bank(&turns(0.5)).await.unwrap().items;
     let th: Vec<f64> = both
         .iter()
-        .map(|e| (e.effect.dtheta * 1e6).round() / 1e6)
+        .map(|e| (e.core.effect.dtheta * 1e6).round() / 1e6)
         .collect();
     assert_eq!(th, [3.0, -3.0]);
     let one = app.client.bank(&turns(0.15)).await.unwrap().items;
@@ -779,14 +786,14 @@ async fn every_entry_of_a_pnmr_mission_replays_to_its_source_end() {
             .unwrap()
             .finished()
             .unwrap_or_else(|| panic!("replay of {} did not end", entry.id));
-        for (x, y) in replay.final_state.iter().zip(&entry.end_state) {
+        for (x, y) in replay.final_state.iter().zip(&entry.core.end_state) {
             assert!(
                 (x - y).abs() < 1e-3 * (1.0 + y.abs()),
                 "entry {} ({}): replay ended at {:?}, source at {:?}",
                 entry.id,
                 entry.name,
                 replay.final_state,
-                entry.end_state
+                entry.core.end_state
             );
         }
     }

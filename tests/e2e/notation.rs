@@ -30,7 +30,11 @@ async fn a_mission_in_the_notation_runs_as_its_json_twin() {
             text.starts_with(&format!("# bank entry {}", e.id)),
             "{text}"
         );
-        assert_eq!(notation::parse_bank_body(&text).unwrap(), e.body, "{text}");
+        assert_eq!(
+            notation::parse_bank_body(&text).unwrap(),
+            e.core.body,
+            "{text}"
+        );
         // `GET /v1/bank/{id}` still answers the same text to `Accept: text/x-mdle`.
         let by_accept = reqwest::Client::new()
             .get(format!("{}/v1/bank/{}", app.client.base(), e.id))

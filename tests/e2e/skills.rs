@@ -156,12 +156,12 @@ async fn skills_are_retrieved_by_situation_used_and_retired_beyond_the_library()
         .unwrap()
         .finished()
         .unwrap();
-    for (x, y) in replay.final_state.iter().zip(&entry.end_state) {
+    for (x, y) in replay.final_state.iter().zip(&entry.core.end_state) {
         assert!(
             (x - y).abs() < 1e-6 * (1.0 + y.abs()),
             "{:?} against {:?}",
             replay.final_state,
-            entry.end_state
+            entry.core.end_state
         );
     }
     // The pages: the bank groups skills by what they do, with use and gain;

@@ -32,7 +32,7 @@ async fn all_entries(c: &Client) -> Vec<BankEntry> {
         ..Default::default()
     };
     let mut items = c.bank(&q).await.unwrap().items;
-    items.sort_by(|a, b| a.key.cmp(&b.key));
+    items.sort_by(|a, b| a.core.key.cmp(&b.core.key));
     items
 }
 
@@ -68,7 +68,10 @@ async fn a_bank_moves_to_an_empty_server_and_replays_there() {
     let a = TestApp::spawn().await;
     learn(&a).await;
     let source = all_entries(&a.client).await;
-    let gamma1: Vec<&BankEntry> = source.iter().filter(|e| e.model == "unicycle").collect();
+    let gamma1: Vec<&BankEntry> = source
+        .iter()
+        .filter(|e| e.core.model == "unicycle")
+        .collect();
     assert_eq!(gamma1.len(), 5);
     let text = export(&a.client, &ExportQuery::default()).await;
     let lines: Vec<&str> = text.lines().collect();
@@ -115,8 +118,8 @@ async fn a_bank_moves_to_an_empty_server_and_replays_there() {
     assert_eq!(moved.len(), source.len());
     for (s, m) in source.iter().zip(&moved) {
         assert_eq!(
-            (&s.key, &s.body, s.times_seen),
-            (&m.key, &m.body, m.times_seen)
+            (&s.core.key, &s.core.body, s.times_seen),
+            (&m.core.key, &m.core.body, m.times_seen)
         );
         assert_eq!(m.world_id, s.world_id.map(|_| same.id), "{}", m.name);
         assert_eq!(m.alphabet_id.is_some(), s.alphabet_id.is_some());
@@ -128,19 +131,19 @@ async fn a_bank_moves_to_an_empty_server_and_replays_there() {
             .unwrap()
             .finished()
             .unwrap();
-        for (x, y) in replay.final_state.iter().zip(&s.end_state) {
+        for (x, y) in replay.final_state.iter().zip(&s.core.end_state) {
             assert!(
                 (x - y).abs() < 1e-6 * (1.0 + y.abs()),
                 "{}: replay on the target ended at {:?}, source at {:?}",
                 s.name,
                 replay.final_state,
-                s.end_state
+                s.core.end_state
             );
         }
     }
     let counts: HashMap<String, i64> = gamma1
         .iter()
-        .map(|e| (e.key.clone(), e.times_seen))
+        .map(|e| (e.core.key.clone(), e.times_seen))
         .collect();
     assert_eq!(counts.values().filter(|&&n| n == 3).count(), 1);
     assert_eq!(counts.values().filter(|&&n| n == 2).count(), 1);
@@ -213,7 +216,7 @@ async fn a_known_entry_adds_times_seen_and_keeps_the_lower_theta() {
     let before: HashMap<String, BankEntry> = all_entries(&b.client)
         .await
         .into_iter()
-        .map(|e| (e.key.clone(), e))
+        .map(|e| (e.core.key.clone(), e))
         .collect();
     assert_eq!(before.len(), 5);
     // One imported entry claims a lower Θ, another a higher one.
@@ -222,15 +225,15 @@ async fn a_known_entry_adds_times_seen_and_keeps_the_lower_theta() {
     let mut raised = None;
     for l in lines.iter_mut().skip(1) {
         let mut e: ExportEntry = serde_json::from_str(l).unwrap();
-        if !before.contains_key(&e.key) {
+        if !before.contains_key(&e.core.key) {
             continue;
         }
         if lowered.is_none() {
-            e.performance.theta -= 1.0;
-            lowered = Some((e.key.clone(), e.performance.theta));
+            e.core.performance.theta -= 1.0;
+            lowered = Some((e.core.key.clone(), e.core.performance.theta));
         } else if raised.is_none() {
-            e.performance.theta += 1.0;
-            raised = Some(e.key.clone());
+            e.core.performance.theta += 1.0;
+            raised = Some(e.core.key.clone());
         }
         *l = serde_json::to_string(&e).unwrap();
     }
@@ -243,12 +246,12 @@ async fn a_known_entry_adds_times_seen_and_keeps_the_lower_theta() {
     let after: HashMap<String, BankEntry> = all_entries(&b.client)
         .await
         .into_iter()
-        .map(|e| (e.key.clone(), e))
+        .map(|e| (e.core.key.clone(), e))
         .collect();
     let source: HashMap<String, BankEntry> = all_entries(&a.client)
         .await
         .into_iter()
-        .map(|e| (e.key.clone(), e))
+        .map(|e| (e.core.key.clone(), e))
         .collect();
     for (k, e) in &before {
         assert_eq!(
@@ -259,9 +262,12 @@ async fn a_known_entry_adds_times_seen_and_keeps_the_lower_theta() {
         );
     }
     let (k, theta) = lowered.unwrap();
-    assert_eq!(after[&k].performance.theta, theta);
+    assert_eq!(after[&k].core.performance.theta, theta);
     let k = raised.unwrap();
-    assert_eq!(after[&k].performance.theta, before[&k].performance.theta);
+    assert_eq!(
+        after[&k].core.performance.theta,
+        before[&k].core.performance.theta
+    );
     // The same file again adds nothing.
     let again = import(&b.client, lines.join("\n")).await;
     assert_eq!(again.unchanged, again.lines, "{again:?}");
@@ -284,7 +290,7 @@ async fn an_import_longer_than_the_request_timeout_still_reports() {
     for i in 0..n {
         let mut e = templates[i % templates.len()].clone();
         e.origin_id = 10_000 + i as i64;
-        e.key = format!("{}|copy{i}", e.key);
+        e.core.key = format!("{}|copy{i}", e.core.key);
         body.push('\n');
         body.push_str(&serde_json::to_string(&e).unwrap());
     }

@@ -741,7 +741,11 @@ async fn web_bank_searches_by_effect() {
         .await
         .unwrap();
     let first = &nearest.items[0];
-    assert!((first.effect.dx - 190.0).abs() < 1e-6, "{:?}", first.effect);
+    assert!(
+        (first.core.effect.dx - 190.0).abs() < 1e-6,
+        "{:?}",
+        first.core.effect
+    );
     assert!(
         html.contains(&format!("/bank/{}\"", first.id)),
         "the page lists the nearest entry {}",

@@ -4,8 +4,8 @@
 //! documents themselves are in [`crate::doc`].
 
 use crate::doc::{
-    AlphabetDoc, BankBody, DecisionReason, Effect, EntryKind, Event, InterruptCounts, MissionDoc,
-    Outcome, Performance, WorldDoc,
+    AlphabetDoc, DecisionReason, EntryCore, EntryKind, Event, MissionDoc, Outcome, Performance,
+    WorldDoc,
 };
 use serde::{Deserialize, Serialize};
 
@@ -455,30 +455,15 @@ pub struct BankEntry {
     pub kind: EntryKind,
     /// Name of the promoted node.
     pub name: String,
-    /// Canonical key (deduplication).
-    pub key: String,
-    /// Canonical model name.
-    pub model: String,
     /// The stored alphabet of the source mission, if it used one.
     pub alphabet_id: Option<i64>,
     /// The stored world of the source mission, if it used one.
     pub world_id: Option<i64>,
-    /// The cleaned program.
-    pub body: BankBody,
-    /// T, |π|, τ, Θ of the cleaned program.
-    pub performance: Performance,
-    /// Displacement in the frame of the start pose.
-    pub effect: Effect,
-    /// Interrupts received, by level.
-    pub interrupts: InterruptCounts,
     /// The mission it was first promoted from (or the one that gave its current, lowest Θ).
     pub source_mission: i64,
-    /// State when it started in the source mission.
-    pub start_state: Vec<f64>,
-    /// Mission time when it started in the source mission.
-    pub start_time: f64,
-    /// State when it ended in the source mission.
-    pub end_state: Vec<f64>,
+    /// Key, model, the cleaned program, its measures and where it ran.
+    #[serde(flatten)]
+    pub core: EntryCore,
     /// How many executions were promoted to this entry (duplicates and the
     /// near-duplicates of its group included).
     pub times_seen: i64,

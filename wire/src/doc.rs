@@ -1235,6 +1235,33 @@ pub struct InterruptCounts {
     pub level1: usize,
 }
 
+/// What a bank entry is, wherever it is held: the bank rule's candidate
+/// (engine), a stored entry (`GET /v1/bank/{id}`) and a line of an export
+/// (docs/bank.md). One home for these fields; the three flatten it, so the
+/// JSON of an entry is unchanged.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EntryCore {
+    /// Canonical key for deduplication (atom identities, α, β rounded to
+    /// 1e-9 relative): entries merge by it.
+    pub key: String,
+    /// The model's canonical name (`unicycle`, `point2d` or `custom:<digest>`).
+    pub model: String,
+    /// The cleaned program, with the definitions of its atoms.
+    pub body: BankBody,
+    /// T, |π|, τ, Θ of the cleaned program.
+    pub performance: Performance,
+    /// Displacement in the frame of the start pose.
+    pub effect: Effect,
+    /// Interrupts received, by level.
+    pub interrupts: InterruptCounts,
+    /// State when it started in the source mission.
+    pub start_state: Vec<f64>,
+    /// Mission time when it started in the source mission.
+    pub start_time: f64,
+    /// State when it ended in the source mission.
+    pub end_state: Vec<f64>,
+}
+
 /// Why the bank rule promoted or refused one executed behavior or partial plan.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

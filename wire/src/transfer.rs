@@ -9,9 +9,7 @@
 //! alphabet) and the stored world and alphabet it refers to, matched by
 //! content on import.
 
-use crate::doc::{
-    AlphabetDoc, BankBody, Effect, EntryKind, InterruptCounts, MissionDoc, Performance, WorldDoc,
-};
+use crate::doc::{AlphabetDoc, EntryCore, EntryKind, MissionDoc, WorldDoc};
 use serde::{Deserialize, Serialize};
 
 /// The `format` of an export.
@@ -44,24 +42,10 @@ pub struct ExportEntry {
     pub kind: EntryKind,
     /// Its name.
     pub name: String,
-    /// The canonical key (docs/bank.md): entries merge by it.
-    pub key: String,
-    /// `unicycle`, `point2d` or `custom:<digest>`.
-    pub model: String,
-    /// The cleaned program with the definitions of its atoms.
-    pub body: BankBody,
-    /// T, |π|, τ, Θ.
-    pub performance: Performance,
-    /// Displacement in the start frame.
-    pub effect: Effect,
-    /// Interrupts received, by level.
-    pub interrupts: InterruptCounts,
-    /// Where its source execution started.
-    pub start_state: Vec<f64>,
-    /// When its source execution started, mission time.
-    pub start_time: f64,
-    /// Where its source execution ended.
-    pub end_state: Vec<f64>,
+    /// Key, model, the cleaned program with the definitions of its atoms,
+    /// its measures and where its source execution ran.
+    #[serde(flatten)]
+    pub core: EntryCore,
     /// Executions promoted to it on the exporting store.
     pub times_seen: i64,
     /// Missions that ran it on the exporting store.

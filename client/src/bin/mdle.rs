@@ -755,7 +755,7 @@ async fn bank_command(cli: &Cli, client: &Client, command: &BankCommand) -> Res<
                     let gain = e.gain.map_or("-".to_string(), |g| format!("{g:.1}"));
                     println!(
                         "{:>6}  {:<28} distance {d:.3}  Θ {:.1}  used {}  gain {gain}",
-                        e.id, e.name, e.performance.theta, e.times_used
+                        e.id, e.name, e.core.performance.theta, e.times_used
                     );
                 }
             });
@@ -1061,9 +1061,9 @@ fn print_bank(items: &[BankEntry]) {
             e.id,
             wire(&e.kind),
             e.name,
-            e.model,
-            e.performance.duration,
-            e.performance.theta,
+            e.core.model,
+            e.core.performance.duration,
+            e.core.performance.theta,
             e.times_seen,
             e.source_mission
         );
@@ -1077,7 +1077,7 @@ fn print_near(items: &[BankEntry], at: [f64; 3]) {
         "ID", "KIND", "NAME", "DX", "DY", "DTHETA", "DISTANCE", "THETA", "SEEN"
     );
     for e in items {
-        let x = &e.effect;
+        let x = &e.core.effect;
         println!(
             "{:>6}  {:<13}  {:<24}  {:>9.3}  {:>9.3}  {:>9.3}  {:>9.4}  {:>10.3}  {:>5}",
             e.id,
@@ -1087,7 +1087,7 @@ fn print_near(items: &[BankEntry], at: [f64; 3]) {
             x.dy,
             x.dtheta,
             effect_distance([x.dx, x.dy, x.dtheta], at),
-            e.performance.theta,
+            e.core.performance.theta,
             e.times_seen
         );
     }
@@ -1095,18 +1095,21 @@ fn print_near(items: &[BankEntry], at: [f64; 3]) {
 
 fn print_entry(e: &BankEntry) {
     println!("bank entry {} ({} {})", e.id, wire(&e.kind), e.name);
-    println!("  model    {}", e.model);
+    println!("  model    {}", e.core.model);
     println!(
         "  T = {:.4} s, |π| = {}, τ = {}, Θ = {:.4}",
-        e.performance.duration, e.performance.length, e.performance.tau, e.performance.theta
+        e.core.performance.duration,
+        e.core.performance.length,
+        e.core.performance.tau,
+        e.core.performance.theta
     );
     println!(
         "  effect   dx = {:.4}, dy = {:.4}, dθ = {:.4}",
-        e.effect.dx, e.effect.dy, e.effect.dtheta
+        e.core.effect.dx, e.core.effect.dy, e.core.effect.dtheta
     );
     println!(
         "  seen {} times, used {} times; from mission {} at t = {}",
-        e.times_seen, e.times_used, e.source_mission, e.start_time
+        e.times_seen, e.times_used, e.source_mission, e.core.start_time
     );
-    println!("  body:\n{}", to_pretty(&e.body));
+    println!("  body:\n{}", to_pretty(&e.core.body));
 }

@@ -122,9 +122,9 @@ fn pool_of(doc: &MissionDoc, ex: &Execution) -> Vec<PoolEntry> {
         .map(|(i, (kind, c))| PoolEntry {
             id: i as i64 + 1,
             kind,
-            body: c.body,
-            effect: c.effect,
-            performance: c.performance,
+            body: c.core.body,
+            effect: c.core.effect,
+            performance: c.core.performance,
         })
         .collect()
 }

@@ -26,37 +26,22 @@ use super::language::{Atom, PartialPlan};
 use crate::angle::wrap;
 use mdle_wire::doc::{
     AlphabetDoc, AtomDoc, BankBody, BankMode, BehaviorDoc, BehaviorItem, DecisionReason, Effect,
-    EntryKind, Event, Execution, InterruptCounts, MissionDoc, ModelDoc, NodeKind, Outcome,
-    PartialPlanDoc, PartialPlanItem, Performance, Reason, ScaledAtomDoc,
+    EntryCore, EntryKind, Event, Execution, InterruptCounts, MissionDoc, ModelDoc, NodeKind,
+    Outcome, PartialPlanDoc, PartialPlanItem, Performance, Reason, ScaledAtomDoc,
 };
 use std::sync::Arc;
 
 /// A cleaned-up execution ready to be stored.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Candidate {
-    /// Canonical key for deduplication (atom identities, α, β rounded to 1e-9 relative).
-    pub key: String,
+    /// Key, model, the cleaned program, its measures and where it ran: what
+    /// the store keeps of it.
+    pub core: EntryCore,
     /// The key without α and β (written with it; [`structure_of`] of the
     /// key): near-duplicates share it.
     pub structure: String,
     /// Near-duplicate tolerances `[displacement, turn]` of the source mission.
     pub group: [f64; 2],
-    /// The cleaned program.
-    pub body: BankBody,
-    /// T, |π|, τ, Θ of the cleaned version.
-    pub performance: Performance,
-    /// Displacement in the frame of the start pose.
-    pub effect: Effect,
-    /// Interrupts received, by level.
-    pub interrupts: InterruptCounts,
-    /// State when it started.
-    pub start_state: Vec<f64>,
-    /// Mission time when it started.
-    pub start_time: f64,
-    /// State when it ended.
-    pub end_state: Vec<f64>,
-    /// The model's canonical name (`unicycle`, `point2d` or `custom:<digest>`).
-    pub model: String,
 }
 
 /// One decision of the bank rule, also a refusal.
@@ -186,7 +171,7 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
                 None => {
                     d.message = format!(
                         "ran to its end with {} level-0 and {} level-1 interrupts",
-                        c.interrupts.level0, c.interrupts.level1
+                        c.core.interrupts.level0, c.core.interrupts.level1
                     );
                     d.candidate = Some(c);
                 }
@@ -210,21 +195,22 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
 /// variable (a custom model's) of `min_displacement`.
 fn too_small(mission: &Mission, c: &Candidate) -> Option<String> {
     let rule = &mission.bank;
-    let t = c.performance.duration;
+    let t = c.core.performance.duration;
     if t < rule.min_duration {
         return Some(format!(
             "executed for {t:.3e} s, less than min_duration = {} s",
             rule.min_duration
         ));
     }
-    let net = c.effect.dx.hypot(c.effect.dy);
-    let moved = net.max(c.performance.distance);
-    let turned = c.effect.dtheta.abs();
+    let net = c.core.effect.dx.hypot(c.core.effect.dy);
+    let moved = net.max(c.core.performance.distance);
+    let turned = c.core.effect.dtheta.abs();
     let (ix, iy, it) = mission.model.pose;
     let other = c
+        .core
         .start_state
         .iter()
-        .zip(&c.end_state)
+        .zip(&c.core.end_state)
         .enumerate()
         .filter(|(k, _)| *k != ix && *k != iy && Some(*k) != it)
         .map(|(_, (a, b))| (b - a).abs())
@@ -585,27 +571,29 @@ fn clean_behavior(
     Some(Candidate {
         structure,
         group: [mission.bank.group_displacement, mission.bank.group_turn],
-        key,
-        body: BankBody {
-            atoms: atom_docs(word.iter()),
-            behavior: Some(doc),
-            partial_plan: None,
-            start_readings: e.start_readings.clone(),
+        core: EntryCore {
+            key,
+            body: BankBody {
+                atoms: atom_docs(word.iter()),
+                behavior: Some(doc),
+                partial_plan: None,
+                start_readings: e.start_readings.clone(),
+            },
+            performance: Performance {
+                duration,
+                length,
+                tau: mission.tau,
+                theta: duration + mission.tau * length as f64,
+                switches: length,
+                distance: e.distance.unwrap_or(0.0),
+            },
+            effect: effect(mission, &start_state, &end_state),
+            interrupts: InterruptCounts { level0, level1: 0 },
+            start_time: e.start,
+            start_state,
+            end_state,
+            model: mission.model.key.clone(),
         },
-        performance: Performance {
-            duration,
-            length,
-            tau: mission.tau,
-            theta: duration + mission.tau * length as f64,
-            switches: length,
-            distance: e.distance.unwrap_or(0.0),
-        },
-        effect: effect(mission, &start_state, &end_state),
-        interrupts: InterruptCounts { level0, level1: 0 },
-        start_time: e.start,
-        start_state,
-        end_state,
-        model: mission.model.key.clone(),
     })
 }
 
@@ -747,27 +735,29 @@ fn clean_partial_plan(
     Some(Candidate {
         structure,
         group: [mission.bank.group_displacement, mission.bank.group_turn],
-        key,
-        body: BankBody {
-            atoms: atom_docs(all.iter()),
-            behavior: None,
-            partial_plan: Some(doc),
-            start_readings: e.start_readings.clone(),
+        core: EntryCore {
+            key,
+            body: BankBody {
+                atoms: atom_docs(all.iter()),
+                behavior: None,
+                partial_plan: Some(doc),
+                start_readings: e.start_readings.clone(),
+            },
+            performance: Performance {
+                duration,
+                length,
+                tau: mission.tau,
+                theta: duration + mission.tau * length as f64,
+                switches: length,
+                distance: e.distance.unwrap_or(0.0),
+            },
+            effect: effect(mission, &start_state, &end_state),
+            interrupts: InterruptCounts { level0, level1 },
+            start_time: e.start,
+            start_state,
+            end_state,
+            model: mission.model.key.clone(),
         },
-        performance: Performance {
-            duration,
-            length,
-            tau: mission.tau,
-            theta: duration + mission.tau * length as f64,
-            switches: length,
-            distance: e.distance.unwrap_or(0.0),
-        },
-        effect: effect(mission, &start_state, &end_state),
-        interrupts: InterruptCounts { level0, level1 },
-        start_time: e.start,
-        start_state,
-        end_state,
-        model: mission.model.key.clone(),
     })
 }
 

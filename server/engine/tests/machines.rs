@@ -332,17 +332,22 @@ fn the_bank_refuses_coupled_nodes_and_promotes_the_others_as_if_alone() {
             .find(|d| d.name == name)
             .and_then(|d| d.candidate.as_ref())
             .unwrap();
-        let replay =
-            bank::replay_machine_document(&d, name, &c.body, c.start_state.clone(), c.start_time);
+        let replay = bank::replay_machine_document(
+            &d,
+            name,
+            &c.core.body,
+            c.core.start_state.clone(),
+            c.core.start_time,
+        );
         let rm = document::prepare(&replay, &Resolved::default()).expect("a valid replay");
         assert!(rm.machines.is_empty(), "a replay runs one machine");
         let re = mission::simulate(&rm, RunOptions::default());
-        for (got, want) in re.final_state.iter().zip(&c.end_state) {
+        for (got, want) in re.final_state.iter().zip(&c.core.end_state) {
             assert!(
                 (got - want).abs() < 1e-6,
                 "{name}: {:?} vs {:?}",
                 re.final_state,
-                c.end_state
+                c.core.end_state
             );
         }
     }

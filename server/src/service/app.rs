@@ -554,15 +554,15 @@ pub async fn bank_picture(
         execution: mut e,
     } = MissionPicture::of(s, entry.source_mission).await?;
     let (t0, t1) = (
-        entry.start_time,
-        entry.start_time + entry.performance.duration,
+        entry.core.start_time,
+        entry.core.start_time + entry.core.performance.duration,
     );
     let eps = 1e-9 * (1.0 + t1.abs());
     e.trajectory
         .retain(|p| p[0] >= t0 - eps && p[0] <= t1 + eps);
     e.events
         .retain(|ev| ev.start >= t0 - eps && ev.end <= t1 + eps);
-    e.final_state = entry.end_state.clone();
+    e.final_state = entry.core.end_state.clone();
     e.final_time = t1;
     draw(move || {
         if thumb {
@@ -629,9 +629,14 @@ pub async fn bank_page(s: &AppState, q: &BankQuery) -> AppResult<Vec<u8>> {
 pub async fn replay_doc(s: &AppState, id: i64, start: Option<Vec<f64>>) -> AppResult<MissionDoc> {
     let entry = s.store.bank_entry(id).await?;
     let source = s.store.mission(entry.source_mission).await?.doc()?;
-    let start = start.unwrap_or_else(|| entry.start_state.clone());
-    let mut doc =
-        bank::replay_machine_document(&source, &entry.name, &entry.body, start, entry.start_time);
+    let start = start.unwrap_or_else(|| entry.core.start_state.clone());
+    let mut doc = bank::replay_machine_document(
+        &source,
+        &entry.name,
+        &entry.core.body,
+        start,
+        entry.core.start_time,
+    );
     doc.bank = BankMode::Off.into();
     Ok(doc)
 }

@@ -108,14 +108,14 @@ pub fn bank_entry_text(entry: &mdle_wire::api::BankEntry) -> Response {
         entry.id,
         entry.kind.as_str(),
         entry.name,
-        entry.model,
-        notation::number(entry.performance.duration),
-        entry.performance.length,
-        notation::number(entry.performance.tau),
-        notation::number(entry.performance.theta),
+        entry.core.model,
+        notation::number(entry.core.performance.duration),
+        entry.core.performance.length,
+        notation::number(entry.core.performance.tau),
+        notation::number(entry.core.performance.theta),
         entry.times_seen
     );
-    out.push_str(&notation::bank_body(&entry.body));
+    out.push_str(&notation::bank_body(&entry.core.body));
     let ct = HeaderValue::from_static("text/x-mdle; charset=utf-8");
     ([(header::CONTENT_TYPE, ct)], out).into_response()
 }

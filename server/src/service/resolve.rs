@@ -52,7 +52,7 @@ pub async fn resolve(store: &Store, doc: &MissionDoc) -> Result<Resolved, ApiErr
             .await
             .map_err(|e| missing(e, &r.path, "bank entry", r.id))?;
         let id = r.id;
-        resolved.bank.insert(id, entry.body);
+        resolved.bank.insert(id, entry.core.body);
     }
     if let Some(PlannerDoc::Pnmr(_)) = &doc.planner {
         resolved.bank_pool = store

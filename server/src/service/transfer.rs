@@ -15,7 +15,7 @@ use axum::response::{IntoResponse, Response};
 use futures::stream::{self, StreamExt};
 use mdle_wire::api::ErrorCode;
 use mdle_wire::api::{BankEntry, FieldError};
-use mdle_wire::doc::{AlphabetDoc, EntryKind, MissionDoc, WorldDoc};
+use mdle_wire::doc::{AlphabetDoc, EntryCore, EntryKind, MissionDoc, WorldDoc};
 use mdle_wire::limits::{MAX_IMPORT_LINE, MAX_IMPORT_LINES};
 use mdle_wire::transfer::{
     ExportEntry, ExportHeader, ExportQuery, ImportError, ImportReport, FORMAT, MEDIA_TYPE, VERSION,
@@ -78,9 +78,9 @@ impl ExportState {
         let replay = bank::replay_machine_document(
             &source,
             &e.name,
-            &e.body,
-            e.start_state.clone(),
-            e.start_time,
+            &e.core.body,
+            e.core.start_state.clone(),
+            e.core.start_time,
         );
         let world = match replay.world_id {
             Some(id) => Some(self.world(id).await?),
@@ -94,21 +94,23 @@ impl ExportState {
             origin_id: e.id,
             kind: e.kind,
             name: e.name,
-            key: e.key,
-            model: e.model,
-            body: e.body,
-            performance: e.performance,
-            effect: e.effect,
-            interrupts: e.interrupts,
-            start_state: e.start_state,
-            start_time: e.start_time,
-            end_state: e.end_state,
             times_seen: e.times_seen,
             times_used: e.times_used,
             created_at: e.created_at,
             replay,
             world,
             alphabet,
+            core: EntryCore {
+                key: e.core.key,
+                model: e.core.model,
+                body: e.core.body,
+                performance: e.core.performance,
+                effect: e.core.effect,
+                interrupts: e.core.interrupts,
+                start_state: e.core.start_state,
+                start_time: e.core.start_time,
+                end_state: e.core.end_state,
+            },
         })
     }
 
@@ -231,10 +233,14 @@ fn validate_line(
         message: message.into(),
     };
     match e.kind {
-        EntryKind::Behavior if e.body.behavior.is_none() || e.body.partial_plan.is_some() => {
+        EntryKind::Behavior
+            if e.core.body.behavior.is_none() || e.core.body.partial_plan.is_some() =>
+        {
             return Err(one("body", "a behavior entry's body holds one `behavior`"));
         }
-        EntryKind::PartialPlan if e.body.partial_plan.is_none() || e.body.behavior.is_some() => {
+        EntryKind::PartialPlan
+            if e.core.body.partial_plan.is_none() || e.core.body.behavior.is_some() =>
+        {
             return Err(one(
                 "body",
                 "a partial-plan entry's body holds one `partial_plan`",
@@ -242,7 +248,7 @@ fn validate_line(
         }
         _ => {}
     }
-    if !e.key.starts_with(&format!("{}|", e.kind.as_str())) || e.key.len() > 64 * 1024 {
+    if !e.core.key.starts_with(&format!("{}|", e.kind.as_str())) || e.core.key.len() > 64 * 1024 {
         return Err(one(
             "key",
             "not a canonical key of this kind (docs/bank.md)",

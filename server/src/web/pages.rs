@@ -253,10 +253,10 @@ fn bank_row(e: &BankEntry) -> Markup {
             } }
             td data-label="Entry" { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } }
             td data-label="Kind" { (e.kind.as_str()) }
-            td data-label="Model" { (e.model) }
-            td.num data-label="Θ" data-theta=(e.performance.theta) { (num(e.performance.theta)) }
-            td.num data-label="Duration (s)" { (num(e.performance.duration)) }
-            td.num data-label="Effect" { "(" (num(e.effect.dx)) ", " (num(e.effect.dy)) ", " (num(e.effect.dtheta)) ")" }
+            td data-label="Model" { (e.core.model) }
+            td.num data-label="Θ" data-theta=(e.core.performance.theta) { (num(e.core.performance.theta)) }
+            td.num data-label="Duration (s)" { (num(e.core.performance.duration)) }
+            td.num data-label="Effect" { "(" (num(e.core.effect.dx)) ", " (num(e.core.effect.dy)) ", " (num(e.core.effect.dtheta)) ")" }
             td.num data-label="Seen" { (e.times_seen) }
             td.num data-label="Used" { (e.times_used) }
             td data-label="Created" { (e.created_at) }
@@ -300,7 +300,7 @@ pub async fn entry(
         .into_iter()
         .filter(|r| r.entry_id == Some(id))
         .collect();
-    let json = serde_json::to_string_pretty(&e.body).unwrap_or_default();
+    let json = serde_json::to_string_pretty(&e.core.body).unwrap_or_default();
     // A replay that does not exist (a stale link) is simply not shown.
     let replay = match q.replay {
         Some(m) if m >= 1 => s.store.mission_result(m).await.ok(),
@@ -308,7 +308,7 @@ pub async fn entry(
     };
     let running_replay = replay.as_ref().is_some_and(|r| !r.status.is_final());
     // The replay's end pose on the picture (unicycle and point2d poses).
-    let marks = match (&replay, pose_indices_of(&e.model)) {
+    let marks = match (&replay, pose_indices_of(&e.core.model)) {
         (Some(r), Some((ix, iy, it))) if r.status.is_final() => {
             let f = &r.final_state;
             match (f.get(ix), f.get(iy)) {
@@ -335,7 +335,7 @@ pub async fn entry(
         div.two {
             section aria-labelledby="notation-h" {
                 h2 #notation-h { "Program (paper notation)" }
-                pre.notation #notation { @for line in notation::bank_body_lines(&e.body) { (for_people(&line)) "\n" } }
+                pre.notation #notation { @for line in notation::bank_body_lines(&e.core.body) { (for_people(&line)) "\n" } }
             }
             section aria-labelledby="json-h" {
                 h2 #json-h { "JSON" }
@@ -348,7 +348,7 @@ pub async fn entry(
                 figure.picture #picture {
                     (inline_svg(&picture))
                     figcaption {
-                        "The source mission between the entry's start (t = " (num(e.start_time)) " s) and end."
+                        "The source mission between the entry's start (t = " (num(e.core.start_time)) " s) and end."
                         @if replay.as_ref().is_some_and(|r| r.status.is_final()) { " The orange ring is where the replay ended." }
                     }
                 }
@@ -358,24 +358,24 @@ pub async fn entry(
                 h2 #facts-h { "Effect and measures" }
                 dl.facts {
                     dt { "Kind" } dd { (e.kind.as_str()) }
-                    dt { "Model" } dd { (e.model) }
-                    dt { "Θ" } dd { (num(e.performance.theta)) }
-                    dt { "Duration T" } dd { (num(e.performance.duration)) " s" }
-                    dt { "|Γ|" } dd { (e.performance.length) }
-                    dt { "τ" } dd { (num(e.performance.tau)) }
-                    dt { "Switches" } dd { (e.performance.switches) }
-                    dt { "Distance" } dd { (num(e.performance.distance)) }
-                    dt { "Effect (dx, dy, dθ)" } dd { "(" (num(e.effect.dx)) ", " (num(e.effect.dy)) ", " (num(e.effect.dtheta)) ")" }
-                    dt { "Interrupts" } dd { "level 0: " (e.interrupts.level0) ", level 1: " (e.interrupts.level1) }
+                    dt { "Model" } dd { (e.core.model) }
+                    dt { "Θ" } dd { (num(e.core.performance.theta)) }
+                    dt { "Duration T" } dd { (num(e.core.performance.duration)) " s" }
+                    dt { "|Γ|" } dd { (e.core.performance.length) }
+                    dt { "τ" } dd { (num(e.core.performance.tau)) }
+                    dt { "Switches" } dd { (e.core.performance.switches) }
+                    dt { "Distance" } dd { (num(e.core.performance.distance)) }
+                    dt { "Effect (dx, dy, dθ)" } dd { "(" (num(e.core.effect.dx)) ", " (num(e.core.effect.dy)) ", " (num(e.core.effect.dtheta)) ")" }
+                    dt { "Interrupts" } dd { "level 0: " (e.core.interrupts.level0) ", level 1: " (e.core.interrupts.level1) }
                     dt { "Seen / used" } dd { (e.times_seen) " / " (e.times_used) }
                     @if e.situation.is_some() {
                         dt { "Skill" } dd { (super::skills::skill_kind(&e.name)) @if e.retired { " (retired)" } }
                         dt { "Mean gain" } dd { @if let Some(g) = e.gain { (num(g)) } @else { "not measured yet" } }
                     }
-                    dt { "Start state" } dd { (vector(&e.start_state)) " at t = " (num(e.start_time)) }
-                    dt { "End state" } dd { (vector(&e.end_state)) }
+                    dt { "Start state" } dd { (vector(&e.core.start_state)) " at t = " (num(e.core.start_time)) }
+                    dt { "End state" } dd { (vector(&e.core.end_state)) }
                     dt { "Source mission" } dd { a #source href=(format!("/missions/{}", e.source_mission)) { "mission " (e.source_mission) } }
-                    dt { "Key" } dd { code { (e.key) } }
+                    dt { "Key" } dd { code { (e.core.key) } }
                     dt { "Created" } dd { (e.created_at) }
                     dt { "JSON" } dd { a href=(format!("/v1/bank/{}", e.id)) { "/v1/bank/" (e.id) } }
                 }
@@ -392,11 +392,11 @@ pub async fn entry(
                             table {
                                 thead { tr { th scope="col" { "" } th scope="col" { "end state" } th.num scope="col" { "end time (s)" } } }
                                 tbody {
-                                    tr { th scope="row" { "source" } td { (vector(&e.end_state)) } td.num { (num(e.start_time + e.performance.duration)) } }
+                                    tr { th scope="row" { "source" } td { (vector(&e.core.end_state)) } td.num { (num(e.core.start_time + e.core.performance.duration)) } }
                                     tr { th scope="row" { "replay" } td #replay-end { (vector(&r.final_state)) } td.num { (num(r.final_time)) } }
                                     tr { th scope="row" { "difference" } td #replay-diff {
-                                        (vector(&r.final_state.iter().zip(&e.end_state).map(|(a, b)| a - b).collect::<Vec<_>>()))
-                                    } td.num { (num(r.final_time - e.start_time - e.performance.duration)) } }
+                                        (vector(&r.final_state.iter().zip(&e.core.end_state).map(|(a, b)| a - b).collect::<Vec<_>>()))
+                                    } td.num { (num(r.final_time - e.core.start_time - e.core.performance.duration)) } }
                                 }
                             }
                         } @else {
@@ -603,7 +603,7 @@ pub async fn mission(State(s): State<AppState>, Path(raw): Path<String>) -> Page
                 }
                 @if !r.promoted.is_empty() {
                     h2 { "Promoted into the bank" }
-                    ul.promoted { @for e in &r.promoted { li { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } " (Θ " (num(e.performance.theta)) ")" } } }
+                    ul.promoted { @for e in &r.promoted { li { a href=(format!("/bank/{}", e.id)) { "#" (e.id) " " (e.name) } " (Θ " (num(e.core.performance.theta)) ")" } } }
                 }
             }
         }

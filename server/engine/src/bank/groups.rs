@@ -49,7 +49,7 @@ impl Candidate {
     /// Whether an effect is within its group tolerances: the planar
     /// displacement within `group[0]`, the turn within `group[1]`.
     pub fn within_group(&self, other: &Effect) -> bool {
-        let (me, o) = (&self.effect, other);
+        let (me, o) = (&self.core.effect, other);
         let planar = (o.dx - me.dx).hypot(o.dy - me.dy);
         let turn = effect_distance([0.0, 0.0, o.dtheta], [0.0, 0.0, me.dtheta]);
         planar <= self.group[0] && turn <= self.group[1]
@@ -63,7 +63,7 @@ pub fn nearest<'a>(c: &Candidate, nearby: &'a [Found]) -> Option<(&'a Found, f64
     if !c.groups() {
         return None;
     }
-    let me = [c.effect.dx, c.effect.dy, c.effect.dtheta];
+    let me = [c.core.effect.dx, c.core.effect.dy, c.core.effect.dtheta];
     nearby
         .iter()
         .filter(|f| c.within_group(&f.effect))
@@ -77,7 +77,7 @@ pub fn nearest<'a>(c: &Candidate, nearby: &'a [Found]) -> Option<(&'a Found, f64
 /// Where promoted candidate `c` goes, given the entry of its canonical key
 /// (`exact`) and the entries of its structure near its effect (`nearby`).
 pub fn place(c: &Candidate, exact: Option<&Found>, nearby: &[Found]) -> Placement {
-    let lower = |theta: f64| c.performance.theta < theta;
+    let lower = |theta: f64| c.core.performance.theta < theta;
     if let Some(e) = exact {
         let replaces = lower(e.theta);
         return Placement::Join {
@@ -129,29 +129,31 @@ pub fn stored_meanwhile(id: i64) -> (DecisionReason, String) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mdle_wire::doc::{BankBody, InterruptCounts, Performance};
+    use mdle_wire::doc::{BankBody, EntryCore, InterruptCounts, Performance};
 
     fn candidate(effect: Effect, theta: f64, group: [f64; 2]) -> Candidate {
         Candidate {
-            key: "k".into(),
             structure: "s".into(),
             group,
-            body: BankBody {
-                atoms: vec![],
-                behavior: None,
-                partial_plan: None,
-                start_readings: None,
+            core: EntryCore {
+                key: "k".into(),
+                body: BankBody {
+                    atoms: vec![],
+                    behavior: None,
+                    partial_plan: None,
+                    start_readings: None,
+                },
+                performance: Performance {
+                    theta,
+                    ..Default::default()
+                },
+                effect,
+                interrupts: InterruptCounts::default(),
+                start_state: vec![],
+                start_time: 0.0,
+                end_state: vec![],
+                model: "unicycle".into(),
             },
-            performance: Performance {
-                theta,
-                ..Default::default()
-            },
-            effect,
-            interrupts: InterruptCounts::default(),
-            start_state: vec![],
-            start_time: 0.0,
-            end_state: vec![],
-            model: "unicycle".into(),
         }
     }
 

@@ -64,7 +64,7 @@ pub(super) fn planner_decisions(
                 None => {
                     d.message = format!(
                         "a skill: partial plans {a}-{b} ran to their ends with {} level-0 and {} level-1 interrupts",
-                        c.interrupts.level0, c.interrupts.level1
+                        c.core.interrupts.level0, c.core.interrupts.level1
                     );
                     d.candidate = Some(c);
                 }
@@ -214,26 +214,28 @@ fn clean_skill(
     Ok(Candidate {
         structure,
         group: [mission.bank.group_displacement, mission.bank.group_turn],
-        key,
-        body: BankBody {
-            atoms: atom_docs(all.iter()),
-            behavior: None,
-            partial_plan: Some(doc),
-            start_readings: first.start_readings.clone(),
+        core: EntryCore {
+            key,
+            body: BankBody {
+                atoms: atom_docs(all.iter()),
+                behavior: None,
+                partial_plan: Some(doc),
+                start_readings: first.start_readings.clone(),
+            },
+            performance: Performance {
+                duration,
+                length,
+                tau: mission.tau,
+                theta: duration + mission.tau * length as f64,
+                switches: length,
+                distance,
+            },
+            effect: effect(mission, &start_state, &end_state),
+            interrupts: InterruptCounts { level0, level1 },
+            start_time: first.start,
+            start_state,
+            end_state,
+            model: mission.model.key.clone(),
         },
-        performance: Performance {
-            duration,
-            length,
-            tau: mission.tau,
-            theta: duration + mission.tau * length as f64,
-            switches: length,
-            distance,
-        },
-        effect: effect(mission, &start_state, &end_state),
-        interrupts: InterruptCounts { level0, level1 },
-        start_time: first.start,
-        start_state,
-        end_state,
-        model: mission.model.key.clone(),
     })
 }

@@ -12,7 +12,7 @@ use crate::store::codec::{
 use crate::store::error::{Result, StoreError};
 use crate::store::rows::heading_intervals;
 use mdle_wire::api::{effect_distance, BankEntry, BankLogRow, BankQuery, BankSort, Page};
-use mdle_wire::doc::{Effect, EntryKind};
+use mdle_wire::doc::{Effect, EntryCore, EntryKind};
 use serde::Serialize;
 use serde_json::value::RawValue;
 use sqlx::{QueryBuilder, Row};
@@ -82,18 +82,9 @@ impl EntryRow {
             id: self.id,
             kind: from_name("entry kind", &self.kind, EntryKind::parse)?,
             name: self.name,
-            key: self.key,
-            model: self.model,
             alphabet_id: self.alphabet_id,
             world_id: self.world_id,
-            body: from_json("bank body", &self.body)?,
-            performance: from_json("bank performance", &self.performance)?,
-            effect: from_json("bank effect", &self.effect)?,
-            interrupts: from_json("bank interrupts", &self.interrupts)?,
             source_mission: self.source_mission,
-            start_state: from_json("bank start state", &self.start_state)?,
-            start_time: self.start_time,
-            end_state: from_json("bank end state", &self.end_state)?,
             times_seen: self.times_seen,
             times_used: self.times_used,
             gain,
@@ -103,6 +94,17 @@ impl EntryRow {
                 None => None,
             },
             created_at: self.created_at,
+            core: EntryCore {
+                key: self.key,
+                model: self.model,
+                body: from_json("bank body", &self.body)?,
+                performance: from_json("bank performance", &self.performance)?,
+                effect: from_json("bank effect", &self.effect)?,
+                interrupts: from_json("bank interrupts", &self.interrupts)?,
+                start_state: from_json("bank start state", &self.start_state)?,
+                start_time: self.start_time,
+                end_state: from_json("bank end state", &self.end_state)?,
+            },
         })
     }
 }
@@ -449,9 +451,9 @@ impl Backend {
                 Ok(PoolEntry {
                     id: e.id,
                     kind: e.kind,
-                    body: e.body,
-                    effect: e.effect,
-                    performance: e.performance,
+                    body: e.core.body,
+                    effect: e.core.effect,
+                    performance: e.core.performance,
                 })
             })
             .collect()

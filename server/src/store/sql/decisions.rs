@@ -20,7 +20,7 @@ use sqlx::{Row, Transaction};
 async fn exact_of(tx: &mut Transaction<'_, Db>, c: &Candidate) -> Result<Option<Found>> {
     let row: Option<FoundRow> =
         sqlx::query_as("SELECT id, theta, effect FROM bank_entries WHERE key = $1")
-            .bind(&c.key)
+            .bind(&c.core.key)
             .fetch_optional(&mut **tx)
             .await?;
     row.map(FoundRow::found).transpose()
@@ -36,7 +36,7 @@ async fn nearby_of(tx: &mut Transaction<'_, Db>, c: &Candidate) -> Result<Vec<Fo
         return Ok(Vec::new());
     }
     let [tol_d, tol_t] = c.group;
-    let e = &c.effect;
+    let e = &c.core.effect;
     let mut out = Vec::new();
     for (t0, t1) in heading_intervals(e.dtheta, tol_t) {
         let rows: Vec<FoundRow> = sqlx::query_as(
@@ -133,16 +133,16 @@ async fn replace_body(
          interrupts = $6, source_mission = $7, start_state = $8, start_time = $9, \
          end_state = $10 WHERE id = $11",
     )
-    .bind(&c.key)
-    .bind(to_json(&c.body))
-    .bind(to_json(&c.performance))
-    .bind(c.performance.theta)
-    .bind(to_json(&c.effect))
-    .bind(to_json(&c.interrupts))
+    .bind(&c.core.key)
+    .bind(to_json(&c.core.body))
+    .bind(to_json(&c.core.performance))
+    .bind(c.core.performance.theta)
+    .bind(to_json(&c.core.effect))
+    .bind(to_json(&c.core.interrupts))
     .bind(mission_id)
-    .bind(to_json(&c.start_state))
-    .bind(c.start_time)
-    .bind(to_json(&c.end_state))
+    .bind(to_json(&c.core.start_state))
+    .bind(c.core.start_time)
+    .bind(to_json(&c.core.end_state))
     .bind(id)
     .execute(&mut **tx)
     .await?;
@@ -167,21 +167,21 @@ async fn insert_entry(
          ON CONFLICT (key) DO UPDATE SET times_seen = bank_entries.times_seen + 1 \
          RETURNING id, times_seen",
     )
-    .bind(&c.key)
+    .bind(&c.core.key)
     .bind(d.kind.as_str())
     .bind(&d.name)
-    .bind(&c.model)
+    .bind(&c.core.model)
     .bind(alphabet_id)
     .bind(world_id)
-    .bind(to_json(&c.body))
-    .bind(to_json(&c.performance))
-    .bind(c.performance.theta)
-    .bind(to_json(&c.effect))
-    .bind(to_json(&c.interrupts))
+    .bind(to_json(&c.core.body))
+    .bind(to_json(&c.core.performance))
+    .bind(c.core.performance.theta)
+    .bind(to_json(&c.core.effect))
+    .bind(to_json(&c.core.interrupts))
     .bind(mission_id)
-    .bind(to_json(&c.start_state))
-    .bind(c.start_time)
-    .bind(to_json(&c.end_state))
+    .bind(to_json(&c.core.start_state))
+    .bind(c.core.start_time)
+    .bind(to_json(&c.core.end_state))
     .bind(&c.structure)
     .fetch_one(&mut **tx)
     .await?)

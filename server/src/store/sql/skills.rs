@@ -97,7 +97,7 @@ pub(super) async fn record_skills_tx(
         if set.rows_affected() == 1 {
             insert_features(tx, id, &f).await?;
         }
-        touched.insert((c.model.clone(), s.layout.clone()));
+        touched.insert((c.core.model.clone(), s.layout.clone()));
     }
     let cap = rep.skill_library.unwrap_or(DEFAULT_SKILL_LIBRARY);
     for (model, layout) in touched {
@@ -202,10 +202,10 @@ impl Backend {
             out.push(SkillEntry {
                 id: e.id,
                 name: e.name,
-                body: e.body,
+                body: e.core.body,
                 situation,
-                effect: e.effect,
-                performance: e.performance,
+                effect: e.core.effect,
+                performance: e.core.performance,
                 gain: e.gain,
             });
         }

@@ -262,7 +262,7 @@ async fn import_one(
     .fetch_optional(&mut *conn)
     .await?;
     let existing = sqlx::query("SELECT id, theta FROM bank_entries WHERE key = $1")
-        .bind(&e.key)
+        .bind(&e.core.key)
         .fetch_optional(&mut *conn)
         .await?;
     let seen = e.times_seen.max(1);
@@ -275,21 +275,21 @@ async fn import_one(
                  end_state, times_seen, times_used) \
                  VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17) RETURNING id",
             )
-            .bind(&e.key)
+            .bind(&e.core.key)
             .bind(e.kind.as_str())
             .bind(&e.name)
-            .bind(&e.model)
+            .bind(&e.core.model)
             .bind(alphabet_id)
             .bind(world_id)
-            .bind(to_json(&e.body))
-            .bind(to_json(&e.performance))
-            .bind(e.performance.theta)
-            .bind(to_json(&e.effect))
-            .bind(to_json(&e.interrupts))
+            .bind(to_json(&e.core.body))
+            .bind(to_json(&e.core.performance))
+            .bind(e.core.performance.theta)
+            .bind(to_json(&e.core.effect))
+            .bind(to_json(&e.core.interrupts))
             .bind(mission)
-            .bind(to_json(&e.start_state))
-            .bind(e.start_time)
-            .bind(to_json(&e.end_state))
+            .bind(to_json(&e.core.start_state))
+            .bind(e.replay.start_time)
+            .bind(to_json(&e.core.end_state))
             .bind(seen)
             .bind(e.times_used.max(0))
             .fetch_one(&mut *conn)
@@ -300,7 +300,7 @@ async fn import_one(
             let id: i64 = row.get(0);
             let theta: f64 = row.get(1);
             let delta = (seen - counted.unwrap_or(0)).max(0);
-            let lower = e.performance.theta < theta;
+            let lower = e.core.performance.theta < theta;
             if delta > 0 {
                 sqlx::query("UPDATE bank_entries SET times_seen = times_seen + $1 WHERE id = $2")
                     .bind(delta)
@@ -315,15 +315,15 @@ async fn import_one(
                      interrupts = $5, source_mission = $6, start_state = $7, start_time = $8, \
                      end_state = $9 WHERE id = $10",
                 )
-                .bind(to_json(&e.body))
-                .bind(to_json(&e.performance))
-                .bind(e.performance.theta)
-                .bind(to_json(&e.effect))
-                .bind(to_json(&e.interrupts))
+                .bind(to_json(&e.core.body))
+                .bind(to_json(&e.core.performance))
+                .bind(e.core.performance.theta)
+                .bind(to_json(&e.core.effect))
+                .bind(to_json(&e.core.interrupts))
                 .bind(mission)
-                .bind(to_json(&e.start_state))
-                .bind(e.start_time)
-                .bind(to_json(&e.end_state))
+                .bind(to_json(&e.core.start_state))
+                .bind(e.replay.start_time)
+                .bind(to_json(&e.core.end_state))
                 .bind(id)
                 .execute(&mut *conn)
                 .await?;
