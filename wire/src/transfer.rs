@@ -121,3 +121,48 @@ pub struct ImportReport {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aborted: Option<String>,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::{json, Value};
+
+    /// An export line as the format documents it: every field at the top
+    /// level (the entry's core flattened, no `core` key).
+    fn line() -> Value {
+        let replay: Value = serde_json::from_str(include_str!("../../examples/frog.json")).unwrap();
+        json!({
+            "origin_id": 7, "kind": "behavior", "name": "b", "key": "k", "model": "unicycle",
+            "body": {"atoms": []},
+            "performance": {"duration": 1.5, "length": 2, "tau": 0.1, "theta": 1.7},
+            "effect": {"dx": 1.0, "dy": 0.0, "dtheta": 0.25},
+            "interrupts": {"level0": 1, "level1": 0},
+            "start_state": [0.0, 0.0, 0.0], "start_time": 2.0, "end_state": [1.0, 0.0, 0.25],
+            "times_seen": 3, "times_used": 1, "created_at": "2026-01-01T00:00:00Z",
+            "replay": replay,
+        })
+    }
+
+    #[test]
+    fn an_export_line_reads_flat_and_writes_back_flat() {
+        let e: ExportEntry = serde_json::from_value(line()).unwrap();
+        assert_eq!((e.core.key.as_str(), e.core.start_time), ("k", 2.0));
+        assert_eq!(e.core.effect.dtheta, 0.25);
+        let back = serde_json::to_value(&e).unwrap();
+        assert!(back.get("core").is_none(), "{back}");
+        assert_eq!(back["end_state"], json!([1.0, 0.0, 0.25]));
+        assert_eq!(serde_json::from_value::<ExportEntry>(back).unwrap(), e);
+    }
+
+    #[test]
+    fn an_export_line_refuses_unknown_and_missing_fields() {
+        let mut extra = line();
+        extra["kee"] = json!("k");
+        let err = serde_json::from_value::<ExportEntry>(extra).unwrap_err();
+        assert!(err.to_string().contains("unknown field `kee`"), "{err}");
+        let mut missing = line();
+        missing.as_object_mut().unwrap().remove("end_state");
+        let err = serde_json::from_value::<ExportEntry>(missing).unwrap_err();
+        assert!(err.to_string().contains("end_state"), "{err}");
+    }
+}
