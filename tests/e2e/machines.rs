@@ -187,17 +187,48 @@ async fn live_events_name_their_machine() {
     };
     let mut stream = app.client.events(rec.id).await.unwrap();
     let mut named = std::collections::BTreeSet::new();
+    let mut live = Vec::new();
     while let Some(ev) = stream.next().await {
         match ev.unwrap() {
             MissionEvent::Node(e) => {
                 named.insert(e.machine.clone().unwrap_or_default());
+                live.push(*e);
             }
             MissionEvent::Result(_) | MissionEvent::End => break,
             _ => {}
         }
     }
     assert!(named.contains("a") && named.contains("b"), "{named:?}");
+    // Once ended, the stream replays the same node events, in the same order,
+    // each naming its machine; `Last-Event-ID: k` resumes after the k-th.
+    let replayed = node_events(&app, rec.id, 0).await;
+    let key =
+        |e: &mdle_wire::doc::Event| (e.machine.clone(), e.name.clone(), e.path.clone(), e.end);
+    let stored = app.client.mission(rec.id).await.unwrap();
+    let total: usize = stored.machines.iter().map(|m| m.events.len()).sum();
+    assert_eq!(replayed.len(), total);
+    assert_eq!(
+        replayed.iter().map(key).collect::<Vec<_>>(),
+        live.iter().map(key).collect::<Vec<_>>()
+    );
+    let after = node_events(&app, rec.id, 3).await;
+    assert_eq!(after.len(), total - 3);
+    assert_eq!(key(&after[0]), key(&replayed[3]));
     app.stop().await;
+}
+
+/// The node events of an ended mission's stream after node `after`.
+async fn node_events(app: &TestApp, id: i64, after: u64) -> Vec<mdle_wire::doc::Event> {
+    let mut stream = app.client.events_after(id, Some(after)).await.unwrap();
+    let mut out = Vec::new();
+    while let Some(ev) = stream.next().await {
+        match ev.unwrap() {
+            MissionEvent::Node(e) => out.push(*e),
+            MissionEvent::Result(_) | MissionEvent::End => break,
+            _ => {}
+        }
+    }
+    out
 }
 
 /// Chromium: the page of a running mission with two machines moves both

@@ -65,7 +65,8 @@ fn end_event(id: u64) -> SseEvent {
 async fn replay_events(s: AppState, id: i64, after: u64) -> Vec<SseEvent> {
     match s.store.mission_result(id).await {
         Ok(result) => {
-            let n = result.events.len() as u64;
+            let events = node_events(&result);
+            let n = events.len() as u64;
             let last = after.min(n);
             let mut out = vec![sse(
                 "status",
@@ -75,8 +76,7 @@ async fn replay_events(s: AppState, id: i64, after: u64) -> Vec<SseEvent> {
                 last,
             )];
             out.extend(
-                result
-                    .events
+                events
                     .iter()
                     .enumerate()
                     .skip(last as usize)
@@ -95,6 +95,26 @@ async fn replay_events(s: AppState, id: i64, after: u64) -> Vec<SseEvent> {
             end_event(after),
         ],
     }
+}
+
+/// The node events of a stored result in the order a live stream sent them:
+/// a mission's events, or for a mission with `machines` every machine's
+/// events tagged with its name and merged by the instant they ended (machines
+/// in document order at one instant, each machine's own order kept).
+fn node_events(result: &mdle_wire::api::MissionResult) -> Vec<mdle_wire::doc::Event> {
+    if result.machines.is_empty() {
+        return result.events.clone();
+    }
+    let mut all: Vec<(f64, usize, usize, mdle_wire::doc::Event)> = Vec::new();
+    for (k, m) in result.machines.iter().enumerate() {
+        for (i, e) in m.events.iter().enumerate() {
+            let mut e = e.clone();
+            e.machine = Some(m.name.clone());
+            all.push((e.end, k, i, e));
+        }
+    }
+    all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    all.into_iter().map(|(_, _, _, e)| e).collect()
 }
 
 /// The state of a live event stream.
