@@ -59,70 +59,43 @@ pub fn distance(a: &Situation, b: &Situation) -> f64 {
     if a.layout != b.layout || a.readings.len() != n || b.readings.len() != n {
         return f64::INFINITY;
     }
+    ring_distance(
+        r,
+        (&a.readings, a.goal_bearing, a.goal_distance),
+        (&b.readings, b.goal_bearing, b.goal_distance),
+    )
+}
+
+/// [`distance`] between two situations of one ring of range `r`, each given
+/// as (readings, goal bearing, goal distance), with readings of equal count:
+/// the same arithmetic, for an index that keeps its situations unpacked.
+pub fn ring_distance(r: f64, a: (&[f64], f64, f64), b: (&[f64], f64, f64)) -> f64 {
     let ss: f64 = a
-        .readings
+        .0
         .iter()
-        .zip(&b.readings)
+        .zip(b.0)
         .map(|(x, y)| ((x.min(r) - y.min(r)) / r).powi(2))
         .sum();
-    let rms = (ss / n as f64).sqrt();
-    let bearing = diff(a.goal_bearing, b.goal_bearing) / std::f64::consts::PI;
-    let goal = ((a.goal_distance - b.goal_distance).abs() / r).min(1.0);
-    rms + bearing + GOAL_DISTANCE_WEIGHT * goal
+    let rms = (ss / a.0.len() as f64).sqrt();
+    rms + bearing_term(a.1, b.1) + GOAL_DISTANCE_WEIGHT * goal_term(r, a.2, b.2)
 }
 
-/// Index features of a situation: the goal bearing and the mean of the
-/// capped, normalised readings of each quarter of the ring (rays k with
-/// ⌊4k/n⌋ = j). They bound [`distance`] from below: with n_min the fewest
-/// rays of a quarter, every |Δq_j| ≤ rms · √(n / n_min) and |Δ bearing| ≤
-/// π · distance, so the box of [`Features::reach`] round a query holds every
-/// situation within that distance of it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Features {
-    /// Goal bearing, rad.
-    pub bearing: f64,
-    /// Quarter means of readings / R, each in [0, 1].
-    pub quarters: [f64; 4],
+/// The goal-bearing term of [`distance`]: |Δ bearing| wrapped to [0, π], over π.
+pub fn bearing_term(a: f64, b: f64) -> f64 {
+    diff(a, b) / std::f64::consts::PI
 }
 
-impl Features {
-    /// The features of `s`, if its layout is a ring with as many readings.
-    pub fn of(s: &Situation) -> Option<Features> {
-        let (n, r) = parse_layout(&s.layout)?;
-        if s.readings.len() != n {
-            return None;
-        }
-        let mut sum = [0.0; 4];
-        let mut cnt = [0usize; 4];
-        for (k, d) in s.readings.iter().enumerate() {
-            let j = 4 * k / n;
-            sum[j] += d.min(r) / r;
-            cnt[j] += 1;
-        }
-        let mut quarters = [0.0; 4];
-        for j in 0..4 {
-            quarters[j] = if cnt[j] == 0 {
-                1.0
-            } else {
-                sum[j] / cnt[j] as f64
-            };
-        }
-        Some(Features {
-            bearing: s.goal_bearing,
-            quarters,
-        })
-    }
+/// The goal-distance term of [`distance`] before its weight: min(1, |Δ| / R).
+pub fn goal_term(r: f64, a: f64, b: f64) -> f64 {
+    ((a - b).abs() / r).min(1.0)
+}
 
-    /// Half-widths `(bearing, quarter)` of the box holding every situation
-    /// within `radius` of one with `n` rays (a quarter with no ray, n < 4,
-    /// holds 1 for every situation and needs no bound).
-    pub fn reach(n: usize, radius: f64) -> (f64, f64) {
-        let fewest = (n / 4).max(1) as f64;
-        (
-            std::f64::consts::PI * radius,
-            radius * (n as f64 / fewest).sqrt(),
-        )
-    }
+/// A lower bound of [`ring_distance`] from the goals alone: its last two
+/// terms, as it adds them. Rounding is monotone and the readings' term is
+/// never negative, so `goal_bound(..) <= ring_distance(..)` holds in floating
+/// point too, not only in exact arithmetic.
+pub fn goal_bound(r: f64, a: (f64, f64), b: (f64, f64)) -> f64 {
+    bearing_term(a.0, b.0) + GOAL_DISTANCE_WEIGHT * goal_term(r, a.1, b.1)
 }
 
 /// Parses a `situation=` query value: `goal_bearing,goal_distance,r0,…,r{n-1}`
@@ -192,40 +165,23 @@ mod tests {
         assert_eq!(distance(&a, &other), f64::INFINITY);
     }
 
-    /// The feature box holds every situation within the radius: random
-    /// pairs, the bound checked against the exact distance.
-    #[test]
-    fn the_feature_box_bounds_the_distance_from_below() {
-        let mut seed = 7u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
-        for n in [3usize, 4, 7, 16] {
-            for _ in 0..500 {
-                let a = sit(
-                    (0..n).map(|_| 6.0 * rnd()).collect(),
-                    6.0 * rnd() - 3.0,
-                    0.0,
-                );
-                let b = sit(
-                    (0..n).map(|_| 6.0 * rnd()).collect(),
-                    6.0 * rnd() - 3.0,
-                    0.0,
-                );
-                let d = distance(&a, &b);
-                let (fa, fb) = (Features::of(&a).unwrap(), Features::of(&b).unwrap());
-                let (hb, hq) = Features::reach(n, d);
-                assert!(diff(fa.bearing, fb.bearing) <= hb + 1e-12);
-                for j in 0..4 {
-                    assert!(
-                        (fa.quarters[j] - fb.quarters[j]).abs() <= hq + 1e-12,
-                        "n {n}"
-                    );
-                }
-            }
+    proptest::proptest! {
+        /// The goals' bound is a true lower bound of the distance, in
+        /// floating point (readings beyond the range, any bearings).
+        #[test]
+        fn the_goal_bound_is_below_the_distance(
+            a in proptest::collection::vec(0.0..9.0f64, 16),
+            b in proptest::collection::vec(0.0..9.0f64, 16),
+            ba in -4.0..4.0f64, bb in -4.0..4.0f64,
+            ga in 0.0..50.0f64, gb in 0.0..50.0f64,
+        ) {
+            let (x, y) = (sit(a, ba, ga), sit(b, bb, gb));
+            let d = distance(&x, &y);
+            proptest::prop_assert!(goal_bound(6.0, (ba, ga), (bb, gb)) <= d);
+            proptest::prop_assert_eq!(
+                d,
+                ring_distance(6.0, (&x.readings, ba, ga), (&y.readings, bb, gb))
+            );
         }
     }
 

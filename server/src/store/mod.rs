@@ -49,6 +49,7 @@ mod error;
 mod keys;
 mod postgres;
 mod rows;
+mod situations;
 mod sqlite;
 mod upkeep;
 

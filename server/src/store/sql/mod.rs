@@ -11,6 +11,7 @@ mod missions;
 mod ops;
 mod resources;
 mod retention;
+mod skill_index;
 mod skills;
 mod transfer;
 
@@ -39,6 +40,8 @@ pub(in crate::store) struct Backend {
     reads: std::sync::Arc<tokio::sync::Semaphore>,
     /// Whether missions were deleted since the last vacuum (`retention.rs`).
     deleted: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// The retrievable skills' situations in memory (`skill_index.rs`).
+    situations: std::sync::Arc<tokio::sync::Mutex<crate::store::situations::SituationIndex>>,
 }
 
 impl Backend {
@@ -54,6 +57,7 @@ impl Backend {
                 mdle_wire::limits::CONCURRENT_RESULT_READS,
             )),
             deleted: Default::default(),
+            situations: Default::default(),
         }
     }
 

@@ -5,17 +5,17 @@
 
 use super::bank::{page_json, EntryRow, ENTRY_COLUMNS};
 use super::Backend;
-use super::{dialect, Db};
+use super::skill_index::log_changes;
+use super::Db;
 use crate::engine::bank::Decision;
 use crate::engine::document::SkillEntry;
 use crate::store::codec::to_json;
 use crate::store::error::Result;
-use crate::store::rows::heading_intervals;
 use crate::store::AppliedDecision;
 use mdle_wire::api::{BankEntry, BankQuery, Page};
 use mdle_wire::doc::{DecisionReason, EntryKind, Execution};
 use mdle_wire::limits::DEFAULT_SKILL_LIBRARY;
-use mdle_wire::skill::{distance, parse_layout, Features, Situation};
+use mdle_wire::skill::Situation;
 use sqlx::{QueryBuilder, Row, Transaction};
 use std::collections::BTreeSet;
 
@@ -27,12 +27,6 @@ const RANK: &str = "(CASE WHEN gain_uses > 0 THEN gain_sum / gain_uses ELSE 0 EN
 
 /// Most skills one mission's end retires (a mission adds a few).
 const MAX_RETIRE: i64 = 1000;
-
-/// First radius of a situation query without a tolerance.
-pub const SITUATION_START: f64 = 0.05;
-/// A radius past every distance between two situations (each of its three
-/// terms is at most 1, the last weighted 0.25).
-const SITUATION_ALL: f64 = 2.5;
 
 /// After the decisions of mission `mission_id` are applied, in the same
 /// transaction: the measured gains of the skills its planner ran, the
@@ -63,6 +57,7 @@ pub(super) async fn record_skills_tx(
         }
     }
     let mut touched: BTreeSet<(String, String)> = BTreeSet::new();
+    let mut changed: Vec<i64> = Vec::new();
     for (d, a) in decisions.iter().zip(applied) {
         let kept = matches!(
             a.reason,
@@ -82,9 +77,6 @@ pub(super) async fn record_skills_tx(
             continue;
         };
         let s = &span.situation;
-        let Some(f) = Features::of(s) else {
-            continue;
-        };
         let set = sqlx::query(
             "UPDATE bank_entries SET situation = $1, layout = $2 \
              WHERE id = $3 AND situation IS NULL",
@@ -95,45 +87,27 @@ pub(super) async fn record_skills_tx(
         .execute(&mut **tx)
         .await?;
         if set.rows_affected() == 1 {
-            insert_features(tx, id, &f).await?;
+            changed.push(id);
         }
         touched.insert((c.model.clone(), s.layout.clone()));
     }
     let cap = rep.skill_library.unwrap_or(DEFAULT_SKILL_LIBRARY);
     for (model, layout) in touched {
-        retire_beyond(tx, mission_id, &model, &layout, cap).await?;
+        changed.extend(retire_beyond(tx, mission_id, &model, &layout, cap).await?);
     }
-    Ok(())
-}
-
-/// Adds a skill's situation features to the index.
-async fn insert_features(tx: &mut Transaction<'_, Db>, id: i64, f: &Features) -> Result<()> {
-    let q = f.quarters;
-    sqlx::query(
-        "INSERT INTO bank_situations (id, b0, b1, q00, q01, q10, q11, q20, q21, q30, q31) \
-         VALUES ($1, $2, $2, $3, $3, $4, $4, $5, $5, $6, $6)",
-    )
-    .bind(id)
-    .bind(f.bearing)
-    .bind(q[0])
-    .bind(q[1])
-    .bind(q[2])
-    .bind(q[3])
-    .execute(&mut **tx)
-    .await?;
-    Ok(())
+    log_changes(tx, &changed).await
 }
 
 /// Retires the skills of (model, layout) ranked below the first `cap`: each
 /// is marked, leaves the situation index and gets a bank log line (reason
-/// `retired`) under the mission whose end pushed it out.
+/// `retired`) under the mission whose end pushed it out. Returns their ids.
 async fn retire_beyond(
     tx: &mut Transaction<'_, Db>,
     mission_id: i64,
     model: &str,
     layout: &str,
     cap: u32,
-) -> Result<()> {
+) -> Result<Vec<i64>> {
     let rows = sqlx::query(&format!(
         "SELECT id, name FROM bank_entries WHERE model = $1 AND layout = $2 AND retired = 0 \
          ORDER BY {RANK} LIMIT $3 OFFSET $4"
@@ -144,14 +118,12 @@ async fn retire_beyond(
     .bind(i64::from(cap))
     .fetch_all(&mut **tx)
     .await?;
+    let mut retired = Vec::with_capacity(rows.len());
     for row in rows {
         let id: i64 = row.get(0);
+        retired.push(id);
         let name: String = row.get(1);
         sqlx::query("UPDATE bank_entries SET retired = 1 WHERE id = $1")
-            .bind(id)
-            .execute(&mut **tx)
-            .await?;
-        sqlx::query("DELETE FROM bank_situations WHERE id = $1")
             .bind(id)
             .execute(&mut **tx)
             .await?;
@@ -171,7 +143,7 @@ async fn retire_beyond(
         .execute(&mut **tx)
         .await?;
     }
-    Ok(())
+    Ok(retired)
 }
 
 impl Backend {
@@ -215,8 +187,8 @@ impl Backend {
     /// `GET /v1/bank?situation=`: the skills passing the query's filters,
     /// not retired, whose situation is nearest `s` ([`distance`]), nearest
     /// first (ties by id), at most `limit`, with a `tolerance` only those
-    /// within it. Reads the boxes of the situation index round `s` (radius
-    /// doubling from [`SITUATION_START`] until it holds `limit` skills).
+    /// within it. Searched in the situation index (`skill_index.rs`), then
+    /// the entries found are read.
     pub async fn bank_situation_json(
         &self,
         query: &BankQuery,
@@ -254,24 +226,14 @@ impl Backend {
         tolerance: Option<f64>,
         limit: u32,
     ) -> Result<Vec<EntryRow>> {
-        let limit = limit as usize;
-        let mut r = tolerance.unwrap_or(SITUATION_START);
-        let mut found: Vec<(f64, i64)> = Vec::new();
-        // Bounded: r doubles from SITUATION_START past SITUATION_ALL.
-        for _ in 0..8 {
-            found = self.situation_box(query, s, r).await?;
-            if tolerance.is_some() || found.len() >= limit || r >= SITUATION_ALL {
-                break;
-            }
-            r *= 2.0;
-        }
-        found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        found.truncate(limit);
+        let found = self
+            .situation_nearest(query, s, tolerance, limit as usize)
+            .await?;
         let ids: Vec<i64> = found.iter().map(|f| f.1).collect();
         let mut rows: Vec<EntryRow> = Vec::new();
         if !ids.is_empty() {
             let mut q = QueryBuilder::<Db>::new(format!(
-                "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE id IN ("
+                "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE retired = 0 AND id IN ("
             ));
             let mut sep = q.separated(", ");
             for id in &ids {
@@ -284,63 +246,5 @@ impl Backend {
             rows.sort_by_key(|r| rank.get(&r.id).copied().unwrap_or(usize::MAX));
         }
         Ok(rows)
-    }
-
-    /// `(distance, id)` of the retrievable skills within `r` of `s`.
-    async fn situation_box(
-        &self,
-        query: &BankQuery,
-        s: &Situation,
-        r: f64,
-    ) -> Result<Vec<(f64, i64)>> {
-        let Some((n, _)) = parse_layout(&s.layout) else {
-            return Ok(Vec::new());
-        };
-        let Some(f) = Features::of(s) else {
-            return Ok(Vec::new());
-        };
-        let (hb, hq) = Features::reach(n, r);
-        let mut out = Vec::new();
-        for (b0, b1) in heading_intervals(f.bearing, hb) {
-            let mut q = QueryBuilder::<Db>::new(format!(
-                "SELECT b.id, b.situation FROM bank_situations x {} bank_entries b ON b.id = x.id \
-                 WHERE x.b0 <= ",
-                dialect::ORDERED_JOIN
-            ));
-            q.push_bind(b1).push(" AND x.b1 >= ").push_bind(b0);
-            for (j, col) in ["q0", "q1", "q2", "q3"].iter().enumerate() {
-                q.push(format!(" AND x.{col}0 <= "))
-                    .push_bind(f.quarters[j] + hq)
-                    .push(format!(" AND x.{col}1 >= "))
-                    .push_bind(f.quarters[j] - hq);
-            }
-            q.push(" AND b.retired = 0 AND b.layout = ")
-                .push_bind(s.layout.clone());
-            if let Some(model) = &query.model {
-                q.push(" AND b.model = ").push_bind(model.clone());
-            }
-            if let Some(kind) = query.kind {
-                q.push(" AND b.kind = ").push_bind(kind.as_str());
-            }
-            if let Some(a) = query.alphabet_id {
-                q.push(" AND b.alphabet_id = ").push_bind(a);
-            }
-            if let Some(w) = query.world_id {
-                q.push(" AND b.world_id = ").push_bind(w);
-            }
-            for row in q.build().fetch_all(&self.reader).await? {
-                let id: i64 = row.get(0);
-                let text: Option<String> = row.get(1);
-                let Some(other) = text.and_then(|t| serde_json::from_str::<Situation>(&t).ok())
-                else {
-                    continue;
-                };
-                let d = distance(s, &other);
-                if d <= r {
-                    out.push((d, id));
-                }
-            }
-        }
-        Ok(out)
     }
 }

@@ -1,0 +1,382 @@
+//! The situation index (docs/bank.md, "Retrieval by situation"): every
+//! retrievable skill's situation in memory, per sensor layout, ordered by
+//! goal bearing, so that `GET /v1/bank?situation=` is an exact search that
+//! reads a fraction of them. The store keeps it in step with the database
+//! (`sql/skill_index.rs`); this module holds no SQL.
+//!
+//! A query walks the skills outward from its own goal bearing, both ways
+//! round the circle. [`goal_bound`] (the bearing and goal-distance terms of
+//! the distance) bounds each skill's distance from below, and the bearing
+//! term only grows as the walk goes on, so a walk stops once it passes the
+//! current `limit`-th nearest (or the tolerance), and a skill is matched in
+//! full only when its bound does not already exclude it. The answer is the
+//! one a scan of every skill by [`mdle_wire::skill::distance`] gives.
+
+use mdle_wire::skill::{bearing_term, goal_bound, parse_layout, ring_distance, Situation};
+use std::collections::{BinaryHeap, HashMap};
+
+/// Slack of a walk's stopping test: more than any rounding of the bearing
+/// term (about 1e-16), far less than any distance that matters.
+const WALK_SLACK: f64 = 1e-9;
+
+/// One retrievable skill of a layout: its situation (readings capped at the
+/// range) and what a query may filter on.
+#[derive(Clone, Debug)]
+pub struct Skill {
+    /// The bank entry's id.
+    pub id: i64,
+    /// The ring's readings, ray 0 first.
+    pub readings: Box<[f64]>,
+    /// Goal bearing, rad.
+    pub goal_bearing: f64,
+    /// Goal distance.
+    pub goal_distance: f64,
+    /// The entry's model.
+    pub model: String,
+    /// The entry's kind (`partial_plan` for every skill so far).
+    pub kind: String,
+    /// The stored alphabet it came from.
+    pub alphabet_id: Option<i64>,
+    /// The stored world it came from.
+    pub world_id: Option<i64>,
+}
+
+/// What a query keeps besides the distance (`BankQuery`'s filters).
+#[derive(Clone, Debug, Default)]
+pub struct Filter<'a> {
+    /// Only this model.
+    pub model: Option<&'a str>,
+    /// Only this kind.
+    pub kind: Option<&'a str>,
+    /// Only from this alphabet.
+    pub alphabet_id: Option<i64>,
+    /// Only from this world.
+    pub world_id: Option<i64>,
+}
+
+impl Filter<'_> {
+    fn keeps(&self, s: &Skill) -> bool {
+        self.model.is_none_or(|m| m == s.model)
+            && self.kind.is_none_or(|k| k == s.kind)
+            && self.alphabet_id.is_none_or(|a| Some(a) == s.alphabet_id)
+            && self.world_id.is_none_or(|w| Some(w) == s.world_id)
+    }
+}
+
+/// The skills of one layout, sorted by (goal bearing, id).
+#[derive(Debug, Default)]
+struct Ring {
+    range: f64,
+    count: usize,
+    skills: Vec<Skill>,
+}
+
+/// Every retrievable skill's situation, by layout, as of a version of the
+/// database's change log (`skill_index_version`).
+#[derive(Debug, Default)]
+pub struct SituationIndex {
+    /// The change-log version this index reflects; `None` before it is
+    /// first loaded.
+    pub version: Option<i64>,
+    rings: HashMap<String, Ring>,
+    /// Layout of each skill held, by id (for removals).
+    layouts: HashMap<i64, String>,
+}
+
+/// A candidate of the `limit` nearest: ordered by (distance, id), so the
+/// heap's top is the one a nearer skill displaces.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Near(f64, i64);
+
+impl Eq for Near {}
+impl PartialOrd for Near {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Near {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0).then(self.1.cmp(&other.1))
+    }
+}
+
+impl SituationIndex {
+    /// Number of skills held.
+    #[cfg(test)]
+    pub fn len(&self) -> usize {
+        self.layouts.len()
+    }
+
+    /// Whether no skill is held.
+    #[cfg(test)]
+    pub fn is_empty(&self) -> bool {
+        self.layouts.is_empty()
+    }
+
+    /// Forgets every skill (before a full load).
+    pub fn clear(&mut self) {
+        self.rings.clear();
+        self.layouts.clear();
+    }
+
+    /// Sets the skills of the given ids as the database now has them: each
+    /// `(id, Some(layout, skill))` is held (replacing what was), each
+    /// `(id, None)` (retired, or not a skill) is dropped. Order-free and
+    /// idempotent, so a change seen twice does no harm.
+    pub fn apply(&mut self, changes: Vec<(i64, Option<(String, Skill)>)>) {
+        let mut dropped: HashMap<String, Vec<i64>> = HashMap::new();
+        let mut added: HashMap<String, Vec<Skill>> = HashMap::new();
+        for (id, now) in changes {
+            if let Some(layout) = self.layouts.remove(&id) {
+                dropped.entry(layout).or_default().push(id);
+            }
+            if let Some((layout, skill)) = now {
+                let Some((count, range)) = parse_layout(&layout) else {
+                    continue;
+                };
+                if skill.readings.len() != count {
+                    continue;
+                }
+                self.layouts.insert(id, layout.clone());
+                let ring = self.rings.entry(layout.clone()).or_insert_with(|| Ring {
+                    range,
+                    count,
+                    skills: Vec::new(),
+                });
+                ring.range = range;
+                let mut skill = skill;
+                for r in skill.readings.iter_mut() {
+                    *r = r.min(range);
+                }
+                added.entry(layout).or_default().push(skill);
+            }
+        }
+        for (layout, ids) in dropped {
+            if let Some(ring) = self.rings.get_mut(&layout) {
+                let ids: std::collections::HashSet<i64> = ids.into_iter().collect();
+                ring.skills.retain(|s| !ids.contains(&s.id));
+            }
+        }
+        for (layout, skills) in added {
+            if let Some(ring) = self.rings.get_mut(&layout) {
+                ring.skills.extend(skills);
+                ring.skills.sort_by(|a, b| {
+                    a.goal_bearing
+                        .total_cmp(&b.goal_bearing)
+                        .then(a.id.cmp(&b.id))
+                });
+            }
+        }
+        self.rings.retain(|_, r| !r.skills.is_empty());
+    }
+
+    /// `(distance, id)` of the skills of `q`'s layout passing `filter`
+    /// nearest `q`, nearest first (ties by id), at most `limit`, and with a
+    /// `radius` only those within it. Exact: the same answer as ordering
+    /// every skill by [`mdle_wire::skill::distance`] to `q`.
+    pub fn nearest(
+        &self,
+        q: &Situation,
+        filter: &Filter<'_>,
+        limit: usize,
+        radius: Option<f64>,
+    ) -> Vec<(f64, i64)> {
+        let Some(ring) = self.rings.get(&q.layout) else {
+            return Vec::new();
+        };
+        if limit == 0 || q.readings.len() != ring.count {
+            return Vec::new();
+        }
+        let radius = radius.unwrap_or(f64::INFINITY);
+        let skills = &ring.skills;
+        let n = skills.len();
+        let start = skills.partition_point(|s| s.goal_bearing < q.goal_bearing);
+        let mut best: BinaryHeap<Near> = BinaryHeap::with_capacity(limit + 1);
+        let bound = |best: &BinaryHeap<Near>| match best.peek() {
+            Some(top) if best.len() >= limit => top.0.min(radius),
+            _ => radius,
+        };
+        // The walks: `right` steps taken up from `start`, `left` down from
+        // `start - 1`, both round the circle; together at most n steps.
+        let (mut right, mut left) = (0usize, 0usize);
+        let (mut right_open, mut left_open) = (true, true);
+        let at = |steps: usize, up: bool| {
+            if up {
+                (start + steps) % n
+            } else {
+                (start + n - 1 - steps % n) % n
+            }
+        };
+        while (right_open || left_open) && right + left < n {
+            let br = right_open.then(|| bearing_term(q.goal_bearing, skills[at(right, true)].goal_bearing));
+            let bl = left_open.then(|| bearing_term(q.goal_bearing, skills[at(left, false)].goal_bearing));
+            let up = match (br, bl) {
+                (Some(a), Some(b)) => a <= b,
+                (Some(_), None) => true,
+                _ => false,
+            };
+            let term = if up { br } else { bl }.unwrap_or(f64::INFINITY);
+            if term > bound(&best) + WALK_SLACK {
+                // Every skill further this way lies farther round (docs in
+                // the module): this walk is done.
+                if up {
+                    right_open = false;
+                } else {
+                    left_open = false;
+                }
+                continue;
+            }
+            let s = &skills[at(if up { right } else { left }, up)];
+            if up {
+                right += 1;
+            } else {
+                left += 1;
+            }
+            let cut = bound(&best);
+            if !filter.keeps(s)
+                || goal_bound(
+                    ring.range,
+                    (q.goal_bearing, q.goal_distance),
+                    (s.goal_bearing, s.goal_distance),
+                ) > cut
+            {
+                continue;
+            }
+            let d = ring_distance(
+                ring.range,
+                (&q.readings, q.goal_bearing, q.goal_distance),
+                (&s.readings, s.goal_bearing, s.goal_distance),
+            );
+            if d > radius {
+                continue;
+            }
+            let cand = Near(d, s.id);
+            if best.len() < limit {
+                best.push(cand);
+            } else if best.peek().is_some_and(|top| cand < *top) {
+                best.pop();
+                best.push(cand);
+            }
+        }
+        let mut out: Vec<(f64, i64)> = best.into_iter().map(|c| (c.0, c.1)).collect();
+        out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mdle_wire::skill::{distance, layout_key};
+
+    fn skill(id: i64, s: &Situation, model: &str) -> (i64, Option<(String, Skill)>) {
+        (
+            id,
+            Some((
+                s.layout.clone(),
+                Skill {
+                    id,
+                    readings: s.readings.clone().into(),
+                    goal_bearing: s.goal_bearing,
+                    goal_distance: s.goal_distance,
+                    model: model.into(),
+                    kind: "partial_plan".into(),
+                    alphabet_id: None,
+                    world_id: (id % 3 == 0).then_some(7),
+                },
+            )),
+        )
+    }
+
+    fn situation(n: usize, v: &[f64], b: f64, g: f64) -> Situation {
+        Situation {
+            layout: layout_key(n, 6.0),
+            readings: v.to_vec(),
+            goal_bearing: b,
+            goal_distance: g,
+        }
+    }
+
+    /// Brute force: every held situation by the documented distance.
+    fn scan(
+        all: &[(i64, Situation, String)],
+        q: &Situation,
+        f: &Filter<'_>,
+        limit: usize,
+        radius: Option<f64>,
+    ) -> Vec<(f64, i64)> {
+        let mut v: Vec<(f64, i64)> = all
+            .iter()
+            .filter(|(id, _, m)| {
+                f.model.is_none_or(|x| x == m) && f.world_id.is_none_or(|w| id % 3 == 0 && w == 7)
+            })
+            .map(|(id, s, _)| (distance(q, s), *id))
+            .filter(|(d, _)| d.is_finite() && radius.is_none_or(|r| *d <= r))
+            .collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        v.truncate(limit);
+        v
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// The walk finds what a scan of every skill finds, for the nearest
+        /// and within a radius, with filters, after removals; bearings
+        /// coarse so that ties and equal bearings occur.
+        #[test]
+        fn the_walk_finds_what_a_scan_finds(
+            raw in proptest::collection::vec(
+                (proptest::collection::vec(0u8..8, 4), -4i8..=4, 0u8..10, proptest::bool::ANY), 1..120),
+            queries in proptest::collection::vec(
+                (proptest::collection::vec(0u8..8, 4), -4i8..=4, 0u8..10), 1..6),
+            limit in 1usize..12,
+            radius in proptest::option::of(0.0..1.5f64),
+            drop_every in 2i64..7,
+        ) {
+            let mut idx = SituationIndex::default();
+            let mut all = Vec::new();
+            let mut changes = Vec::new();
+            for (i, (v, b, g, other)) in raw.iter().enumerate() {
+                let v: Vec<f64> = v.iter().map(|x| f64::from(*x)).collect();
+                let s = situation(4, &v, f64::from(*b) * 0.785, f64::from(*g));
+                let model = if *other { "point2d" } else { "unicycle" };
+                changes.push(skill(i as i64 + 1, &s, model));
+                all.push((i as i64 + 1, s, model.to_string()));
+            }
+            idx.apply(changes);
+            let gone: Vec<_> = all.iter().filter(|a| a.0 % drop_every == 0).map(|a| (a.0, None)).collect();
+            idx.apply(gone);
+            all.retain(|a| a.0 % drop_every != 0);
+            proptest::prop_assert_eq!(idx.len(), all.len());
+            for (v, b, g) in &queries {
+                let v: Vec<f64> = v.iter().map(|x| f64::from(*x)).collect();
+                let q = situation(4, &v, f64::from(*b) * 0.785, f64::from(*g));
+                for f in [
+                    Filter::default(),
+                    Filter { model: Some("unicycle"), ..Default::default() },
+                    Filter { world_id: Some(7), ..Default::default() },
+                ] {
+                    proptest::prop_assert_eq!(
+                        idx.nearest(&q, &f, limit, radius),
+                        scan(&all, &q, &f, limit, radius)
+                    );
+                }
+            }
+        }
+    }
+
+    /// Another layout finds nothing; a wrong count of readings nothing.
+    #[test]
+    fn other_layouts_find_nothing() {
+        let mut idx = SituationIndex::default();
+        let s = situation(4, &[1.0, 2.0, 3.0, 4.0], 0.0, 5.0);
+        idx.apply(vec![skill(1, &s, "unicycle")]);
+        assert_eq!(idx.nearest(&s, &Filter::default(), 5, None), vec![(0.0, 1)]);
+        let mut other = s.clone();
+        other.layout = layout_key(4, 8.0);
+        assert!(idx.nearest(&other, &Filter::default(), 5, None).is_empty());
+        idx.apply(vec![(1, None)]);
+        assert!(idx.is_empty());
+        assert!(idx.nearest(&s, &Filter::default(), 5, None).is_empty());
+    }
+}
