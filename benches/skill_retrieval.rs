@@ -5,9 +5,11 @@
 //! Run: `cargo bench --bench skill_retrieval` (optionally `-- --quick`: a
 //! tenth of the skills). Fills the bank through `Store::finish_mission` (the
 //! path a planner mission's skills take: situation, layout, features index),
-//! then times queries at situations drawn like the stored ones: 2000 for
-//! those within 0.1, 200 for the 10 nearest. Prints p50, p99 and the mean
-//! count found.
+//! then times queries at situations drawn like the stored ones (stored:
+//! seed 1, queries: seed 2): the first (it loads the situation index), then
+//! 2000 for those within 0.1 and 2000 for the 10 nearest. Prints the fill
+//! time, p50, p99 and the mean count found, and the load average (the
+//! machine may be shared).
 
 use mdle_server::engine::bank::{Candidate, Decision};
 use mdle_server::store::{Finish, Store};
@@ -19,6 +21,11 @@ use mdle_wire::doc::{
 use mdle_wire::planner::{PlannerReport, SkillSpan};
 use mdle_wire::skill::{layout_key, Situation};
 use std::time::Instant;
+
+/// Seed of the stored situations.
+const STORED_SEED: u64 = 1;
+/// Seed of the queried situations.
+const QUERY_SEED: u64 = 2;
 
 fn mix(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -145,7 +152,7 @@ async fn main() {
     let path = std::env::temp_dir().join(format!("mdle-skill-bench-{}.db", std::process::id()));
     let url = format!("sqlite://{}", path.display());
     println!(
-        "command: cargo bench --bench skill_retrieval{}",
+        "command: cargo bench --bench skill_retrieval{}; stored situations seed {STORED_SEED}, queries seed {QUERY_SEED}",
         if quick { " -- --quick" } else { "" }
     );
     let store = Store::connect(&url).await.expect("store");
@@ -162,7 +169,7 @@ async fn main() {
             .map(|k| SkillSpan {
                 partial_plans: [2 * k, 2 * k + 1],
                 name: "detour".into(),
-                situation: situation(1, k),
+                situation: situation(STORED_SEED, k),
             })
             .collect();
         let execution = Execution {
@@ -194,18 +201,41 @@ async fn main() {
         t.elapsed().as_secs_f64(),
         path.display()
     );
+    let load = |when: &str| {
+        let l = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+        println!("load average {when}: {}", l.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+    };
+    load("before the queries");
     let q = BankQuery {
         model: Some("unicycle".into()),
         ..Default::default()
     };
+    let rss = || {
+        std::fs::read_to_string("/proc/self/status")
+            .unwrap_or_default()
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:").map(|v| v.trim().to_string()))
+            .unwrap_or_default()
+    };
+    let before = rss();
+    let t = Instant::now();
+    store
+        .bank_situation(&q, &situation(3, 0), None, 10)
+        .await
+        .expect("query");
+    println!(
+        "first query (loads the situation index): {:.1} ms; resident memory {before} before, {} after",
+        t.elapsed().as_secs_f64() * 1e3,
+        rss()
+    );
     for (what, tolerance, limit, queries) in [
         ("within 0.1", Some(0.1), 500, 2000),
-        ("10 nearest", None, 10, 200),
+        ("10 nearest", None, 10, 2000),
     ] {
         let mut ms = Vec::new();
         let mut found = 0usize;
         for k in 0..queries {
-            let s = situation(2, k);
+            let s = situation(QUERY_SEED, k);
             let t = Instant::now();
             let page = store
                 .bank_situation(&q, &s, tolerance, limit)
@@ -221,6 +251,7 @@ async fn main() {
             found as f64 / queries as f64
         );
     }
+    load("after the queries");
     store.close().await;
     for suffix in ["", "-wal", "-shm"] {
         let _ = std::fs::remove_file(format!("{}{suffix}", path.display()));

@@ -5,14 +5,16 @@
 //! (`sql/skill_index.rs`); this module holds no SQL.
 //!
 //! A query walks the skills outward from its own goal bearing, both ways
-//! round the circle. [`goal_bound`] (the bearing and goal-distance terms of
+//! round the circle. [`mdle_wire::skill::goal_bound`] (the bearing and goal-distance terms of
 //! the distance) bounds each skill's distance from below, and the bearing
 //! term only grows as the walk goes on, so a walk stops once it passes the
 //! current `limit`-th nearest (or the tolerance), and a skill is matched in
 //! full only when its bound does not already exclude it. The answer is the
 //! one a scan of every skill by [`mdle_wire::skill::distance`] gives.
 
-use mdle_wire::skill::{bearing_term, goal_bound, parse_layout, ring_distance, Situation};
+use mdle_wire::skill::{
+    bearing_term, goal_term, parse_layout, ring_distance, Situation, GOAL_DISTANCE_WEIGHT,
+};
 use std::collections::{BinaryHeap, HashMap};
 
 /// Slack of a walk's stopping test: more than any rounding of the bearing
@@ -63,12 +65,54 @@ impl Filter<'_> {
     }
 }
 
-/// The skills of one layout, sorted by (goal bearing, id).
+/// The skills of one layout, sorted by (goal bearing, id), with their
+/// readings copied into one array in that order (`count` per skill), so a
+/// walk reads memory in sequence.
 #[derive(Debug, Default)]
 struct Ring {
     range: f64,
     count: usize,
     skills: Vec<Skill>,
+    readings: Vec<f64>,
+}
+
+impl Ring {
+    /// Sorts the skills and lays out their readings again.
+    fn settle(&mut self) {
+        self.skills.sort_by(|a, b| {
+            a.goal_bearing
+                .total_cmp(&b.goal_bearing)
+                .then(a.id.cmp(&b.id))
+        });
+        self.readings.clear();
+        self.readings.reserve(self.skills.len() * self.count);
+        for s in &self.skills {
+            self.readings.extend_from_slice(&s.readings);
+        }
+    }
+
+    /// The readings of skill `i`.
+    fn readings_of(&self, i: usize) -> &[f64] {
+        &self.readings[i * self.count..(i + 1) * self.count]
+    }
+}
+
+/// Whether readings `a` and `b` (capped at `r`) are farther than `rms`
+/// (root mean square of the differences over `r`) — a test that stops
+/// adding once the sum passes. The partial sums only grow, so "farther"
+/// is never said of readings that are not (the caller leaves a slack).
+fn readings_beyond(r: f64, a: &[f64], b: &[f64], rms: f64) -> bool {
+    let most = rms * rms * a.len() as f64;
+    let mut ss = 0.0;
+    for (xs, ys) in a.chunks(4).zip(b.chunks(4)) {
+        for (x, y) in xs.iter().zip(ys) {
+            ss += ((x - y) / r).powi(2);
+        }
+        if ss > most {
+            return true;
+        }
+    }
+    false
 }
 
 /// Every retrievable skill's situation, by layout, as of a version of the
@@ -141,7 +185,7 @@ impl SituationIndex {
                 let ring = self.rings.entry(layout.clone()).or_insert_with(|| Ring {
                     range,
                     count,
-                    skills: Vec::new(),
+                    ..Default::default()
                 });
                 ring.range = range;
                 let mut skill = skill;
@@ -151,20 +195,23 @@ impl SituationIndex {
                 added.entry(layout).or_default().push(skill);
             }
         }
+        let mut touched = std::collections::HashSet::new();
         for (layout, ids) in dropped {
             if let Some(ring) = self.rings.get_mut(&layout) {
                 let ids: std::collections::HashSet<i64> = ids.into_iter().collect();
                 ring.skills.retain(|s| !ids.contains(&s.id));
+                touched.insert(layout);
             }
         }
         for (layout, skills) in added {
             if let Some(ring) = self.rings.get_mut(&layout) {
                 ring.skills.extend(skills);
-                ring.skills.sort_by(|a, b| {
-                    a.goal_bearing
-                        .total_cmp(&b.goal_bearing)
-                        .then(a.id.cmp(&b.id))
-                });
+                touched.insert(layout);
+            }
+        }
+        for layout in touched {
+            if let Some(ring) = self.rings.get_mut(&layout) {
+                ring.settle();
             }
         }
         self.rings.retain(|_, r| !r.skills.is_empty());
@@ -196,10 +243,11 @@ impl SituationIndex {
             Some(top) if best.len() >= limit => top.0.min(radius),
             _ => radius,
         };
+        // The query's readings capped, as the skills' are.
+        let mine: Vec<f64> = q.readings.iter().map(|r| r.min(ring.range)).collect();
         // The walks: `right` steps taken up from `start`, `left` down from
         // `start - 1`, both round the circle; together at most n steps.
         let (mut right, mut left) = (0usize, 0usize);
-        let (mut right_open, mut left_open) = (true, true);
         let at = |steps: usize, up: bool| {
             if up {
                 (start + steps) % n
@@ -207,45 +255,53 @@ impl SituationIndex {
                 (start + n - 1 - steps % n) % n
             }
         };
-        while (right_open || left_open) && right + left < n {
-            let br = right_open.then(|| bearing_term(q.goal_bearing, skills[at(right, true)].goal_bearing));
-            let bl = left_open.then(|| bearing_term(q.goal_bearing, skills[at(left, false)].goal_bearing));
-            let up = match (br, bl) {
+        // The bearing term of the next skill each way (None: that walk is
+        // done), computed once per skill.
+        let term = |steps: usize, up: bool| {
+            bearing_term(q.goal_bearing, skills[at(steps, up)].goal_bearing)
+        };
+        let (mut next_r, mut next_l) = (Some(term(0, true)), Some(term(0, false)));
+        while right + left < n {
+            let up = match (next_r, next_l) {
                 (Some(a), Some(b)) => a <= b,
                 (Some(_), None) => true,
-                _ => false,
+                (None, Some(_)) => false,
+                (None, None) => break,
             };
-            let term = if up { br } else { bl }.unwrap_or(f64::INFINITY);
-            if term > bound(&best) + WALK_SLACK {
-                // Every skill further this way lies farther round (docs in
-                // the module): this walk is done.
+            let t = if up { next_r } else { next_l }.unwrap_or(f64::INFINITY);
+            let cut = bound(&best);
+            if t > cut + WALK_SLACK {
+                // Every skill further this way lies farther round (the
+                // module's docs): this walk is done.
                 if up {
-                    right_open = false;
+                    next_r = None;
                 } else {
-                    left_open = false;
+                    next_l = None;
                 }
                 continue;
             }
-            let s = &skills[at(if up { right } else { left }, up)];
+            let i = at(if up { right } else { left }, up);
             if up {
                 right += 1;
+                next_r = Some(term(right, true));
             } else {
                 left += 1;
+                next_l = Some(term(left, false));
             }
-            let cut = bound(&best);
-            if !filter.keeps(s)
-                || goal_bound(
-                    ring.range,
-                    (q.goal_bearing, q.goal_distance),
-                    (s.goal_bearing, s.goal_distance),
-                ) > cut
-            {
+            let s = &skills[i];
+            // goal_bound's arithmetic, with the bearing term at hand.
+            let lb = t + GOAL_DISTANCE_WEIGHT * goal_term(ring.range, q.goal_distance, s.goal_distance);
+            if lb > cut || !filter.keeps(s) {
+                continue;
+            }
+            let theirs = ring.readings_of(i);
+            if readings_beyond(ring.range, &mine, theirs, cut - lb + WALK_SLACK) {
                 continue;
             }
             let d = ring_distance(
                 ring.range,
-                (&q.readings, q.goal_bearing, q.goal_distance),
-                (&s.readings, s.goal_bearing, s.goal_distance),
+                (&mine, q.goal_bearing, q.goal_distance),
+                (theirs, s.goal_bearing, s.goal_distance),
             );
             if d > radius {
                 continue;
