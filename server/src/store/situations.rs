@@ -8,8 +8,10 @@
 //! round the circle. [`mdle_wire::skill::goal_bound`] (the bearing and goal-distance terms of
 //! the distance) bounds each skill's distance from below, and the bearing
 //! term only grows as the walk goes on, so a walk stops once it passes the
-//! current `limit`-th nearest (or the tolerance), and a skill is matched in
-//! full only when its bound does not already exclude it. The answer is the
+//! current `limit`-th nearest (or the tolerance). A skill's readings are
+//! compared only when neither that bound nor the one of its eight sector
+//! means (a lower bound of the readings' term) already excludes it, and
+//! then with an early stop once their sum of squares passes the bound. The answer is the
 //! one a scan of every skill by [`mdle_wire::skill::distance`] gives.
 
 use mdle_wire::skill::{
@@ -74,6 +76,50 @@ struct Ring {
     count: usize,
     skills: Vec<Skill>,
     readings: Vec<f64>,
+    /// [`SECTORS`] sector means of each skill's readings over the range.
+    sectors: Vec<f64>,
+}
+
+/// Sectors of the ring whose mean readings bound the readings' term from
+/// below (a sector of n_j rays whose means differ by δ adds at least
+/// n_j·δ² to the sum of squares, by Cauchy–Schwarz).
+const SECTORS: usize = 8;
+
+/// The sector means of `readings` (capped) over `r`, and the rays of each.
+fn sector_means(r: f64, readings: &[f64]) -> ([f64; SECTORS], [f64; SECTORS]) {
+    let n = readings.len();
+    let (mut sum, mut rays) = ([0.0; SECTORS], [0.0; SECTORS]);
+    for (k, x) in readings.iter().enumerate() {
+        let j = SECTORS * k / n;
+        sum[j] += x.min(r) / r;
+        rays[j] += 1.0;
+    }
+    for j in 0..SECTORS {
+        if rays[j] > 0.0 {
+            sum[j] /= rays[j];
+        }
+    }
+    (sum, rays)
+}
+
+/// The sectors' lower bound of the readings' term (their rms over `r`).
+fn sectors_bound(mine: &[f64; SECTORS], rays: &[f64; SECTORS], theirs: &[f64], n: usize) -> f64 {
+    let ss: f64 = (0..SECTORS)
+        .map(|j| rays[j] * (mine[j] - theirs[j]).powi(2))
+        .sum();
+    (ss / n as f64).sqrt()
+}
+
+/// |a − b| wrapped to [0, π] without a remainder, for bearings in [−π, π]
+/// (the exact [`bearing_term`] otherwise), over π: equal to the bearing
+/// term but for rounding, which the walk's slack covers.
+fn quick_bearing_term(a: f64, b: f64) -> f64 {
+    use std::f64::consts::PI;
+    if a.abs() > PI || b.abs() > PI {
+        return bearing_term(a, b);
+    }
+    let d = (a - b).abs();
+    (if d > PI { 2.0 * PI - d } else { d }) / PI
 }
 
 impl Ring {
@@ -86,8 +132,12 @@ impl Ring {
         });
         self.readings.clear();
         self.readings.reserve(self.skills.len() * self.count);
+        self.sectors.clear();
+        self.sectors.reserve(self.skills.len() * SECTORS);
         for s in &self.skills {
             self.readings.extend_from_slice(&s.readings);
+            self.sectors
+                .extend_from_slice(&sector_means(self.range, &s.readings).0);
         }
     }
 
@@ -245,6 +295,7 @@ impl SituationIndex {
         };
         // The query's readings capped, as the skills' are.
         let mine: Vec<f64> = q.readings.iter().map(|r| r.min(ring.range)).collect();
+        let (my_sectors, rays) = sector_means(ring.range, &mine);
         // The walks: `right` steps taken up from `start`, `left` down from
         // `start - 1`, both round the circle; together at most n steps.
         let (mut right, mut left) = (0usize, 0usize);
@@ -258,7 +309,7 @@ impl SituationIndex {
         // The bearing term of the next skill each way (None: that walk is
         // done), computed once per skill.
         let term = |steps: usize, up: bool| {
-            bearing_term(q.goal_bearing, skills[at(steps, up)].goal_bearing)
+            quick_bearing_term(q.goal_bearing, skills[at(steps, up)].goal_bearing)
         };
         let (mut next_r, mut next_l) = (Some(term(0, true)), Some(term(0, false)));
         while right + left < n {
@@ -289,13 +340,19 @@ impl SituationIndex {
                 next_l = Some(term(left, false));
             }
             let s = &skills[i];
-            // goal_bound's arithmetic, with the bearing term at hand.
-            let lb = t + GOAL_DISTANCE_WEIGHT * goal_term(ring.range, q.goal_distance, s.goal_distance);
+            // goal_bound with the bearing term at hand (less the slack).
+            let lb = t - WALK_SLACK
+                + GOAL_DISTANCE_WEIGHT * goal_term(ring.range, q.goal_distance, s.goal_distance);
             if lb > cut || !filter.keeps(s) {
                 continue;
             }
+            let room = cut - lb + WALK_SLACK;
+            let sectors = &ring.sectors[i * SECTORS..(i + 1) * SECTORS];
+            if sectors_bound(&my_sectors, &rays, sectors, ring.count) > room {
+                continue;
+            }
             let theirs = ring.readings_of(i);
-            if readings_beyond(ring.range, &mine, theirs, cut - lb + WALK_SLACK) {
+            if readings_beyond(ring.range, &mine, theirs, room) {
                 continue;
             }
             let d = ring_distance(
