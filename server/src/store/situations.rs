@@ -59,12 +59,25 @@ pub struct Filter<'a> {
 }
 
 impl Filter<'_> {
-    fn keeps(&self, s: &Skill) -> bool {
-        self.model.is_none_or(|m| m == s.model)
-            && self.kind.is_none_or(|k| k == s.kind)
-            && self.alphabet_id.is_none_or(|a| Some(a) == s.alphabet_id)
-            && self.world_id.is_none_or(|w| Some(w) == s.world_id)
+    fn keeps(&self, s: &Tag) -> bool {
+        self.model.is_none_or(|m| m == s.0)
+            && self.kind.is_none_or(|k| k == s.1)
+            && self.alphabet_id.is_none_or(|a| Some(a) == s.2)
+            && self.world_id.is_none_or(|w| Some(w) == s.3)
     }
+}
+
+/// What a filter reads of a skill: (model, kind, alphabet_id, world_id).
+type Tag = (String, String, Option<i64>, Option<i64>);
+
+/// What a walk reads of each skill, in walk order, apart from its readings.
+#[derive(Clone, Copy, Debug)]
+struct Hot {
+    bearing: f64,
+    goal: f64,
+    id: i64,
+    /// Index of the skill's [`Tag`] in `Ring::tags`.
+    tag: u32,
 }
 
 /// The skills of one layout, sorted by (goal bearing, id), with their
@@ -78,6 +91,9 @@ struct Ring {
     readings: Vec<f64>,
     /// [`SECTORS`] sector means of each skill's readings over the range.
     sectors: Vec<f64>,
+    hot: Vec<Hot>,
+    /// The distinct tags of the skills (a filter is judged once per tag).
+    tags: Vec<Tag>,
 }
 
 /// Sectors of the ring whose mean readings bound the readings' term from
@@ -134,11 +150,26 @@ impl Ring {
         self.readings.reserve(self.skills.len() * self.count);
         self.sectors.clear();
         self.sectors.reserve(self.skills.len() * SECTORS);
+        self.hot.clear();
+        self.tags.clear();
+        let mut tags: HashMap<Tag, u32> = HashMap::new();
         for s in &self.skills {
+            let tag = (s.model.clone(), s.kind.clone(), s.alphabet_id, s.world_id);
+            let next = tags.len() as u32;
+            let tag = *tags.entry(tag).or_insert(next);
+            self.hot.push(Hot {
+                bearing: s.goal_bearing,
+                goal: s.goal_distance,
+                id: s.id,
+                tag,
+            });
             self.readings.extend_from_slice(&s.readings);
             self.sectors
                 .extend_from_slice(&sector_means(self.range, &s.readings).0);
         }
+        let mut by_index: Vec<(u32, Tag)> = tags.into_iter().map(|(t, i)| (i, t)).collect();
+        by_index.sort_by_key(|x| x.0);
+        self.tags = by_index.into_iter().map(|x| x.1).collect();
     }
 
     /// The readings of skill `i`.
@@ -285,9 +316,10 @@ impl SituationIndex {
             return Vec::new();
         }
         let radius = radius.unwrap_or(f64::INFINITY);
-        let skills = &ring.skills;
+        let skills = &ring.hot;
         let n = skills.len();
-        let start = skills.partition_point(|s| s.goal_bearing < q.goal_bearing);
+        let start = skills.partition_point(|s| s.bearing < q.goal_bearing);
+        let keeps: Vec<bool> = ring.tags.iter().map(|t| filter.keeps(t)).collect();
         let mut best: BinaryHeap<Near> = BinaryHeap::with_capacity(limit + 1);
         let bound = |best: &BinaryHeap<Near>| match best.peek() {
             Some(top) if best.len() >= limit => top.0.min(radius),
@@ -309,7 +341,7 @@ impl SituationIndex {
         // The bearing term of the next skill each way (None: that walk is
         // done), computed once per skill.
         let term = |steps: usize, up: bool| {
-            quick_bearing_term(q.goal_bearing, skills[at(steps, up)].goal_bearing)
+            quick_bearing_term(q.goal_bearing, skills[at(steps, up)].bearing)
         };
         let (mut next_r, mut next_l) = (Some(term(0, true)), Some(term(0, false)));
         while right + left < n {
@@ -342,8 +374,8 @@ impl SituationIndex {
             let s = &skills[i];
             // goal_bound with the bearing term at hand (less the slack).
             let lb = t - WALK_SLACK
-                + GOAL_DISTANCE_WEIGHT * goal_term(ring.range, q.goal_distance, s.goal_distance);
-            if lb > cut || !filter.keeps(s) {
+                + GOAL_DISTANCE_WEIGHT * goal_term(ring.range, q.goal_distance, s.goal);
+            if lb > cut || !keeps[s.tag as usize] {
                 continue;
             }
             let room = cut - lb + WALK_SLACK;
@@ -358,7 +390,7 @@ impl SituationIndex {
             let d = ring_distance(
                 ring.range,
                 (&mine, q.goal_bearing, q.goal_distance),
-                (theirs, s.goal_bearing, s.goal_distance),
+                (theirs, s.bearing, s.goal),
             );
             if d > radius {
                 continue;
