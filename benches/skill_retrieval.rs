@@ -203,7 +203,10 @@ async fn main() {
     );
     let load = |when: &str| {
         let l = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-        println!("load average {when}: {}", l.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+        println!(
+            "load average {when}: {}",
+            l.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+        );
     };
     load("before the queries");
     let q = BankQuery {

@@ -172,7 +172,13 @@ async fn every_entry(store: &Store) -> Vec<BankEntry> {
 }
 
 /// The ids a scan of every retrievable skill gives, nearest first.
-fn scan(all: &[BankEntry], q: &Situation, model: Option<&str>, tol: Option<f64>, limit: usize) -> Vec<i64> {
+fn scan(
+    all: &[BankEntry],
+    q: &Situation,
+    model: Option<&str>,
+    tol: Option<f64>,
+    limit: usize,
+) -> Vec<i64> {
     let mut v: Vec<(f64, i64)> = all
         .iter()
         .filter(|e| !e.retired && model.is_none_or(|m| m == e.model))
@@ -189,7 +195,11 @@ fn scan(all: &[BankEntry], q: &Situation, model: Option<&str>, tol: Option<f64>,
 async fn check(store: &Store, all: &[BankEntry], label: &str) -> usize {
     let mut held = 0;
     for k in 0..40 {
-        let s = if k % 2 == 0 { situation(2, k) } else { situation(1, k * 37) };
+        let s = if k % 2 == 0 {
+            situation(2, k)
+        } else {
+            situation(1, k * 37)
+        };
         for model in [None, Some("unicycle")] {
             let q = BankQuery {
                 model: model.map(String::from),
@@ -205,7 +215,10 @@ async fn check(store: &Store, all: &[BankEntry], label: &str) -> usize {
                     .map(|e| e.id)
                     .collect();
                 let want = scan(all, &s, model, tol, limit);
-                assert_eq!(got, want, "{label}: query {k}, model {model:?}, tolerance {tol:?}");
+                assert_eq!(
+                    got, want,
+                    "{label}: query {k}, model {model:?}, tolerance {tol:?}"
+                );
                 held += got.len();
             }
         }

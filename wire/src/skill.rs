@@ -70,12 +70,11 @@ pub fn distance(a: &Situation, b: &Situation) -> f64 {
 /// as (readings, goal bearing, goal distance), with readings of equal count:
 /// the same arithmetic, for an index that keeps its situations unpacked.
 pub fn ring_distance(r: f64, a: (&[f64], f64, f64), b: (&[f64], f64, f64)) -> f64 {
-    let ss: f64 = a
-        .0
-        .iter()
-        .zip(b.0)
-        .map(|(x, y)| ((x.min(r) - y.min(r)) / r).powi(2))
-        .sum();
+    let ss: f64 =
+        a.0.iter()
+            .zip(b.0)
+            .map(|(x, y)| ((x.min(r) - y.min(r)) / r).powi(2))
+            .sum();
     let rms = (ss / a.0.len() as f64).sqrt();
     rms + bearing_term(a.1, b.1) + GOAL_DISTANCE_WEIGHT * goal_term(r, a.2, b.2)
 }

@@ -4,8 +4,8 @@
 //! to a planner, and retrieval by situation (`GET /v1/bank?situation=`).
 
 use super::bank::{page_json, EntryRow, ENTRY_COLUMNS};
-use super::Backend;
 use super::skill_index::log_changes;
+use super::Backend;
 use super::Db;
 use crate::engine::bank::Decision;
 use crate::engine::document::SkillEntry;
