@@ -2,8 +2,8 @@
 //! "Retrieval by situation"). Every write that makes a skill retrievable or
 //! retires one logs the entry's id under a new version of
 //! `skill_index_changes` (migrations `0012_skill_index` / `0007_skill_index`);
-//! each query reads the version and, when it moved, re-reads the logged
-//! entries as they now are, so another replica's skills are retrievable at
+//! a query reads the version with the entries it found and, when it moved,
+//! re-reads the logged entries as they now are and searches again, so another replica's skills are retrievable at
 //! once and a retired skill never is.
 //!
 //! Versions are taken by `UPDATE skill_index_version SET version = version + 1`
@@ -12,12 +12,14 @@
 //! is handed out only after version v − 1 committed or rolled back, and a
 //! reader that sees version v sees every change up to it.
 
+use super::bank::{EntryRow, ENTRY_COLUMNS};
 use super::{Backend, Db};
 use crate::store::error::Result;
 use crate::store::situations::{Filter, SituationIndex, Skill};
 use mdle_wire::api::BankQuery;
 use mdle_wire::skill::Situation;
-use sqlx::{QueryBuilder, Row, Transaction};
+use sqlx::{FromRow, QueryBuilder, Row, Transaction};
+use std::collections::HashMap;
 
 /// Logs that the entries `ids` changed as skills (promoted with a situation,
 /// or retired), under a new version, in the writing transaction.
@@ -105,24 +107,74 @@ impl Backend {
         Ok(())
     }
 
-    /// `(distance, id)` of the retrievable skills passing `query`'s filters
+    /// The entries of the retrievable skills passing `query`'s filters
     /// nearest `s`, nearest first (ties by id), at most `limit`, with a
-    /// `tolerance` only those within it: the index, refreshed first.
-    pub(super) async fn situation_nearest(
+    /// `tolerance` only those within it. The index is searched first and
+    /// the entries found are read with the index's version in the same
+    /// statement (one round trip): when that version is the index's, the
+    /// answer is the database's; when it moved, the index is refreshed and
+    /// searched again, which the database's version then vouches for.
+    pub(super) async fn situation_entries(
         &self,
         query: &BankQuery,
         s: &Situation,
         tolerance: Option<f64>,
         limit: usize,
-    ) -> Result<Vec<(f64, i64)>> {
+    ) -> Result<Vec<EntryRow>> {
         let mut index = self.situations.lock().await;
-        self.refresh_situations(&mut index).await?;
+        let mut fresh = false;
+        if index.version.is_none() {
+            self.refresh_situations(&mut index).await?;
+            fresh = true;
+        }
         let filter = Filter {
             model: query.model.as_deref(),
             kind: query.kind.map(|k| k.as_str()),
             alphabet_id: query.alphabet_id,
             world_id: query.world_id,
         };
-        Ok(index.nearest(s, &filter, limit, tolerance))
+        // Bounded: the second pass follows a refresh and is always taken.
+        for _ in 0..2 {
+            let found = index.nearest(s, &filter, limit, tolerance);
+            if found.is_empty() && fresh {
+                return Ok(Vec::new());
+            }
+            if !found.is_empty() {
+                let (mut rows, version) = self.entries_with_version(&found).await?;
+                if fresh || version == index.version {
+                    let rank: HashMap<i64, usize> =
+                        found.iter().enumerate().map(|(i, f)| (f.1, i)).collect();
+                    rows.sort_by_key(|r| rank.get(&r.id).copied().unwrap_or(usize::MAX));
+                    return Ok(rows);
+                }
+            }
+            self.refresh_situations(&mut index).await?;
+            fresh = true;
+        }
+        Ok(Vec::new())
+    }
+
+    /// The entries `found` (not retired), with the index version of the
+    /// same snapshot (`None` when no row came back).
+    async fn entries_with_version(
+        &self,
+        found: &[(f64, i64)],
+    ) -> Result<(Vec<EntryRow>, Option<i64>)> {
+        let mut q = QueryBuilder::<Db>::new(format!(
+            "SELECT {ENTRY_COLUMNS}, (SELECT version FROM skill_index_version WHERE id = 1) \
+             AS index_version FROM bank_entries WHERE retired = 0 AND id IN ("
+        ));
+        let mut sep = q.separated(", ");
+        for f in found {
+            sep.push_bind(f.1);
+        }
+        q.push(")");
+        let mut version = None;
+        let mut rows = Vec::new();
+        for r in q.build().fetch_all(&self.reader).await? {
+            version = Some(r.try_get::<i64, _>("index_version")?);
+            rows.push(EntryRow::from_row(&r)?);
+        }
+        Ok((rows, version))
     }
 }

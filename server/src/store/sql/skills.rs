@@ -16,7 +16,7 @@ use mdle_wire::api::{BankEntry, BankQuery, Page};
 use mdle_wire::doc::{DecisionReason, EntryKind, Execution};
 use mdle_wire::limits::DEFAULT_SKILL_LIBRARY;
 use mdle_wire::skill::Situation;
-use sqlx::{QueryBuilder, Row, Transaction};
+use sqlx::{Row, Transaction};
 use std::collections::BTreeSet;
 
 /// The rank of a skill in its library, best first: mean measured gain (0
@@ -226,25 +226,7 @@ impl Backend {
         tolerance: Option<f64>,
         limit: u32,
     ) -> Result<Vec<EntryRow>> {
-        let found = self
-            .situation_nearest(query, s, tolerance, limit as usize)
-            .await?;
-        let ids: Vec<i64> = found.iter().map(|f| f.1).collect();
-        let mut rows: Vec<EntryRow> = Vec::new();
-        if !ids.is_empty() {
-            let mut q = QueryBuilder::<Db>::new(format!(
-                "SELECT {ENTRY_COLUMNS} FROM bank_entries WHERE retired = 0 AND id IN ("
-            ));
-            let mut sep = q.separated(", ");
-            for id in &ids {
-                sep.push_bind(*id);
-            }
-            q.push(")");
-            rows = q.build_query_as().fetch_all(&self.reader).await?;
-            let rank: std::collections::HashMap<i64, usize> =
-                ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
-            rows.sort_by_key(|r| rank.get(&r.id).copied().unwrap_or(usize::MAX));
-        }
-        Ok(rows)
+        self.situation_entries(query, s, tolerance, limit as usize)
+            .await
     }
 }
