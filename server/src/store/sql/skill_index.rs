@@ -3,8 +3,9 @@
 //! retires one logs the entry's id under a new version of
 //! `skill_index_changes` (migrations `0012_skill_index` / `0007_skill_index`);
 //! a query reads the version with the entries it found and, when it moved,
-//! re-reads the logged entries as they now are and searches again, so another replica's skills are retrievable at
-//! once and a retired skill never is.
+//! re-reads the logged entries as they now are and searches again, so
+//! another replica's skills are retrievable at once and a retired skill
+//! never is.
 //!
 //! Versions are taken by `UPDATE skill_index_version SET version = version + 1`
 //! inside the writing transaction: the row stays locked until that
