@@ -9,7 +9,8 @@ use mdle_server::engine::bank::{Candidate, Decision};
 use mdle_server::store::{Finish, Store};
 use mdle_wire::api::{BankEntry, BankQuery, MissionStatus};
 use mdle_wire::doc::{
-    BankBody, DecisionReason, Effect, EntryKind, Execution, MissionDoc, Outcome, Performance,
+    BankBody, DecisionReason, Effect, EntryCore, EntryKind, Execution, MissionDoc, Outcome,
+    Performance,
 };
 use mdle_wire::planner::{PlannerReport, SkillSpan};
 use mdle_wire::skill::{distance, layout_key, Situation};
@@ -96,29 +97,31 @@ fn decision(i: usize) -> Decision {
         reason: DecisionReason::Promoted,
         message: String::new(),
         candidate: Some(Candidate {
-            key: format!("test|skill|{i}"),
             structure: format!("test|skill|{i}"),
             group: [0.0, 0.0],
-            body: BankBody {
-                atoms: vec![],
-                behavior: None,
-                partial_plan: None,
-                start_readings: None,
+            core: EntryCore {
+                key: format!("test|skill|{i}"),
+                body: BankBody {
+                    atoms: vec![],
+                    behavior: None,
+                    partial_plan: None,
+                    start_readings: None,
+                },
+                performance: Performance {
+                    theta: 11.0,
+                    ..Default::default()
+                },
+                effect: Effect {
+                    dx: 3.0,
+                    dy: 1.0,
+                    dtheta: 0.2,
+                },
+                interrupts: Default::default(),
+                start_state: vec![0.0, 0.0, 0.0],
+                start_time: 0.0,
+                end_state: vec![3.0, 1.0, 0.2],
+                model: if i.is_multiple_of(5) { "point2d" } else { "unicycle" }.into(),
             },
-            performance: Performance {
-                theta: 11.0,
-                ..Default::default()
-            },
-            effect: Effect {
-                dx: 3.0,
-                dy: 1.0,
-                dtheta: 0.2,
-            },
-            interrupts: Default::default(),
-            start_state: vec![0.0, 0.0, 0.0],
-            start_time: 0.0,
-            end_state: vec![3.0, 1.0, 0.2],
-            model: if i % 5 == 0 { "point2d" } else { "unicycle" }.into(),
         }),
     }
 }
@@ -181,7 +184,7 @@ fn scan(
 ) -> Vec<i64> {
     let mut v: Vec<(f64, i64)> = all
         .iter()
-        .filter(|e| !e.retired && model.is_none_or(|m| m == e.model))
+        .filter(|e| !e.retired && model.is_none_or(|m| m == e.core.model))
         .filter_map(|e| e.situation.as_ref().map(|s| (distance(q, s), e.id)))
         .filter(|(d, _)| d.is_finite() && tol.is_none_or(|t| *d <= t))
         .collect();
