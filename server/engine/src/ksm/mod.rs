@@ -19,6 +19,7 @@
 
 mod conditions;
 pub mod control;
+mod driven;
 mod hierarchy;
 pub mod integrator;
 mod log;
@@ -28,6 +29,7 @@ mod sensing;
 pub mod zeno;
 
 pub use control::{Caps, Control, NoObserver, Observer};
+pub use driven::Driven;
 pub use integrator::LOCATE_TOL;
 pub use log::LoggedReading;
 pub use zeno::ZENO_ATOMS;

@@ -5,7 +5,7 @@
 
 use super::super::language::Atom;
 use crate::angle::wrap;
-use crate::ksm::Ksm;
+use crate::ksm::Driven;
 use mdle_wire::doc::{AtomDoc, BehaviorItem, ExprSrc, NodeKind, PartialPlanDoc, ScaledAtomDoc};
 use std::f64::consts::TAU;
 use std::sync::Arc;
@@ -135,7 +135,7 @@ impl Alphabet {
     /// corridor of a point beside it, or the retrace falls short and what
     /// follows it runs from the wrong place.
     pub fn new(
-        sim: &Ksm,
+        sim: &dyn Driven,
         ring: &Ring,
         (clearance, brake, back): (f64, f64, f64),
         proximity: Option<(&str, f64)>,
@@ -175,7 +175,7 @@ impl Alphabet {
 
     /// Adds atom definitions (from a bank entry); returns the names they got,
     /// reusing an identical definition already present, otherwise `prefix_name`.
-    pub fn add(&mut self, sim: &Ksm, defs: &[AtomDoc], prefix: &str) -> Option<Vec<String>> {
+    pub fn add(&mut self, sim: &dyn Driven, defs: &[AtomDoc], prefix: &str) -> Option<Vec<String>> {
         let mut names = Vec::new();
         let mut new_docs = Vec::new();
         for d in defs {
@@ -256,7 +256,7 @@ pub fn predict(pose: (f64, f64, f64), steps: &[Step]) -> (f64, f64, f64) {
 /// with the same α, which is −α applied to U_move) and β set to the executed
 /// durations, so that on the drift-free unicycle it retraces the path exactly.
 /// `None` when an atom of it has no reversal in the PNMR alphabet.
-pub fn reversal(sim: &Ksm, p: usize) -> Option<Vec<Step>> {
+pub fn reversal(sim: &dyn Driven, p: usize) -> Option<Vec<Step>> {
     let mut steps = Vec::new();
     for e in sim.events().iter().rev() {
         if e.kind != NodeKind::Atom || e.path.first() != Some(&p) {

@@ -8,11 +8,11 @@ use super::trace::{self, Side};
 use super::*;
 use crate::angle::wrap;
 use crate::geometry::Point;
-use crate::ksm::Ksm;
+use crate::ksm::Driven;
 use mdle_wire::planner::{PartialPlanInfo, PlanMode};
 
 impl Planner<'_> {
-    pub(super) fn trace_episode(&mut self, sim: &mut Ksm, scan: &Scan) -> Episode {
+    pub(super) fn trace_episode(&mut self, sim: &mut dyn Driven, scan: &Scan) -> Episode {
         let x_init = scan.at();
         let d_hit = (self.goal - x_init).norm();
         let reach = self.prm.trace_offset();
@@ -129,7 +129,7 @@ impl Planner<'_> {
     /// planner carries on from where it ended.
     fn trace_tight(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         side: Side,
         (x_init, d_hit, f_s): (Point, f64, f64),
     ) -> Option<Episode> {
@@ -158,7 +158,7 @@ impl Planner<'_> {
     /// went wrong.
     fn leave_at(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         side: Side,
         trace: (Point, f64, f64),
         best: usize,
@@ -175,7 +175,7 @@ impl Planner<'_> {
     /// that worked, otherwise how the episode ends.
     fn retrace_or_end(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         from: usize,
         start_pose: (f64, f64, f64),
     ) -> Option<Episode> {
@@ -270,7 +270,7 @@ impl Planner<'_> {
     /// the loop stands (the goal is enclosed).
     pub(super) fn trace_direction(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         side: Side,
         (x_init, d_hit, f_s): (Point, f64, f64),
         to_best: Option<usize>,
@@ -362,7 +362,7 @@ impl Planner<'_> {
     /// it. `Some` when the trace ends here (left, or the mission is over).
     fn try_leave(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         scan: &Scan,
         side: Side,
         (x_init, d_hit, f_s): (Point, f64, f64),
@@ -504,7 +504,7 @@ impl Planner<'_> {
     /// no word reaches `t`).
     fn trace_step(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         scan: &Scan,
         side: Side,
         t: Point,
@@ -548,7 +548,12 @@ impl Planner<'_> {
     /// plan (the same atoms in the same reverse order, each still guarded by
     /// its ξ_nc), so that retracing a long trace does not spend the bound of
     /// partial plans the trace itself already counted.
-    pub(super) fn retrace(&mut self, sim: &mut Ksm, from: usize, start: (f64, f64, f64)) -> bool {
+    pub(super) fn retrace(
+        &mut self,
+        sim: &mut dyn Driven,
+        from: usize,
+        start: (f64, f64, f64),
+    ) -> bool {
         let to = self.plans.len();
         let mut p = to;
         for _ in 0..to.saturating_sub(from) {

@@ -7,7 +7,7 @@ use super::alphabet::{self, predict, theta, turn_move, Step};
 use super::local::{control_point, Disk, Field, Scan};
 use super::*;
 use crate::angle::wrap;
-use crate::ksm::Ksm;
+use crate::ksm::Driven;
 use mdle_wire::planner::{CandidateInfo, PartialPlanInfo, PlanMode};
 
 /// A candidate partial plan of a free step: its kind, its word (empty for a
@@ -17,7 +17,7 @@ type Candidate = (String, Vec<Step>, f64, Option<usize>);
 
 impl Planner<'_> {
     /// One partial plan in the obstacle-free disk (§6.5.1, steps 1-5 of §6.5).
-    pub(super) fn free_step(&mut self, sim: &mut Ksm, scan: &Scan, disk: Disk) -> bool {
+    pub(super) fn free_step(&mut self, sim: &mut dyn Driven, scan: &Scan, disk: Disk) -> bool {
         let x = scan.at();
         let pose = scan.pose;
         let field = Field::at(scan, self.goal, self.charges());
@@ -182,7 +182,7 @@ impl Planner<'_> {
     #[allow(clippy::type_complexity)]
     fn least_theta(
         &mut self,
-        sim: &Ksm,
+        sim: &dyn Driven,
         cands: &mut Vec<Candidate>,
     ) -> (
         String,
@@ -213,7 +213,7 @@ impl Planner<'_> {
     /// over the old blind wedges; the move is cut to the disk seen from both.
     fn turn_then_move(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         steps: &[Step],
         info: PartialPlanInfo,
         (x, disk): (Point, &Disk),
@@ -262,7 +262,7 @@ impl Planner<'_> {
     /// above radius + ε, and the forward corridor), Prop. 6.4.2 for a program
     /// not written with it. `None` (and the entry is set aside) when it does
     /// not compile in this mission.
-    pub(super) fn bank_doc(&mut self, sim: &Ksm, i: usize) -> Option<PartialPlanDoc> {
+    pub(super) fn bank_doc(&mut self, sim: &dyn Driven, i: usize) -> Option<PartialPlanDoc> {
         let e = &self.pool[i];
         let (id, body, kind) = (e.id, e.body.clone(), e.kind);
         self.entry_doc(sim, id, kind, body, true)
@@ -272,7 +272,7 @@ impl Planner<'_> {
     /// mission, as [`Planner::bank_doc`] describes.
     pub(super) fn entry_doc(
         &mut self,
-        sim: &Ksm,
+        sim: &dyn Driven,
         id: i64,
         kind: EntryKind,
         body: mdle_wire::doc::BankBody,

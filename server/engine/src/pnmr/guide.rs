@@ -13,7 +13,7 @@ use super::local::{Disk, Scan};
 use super::map::KnownMap;
 use super::*;
 use crate::geometry::Point;
-use crate::ksm::Ksm;
+use crate::ksm::Driven;
 use mdle_wire::planner::{CandidateInfo, PartialPlanInfo, PlanMode};
 
 /// The ring's readings are logged every this far moved, m.
@@ -51,7 +51,7 @@ pub(super) enum MapStep {
 
 impl Planner<'_> {
     /// Starts the known map and the ring's sensor log (map guide only).
-    pub(super) fn start_map(&mut self, sim: &mut Ksm) {
+    pub(super) fn start_map(&mut self, sim: &mut dyn Driven) {
         let Some(goal) = sim.mission().goal else {
             return;
         };
@@ -76,7 +76,7 @@ impl Planner<'_> {
 
     /// Adds what the ring read since the last call (the sensor log) to the
     /// known map; after every partial plan, whatever its mode.
-    pub(super) fn ingest(&mut self, sim: &mut Ksm) {
+    pub(super) fn ingest(&mut self, sim: &mut dyn Driven) {
         let log = sim.take_log();
         for r in &log {
             self.add_reading(r.pose, &r.values);
@@ -123,7 +123,7 @@ impl Planner<'_> {
     /// One map-guided step from the pose of `scan` (B_ofd `disk` is kept for
     /// the world memory and the report). `scan` is the planner's own
     /// [`Planner::scan`], which has fed the known map.
-    pub(super) fn map_step(&mut self, sim: &mut Ksm, scan: &Scan, disk: Disk) -> MapStep {
+    pub(super) fn map_step(&mut self, sim: &mut dyn Driven, scan: &Scan, disk: Disk) -> MapStep {
         let x = scan.at();
         let pose = scan.pose;
         let Some(target) = self.map_target(scan) else {

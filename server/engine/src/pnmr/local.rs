@@ -5,7 +5,7 @@
 
 use super::super::geometry::Point;
 use super::alphabet::Ring;
-use crate::ksm::Ksm;
+use crate::ksm::Driven;
 use std::f64::consts::TAU;
 
 /// The ring readings at one pose: what the planner knows of the obstacles.
@@ -23,7 +23,7 @@ pub struct Scan {
 
 impl Scan {
     /// Reads the ring through the mission's scope (`sim.value("sonar_3")`).
-    pub fn read(sim: &Ksm, ring: &Ring) -> Scan {
+    pub fn read(sim: &dyn Driven, ring: &Ring) -> Scan {
         let pose = sim.pose();
         let d = ring
             .rays

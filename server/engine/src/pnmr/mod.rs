@@ -57,7 +57,7 @@ pub mod trace;
 use crate::angle::wrap;
 use crate::document::{PoolEntry, SkillEntry};
 use crate::geometry::Point;
-use crate::ksm::{Cause, Ksm, PartialPlanEnd};
+use crate::ksm::{Cause, Driven, PartialPlanEnd};
 use crate::sensors::SensorKind;
 use alphabet::{partial_plan_doc, predict, Alphabet, Ring, Step};
 use local::{Charges, Disk, Field, Scan};
@@ -138,7 +138,7 @@ pub struct Params {
 }
 
 impl Params {
-    fn new(cfg: &PnmrDoc, sim: &Ksm, ring: &Ring) -> Params {
+    fn new(cfg: &PnmrDoc, sim: &dyn Driven, ring: &Ring) -> Params {
         let m = sim.mission();
         let pos = |v: Option<f64>, d: f64| v.filter(|v| v.is_finite() && *v > 0.0).unwrap_or(d);
         let v_max = pos(cfg.v_max, 1.0);
@@ -299,7 +299,7 @@ struct Planner<'m> {
 }
 
 /// A report of a mission the planner could not start.
-fn refused(sim: &mut Ksm, message: String) -> PlannerReport {
+fn refused(sim: &mut dyn Driven, message: String) -> PlannerReport {
     sim.abort(message.clone());
     PlannerReport {
         kind: "pnmr".into(),
@@ -313,7 +313,7 @@ fn refused(sim: &mut Ksm, message: String) -> PlannerReport {
 /// its report: the atoms and partial plans it generated (index = p, as
 /// executed; the bank rule reads them), why each was chosen, the disks, what
 /// it reused, the bank entries it ran and the world memory after it.
-pub fn run(sim: &mut Ksm, cfg: &PnmrDoc) -> PlannerReport {
+pub fn run(sim: &mut dyn Driven, cfg: &PnmrDoc) -> PlannerReport {
     let m = sim.mission();
     let ring = m
         .sensors
@@ -419,7 +419,7 @@ impl Planner<'_> {
     /// that point (at most [`MAX_SWEEPS`] times, each shorter).
     fn exec(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         steps: &[Step],
         mode: PlanMode,
         info: PartialPlanInfo,
@@ -471,7 +471,7 @@ impl Planner<'_> {
     /// within [`SWEEP_WINDOW`] of h), fast back to h, the sign that of the turn (a disk turning in place comes nowhere
     /// near anything). Every ray covers the wedge it shares with a
     /// neighbour, so every direction passes under some ray.
-    fn sweep_to(&self, th: f64, h: f64, sim: &Ksm) -> Vec<Step> {
+    fn sweep_to(&self, th: f64, h: f64, sim: &dyn Driven) -> Vec<Step> {
         let half = 0.5 * std::f64::consts::TAU / self.ring.count as f64;
         let psi = wrap(h - th);
         let s = if psi < 0.0 { -1.0 } else { 1.0 };
@@ -501,7 +501,7 @@ impl Planner<'_> {
     /// Turn rate of the sweep: slow enough that the rays' directions advance by
     /// at most 0.15° per integration step, so that a thin wall met edge-on
     /// (subtending well under a degree) is read by some sample.
-    fn sweep_rate(&self, sim: &Ksm) -> f64 {
+    fn sweep_rate(&self, sim: &dyn Driven) -> f64 {
         (0.0025 / sim.mission().dt.max(1e-6)).min(self.prm.v_max)
     }
 
@@ -546,7 +546,7 @@ impl Planner<'_> {
     /// The longest move along h whose corridor ends a clearance short of every
     /// point the rays read now in the corridor of a move of `length` (after
     /// an interrupted sweep the robot faces one).
-    fn corridor_free(&self, sim: &Ksm, h: f64, length: f64) -> f64 {
+    fn corridor_free(&self, sim: &dyn Driven, h: f64, length: f64) -> f64 {
         let scan = Scan::read(sim, &self.ring);
         let c = self.prm.clearance();
         let (s, co) = h.sin_cos();
@@ -572,7 +572,7 @@ impl Planner<'_> {
     /// Runs the word `steps` as one partial plan (with ξ^p `xi`).
     fn exec_word(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         steps: &[Step],
         mode: PlanMode,
         info: PartialPlanInfo,
@@ -606,7 +606,7 @@ impl Planner<'_> {
     /// not see (a thin wall edge-on between two rays) lies within the floor:
     /// it enters the world map ahead of the robot and the robot backs off
     /// along the path it came by (σ_move⁻, a path known free).
-    fn back_off_if_blocked(&mut self, sim: &mut Ksm, from: (f64, f64, f64)) {
+    fn back_off_if_blocked(&mut self, sim: &mut dyn Driven, from: (f64, f64, f64)) {
         let Some((name, floor)) = self.proximity.clone() else {
             return;
         };
@@ -644,7 +644,7 @@ impl Planner<'_> {
 
     fn exec_doc(
         &mut self,
-        sim: &mut Ksm,
+        sim: &mut dyn Driven,
         doc: PartialPlanDoc,
         mode: PlanMode,
         mut info: PartialPlanInfo,
@@ -680,7 +680,7 @@ impl Planner<'_> {
         Some(end)
     }
 
-    fn over(&self, sim: &Ksm) -> bool {
+    fn over(&self, sim: &dyn Driven) -> bool {
         sim.is_over() || self.gave_up.is_some()
     }
 
@@ -691,7 +691,7 @@ impl Planner<'_> {
     // ----- the world map -----------------------------------------------------
 
     /// Reads the ring and records the detected boundary points in the world map.
-    fn scan(&mut self, sim: &Ksm) -> Scan {
+    fn scan(&mut self, sim: &dyn Driven) -> Scan {
         let s = Scan::read(sim, &self.ring);
         for (_, p) in s.hits() {
             let key = ((p.x / 0.25).floor() as i64, (p.y / 0.25).floor() as i64);
@@ -755,7 +755,7 @@ impl Planner<'_> {
 
     // ----- the reactive planner ----------------------------------------------
 
-    fn reactive(&mut self, sim: &mut Ksm) {
+    fn reactive(&mut self, sim: &mut dyn Driven) {
         let max = self.prm.max_partial_plans;
         for _ in 0..max {
             if self.over(sim) || self.cap_reached() {
@@ -818,7 +818,7 @@ impl Planner<'_> {
 
     // ----- the report ----------------------------------------------------------
 
-    fn report(mut self, sim: &mut Ksm, mut memory: WorldMemory) -> PlannerReport {
+    fn report(mut self, sim: &mut dyn Driven, mut memory: WorldMemory) -> PlannerReport {
         if !sim.is_over() {
             // A bounded give-up: the plan ran out without reaching the goal.
             let msg = self.gave_up.clone().unwrap_or_else(|| self.cap_message());

@@ -7,7 +7,7 @@ use super::local::Disk;
 use super::trace;
 use super::*;
 use crate::geometry::Point;
-use crate::ksm::Ksm;
+use crate::ksm::Driven;
 use mdle_wire::planner::{PartialPlanInfo, PlanMode, Reuse, WorldMemory};
 
 impl Planner<'_> {
@@ -17,7 +17,7 @@ impl Planner<'_> {
     /// are dropped (if none holds one, those within ξ_nc's margin ahead of
     /// one) and the plan is rebuilt from here, at most
     /// [`MAX_REPLANS`] times; then the reactive planner takes over.
-    pub(super) fn follow_memory(&mut self, sim: &mut Ksm, mem: &WorldMemory) {
+    pub(super) fn follow_memory(&mut self, sim: &mut dyn Driven, mem: &WorldMemory) {
         let mut disks = memory::prune(mem.disk_list(), memory::MAX_DISKS);
         let known = disks.len();
         let (v, w) = (self.prm.v_max, self.prm.v_max);

@@ -68,7 +68,7 @@ impl Planner<'_> {
 
     /// Where the planner would begin a trace or enter a pocket: tries the
     /// skill that fits the situation of `scan` best. True when one ran.
-    pub(super) fn try_skill(&mut self, sim: &mut Ksm, scan: &Scan, tracing: bool) -> bool {
+    pub(super) fn try_skill(&mut self, sim: &mut dyn Driven, scan: &Scan, tracing: bool) -> bool {
         if !self.prm.use_bank || self.skills.is_empty() || self.skill_tries >= MAX_SKILL_TRIES {
             return false;
         }
@@ -121,7 +121,7 @@ impl Planner<'_> {
     /// The skill spans of this mission's partial plans, with their situations
     /// (the ring read again at each span's start pose from the world, what
     /// the robot's ring read there) and names.
-    pub(super) fn skill_spans(&self, sim: &Ksm) -> Vec<SkillSpan> {
+    pub(super) fn skill_spans(&self, sim: &dyn Driven) -> Vec<SkillSpan> {
         let m = sim.mission();
         let Some(sensor) = m.sensors.iter().find(|s| s.name == self.ring.name) else {
             return Vec::new();
