@@ -354,7 +354,7 @@ fn the_bank_refuses_coupled_nodes_and_promotes_the_others_as_if_alone() {
 #[test]
 fn the_examples_round_trip_through_the_notation() {
     use mdle_wire::notation::{mission as print, parse_mission};
-    for name in ["door", "convoy"] {
+    for name in ["door", "convoy", "crossing"] {
         let dir = format!("{}/../../examples/machines", env!("CARGO_MANIFEST_DIR"));
         let json: MissionDoc =
             serde_json::from_str(&std::fs::read_to_string(format!("{dir}/{name}.json")).unwrap())

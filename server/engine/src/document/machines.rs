@@ -229,11 +229,17 @@ fn structure(errs: &mut Errors, doc: &MissionDoc, machines: &[MachineDoc]) {
     }
     let mut seen = HashSet::new();
     for (k, m) in machines.iter().enumerate() {
-        if let Some(mdle_wire::doc::PlannerDoc::Pnmr(_)) = &m.planner {
-            errs.push(
-                format!("machines[{k}].planner"),
-                "the PNMR planner drives a mission of one robot: beside other machines give a written plan or the waypoint planner",
-            );
+        if let Some(mdle_wire::doc::PlannerDoc::Pnmr(cfg)) = &m.planner {
+            // Beside other machines a PNMR machine draws on no world
+            // memory, bank pool or skills (docs/mission.md).
+            for (field, on) in [("learn", cfg.learn), ("use_bank", cfg.use_bank)] {
+                if on == Some(true) {
+                    errs.push(
+                        format!("machines[{k}].planner.{field}"),
+                        format!("a PNMR machine beside others neither learns nor draws on the bank: `{field}` must be false or left out"),
+                    );
+                }
+            }
         }
         let p = format!("machines[{k}].name");
         if check_name(errs, &p, &m.name, "machine") && !seen.insert(m.name.as_str()) {

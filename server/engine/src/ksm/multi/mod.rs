@@ -15,6 +15,7 @@
 //! condition fails. The Zeno rule, the step cap and the caps on events and
 //! samples hold for the whole mission.
 
+mod planned;
 mod run;
 mod sense;
 
@@ -57,6 +58,8 @@ pub struct Hybrid<'m> {
     disks: Vec<Disk>,
     /// Whether another machine reads machine i's sensors.
     sensors_read: Vec<bool>,
+    /// The partial plans the planner machines handed over.
+    store: &'m planned::PlanStore,
 }
 
 /// Runs a validated mission with `machines` to its end.
@@ -66,9 +69,13 @@ pub fn simulate(
     control: &Control,
     observer: &mut dyn Observer,
 ) -> Execution {
-    let mut h = Hybrid::new(&mission.machines, caps, control, observer, mission);
-    h.run();
-    h.finish(mission)
+    let store = planned::PlanStore::default();
+    planned::with_planners(mission, |links| {
+        let mut h = Hybrid::new(&mission.machines, caps, control, observer, mission, &store);
+        h.attach(links);
+        h.run();
+        h.finish(mission)
+    })
 }
 
 impl<'m> Hybrid<'m> {
@@ -78,6 +85,7 @@ impl<'m> Hybrid<'m> {
         control: &'m Control,
         observer: &'m mut dyn Observer,
         mission: &'m Mission,
+        store: &'m planned::PlanStore,
     ) -> Self {
         let n = machines.len().max(1);
         // The caps on kept events and samples are shared by the machines.
@@ -114,6 +122,7 @@ impl<'m> Hybrid<'m> {
             contact: None,
             disks: Vec::new(),
             sensors_read,
+            store,
         }
     }
 
@@ -305,6 +314,14 @@ impl<'m> Hybrid<'m> {
                         s
                     }),
                     Next::Done => continue,
+                    Next::Await => {
+                        self.exchange(i);
+                        moved = true;
+                        if matches!(self.runs[i].next, Next::Done) {
+                            continue;
+                        }
+                        None
+                    }
                     _ => None,
                 };
                 if let Some(s) = stop {
@@ -358,6 +375,9 @@ impl<'m> Hybrid<'m> {
         }
         for e in &events {
             self.observer.on_machine_event(r.name, e);
+        }
+        if let Some(p) = r.planned.as_mut() {
+            p.fresh.extend(events);
         }
     }
 
@@ -688,8 +708,11 @@ impl<'m> Hybrid<'m> {
             if !r.running() {
                 continue;
             }
-            let (x, y, _) = r.pose();
+            let (x, y, th) = r.pose();
             r.rec.distance += (x - chords[i].x).hypot(y - chords[i].y);
+            if let Some(l) = r.planned.as_mut().and_then(|p| p.log.as_mut()) {
+                l.offer((x, y, th), &r.env);
+            }
             if time >= r.rec.next_traj {
                 r.sample(time, false);
             }
@@ -750,7 +773,11 @@ impl<'m> Hybrid<'m> {
                 outcome
             };
             let tau = r.m.tau;
-            let length: usize = r.m.plan.iter().map(|p| p.length()).sum();
+            let (length, report, note) = match r.planned.as_mut() {
+                // A planner's |Γ|: what it generated and ran.
+                Some(p) => (r.rec.length, p.report.take(), p.note.take()),
+                None => (r.m.plan.iter().map(|p| p.length()).sum(), None, None),
+            };
             let rec = &mut r.rec;
             let performance = Performance {
                 duration: rec.duration,
@@ -767,13 +794,16 @@ impl<'m> Hybrid<'m> {
             machines.push(MachineExecution {
                 name: r.name.to_string(),
                 outcome: Some(own),
-                message: rec.dropped_note(),
+                message: match (note, rec.dropped_note()) {
+                    (Some(n), Some(d)) => Some(format!("{n}; {d}")),
+                    (n, d) => n.or(d),
+                },
                 performance,
                 final_state: r.env[..r.m.model.dim()].to_vec(),
                 final_time: r.end_time.unwrap_or(time),
                 events: std::mem::take(&mut rec.events),
                 trajectory: std::mem::take(&mut rec.traj),
-                planner: None,
+                planner: report,
             });
         }
         sum.theta = sum.duration + sum.tau * sum.length as f64;

@@ -51,6 +51,9 @@ pub(super) enum Next {
     FollowingPp,
     /// The atom runs: integrate until a condition fails.
     Integrate,
+    /// A planner machine's partial plan ended (or it has not begun): its
+    /// planner decides the next one at this instant ([`super::planned`]).
+    Await,
     /// The machine's plan is over (or the mission is).
     Done,
 }
@@ -98,6 +101,9 @@ pub(super) struct Run<'m> {
     pub(super) end_time: Option<f64>,
     /// A machine-level stop decided between checks (its Zeno guard).
     pub(super) pending: Option<Stop>,
+    /// A planner machine's side: the partial plan its planner handed over,
+    /// how the last one ended, its link to the planner and its report.
+    pub(super) planned: Option<super::planned::Planned<'m>>,
 }
 
 /// Reason and level recorded on a node of `own` level ended by `stop` (the
@@ -157,7 +163,9 @@ impl<'m> Run<'m> {
             pp_node: None,
             b_node: None,
             a_node: None,
-            next: if m.plan.is_empty() {
+            next: if m.planner.is_some() {
+                Next::Await
+            } else if m.plan.is_empty() {
                 Next::Done
             } else {
                 Next::StartPp
@@ -165,6 +173,7 @@ impl<'m> Run<'m> {
             stop: None,
             end_time: None,
             pending: None,
+            planned: None,
         }
     }
 
@@ -176,7 +185,10 @@ impl<'m> Run<'m> {
     /// `a.pp`: the running partial plan's index (their count once the plan ended).
     pub(super) fn pp_value(&self) -> f64 {
         if self.end_time.is_some() && self.stop.as_ref().is_none_or(|s| s.cause != Cause::Goal) {
-            self.m.plan.len() as f64
+            match &self.planned {
+                Some(p) => p.count as f64,
+                None => self.m.plan.len() as f64,
+            }
         } else {
             self.cur.p as f64
         }
@@ -271,7 +283,10 @@ impl<'m> Run<'m> {
     }
 
     fn pp(&self) -> &'m PartialPlan {
-        &self.m.plan[self.cur.p]
+        match self.planned.as_ref().and_then(|p| p.current) {
+            Some(pp) => pp,
+            None => &self.m.plan[self.cur.p],
+        }
     }
 
     /// Walks the plan at instant `time` until the machine integrates or is
@@ -288,7 +303,7 @@ impl<'m> Run<'m> {
         loop {
             let next = std::mem::replace(&mut self.next, Next::Done);
             self.next = match next {
-                Next::Integrate | Next::Done => {
+                Next::Integrate | Next::Done | Next::Await => {
                     self.next = next;
                     return;
                 }
@@ -333,6 +348,7 @@ impl<'m> Run<'m> {
                 },
                 Next::EndBehavior(r) => self.end_behavior(time, r, out),
                 Next::EndPp(s) => self.end_pp(time, s, out),
+                Next::FollowingPp if self.planned.is_some() => Next::Await,
                 Next::FollowingPp => {
                     self.cur.p += 1;
                     if self.cur.p < self.m.plan.len() {
@@ -501,6 +517,9 @@ impl<'m> Run<'m> {
     }
 
     fn finish_pp(&mut self, time: f64, reason: Reason, level: Option<u8>, out: &mut Vec<Event>) {
+        if let Some(p) = self.planned.as_mut() {
+            p.last_end = Some((reason, level));
+        }
         if let Some(mut n) = self.pp_node.take() {
             n.pp_pass = self.cur.pp_pass;
             self.end_node(time, n, reason, level, out);
@@ -516,7 +535,12 @@ impl<'m> Run<'m> {
                 self.end_time = Some(time);
             }
             self.stop = Some(s);
-            return Next::Done;
+            // A planner hears how its partial plan ended before it reports.
+            return if self.planned.is_some() {
+                Next::Await
+            } else {
+                Next::Done
+            };
         }
         Next::FollowingPp
     }
