@@ -288,3 +288,46 @@ async fn a_live_civ_change_addresses_one_machines_behavior() {
     assert_ne!(ha.reason, mdle_wire::doc::Reason::Inhibited);
     app.stop().await;
 }
+
+/// examples/machines/crossing.json over HTTP: two PNMR machines cross a
+/// field toward each other's start; both reach their goals (each final
+/// state within its goal disk, computed here), and each machine's result
+/// carries its planner's report, read back from the store.
+#[tokio::test]
+async fn two_pnmr_machines_cross_over_http() {
+    let app = TestApp::spawn().await;
+    let text = std::fs::read_to_string(examples_dir().join("machines/crossing.json")).unwrap();
+    let d: MissionDoc = serde_json::from_str(&text).unwrap();
+    let r = app
+        .client
+        .submit(&d, true, None)
+        .await
+        .unwrap()
+        .finished()
+        .unwrap();
+    assert_eq!(r.status, MissionStatus::Succeeded, "{:?}", r.message);
+    assert_eq!(r.outcome, Some(Outcome::GoalReached), "{:?}", r.message);
+    Spec::load()
+        .validate_named("MissionResult", &serde_json::to_value(&r).unwrap())
+        .unwrap();
+    let back = app.client.mission(r.id).await.unwrap();
+    assert_eq!(back.machines.len(), 2);
+    for (md, m) in d.machines.as_ref().unwrap().iter().zip(&back.machines) {
+        assert_eq!(m.name, md.name);
+        assert_eq!(m.outcome, Some(Outcome::GoalReached), "{}", m.name);
+        let g = md.goal.as_ref().unwrap();
+        let dist = (m.final_state[0] - g.x).hypot(m.final_state[1] - g.y);
+        assert!(dist <= g.radius, "{}: {dist} from its goal", m.name);
+        let report = m.planner.as_ref().expect("its planner report");
+        assert_eq!(report.outcome, Some(Outcome::GoalReached));
+        assert!(!report.partial_plans.is_empty());
+        // The bank rule judged this machine's generated partial plans.
+        let prefix = format!("{}.", m.name);
+        assert!(
+            back.bank_log.iter().any(|l| l.name.starts_with(&prefix)),
+            "{}",
+            m.name
+        );
+    }
+    app.stop().await;
+}
