@@ -45,6 +45,11 @@ pub trait Driven<'m> {
     fn gave_up(&self) -> Option<&str>;
     /// Ends the run with an engine or planner error.
     fn abort(&mut self, message: String);
+    /// Whether other machines move in this machine's world (their disks
+    /// are boundaries that move); false for a robot alone.
+    fn shares_world(&self) -> bool {
+        false
+    }
 }
 
 impl<'m> Driven<'m> for Ksm<'m> {

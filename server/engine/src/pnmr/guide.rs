@@ -79,6 +79,7 @@ impl Planner<'_> {
     pub(super) fn ingest(&mut self, sim: &mut dyn Driven) {
         let log = sim.take_log();
         for r in &log {
+            self.erase_seen(r.pose, &r.values);
             self.add_reading(r.pose, &r.values);
         }
     }

@@ -275,6 +275,67 @@ impl KnownMap {
         true
     }
 
+    /// Erases the points the ray from `o` along the unit `dir` shows gone
+    /// up to `len` (within `tol` of it, see [`super::moving`]), and
+    /// recomputes the cells they blocked.
+    pub fn erase_along(&mut self, o: Point, dir: Point, len: f64, tol: f64) -> usize {
+        if !self.near_ray(o, dir, len, tol) {
+            return 0;
+        }
+        let gone = super::moving::gone_along(&self.points, POINT_KEY, o, dir, len, tol);
+        for key in &gone {
+            if let Some(p) = self.points.remove(key) {
+                self.unblock_round(p);
+            }
+        }
+        // Erasing only frees cells: the cached path stays valid and is kept
+        // until a new point blocks it (a map without a path is searched
+        // again anyway); searching again at every erasure did worse on the
+        // tuning fields of the crossing benchmark.
+        gone.len()
+    }
+
+    /// Whether a known point may lie within `tol` of the ray from `o` along
+    /// the unit `dir` up to `len`: it would leave a cell under the ray
+    /// within a cell of it (most rays pass none, a quick test on the grid).
+    pub fn near_ray(&self, o: Point, dir: Point, len: f64, tol: f64) -> bool {
+        if len <= 0.0 {
+            return false;
+        }
+        let n = (len / (0.5 * CELL)).ceil() as usize;
+        (0..=n).any(|s| {
+            let c = o + dir * (s as f64 * 0.5 * CELL).min(len);
+            self.cell_of(c)
+                .is_none_or(|k| f64::from(self.near[k]) <= 1.5 * CELL + tol)
+        })
+    }
+
+    /// Recomputes the cells an erased point `p` was the nearest point of
+    /// (within the inflation radius) from the points left near them.
+    fn unblock_round(&mut self, p: Point) {
+        let r = self.inflate;
+        let i0 = ((p.x - r - self.x0) / CELL).floor().max(0.0) as usize;
+        let j0 = ((p.y - r - self.y0) / CELL).floor().max(0.0) as usize;
+        let i1 = (((p.x + r - self.x0) / CELL).ceil().max(0.0) as usize).min(self.nx);
+        let j1 = (((p.y + r - self.y0) / CELL).ceil().max(0.0) as usize).min(self.ny);
+        for j in j0..j1 {
+            for i in i0..i1 {
+                let k = j * self.nx + i;
+                let c = self.centre(k);
+                let own = ((c - p).norm() as f32 - self.near[k]).abs() <= 1e-5;
+                if !own {
+                    continue;
+                }
+                self.near[k] = self
+                    .points_near(c, c, r)
+                    .iter()
+                    .map(|q| (c - q).norm())
+                    .filter(|d| *d <= r)
+                    .fold(f32::INFINITY, |m, d| m.min(d as f32));
+            }
+        }
+    }
+
     /// The known points within `reach` of the segment a-b.
     pub fn points_near(&self, a: Point, b: Point, reach: f64) -> Vec<Point> {
         let k = |v: f64| (v / POINT_KEY).floor() as i64;

@@ -50,6 +50,7 @@ mod guide;
 pub mod local;
 pub mod map;
 pub mod memory;
+pub mod moving;
 mod shortcut;
 pub mod skills;
 pub mod trace;
@@ -135,6 +136,9 @@ pub struct Params {
     pub tau: f64,
     /// How a free step picks its control point (default: the map).
     pub guide: Guide,
+    /// Other machines move in the robot's world: readings erase the
+    /// remembered points they show gone ([`moving`]).
+    pub moving: bool,
 }
 
 impl Params {
@@ -155,6 +159,7 @@ impl Params {
             use_bank: cfg.use_bank.unwrap_or(true),
             tau: m.tau,
             guide: cfg.guide.unwrap_or(Guide::Map),
+            moving: sim.shares_world(),
         }
     }
 
@@ -693,6 +698,7 @@ impl Planner<'_> {
     /// Reads the ring and records the detected boundary points in the world map.
     fn scan(&mut self, sim: &dyn Driven) -> Scan {
         let s = Scan::read(sim, &self.ring);
+        self.erase_seen(s.pose, &s.d);
         for (_, p) in s.hits() {
             let key = ((p.x / 0.25).floor() as i64, (p.y / 0.25).floor() as i64);
             self.map.entry(key).or_insert(p);

@@ -304,6 +304,9 @@ impl<'m> Driven<'m> for Proxy<'m> {
             self.ask(Req::Abort(message));
         }
     }
+    fn shares_world(&self) -> bool {
+        true
+    }
 }
 
 impl<'m> Planned<'m> {
