@@ -3107,6 +3107,7 @@ components:
         planner:
           type: object
           nullable: true
+          description: A PNMR machine's planner report, as a planner mission's `planner` (docs/planners.md).
     MissionStatus:
       type: string
       enum:
