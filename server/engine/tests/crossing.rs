@@ -143,3 +143,37 @@ fn learning_beside_others_is_refused_at_its_field() {
     assert!(paths.contains(&"machines[1].planner.learn"), "{paths:?}");
     assert!(paths.contains(&"machines[0].planner.use_bank"), "{paths:?}");
 }
+
+/// A written machine beside a PNMR one: its dummy atom waits on
+/// `east.done`, which turns 1 at the instant east's planner reaches its
+/// goal (east's final time); then it drives 1 s at speed 1.
+#[test]
+fn a_written_machine_waits_for_a_pnmr_machine_to_arrive() {
+    let mut v = example();
+    let east = v["machines"][0].clone();
+    let w = json!({"name": "w", "robot": {"model": "unicycle", "radius": 0.5},
+        "start": [0, 30, 0],
+        "alphabet": {"name": "w", "model": "unicycle", "atoms": [
+            {"name": "wait", "u": [0, 0], "xi": "east.done < 1", "t": 1},
+            {"name": "go", "u": [1, 0], "xi": "true", "t": 1}]},
+        "plan": [{"name": "p", "behaviors": [
+            {"name": "b", "atoms": [{"atom": "wait", "beta": 1000}, {"atom": "go"}]}]}]});
+    v["machines"] = json!([east, w]);
+    let (_, e) = run(&v);
+    assert_eq!(e.outcome, Some(Outcome::GoalReached), "{:?}", e.message);
+    let (east, w) = (&e.machines[0], &e.machines[1]);
+    assert_eq!(east.outcome, Some(Outcome::GoalReached));
+    let wait = w
+        .events
+        .iter()
+        .find(|ev| ev.name == "wait")
+        .expect("the wait");
+    assert!(
+        (wait.end - east.final_time).abs() < 1e-9,
+        "{} vs {}",
+        wait.end,
+        east.final_time
+    );
+    assert!((w.final_time - (east.final_time + 1.0)).abs() < 1e-9);
+    assert!((w.final_state[0] - 1.0).abs() < 1e-9, "{:?}", w.final_state);
+}
