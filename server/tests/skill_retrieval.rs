@@ -120,7 +120,12 @@ fn decision(i: usize) -> Decision {
                 start_state: vec![0.0, 0.0, 0.0],
                 start_time: 0.0,
                 end_state: vec![3.0, 1.0, 0.2],
-                model: if i.is_multiple_of(5) { "point2d" } else { "unicycle" }.into(),
+                model: if i.is_multiple_of(5) {
+                    "point2d"
+                } else {
+                    "unicycle"
+                }
+                .into(),
             },
         }),
     }
