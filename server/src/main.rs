@@ -196,6 +196,12 @@ fn keys_ok(args: &ServeArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// mimalloc rather than glibc's malloc: the server allocates per request
+/// from many threads, where glibc's arenas and locks cost a fifth of a
+/// request's CPU (docs/benchmarks.md, "Service").
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[tokio::main]
 async fn main() -> ExitCode {
     let cli = Cli::parse();
