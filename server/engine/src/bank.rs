@@ -163,19 +163,7 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
             EntryKind::PartialPlan => clean_partial_plan(mission, &plan, e, events, i),
         };
         match cleaned {
-            Some(c) => match too_small(mission, &c) {
-                Some(why) => {
-                    d.reason = DecisionReason::TooSmall;
-                    d.message = why;
-                }
-                None => {
-                    d.message = format!(
-                        "ran to its end with {} level-0 and {} level-1 interrupts",
-                        c.core.interrupts.level0, c.core.interrupts.level1
-                    );
-                    d.candidate = Some(c);
-                }
-            },
+            Some(c) => promote_unless_small(mission, &mut d, c, "ran to its end"),
             None => {
                 d.reason = DecisionReason::Empty;
                 d.message = "no atom executed: nothing to store".into();
@@ -193,6 +181,24 @@ pub fn decide(mission: &Mission, execution: &Execution) -> Result<Vec<Decision>,
 /// than `min_duration`, or no displacement (net or along its path) of
 /// `min_displacement`, no turn of `min_turn` and no change of another state
 /// variable (a custom model's) of `min_displacement`.
+/// The last step of the rule for a cleaned candidate `c`: `too_small`, or
+/// promoted with a message saying `what` it did and the interrupts it took.
+fn promote_unless_small(mission: &Mission, d: &mut Decision, c: Candidate, what: &str) {
+    match too_small(mission, &c) {
+        Some(why) => {
+            d.reason = DecisionReason::TooSmall;
+            d.message = why;
+        }
+        None => {
+            d.message = format!(
+                "{what} with {} level-0 and {} level-1 interrupts",
+                c.core.interrupts.level0, c.core.interrupts.level1
+            );
+            d.candidate = Some(c);
+        }
+    }
+}
+
 fn too_small(mission: &Mission, c: &Candidate) -> Option<String> {
     let rule = &mission.bank;
     let t = c.core.performance.duration;

@@ -829,16 +829,10 @@ fn finish(title: &str, body: &str, legend: &Legend, ph: f64) -> String {
     s
 }
 
-/// The picture in the plane, one layer after another.
-fn plane(
-    world: &WorldDoc,
-    execution: &Execution,
-    goal: Option<&GoalDoc>,
-    disks: &[(f64, f64, f64)],
-    focused: bool,
-    marks: &[Mark],
-) -> String {
-    let f = frame(world, execution, goal, disks, focused);
+/// The axes of a picture in the plane and the opening of its plot, whose
+/// `data-map` maps world to pixels (x0 px0 kx y0 py0 ky) for live drawing
+/// by the pages.
+fn open_plane(f: &Frame) -> String {
     let (pw, ph) = f.size;
     let mut body = String::new();
     axes(
@@ -852,10 +846,24 @@ fn plane(
     );
     let _ = write!(
         body,
-        // `data-map`: world to pixels (x0 px0 kx y0 py0 ky), for live drawing by the pages.
         r#"<svg class="plot" x="{LEFT}" y="{TOP}" width="{pw:.1}" height="{ph:.1}" viewBox="{LEFT} {TOP} {pw:.1} {ph:.1}" overflow="hidden" data-map="{} {} {} {} {} {}">"#,
         f.ax.d0, f.ax.p0, f.ax.k, f.ay.d0, f.ay.p0, f.ay.k
     );
+    body
+}
+
+/// The picture in the plane, one layer after another.
+fn plane(
+    world: &WorldDoc,
+    execution: &Execution,
+    goal: Option<&GoalDoc>,
+    disks: &[(f64, f64, f64)],
+    focused: bool,
+    marks: &[Mark],
+) -> String {
+    let f = frame(world, execution, goal, disks, focused);
+    let ph = f.size.1;
+    let mut body = open_plane(&f);
     let mut legend = Legend::new();
     draw_obstacles(&mut body, &f, world, &mut legend);
     draw_disks(&mut body, &f, disks, &mut legend);

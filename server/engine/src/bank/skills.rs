@@ -56,19 +56,12 @@ pub(super) fn planner_decisions(
                 d.reason = reason;
                 d.message = message;
             }
-            Ok(c) => match too_small(mission, &c) {
-                Some(why) => {
-                    d.reason = DecisionReason::TooSmall;
-                    d.message = why;
-                }
-                None => {
-                    d.message = format!(
-                        "a skill: partial plans {a}-{b} ran to their ends with {} level-0 and {} level-1 interrupts",
-                        c.core.interrupts.level0, c.core.interrupts.level1
-                    );
-                    d.candidate = Some(c);
-                }
-            },
+            Ok(c) => promote_unless_small(
+                mission,
+                &mut d,
+                c,
+                &format!("a skill: partial plans {a}-{b} ran to their ends"),
+            ),
         }
         out.push(d);
     }

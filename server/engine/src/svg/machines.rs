@@ -2,7 +2,7 @@
 //! its own colour, its start and end labelled with its name, its interrupt
 //! points, and a legend naming each machine.
 
-use super::{axes, draw_obstacles, esc, finish, frame, polyline, Legend, LEFT, TOP};
+use super::{draw_obstacles, esc, finish, frame, open_plane, polyline, Legend};
 use mdle_wire::doc::{Execution, Reason, WorldDoc};
 use std::fmt::Write;
 
@@ -29,22 +29,7 @@ pub(super) fn plane(world: &WorldDoc, execution: &Execution) -> String {
         ..Default::default()
     };
     let f = frame(world, &all, None, &[], false);
-    let (pw, ph) = f.size;
-    let mut body = String::new();
-    axes(
-        &mut body,
-        f.ax,
-        f.ay,
-        f.view.0,
-        f.view.1,
-        (pw, ph),
-        ("x (world units)", "y (world units)"),
-    );
-    let _ = write!(
-        body,
-        r#"<svg class="plot" x="{LEFT}" y="{TOP}" width="{pw:.1}" height="{ph:.1}" viewBox="{LEFT} {TOP} {pw:.1} {ph:.1}" overflow="hidden" data-map="{} {} {} {} {} {}">"#,
-        f.ax.d0, f.ax.p0, f.ax.k, f.ay.d0, f.ay.p0, f.ay.k
-    );
+    let mut body = open_plane(&f);
     let mut legend = Legend::new();
     draw_obstacles(&mut body, &f, world, &mut legend);
     for (k, m) in execution.machines.iter().enumerate() {
@@ -105,6 +90,6 @@ pub(super) fn plane(world: &WorldDoc, execution: &Execution) -> String {
         "Trajectories of the machines in the plane",
         &body,
         &legend,
-        ph,
+        f.size.1,
     )
 }

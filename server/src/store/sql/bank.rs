@@ -178,6 +178,17 @@ impl EntryRow {
     }
 }
 
+/// A page of typed entries from its rows (what [`page_json`] serves as text).
+pub(super) fn entries_page(rows: Vec<EntryRow>, next: Option<String>) -> Result<Page<BankEntry>> {
+    Ok(Page {
+        items: rows
+            .into_iter()
+            .map(EntryRow::entry)
+            .collect::<Result<_>>()?,
+        next,
+    })
+}
+
 /// A page of entries as JSON text (`{"items": [...], "next": ...}`), each
 /// entry written from its stored JSON columns without decoding them.
 pub(super) fn page_json(rows: &[EntryRow], next: Option<&str>) -> Result<Vec<u8>> {
@@ -241,13 +252,7 @@ impl Backend {
     /// Browses the bank with filters, a sort and a cursor.
     pub async fn bank(&self, query: &BankQuery, limit: u32) -> Result<Page<BankEntry>> {
         let (rows, next) = self.bank_rows(query, limit).await?;
-        Ok(Page {
-            items: rows
-                .into_iter()
-                .map(EntryRow::entry)
-                .collect::<Result<_>>()?,
-            next,
-        })
+        entries_page(rows, next)
     }
 
     /// [`Store::bank`] as JSON text of the page, ready to serve.
@@ -339,13 +344,7 @@ impl Backend {
         limit: u32,
     ) -> Result<Page<BankEntry>> {
         let rows = self.bank_near_rows(query, near, tolerance, limit).await?;
-        Ok(Page {
-            items: rows
-                .into_iter()
-                .map(EntryRow::entry)
-                .collect::<Result<_>>()?,
-            next: None,
-        })
+        entries_page(rows, None)
     }
 
     /// The rows of [`Store::bank_near_json`], nearest first.

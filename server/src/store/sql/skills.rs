@@ -209,13 +209,7 @@ impl Backend {
         limit: u32,
     ) -> Result<Page<BankEntry>> {
         let rows = self.situation_rows(query, s, tolerance, limit).await?;
-        Ok(Page {
-            items: rows
-                .into_iter()
-                .map(EntryRow::entry)
-                .collect::<Result<_>>()?,
-            next: None,
-        })
+        super::bank::entries_page(rows, None)
     }
 
     /// The rows of [`Store::bank_situation_json`], nearest first.
