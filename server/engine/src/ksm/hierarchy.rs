@@ -79,27 +79,6 @@ impl<'m> Ksm<'m> {
         self.rec.push_event(ev);
     }
 
-    /// Reason and level recorded on a node of `own` level ended by `stop`.
-    fn reason_for(own: Level, stop: &Stop) -> (Reason, Option<u8>) {
-        if stop.level == own {
-            let r = match &stop.cause {
-                Cause::Interrupt => Reason::Interrupt,
-                Cause::Timer => Reason::Timer,
-                Cause::Inhibited => Reason::Inhibited,
-                Cause::Goal => Reason::Goal,
-                _ => Reason::Parent,
-            };
-            return (r, Some(own as u8));
-        }
-        match (&stop.level, &stop.cause) {
-            (Level::Mission, Cause::Collision) => (Reason::Collision, None),
-            (Level::Mission, Cause::MaxTime) => (Reason::MaxTime, None),
-            (Level::Mission, Cause::Goal) => (Reason::Goal, None),
-            (Level::Mission, _) => (Reason::Parent, None),
-            (l, _) => (Reason::Parent, Some(*l as u8)),
-        }
-    }
-
     /// Runs partial plan `pp` as the `p`-th of the plan. Returns how it ended.
     pub fn run_partial_plan(&mut self, p: usize, pp: &PartialPlan) -> PartialPlanEnd {
         let node = self.node_start(NodeKind::PartialPlan, &pp.name, vec![p, 0], 0);
@@ -166,7 +145,7 @@ impl<'m> Ksm<'m> {
             }
             pass += 1;
         };
-        let (reason, level) = Self::reason_for(Level::PartialPlan, &outcome);
+        let (reason, level) = outcome.recorded_on(Level::PartialPlan);
         self.end_node(
             NodeStart {
                 pp_pass: pass,
@@ -212,7 +191,7 @@ impl<'m> Ksm<'m> {
             let pass_start = self.time;
             if let Some(s) = self.stop_now(f) {
                 if s.level == Level::Behavior {
-                    break 'outer Ok(Self::reason_for(Level::Behavior, &s));
+                    break 'outer Ok(s.recorded_on(Level::Behavior));
                 }
                 break 'outer Err(s);
             }
@@ -220,7 +199,7 @@ impl<'m> Ksm<'m> {
                 let s = self.run_atom(f, [p, b, a, pass], pp_pass, sa);
                 match s.level {
                     Level::Atom => {}
-                    Level::Behavior => break 'outer Ok(Self::reason_for(Level::Behavior, &s)),
+                    Level::Behavior => break 'outer Ok(s.recorded_on(Level::Behavior)),
                     _ => break 'outer Err(s),
                 }
             }
@@ -236,7 +215,7 @@ impl<'m> Ksm<'m> {
         let (reason, level, ret) = match result {
             Ok((r, l)) => (r, l, None),
             Err(s) => {
-                let (r, l) = Self::reason_for(Level::Behavior, &s);
+                let (r, l) = s.recorded_on(Level::Behavior);
                 (r, l, Some(s))
             }
         };
@@ -293,7 +272,7 @@ impl<'m> Ksm<'m> {
                 self.sample(true);
                 let stop = self.integrate(f);
                 f.a = None;
-                let (reason, level) = Self::reason_for(Level::Atom, &stop);
+                let (reason, level) = stop.recorded_on(Level::Atom);
                 self.end_node(node, reason, level);
                 stop
             }

@@ -88,6 +88,32 @@ pub struct Stop {
     pub cause: Cause,
 }
 
+impl Stop {
+    /// Reason and level recorded on a node of `own` level that this stop
+    /// ended: its own reason and level when the stop is at `own`, else
+    /// `parent` (or the mission's reason: collision, max time, goal), one
+    /// rule for one machine and for several.
+    pub(crate) fn recorded_on(&self, own: Level) -> (Reason, Option<u8>) {
+        if self.level == own {
+            let r = match &self.cause {
+                Cause::Interrupt => Reason::Interrupt,
+                Cause::Timer => Reason::Timer,
+                Cause::Inhibited => Reason::Inhibited,
+                Cause::Goal => Reason::Goal,
+                _ => Reason::Parent,
+            };
+            return (r, Some(own as u8));
+        }
+        match (&self.level, &self.cause) {
+            (Level::Mission, Cause::Collision) => (Reason::Collision, None),
+            (Level::Mission, Cause::MaxTime) => (Reason::MaxTime, None),
+            (Level::Mission, Cause::Goal) => (Reason::Goal, None),
+            (Level::Mission, _) => (Reason::Parent, None),
+            (l, _) => (Reason::Parent, Some(*l as u8)),
+        }
+    }
+}
+
 /// How a partial plan ended (for planners).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PartialPlanEnd {

@@ -106,28 +106,6 @@ pub(super) struct Run<'m> {
     pub(super) planned: Option<super::planned::Planned<'m>>,
 }
 
-/// Reason and level recorded on a node of `own` level ended by `stop` (the
-/// single-machine runner's rule).
-fn reason_for(own: Level, stop: &Stop) -> (Reason, Option<u8>) {
-    if stop.level == own {
-        let r = match &stop.cause {
-            Cause::Interrupt => Reason::Interrupt,
-            Cause::Timer => Reason::Timer,
-            Cause::Inhibited => Reason::Inhibited,
-            Cause::Goal => Reason::Goal,
-            _ => Reason::Parent,
-        };
-        return (r, Some(own as u8));
-    }
-    match (&stop.level, &stop.cause) {
-        (Level::Mission, Cause::Collision) => (Reason::Collision, None),
-        (Level::Mission, Cause::MaxTime) => (Reason::MaxTime, None),
-        (Level::Mission, Cause::Goal) => (Reason::Goal, None),
-        (Level::Mission, _) => (Reason::Parent, None),
-        (l, _) => (Reason::Parent, Some(*l as u8)),
-    }
-}
-
 impl<'m> Run<'m> {
     /// Machine `name` at its start state, keeping at most `max_samples`
     /// trajectory samples and `max_events` events.
@@ -322,7 +300,7 @@ impl<'m> Run<'m> {
                     self.cur.a = 0;
                     match stop_now(self) {
                         Some(s) if s.level == Level::Behavior => {
-                            Next::EndBehavior(Ok(reason_for(Level::Behavior, &s)))
+                            Next::EndBehavior(Ok(s.recorded_on(Level::Behavior)))
                         }
                         Some(s) => Next::EndBehavior(Err(s)),
                         None => Next::BehaviorAtom,
@@ -331,7 +309,7 @@ impl<'m> Run<'m> {
                 Next::BehaviorAtom => self.behavior_atom(time, stop_now, out),
                 Next::AfterAtom(s) => {
                     self.f.a = None;
-                    let (reason, level) = reason_for(Level::Atom, &s);
+                    let (reason, level) = s.recorded_on(Level::Atom);
                     if let Some(n) = self.a_node.take() {
                         self.end_node(time, n, reason, level, out);
                     }
@@ -343,7 +321,7 @@ impl<'m> Run<'m> {
                         self.cur.a += 1;
                         Next::BehaviorAtom
                     }
-                    Level::Behavior => Next::EndBehavior(Ok(reason_for(Level::Behavior, &s))),
+                    Level::Behavior => Next::EndBehavior(Ok(s.recorded_on(Level::Behavior))),
                     _ => Next::EndBehavior(Err(s)),
                 },
                 Next::EndBehavior(r) => self.end_behavior(time, r, out),
@@ -500,7 +478,7 @@ impl<'m> Run<'m> {
         let (reason, level, err) = match r {
             Ok((r, l)) => (r, l, None),
             Err(s) => {
-                let (r, l) = reason_for(Level::Behavior, &s);
+                let (r, l) = s.recorded_on(Level::Behavior);
                 (r, l, Some(s))
             }
         };
@@ -528,7 +506,7 @@ impl<'m> Run<'m> {
     }
 
     fn end_pp(&mut self, time: f64, s: Stop, out: &mut Vec<Event>) -> Next {
-        let (reason, level) = reason_for(Level::PartialPlan, &s);
+        let (reason, level) = s.recorded_on(Level::PartialPlan);
         self.finish_pp(time, reason, level, out);
         if s.level == Level::Mission {
             if s.cause == Cause::Goal {
