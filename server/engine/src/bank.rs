@@ -557,7 +557,6 @@ fn clean_behavior(
     i: usize,
 ) -> Option<Candidate> {
     let (doc, word, level0) = cleaned_behavior_doc(plan, e, events, i)?;
-    let duration = e.end - e.start;
     let length = word.len();
     let xi = doc
         .xi
@@ -572,35 +571,80 @@ fn clean_behavior(
         ))
         .word(&word)
         .finish();
-    let start_state = e.start_state.clone().unwrap_or_default();
-    let end_state = e.end_state.clone().unwrap_or_default();
-    Some(Candidate {
+    let body = BankBody {
+        atoms: atom_docs(word.iter()),
+        behavior: Some(doc),
+        partial_plan: None,
+        start_readings: e.start_readings.clone(),
+    };
+    let interrupts = InterruptCounts { level0, level1: 0 };
+    Some(candidate(
+        mission,
+        (key, structure),
+        body,
+        Ran::of(e, length, interrupts),
+    ))
+}
+
+/// What a cleaned program's source execution did: where and when it ran,
+/// its word length, the path its robot's centre travelled and the
+/// interrupts it received.
+struct Ran {
+    start_time: f64,
+    start_state: Vec<f64>,
+    end_state: Vec<f64>,
+    duration: f64,
+    length: usize,
+    distance: f64,
+    interrupts: InterruptCounts,
+}
+
+impl Ran {
+    /// The run of node event `e`, whose cleaned word has `length` atoms.
+    fn of(e: &Event, length: usize, interrupts: InterruptCounts) -> Ran {
+        Ran {
+            start_time: e.start,
+            start_state: e.start_state.clone().unwrap_or_default(),
+            end_state: e.end_state.clone().unwrap_or_default(),
+            duration: e.end - e.start,
+            length,
+            distance: e.distance.unwrap_or(0.0),
+            interrupts,
+        }
+    }
+}
+
+/// The candidate of a cleaned program `body` with its canonical key and
+/// structure: Θ = T + τ|π| of the cleaned word (eq. 5), the effect in the
+/// start frame, and where its source ran (one home for every cleanup).
+fn candidate(
+    mission: &Mission,
+    (key, structure): (String, String),
+    body: BankBody,
+    r: Ran,
+) -> Candidate {
+    Candidate {
         structure,
         group: [mission.bank.group_displacement, mission.bank.group_turn],
         core: EntryCore {
             key,
-            body: BankBody {
-                atoms: atom_docs(word.iter()),
-                behavior: Some(doc),
-                partial_plan: None,
-                start_readings: e.start_readings.clone(),
-            },
+            body,
             performance: Performance {
-                duration,
-                length,
+                duration: r.duration,
+                length: r.length,
                 tau: mission.tau,
-                theta: duration + mission.tau * length as f64,
-                switches: length,
-                distance: e.distance.unwrap_or(0.0),
+                theta: r.duration + mission.tau * r.length as f64,
+                switches: r.length,
+                distance: r.distance,
             },
-            effect: effect(mission, &start_state, &end_state),
-            interrupts: InterruptCounts { level0, level1: 0 },
-            start_time: e.start,
-            start_state,
-            end_state,
+            effect: effect(mission, &r.start_state, &r.end_state),
+            interrupts: r.interrupts,
+            start_time: r.start_time,
+            start_state: r.start_state,
+            end_state: r.end_state,
             model: mission.model.key.clone(),
         },
-    })
+    }
 }
 
 fn normalize_src(mission: &Mission, src: &str) -> String {
@@ -736,35 +780,19 @@ fn clean_partial_plan(
         repeat: false,
         goal,
     };
-    let start_state = e.start_state.clone().unwrap_or_default();
-    let end_state = e.end_state.clone().unwrap_or_default();
-    Some(Candidate {
-        structure,
-        group: [mission.bank.group_displacement, mission.bank.group_turn],
-        core: EntryCore {
-            key,
-            body: BankBody {
-                atoms: atom_docs(all.iter()),
-                behavior: None,
-                partial_plan: Some(doc),
-                start_readings: e.start_readings.clone(),
-            },
-            performance: Performance {
-                duration,
-                length,
-                tau: mission.tau,
-                theta: duration + mission.tau * length as f64,
-                switches: length,
-                distance: e.distance.unwrap_or(0.0),
-            },
-            effect: effect(mission, &start_state, &end_state),
-            interrupts: InterruptCounts { level0, level1 },
-            start_time: e.start,
-            start_state,
-            end_state,
-            model: mission.model.key.clone(),
-        },
-    })
+    let body = BankBody {
+        atoms: atom_docs(all.iter()),
+        behavior: None,
+        partial_plan: Some(doc),
+        start_readings: e.start_readings.clone(),
+    };
+    let interrupts = InterruptCounts { level0, level1 };
+    Some(candidate(
+        mission,
+        (key, structure),
+        body,
+        Ran::of(e, length, interrupts),
+    ))
 }
 
 /// [`replay_document`] for the entry named `entry_name`: when the source

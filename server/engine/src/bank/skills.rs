@@ -202,33 +202,20 @@ fn clean_skill(
         repeat: false,
         goal: None,
     };
-    let start_state = first.start_state.clone().unwrap_or_default();
-    let end_state = last.end_state.clone().unwrap_or_default();
-    Ok(Candidate {
-        structure,
-        group: [mission.bank.group_displacement, mission.bank.group_turn],
-        core: EntryCore {
-            key,
-            body: BankBody {
-                atoms: atom_docs(all.iter()),
-                behavior: None,
-                partial_plan: Some(doc),
-                start_readings: first.start_readings.clone(),
-            },
-            performance: Performance {
-                duration,
-                length,
-                tau: mission.tau,
-                theta: duration + mission.tau * length as f64,
-                switches: length,
-                distance,
-            },
-            effect: effect(mission, &start_state, &end_state),
-            interrupts: InterruptCounts { level0, level1 },
-            start_time: first.start,
-            start_state,
-            end_state,
-            model: mission.model.key.clone(),
-        },
-    })
+    let body = BankBody {
+        atoms: atom_docs(all.iter()),
+        behavior: None,
+        partial_plan: Some(doc),
+        start_readings: first.start_readings.clone(),
+    };
+    let ran = Ran {
+        start_time: first.start,
+        start_state: first.start_state.clone().unwrap_or_default(),
+        end_state: last.end_state.clone().unwrap_or_default(),
+        duration,
+        length,
+        distance,
+        interrupts: InterruptCounts { level0, level1 },
+    };
+    Ok(candidate(mission, (key, structure), body, ran))
 }
