@@ -970,6 +970,21 @@ impl TryFrom<MissionDocShape> for MissionDoc {
     }
 }
 
+/// The top-level fields of a single-robot mission that a mission with
+/// `machines` gives inside each machine instead (the notation's sections
+/// of a machine, the validator's per-machine paths).
+pub const PER_MACHINE: [&str; 9] = [
+    "robot",
+    "start",
+    "alphabet",
+    "alphabet_id",
+    "signals",
+    "plan",
+    "goal",
+    "planner",
+    "civ",
+];
+
 /// One kinetic state machine of a mission with `machines` (§6.3): its own
 /// robot, start, alphabet, signals, plan or planner, goal and CIV schedule;
 /// the world, `dt`, `tau`, `max_time` and `bank` are the mission's.

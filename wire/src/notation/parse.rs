@@ -8,6 +8,7 @@ use crate::doc::{
     AlphabetDoc, AtomDoc, BankBody, BankMode, BankRef, BehaviorDoc, BehaviorItem, CivDoc,
     CustomModelDoc, ExprSrc, GoalDoc, MissionDoc, ModelDoc, ObstacleDoc, PartialPlanDoc,
     PartialPlanItem, PlannerDoc, PnmrDoc, RobotDoc, ScaledAtomDoc, SensorDoc, Signals, WorldDoc,
+    PER_MACHINE,
 };
 
 type R<T> = Result<T, NotationError>;
@@ -1247,19 +1248,6 @@ enum WordItem {
     /// A behavior's name and where it was written.
     Name(String, usize),
 }
-
-/// The sections a machine of a mission with `machines` gives itself.
-const PER_MACHINE: [&str; 9] = [
-    "robot",
-    "start",
-    "alphabet",
-    "alphabet_id",
-    "signals",
-    "plan",
-    "goal",
-    "planner",
-    "civ",
-];
 
 /// A machine being read: its sections so far.
 struct PendingMachine {

@@ -9,7 +9,7 @@
 use super::scope::check_name;
 use super::{prepare_one, Errors, Mission, Resolved, ValidationErrors};
 use crate::expr;
-use mdle_wire::doc::{MachineDoc, MissionDoc};
+use mdle_wire::doc::{MachineDoc, MissionDoc, PER_MACHINE};
 use std::collections::{HashMap, HashSet};
 
 /// At most this many machines in one mission (the contract's bound: the
@@ -47,19 +47,6 @@ pub struct ForeignRead {
     /// Which of its values.
     pub value: ForeignValue,
 }
-
-/// The top-level fields a mission with `machines` gives inside each machine.
-const PER_MACHINE: [&str; 9] = [
-    "robot",
-    "start",
-    "alphabet",
-    "alphabet_id",
-    "signals",
-    "plan",
-    "goal",
-    "planner",
-    "civ",
-];
 
 /// The paths of a machine's own fields (errors from them are prefixed with
 /// `machines[k].`; the others — world, dt, tau, ... — are the mission's).
